@@ -1,0 +1,32 @@
+"""armtraj: optimal trajectories of the two-link human arm.
+
+Predicts the trajectories that optimality principles give for point-to-point
+arm movements in the horizontal and sagittal planes: minimum hand jerk,
+minimum angle jerk, minimum torque change and minimum commanded torque
+change (Wada et al. 2001), the last two by a certified Euler–Poisson
+spectral solver. Units are SI throughout (m, kg, s, rad, N·m); frames and
+conventions are those of CONVENTIONS.md.
+
+>>> import armtraj
+>>> r = armtraj.solve("ctc", start=(-0.1, 0.35), end=(0.2, 0.45), duration=0.6)
+>>> r.converged
+True
+"""
+
+from ._arm import Arm, PRESETS, get_arm
+from ._errors import ArmtrajError, ConvergenceError, InputError
+from ._kinematics import forward_kinematics, inverse_kinematics, jacobian, hand_derivatives, joint_derivatives
+from ._dynamics import inverse_dynamics, torque_rate, forward_dynamics, simulate, mass_matrix
+from ._trajectory import Trajectory, SpectralTrajectory, HandJerkTrajectory, CRITERIA
+from ._solve import solve, SolveResult, SolverOptions
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Arm", "PRESETS", "get_arm",
+    "ArmtrajError", "ConvergenceError", "InputError",
+    "forward_kinematics", "inverse_kinematics", "jacobian", "hand_derivatives", "joint_derivatives",
+    "inverse_dynamics", "torque_rate", "forward_dynamics", "simulate", "mass_matrix",
+    "Trajectory", "SpectralTrajectory", "HandJerkTrajectory", "CRITERIA",
+    "solve", "SolveResult", "SolverOptions",
+]

@@ -1,0 +1,125 @@
+r"""The boundary-respecting Jacobi basis of Eq. (15) and its derivatives.
+
+On normalized time :math:`s \in [0, 1]` with :math:`x = 2s - 1`, the basis
+functions are
+
+.. math::
+    Q_k(s) = 64 s^3 (1-s)^3 \, \hat P_k^{(6,6)}(2s-1) = (1-x^2)^3 \hat P_k^{(6,6)}(x),
+
+where :math:`\hat P_k^{(6,6)} = P_k^{(6,6)} / \sqrt{h_k}` is the Jacobi
+polynomial normalised so that :math:`\int_{-1}^{1} (1-x^2)^6 \hat P_k \hat P_l\,dx = \delta_{kl}`.
+Hence :math:`\int_{-1}^1 Q_k Q_l\,dx = \delta_{kl}`, which keeps the
+coefficients well scaled; it differs from the paper's monic
+:math:`\tilde P_k` only by a constant factor per k. Each :math:`Q_k` and its
+first two derivatives vanish at both ends, so the boundary conditions hold by
+construction.
+
+Evaluation is stable: three-term recurrences for :math:`P_k^{(\alpha,\alpha)}`
+and, for derivatives, :math:`\frac{d^m}{dx^m}P_k^{(a,a)} =
+\frac{\Gamma(k+2a+1+m)}{2^m\Gamma(k+2a+1)} P_{k-m}^{(a+m,a+m)}`, then Leibniz'
+rule for the product with :math:`(1-x^2)^3`. No monomial coefficients of the
+Jacobi polynomials are ever formed.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from numpy.polynomial import polynomial as P
+from scipy.special import gammaln, comb
+
+__all__ = ["jacobi", "basis", "angle_jerk_profile"]
+
+ALPHA = 6
+
+
+def jacobi(n_max: int, a: float, x: np.ndarray) -> np.ndarray:
+    r"""Standard Jacobi polynomials :math:`P_k^{(a,a)}(x)`, k = 0..n_max.
+
+    Returns shape ``(n_max + 1,) + x.shape``; the symmetric case of the
+    classical recurrence
+    :math:`2k(k+2a)(2k+2a-2)P_k = (2k+2a-1)(2k+2a)(2k+2a-2)\,x P_{k-1} - 2(k+a-1)^2(2k+2a) P_{k-2}`.
+    """
+    x = np.asarray(x, dtype=float)
+    out = np.empty((max(n_max, 0) + 1,) + x.shape)
+    if n_max < 0:
+        return out[:0]
+    out[0] = 1.0
+    if n_max >= 1:
+        out[1] = (a + 1.0) * x
+    for k in range(2, n_max + 1):
+        c = 2 * k + 2 * a
+        out[k] = ((c - 1) * c * (c - 2) * x * out[k - 1] - 2 * (k + a - 1) ** 2 * c * out[k - 2]) / (
+            2 * k * (k + 2 * a) * (c - 2))
+    return out
+
+
+def _log_norm(k: np.ndarray, a: float) -> np.ndarray:
+    # log h_k for weight (1-x)^a (1+x)^a on [-1, 1]
+    return ((2 * a + 1) * np.log(2.0) - np.log(2 * k + 2 * a + 1)
+            + 2 * gammaln(k + a + 1) - gammaln(k + 2 * a + 1) - gammaln(k + 1))
+
+
+def basis(s, K: int, n_deriv: int = 3) -> np.ndarray:
+    r"""Derivatives of the basis with respect to normalized time.
+
+    Parameters
+    ----------
+    s : array_like, shape (n,)
+        Normalized times in [0, 1].
+    K : int
+        Highest index; there are K + 1 functions :math:`Q_0..Q_K`.
+    n_deriv : int
+        Highest derivative order (0..6 or more).
+
+    Returns
+    -------
+    ndarray, shape (n_deriv + 1, n, K + 1)
+        ``out[m, i, k]`` = :math:`d^m Q_k / ds^m` at ``s[i]``.
+    """
+    s = np.asarray(s, dtype=float)
+    return _basis_cached(s.tobytes(), s.shape, int(K), int(n_deriv)).copy()
+
+
+@lru_cache(maxsize=64)
+def _basis_cached(s_bytes, shape, K, n_deriv):
+    s = np.frombuffer(s_bytes, dtype=float).reshape(shape)
+    x = 2.0 * s - 1.0
+    k = np.arange(K + 1)
+    scale = np.exp(-0.5 * _log_norm(k, ALPHA))
+    # d^m/dx^m of the normalised Jacobi polynomials, m = 0..n_deriv
+    pd = np.zeros((n_deriv + 1, K + 1) + x.shape)
+    for m in range(n_deriv + 1):
+        if K - m < 0:
+            continue
+        lower = jacobi(K - m, ALPHA + m, x)  # P_{k-m}^{(a+m, a+m)}, k = m..K
+        kk = np.arange(m, K + 1)
+        fac = np.exp(gammaln(kk + 2 * ALPHA + 1 + m) - gammaln(kk + 2 * ALPHA + 1) - m * np.log(2.0))
+        pd[m, m:] = (fac * scale[m:])[:, None] * lower.reshape(K + 1 - m, -1).reshape((K + 1 - m,) + x.shape)
+    # derivatives of w(x) = (1 - x^2)^3, a fixed sextic
+    w = P.polypow([1.0, 0.0, -1.0], 3)
+    wd = [P.polyval(x, P.polyder(w, r)) if r <= 6 else np.zeros_like(x) for r in range(n_deriv + 1)]
+    out = np.empty((n_deriv + 1,) + x.shape + (K + 1,))
+    for n in range(n_deriv + 1):
+        acc = np.zeros((K + 1,) + x.shape)
+        for m in range(n + 1):
+            acc += comb(n, m) * wd[n - m] * pd[m]
+        out[n] = np.moveaxis(acc, 0, -1) * 2.0**n  # d/ds = 2 d/dx
+    out.setflags(write=False)
+    return out
+
+
+def angle_jerk_profile(s, n_deriv: int = 3) -> np.ndarray:
+    r"""The minimum-jerk profile :math:`\sigma(s) = 10s^3 - 15s^4 + 6s^5` and its derivatives.
+
+    Returns shape ``(n_deriv + 1,) + s.shape``; ``out[m]`` is
+    :math:`d^m\sigma/ds^m`. The angle-jerk trajectory of Eq. (5) is
+    :math:`\theta^s + (\theta^f - \theta^s)\sigma(t/T)`.
+    """
+    s = np.asarray(s, dtype=float)
+    c = np.array([0.0, 0.0, 0.0, 10.0, -15.0, 6.0])
+    out = np.empty((n_deriv + 1,) + s.shape)
+    for m in range(n_deriv + 1):
+        out[m] = P.polyval(s, P.polyder(c, m)) if m <= 5 else 0.0
+    return out

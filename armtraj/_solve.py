@@ -1,0 +1,340 @@
+"""The entry point :func:`solve` and its result object."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ._arm import Arm, get_arm
+from ._errors import ConvergenceError, InputError
+from ._kinematics import check_elbow, check_plane, forward_kinematics, inverse_kinematics
+from ._trajectory import HandJerkTrajectory, SpectralTrajectory, Trajectory, canonical_criterion
+from ._validate import positive_finite, vector2
+from ._viscosity import gomi_osu, mean_abs_torque, resolve_viscosity
+
+__all__ = ["solve", "SolveResult", "SolverOptions"]
+
+from ._spectral import SolverOptions, METHODS  # noqa: E402  (re-exported)
+
+
+@dataclass(frozen=True)
+class SolveResult:
+    """The outcome of :func:`solve`. Field names match the keys of the JSON output.
+
+    Attributes
+    ----------
+    criterion : str
+        ``hand-jerk``, ``angle-jerk``, ``torque-change`` or ``commanded-torque-change``.
+    plane : str
+    duration : float
+        Movement time T, s.
+    cost : float
+        The criterion's own cost (CONVENTIONS.md): m²/s⁵ (hand jerk), rad²/s⁵
+        (angle jerk), N²·m²/s (torque change criteria).
+    converged : bool
+        True for closed forms, and for numerical solves that met every
+        tolerance (inner iteration, Euler–Poisson certificate, viscosity fixed point).
+    status : str
+        ``closed-form``, ``converged``, or why not (``not-converged``,
+        ``residual-too-large``, ``viscosity-not-converged``).
+    message : str
+    iterations : int
+        Inner iterations in total (all basis sizes and viscosity updates).
+    solve_time_s : float
+        Wall time of the solve, s.
+    arm : Arm
+    viscosity : ndarray (2, 2)
+        B used (N·m·s/rad), after the Gomi–Osu fixed point where that applies.
+    t, theta, hand, speed, torque : ndarray
+        Samples: times (n,) s; joint angles (n, 2) rad; hand (n, 2) m; tangential
+        speed (n,) m/s; joint torques of Eq. (7) with ``viscosity`` (n, 2) N·m.
+    trajectory : Trajectory
+        The planned trajectory, for evaluation at any time and the cost of any criterion.
+    method : str or None
+        Solver method (None for closed forms).
+    basis_size : int or None
+        K used (K + 1 Jacobi functions per joint).
+    ep_residual_max : float or None
+        |E|max of Eq. (21) in physical time on a 201-point grid, N²·m²/s⁶ per rad.
+    ep_residual_rel : float or None
+        |E|max divided by the largest summed magnitude of the four terms of Eq. (11).
+    residual_history : list of float
+        Per inner iteration: the cost (galerkin) or |E|max at the collocation points.
+    viscosity_iterations : int
+        Gomi–Osu fixed-point updates (0 when B is constant).
+    timings : dict
+        Wall time (s) of parts of the solve.
+    """
+
+    criterion: str
+    plane: str
+    duration: float
+    cost: float
+    converged: bool
+    status: str
+    message: str
+    iterations: int
+    solve_time_s: float
+    arm: Arm
+    viscosity: np.ndarray
+    t: np.ndarray
+    theta: np.ndarray
+    hand: np.ndarray
+    speed: np.ndarray
+    torque: np.ndarray
+    trajectory: Trajectory = field(repr=False)
+    method: str | None = None
+    basis_size: int | None = None
+    ep_residual_max: float | None = None
+    ep_residual_rel: float | None = None
+    residual_history: list = field(default_factory=list, repr=False)
+    viscosity_iterations: int = 0
+    timings: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (arrays as nested lists) with the keys of the CLI's JSON output."""
+        d: dict[str, Any] = {
+            "criterion": self.criterion, "plane": self.plane, "duration": self.duration,
+            "cost": self.cost, "converged": self.converged, "status": self.status,
+            "message": self.message, "iterations": self.iterations,
+            "solve_time_s": self.solve_time_s, "arm": self.arm.to_dict(),
+            "viscosity": np.asarray(self.viscosity).tolist(),
+            "method": self.method, "basis_size": self.basis_size,
+            "ep_residual_max": self.ep_residual_max, "ep_residual_rel": self.ep_residual_rel,
+            "residual_history": list(self.residual_history),
+            "viscosity_iterations": self.viscosity_iterations,
+            "units": {"t": "s", "theta": "rad", "hand": "m", "speed": "m/s", "torque": "N*m",
+                      "viscosity": "N*m*s/rad", "cost": _COST_UNITS[self.criterion], "duration": "s"},
+        }
+        for k in ("t", "theta", "hand", "speed", "torque"):
+            d[k] = np.asarray(getattr(self, k)).tolist()
+        return d
+
+
+_COST_UNITS = {"hand-jerk": "m^2/s^5", "angle-jerk": "rad^2/s^5",
+               "torque-change": "N^2*m^2/s", "commanded-torque-change": "N^2*m^2/s"}
+
+_controller = None
+
+
+def _blas_single_thread():
+    # The solver's matrices are small (~100 x 400); multi-threaded BLAS/LAPACK
+    # spends more time synchronising than computing on them (measured 10-100x slower
+    # on this kind of machine when the other core is busy).
+    global _controller
+    try:
+        from threadpoolctl import ThreadpoolController
+    except ImportError:  # pragma: no cover - threadpoolctl is a declared dependency
+        import contextlib
+
+        return contextlib.nullcontext()
+    if _controller is None:
+        _controller = ThreadpoolController()
+    return _controller.limit(limits=1, user_api="blas")
+
+
+def _endpoints(arm, plane, start, end, start_angles, end_angles):
+    if start_angles is not None or end_angles is not None:
+        if start is not None or end is not None:
+            raise InputError("give either start/end hand positions or start_angles/end_angles, not both")
+        if start_angles is None or end_angles is None:
+            raise InputError("start_angles and end_angles must be given together")
+        ths = check_elbow(start_angles, "start_angles")
+        thf = check_elbow(end_angles, "end_angles")
+        return ths, thf, forward_kinematics(arm, ths, plane), forward_kinematics(arm, thf, plane)
+    if start is None or end is None:
+        raise InputError("start and end hand positions (m) are required (or start_angles/end_angles in rad)")
+    ps = vector2("start", start, " (m)")
+    pf = vector2("end", end, " (m)")
+    return (inverse_kinematics(arm, ps, plane, "start"), inverse_kinematics(arm, pf, plane, "end"), ps, pf)
+
+
+def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=None, end_angles=None,
+          plane: str = "horizontal", arm: Arm | str | None = None, viscosity=None,
+          method: str | None = None, basis_size: int | str | None = None,
+          samples: int = 101, options: SolverOptions | None = None, throw: bool = True) -> SolveResult:
+    r"""Optimal rest-to-rest trajectory of one criterion.
+
+    Parameters
+    ----------
+    criterion : str
+        ``hand-jerk`` (``hj``), ``angle-jerk`` (``aj``), ``torque-change``
+        (``tc``) or ``commanded-torque-change`` (``ctc``).
+    start, end : array_like (2,)
+        Hand positions (m) in the frame of CONVENTIONS.md (shoulder at the origin).
+    duration : float
+        Movement time T (s), > 0.
+    start_angles, end_angles : array_like (2,), optional
+        Joint angles (rad) instead of hand positions; elbow in (0, π).
+    plane : {"horizontal", "sagittal"}
+    arm : Arm, preset name or TOML path, optional
+        Default the ``wada2004`` preset.
+    viscosity : {"gomi-osu", "table", "none"} or array_like (2, 2), optional
+        B (N·m·s/rad). Commanded torque change: default ``"gomi-osu"``
+        (Eq. 9 of the 2001 paper, iterated to a fixed point). Torque change:
+        B = 0 by definition (only ``"none"`` is accepted). Kinematic
+        criteria: B only affects the reported torques; default ``"none"``.
+    method : {"galerkin", "wada2001", "newton"}, optional
+        Euler–Poisson method for tc/ctc (default ``galerkin``); overrides ``options.method``.
+    basis_size : int or "auto", optional
+        K for tc/ctc; overrides ``options.basis_size``.
+    samples : int
+        Number of uniformly spaced samples in the result (>= 2).
+    options : SolverOptions, optional
+        Solver settings (tolerances, iteration limits).
+    throw : bool
+        If True (default) a solve that does not converge raises
+        :class:`ConvergenceError`; if False it returns the result with
+        ``converged = False`` and the status.
+
+    Returns
+    -------
+    SolveResult
+
+    Notes
+    -----
+    Hand jerk has the closed form of Eqs. (2–3) (straight hand path),
+    angle jerk that of Eq. (5); both are exact. Torque change and commanded
+    torque change are solved by the Euler–Poisson spectral method
+    (:mod:`armtraj._spectral`), whose certificate is reported.
+    """
+    t_start = time.perf_counter()
+    crit = canonical_criterion(criterion)
+    plane = check_plane(plane)
+    arm = get_arm(arm)
+    T = positive_finite("duration", duration)
+    try:
+        samples = int(samples)
+    except (TypeError, ValueError):
+        raise InputError(f"samples: expected an integer >= 2, got {samples!r}") from None
+    if samples < 2:
+        raise InputError(f"samples: expected an integer >= 2, got {samples}")
+    ths, thf, ps, pf = _endpoints(arm, plane, start, end, start_angles, end_angles)
+
+    opts = options or SolverOptions()
+    if method is not None:
+        from ._validate import choice
+
+        opts = _replace(opts, method=choice("method", method, METHODS))
+    if basis_size is not None:
+        opts = _replace(opts, basis_size=_check_basis_size(basis_size))
+
+    if crit == "torque-change":
+        if viscosity is not None:
+            kind, B = resolve_viscosity(viscosity, arm)
+            if kind != "constant" or np.any(B != 0):
+                raise InputError("viscosity: the torque-change criterion has B = 0 by definition; "
+                                 "use commanded-torque-change for a non-zero viscosity")
+        spec = "none"
+    elif crit == "commanded-torque-change":
+        spec = "gomi-osu" if viscosity is None else viscosity
+    else:
+        spec = "none" if viscosity is None else viscosity
+    kind, B = resolve_viscosity(spec, arm)
+
+    timings: dict[str, float] = {}
+    with _blas_single_thread():
+        if crit in ("hand-jerk", "angle-jerk"):
+            if crit == "hand-jerk":
+                traj = HandJerkTrajectory(arm, plane, T, ps, pf)
+            else:
+                traj = SpectralTrajectory(arm, plane, T, ths, thf)
+            if kind == "gomi-osu":
+                B = gomi_osu(mean_abs_torque(traj))
+            traj.viscosity = B
+            fields = dict(converged=True, status="closed-form", message="closed-form solution",
+                          iterations=0, cost=traj.cost(crit))
+        else:
+            from ._spectral import Problem
+            fields, traj, B = _solve_dynamic(crit, arm, plane, T, ths, thf, kind, B, opts, timings)
+        tt = np.linspace(0.0, T, samples)
+        q = traj.derivatives(tt, 2)
+        from ._kinematics import hand_derivatives
+        from ._dynamics import inverse_dynamics
+
+        hd = hand_derivatives(arm, q[0], q[1], plane=plane)
+        torque = inverse_dynamics(arm, q[0], q[1], q[2], plane, B)
+    elapsed = time.perf_counter() - t_start
+    timings["total"] = elapsed
+    res = SolveResult(criterion=crit, plane=plane, duration=T, arm=arm, viscosity=np.asarray(B, float),
+                      t=tt, theta=q[0], hand=hd[0], speed=np.linalg.norm(hd[1], axis=-1), torque=torque,
+                      trajectory=traj, solve_time_s=elapsed, timings=timings, **fields)
+    if throw and not res.converged:
+        raise ConvergenceError(f"{crit} solve did not converge ({res.status}): {res.message}", res)
+    return res
+
+
+def _replace(opts, **kw):
+    import dataclasses
+
+    return dataclasses.replace(opts, **kw)
+
+
+def _check_basis_size(k):
+    if isinstance(k, str) and k.strip().lower() == "auto":
+        return "auto"
+    try:
+        kk = int(k)
+    except (TypeError, ValueError):
+        raise InputError(f"basis_size: expected 'auto' or an integer from 4 to 200, got {k!r}") from None
+    if kk != k and not (isinstance(k, str) and k.strip().isdigit()) or not 4 <= kk <= 200:
+        raise InputError(f"basis_size: expected 'auto' or an integer from 4 to 200, got {k!r}")
+    return kk
+
+
+def _solve_dynamic(crit, arm, plane, T, ths, thf, kind, B, opts, timings):
+    from ._spectral import Problem, solve_constant_B
+
+    t0 = time.perf_counter()
+    coeffs = None
+    total_it = 0
+    history: list = []
+    v_it = 0
+    v_ok = True
+    v_change = 0.0
+    if kind == "gomi-osu":
+        B = gomi_osu(mean_abs_torque(SpectralTrajectory(arm, plane, T, ths, thf)))
+    while True:
+        prob = Problem(arm, plane, T, ths, thf, np.asarray(B, float))
+        r = solve_constant_B(prob, opts, coeffs)
+        total_it += r.iterations
+        history += r.history
+        coeffs = r.coeffs
+        if kind != "gomi-osu" or not r.inner_converged:
+            break
+        traj = SpectralTrajectory(arm, plane, T, ths, thf, coeffs)
+        B_new = gomi_osu(mean_abs_torque(traj))
+        v_change = float(np.max(np.abs(B_new - B)))
+        v_it += 1
+        B = B_new
+        if v_change <= opts.viscosity_tol:
+            prob = Problem(arm, plane, T, ths, thf, np.asarray(B, float))
+            from ._spectral import ep_residual
+
+            r.ep_max, r.ep_rel, _ = ep_residual(prob, coeffs)
+            break
+        if v_it >= opts.viscosity_max_iter:
+            v_ok = False
+            break
+    timings["spectral"] = time.perf_counter() - t0
+    traj = SpectralTrajectory(arm, plane, T, ths, thf, coeffs, viscosity=B)
+    cost = traj.cost(crit, viscosity=B)
+    ep_ok = r.ep_rel <= opts.ep_tol
+    if not r.inner_converged:
+        status, msg = "not-converged", f"{opts.method}: {r.message} (|E|max {r.ep_max:.3g}, relative {r.ep_rel:.3g})"
+    elif not v_ok:
+        status, msg = "viscosity-not-converged", (f"Gomi-Osu viscosity did not reach a fixed point in "
+                                                   f"{v_it} updates (last change {v_change:.3g} N*m*s/rad)")
+    elif not ep_ok:
+        status, msg = "residual-too-large", (f"Euler-Poisson residual {r.ep_rel:.3g} (relative) exceeds "
+                                             f"ep_tol {opts.ep_tol:.3g} at K = {r.K} (|E|max {r.ep_max:.3g})")
+    else:
+        status, msg = "converged", (f"{opts.method}: Euler-Poisson residual {r.ep_rel:.2g} relative "
+                                    f"(|E|max {r.ep_max:.3g}) at K = {r.K}")
+    fields = dict(converged=status == "converged", status=status, message=msg, iterations=total_it,
+                  cost=cost, method=opts.method, basis_size=r.K, ep_residual_max=r.ep_max,
+                  ep_residual_rel=r.ep_rel, residual_history=history, viscosity_iterations=v_it)
+    return fields, traj, B

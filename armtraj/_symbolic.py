@@ -1,0 +1,165 @@
+r"""Symbolic derivation (SymPy) of the torque rate and the Euler–Poisson equations.
+
+This module is run by developers, never at import or solve time: it derives
+the expressions below for the arm of Eq. (7) of Wada et al. (2001) with
+symbolic parameters (masses, lengths, inertias, viscosity, gravity) and writes
+them as plain vectorised NumPy code to ``armtraj/_generated/euler_poisson.py``,
+which is committed. ``tests/test_symbolic.py`` re-derives and checks that the
+committed file is what this module produces.
+
+Regenerate with ``python -m armtraj._symbolic``.
+
+Notation: ``q[j][n]`` is the n-th time derivative of joint angle ``j``. The
+total time derivative of an expression in the ``q`` is
+:math:`D f = \sum_{j,n} \partial f/\partial q_{j,n}\; q_{j,n+1}`.
+
+Derived quantities
+------------------
+* :math:`\dot\tau_i`, its gradient and Hessian with respect to the eight
+  variables :math:`(\theta, \dot\theta, \ddot\theta, \dddot\theta)`
+  (for the Galerkin–Newton method);
+* the Euler–Poisson expressions of Eq. (11) with :math:`F = \sum_i \dot\tau_i^2`,
+
+  .. math::
+      E_i = \frac{\partial F}{\partial\theta_i} - D\frac{\partial F}{\partial\dot\theta_i}
+            + D^2\frac{\partial F}{\partial\ddot\theta_i} - D^3\frac{\partial F}{\partial\theta_i^{(3)}},
+
+  each of the four terms separately (their magnitudes give the scale of the
+  relative residual);
+* the decomposition :math:`E = A_4\theta^{(4)} + A_5\theta^{(5)} + A_6\theta^{(6)} + R`
+  (``E`` is affine in the 4th–6th derivatives; ``A_n`` and ``R`` depend on
+  derivatives up to the 3rd), used by the ``wada2001`` iteration;
+* :math:`\partial E_i/\partial\theta_j^{(n)}` for n = 0..6, used by the
+  collocation Newton method.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import sympy as sp
+
+PARAMS = ("M1", "M2", "L1", "L2", "S1", "S2", "I1", "I2", "B11", "B12", "B21", "B22", "g")
+MAX_ORDER = 6
+OUTPUT = Path(__file__).with_name("_generated") / "euler_poisson.py"
+
+
+def _symbols():
+    p = sp.symbols(" ".join(PARAMS), real=True)
+    q = [[sp.Symbol(f"q{j}_{n}", real=True) for n in range(MAX_ORDER + 2)] for j in range(2)]
+    return dict(zip(PARAMS, p)), q
+
+
+def _D(expr, q, times=1):
+    for _ in range(times):
+        expr = sum(sp.diff(expr, q[j][n]) * q[j][n + 1]
+                   for j in range(2) for n in range(MAX_ORDER + 1) if expr.has(q[j][n]))
+    return expr
+
+
+def derive():
+    """Return a dict of named lists of SymPy expressions (flattened, row-major)."""
+    P, q = _symbols()
+    M1, M2, L1, L2, S1, S2, I1, I2 = (P[k] for k in PARAMS[:8])
+    B11, B12, B21, B22, g = (P[k] for k in PARAMS[8:])
+    th1, th2 = q[0][0], q[1][0]
+    w1, w2 = q[0][1], q[1][1]
+    a1, a2 = q[0][2], q[1][2]
+    # Eq. (7) of Wada et al. 2001.
+    tau1 = ((I1 + I2 + 2 * M2 * L1 * S2 * sp.cos(th2) + M2 * L1**2) * a1
+            + (I2 + M2 * L1 * S2 * sp.cos(th2)) * a2
+            - M2 * L1 * S2 * (2 * w1 + w2) * w2 * sp.sin(th2)
+            + B11 * w1 + B12 * w2
+            + g * ((M1 * S1 + M2 * L1) * sp.sin(th1) + M2 * S2 * sp.sin(th1 + th2)))
+    tau2 = ((I2 + M2 * L1 * S2 * sp.cos(th2)) * a1 + I2 * a2
+            + M2 * L1 * S2 * w1**2 * sp.sin(th2)
+            + B22 * w2 + B21 * w1 + g * M2 * S2 * sp.sin(th1 + th2))
+    taudot = [_D(tau1, q), _D(tau2, q)]
+    x8 = [q[j][n] for n in range(4) for j in range(2)]  # (th1, th2, w1, w2, a1, a2, j1, j2)
+    grad = [[sp.diff(td, v) for v in x8] for td in taudot]
+    hess = [[[sp.diff(gr, v) for v in x8] for gr in row] for row in grad]
+
+    F = taudot[0] ** 2 + taudot[1] ** 2
+    terms = []
+    for i in range(2):
+        terms.append([_D(sp.diff(F, q[i][n]), q, n) for n in range(4)])
+    E = [t[0] - t[1] + t[2] - t[3] for t in terms]
+    high = {q[j][n]: 0 for j in range(2) for n in (4, 5, 6)}
+    A = [[[sp.diff(E[i], q[j][n]) for j in range(2)] for i in range(2)] for n in (4, 5, 6)]
+    R = [E[i].subs(high) for i in range(2)]
+    dE = [[[sp.diff(E[i], q[j][n]) for j in range(2)] for i in range(2)] for n in range(MAX_ORDER + 1)]
+    return {
+        "taudot": taudot,
+        "taudot_grad": [e for row in grad for e in row],
+        "taudot_hess": [e for m in hess for row in m for e in row],
+        "ep_terms": [e for t in terms for e in t],
+        "ep_affine": [e for m in A for row in m for e in row] + R,
+        "ep_jac": [e for m in dE for row in m for e in row],
+    }
+
+
+_SHAPES = {
+    "taudot": ("(2,)", "d tau_i / dt, N·m/s"),
+    "taudot_grad": ("(2, 8)", "d(dtau_i/dt)/dx_k with x = (th1, th2, th1', th2', th1'', th2'', th1''', th2''')"),
+    "taudot_hess": ("(2, 8, 8)", "second derivatives of dtau_i/dt with respect to x"),
+    "ep_terms": ("(2, 4)", "the four terms of E_i: dF/dth_i, D dF/dth_i', D^2 dF/dth_i'', D^3 dF/dth_i'''"),
+    "ep_affine": ("(3*2*2 + 2,)", "A4, A5, A6 (each 2x2, row i = equation, column j = joint) then R (2)"),
+    "ep_jac": ("(7, 2, 2)", "dE_i/d theta_j^(n), n = 0..6"),
+}
+
+_ORDER_NEEDED = {"taudot": 3, "taudot_grad": 3, "taudot_hess": 3, "ep_terms": 6, "ep_affine": 3, "ep_jac": 6}
+
+
+def _emit_function(name, exprs, printer):
+    P, q = _symbols()
+    order = _ORDER_NEEDED[name]
+    replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("x"), optimizations="basic")
+    shape, doc = _SHAPES[name]
+    lines = [f"def {name}(p, q):",
+             f'    """{doc}.',
+             "",
+             f"    ``p``: the parameters {', '.join(PARAMS)}; ``q``: array (>= {order + 1}, 2, ...) of",
+             f"    joint-angle derivatives q[n, j]. Returns an array of shape {shape} + q.shape[2:].",
+             '    """']
+    lines.append(f"    {', '.join(PARAMS)} = p")
+    used = set().union(*(e.free_symbols for e in reduced)) | set().union(
+        *(e.free_symbols for _, e in replacements)) if replacements else set().union(*(e.free_symbols for e in reduced))
+    for n in range(order + 1):
+        for j in range(2):
+            if q[j][n] in used:
+                lines.append(f"    {q[j][n].name} = q[{n}, {j}]")
+    for sym, e in replacements:
+        lines.append(f"    {sym} = {printer.doprint(e)}")
+    lines.append(f"    out = np.empty(({len(reduced)},) + np.shape(q)[2:])")
+    for k, e in enumerate(reduced):
+        lines.append(f"    out[{k}] = {printer.doprint(e)}")
+    reshape = {"taudot": "(2,)", "taudot_grad": "(2, 8)", "taudot_hess": "(2, 8, 8)", "ep_terms": "(2, 4)",
+               "ep_affine": f"({len(reduced)},)", "ep_jac": "(7, 2, 2)"}[name]
+    lines.append(f"    return out.reshape({reshape} + np.shape(q)[2:])")
+    return "\n".join(lines)
+
+
+def generate() -> str:
+    """Derive everything and return the source text of the generated module."""
+    from sympy.printing.numpy import NumPyPrinter
+
+    printer = NumPyPrinter({"fully_qualified_modules": True, "allow_unknown_functions": False})
+    derived = derive()
+    header = ('"""Generated by armtraj._symbolic from Eq. (7) of Wada et al. 2001. Do not edit.\n\n'
+              "Regenerate with ``python -m armtraj._symbolic``; tests/test_symbolic.py checks that\n"
+              'this file matches a fresh derivation.\n"""\n\nimport numpy\nimport numpy as np\n\n')
+    body = "\n\n\n".join(_emit_function(name, exprs, printer) for name, exprs in derived.items())
+    return header + body + "\n"
+
+
+def main(argv=None) -> int:
+    src = generate()
+    OUTPUT.parent.mkdir(exist_ok=True)
+    OUTPUT.write_text(src)
+    print(f"wrote {OUTPUT} ({len(src.splitlines())} lines)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,114 @@
+"""The generated Euler–Poisson code: reproducible from SymPy, and correct."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.polynomial.legendre import leggauss
+
+import armtraj
+from armtraj._generated import euler_poisson as gen
+from armtraj._spectral import Problem, _states, ep_residual
+from armtraj._jacobi import basis
+
+
+def test_committed_code_matches_a_fresh_derivation():
+    pytest.importorskip("sympy")
+    from armtraj import _symbolic
+
+    assert _symbolic.OUTPUT.read_text() == _symbolic.generate(), \
+        "armtraj/_generated/euler_poisson.py is stale: run python -m armtraj._symbolic"
+
+
+def _params(arm, B, g):
+    return (arm.M1, arm.M2, arm.L1, arm.L2, arm.S1, arm.S2, arm.I1, arm.I2, B[0, 0], B[0, 1], B[1, 0], B[1, 1], g)
+
+
+@pytest.fixture
+def sample(rng):
+    q = rng.normal(0, 1, (7, 2, 9)) * np.array([1, 3, 20, 200, 2e3, 2e4, 2e5])[:, None, None]
+    q[0] = rng.uniform(0.2, 2.5, (2, 9))
+    return q
+
+
+@pytest.mark.parametrize("g", [0.0, 9.8])
+def test_taudot_matches_hand_written_dynamics(arm, rng, sample, g):
+    B = rng.normal(0, 1, (2, 2))
+    plane = "sagittal" if g else "horizontal"
+    q = sample
+    ref = armtraj.torque_rate(arm, q[0].T, q[1].T, q[2].T, q[3].T, plane, B).T
+    np.testing.assert_allclose(gen.taudot(_params(arm, B, g), q), ref, rtol=1e-12, atol=1e-9)
+
+
+def test_gradient_and_hessian_match_finite_differences(arm, sample):
+    p = _params(arm, arm.B, 9.8)
+    q = sample[:4].copy()
+    G = gen.taudot_grad(p, q)        # (2, 8, m)
+    H = gen.taudot_hess(p, q)        # (2, 8, 8, m)
+    for k in range(8):
+        n, j = divmod(k, 2)
+        h = 1e-6 * max(1.0, np.abs(q[n, j]).max())
+        qp, qm = q.copy(), q.copy()
+        qp[n, j] += h
+        qm[n, j] -= h
+        fd = (gen.taudot(p, qp) - gen.taudot(p, qm)) / (2 * h)
+        np.testing.assert_allclose(G[:, k], fd, rtol=1e-6, atol=1e-6 * np.abs(G).max())
+        fdg = (gen.taudot_grad(p, qp) - gen.taudot_grad(p, qm)) / (2 * h)
+        np.testing.assert_allclose(H[:, :, k], fdg, rtol=1e-6, atol=1e-6 * np.abs(H).max())
+
+
+def test_affine_split_and_jacobian_are_consistent_with_E(arm, sample):
+    p = _params(arm, arm.B, 9.8)
+    q = sample
+    t = gen.ep_terms(p, q)
+    E = t[:, 0] - t[:, 1] + t[:, 2] - t[:, 3]
+    aff = gen.ep_affine(p, q)
+    A = aff[:12].reshape(3, 2, 2, -1)
+    recon = aff[12:] + np.einsum("nijm,njm->im", A, q[4:7])
+    np.testing.assert_allclose(recon, E, rtol=1e-10, atol=1e-10 * np.abs(E).max())
+    dE = gen.ep_jac(p, q)
+    for n in range(7):
+        for j in range(2):
+            h = 1e-6 * max(1.0, np.abs(q[n, j]).max())
+            qp, qm = q.copy(), q.copy()
+            qp[n, j] += h
+            qm[n, j] -= h
+            tp, tm = gen.ep_terms(p, qp), gen.ep_terms(p, qm)
+            fd = ((tp[:, 0] - tp[:, 1] + tp[:, 2] - tp[:, 3]) - (tm[:, 0] - tm[:, 1] + tm[:, 2] - tm[:, 3])) / (2 * h)
+            np.testing.assert_allclose(dE[n, :, j], fd, rtol=1e-5, atol=1e-6 * np.abs(dE[n, :, j]).max() + 1e-6)
+
+
+@pytest.mark.parametrize("plane", ["horizontal", "sagittal"])
+def test_E_is_the_variational_derivative_of_the_cost(arm, plane):
+    """d/de C(theta + e*eta) = 1/2 * integral E . eta dt for eta vanishing to 2nd order at the ends."""
+    T = 0.6
+    coeffs = np.array([[0.05, -0.03], [0.02, 0.04], [-0.01, 0.01]])
+    prob = Problem(arm, plane, T, np.array([0.3, 1.5]), np.array([1.0, 0.7]), arm.B)
+    x, w = leggauss(120)
+    s, w = (x + 1) / 2, w / 2
+    eta = np.array([[0.0, 0.0], [0.3, -0.2], [0.1, 0.25], [0.0, 0.0], [0.05, 0.0]])  # coefficient direction
+
+    def cost(c):
+        q = _states(prob, s, c, 3)
+        return 0.5 * T * np.sum(w * np.sum(gen.taudot(prob.params, q) ** 2, axis=0))
+
+    c0 = np.zeros((5, 2))
+    c0[:3] = coeffs
+    h = 1e-6
+    dC = (cost(c0 + h * eta) - cost(c0 - h * eta)) / (2 * h)
+    q = _states(prob, s, c0, 6)
+    terms = gen.ep_terms(prob.params, q)
+    E = terms[:, 0] - terms[:, 1] + terms[:, 2] - terms[:, 3]          # (2, m)
+    eta_t = (basis(s, 4, 0)[0] @ eta).T                                # (2, m)
+    assert 0.5 * T * np.sum(w * np.sum(E * eta_t, axis=0)) == pytest.approx(dC, rel=1e-7)
+
+
+def test_constant_inertia_limit(arm):
+    """With vanishing masses and gravity off, E = -2 d^3/dt^3 (M^T M theta''') with M constant."""
+    light = arm.replace(M1=1e-300, M2=1e-300)
+    p = _params(light, np.zeros((2, 2)), 0.0)
+    q = np.random.default_rng(1).normal(size=(7, 2, 5))
+    t = gen.ep_terms(p, q)
+    E = t[:, 0] - t[:, 1] + t[:, 2] - t[:, 3]
+    M = np.array([[light.I1 + light.I2, light.I2], [light.I2, light.I2]])
+    np.testing.assert_allclose(E, -2 * (M.T @ M) @ q[6], rtol=1e-12)
