@@ -82,7 +82,13 @@ def basis(s, K: int, n_deriv: int = 3) -> np.ndarray:
     return _basis_cached(s.tobytes(), s.shape, int(K), int(n_deriv)).copy()
 
 
-@lru_cache(maxsize=64)
+_W = P.polypow([1.0, 0.0, -1.0], 3)                       # (1 - x^2)^3
+_W_DERIVS = [P.polyder(_W, r) for r in range(7)]
+_SIGMA = np.array([0.0, 0.0, 0.0, 10.0, -15.0, 6.0])       # 10 s^3 - 15 s^4 + 6 s^5
+_SIGMA_DERIVS = [P.polyder(_SIGMA, r) for r in range(6)]
+
+
+@lru_cache(maxsize=512)
 def _basis_cached(s_bytes, shape, K, n_deriv):
     s = np.frombuffer(s_bytes, dtype=float).reshape(shape)
     x = 2.0 * s - 1.0
@@ -98,8 +104,7 @@ def _basis_cached(s_bytes, shape, K, n_deriv):
         fac = np.exp(gammaln(kk + 2 * ALPHA + 1 + m) - gammaln(kk + 2 * ALPHA + 1) - m * np.log(2.0))
         pd[m, m:] = (fac * scale[m:])[:, None] * lower.reshape(K + 1 - m, -1).reshape((K + 1 - m,) + x.shape)
     # derivatives of w(x) = (1 - x^2)^3, a fixed sextic
-    w = P.polypow([1.0, 0.0, -1.0], 3)
-    wd = [P.polyval(x, P.polyder(w, r)) if r <= 6 else np.zeros_like(x) for r in range(n_deriv + 1)]
+    wd = [P.polyval(x, _W_DERIVS[r]) if r <= 6 else np.zeros_like(x) for r in range(n_deriv + 1)]
     out = np.empty((n_deriv + 1,) + x.shape + (K + 1,))
     for n in range(n_deriv + 1):
         acc = np.zeros((K + 1,) + x.shape)
@@ -118,8 +123,7 @@ def angle_jerk_profile(s, n_deriv: int = 3) -> np.ndarray:
     :math:`\theta^s + (\theta^f - \theta^s)\sigma(t/T)`.
     """
     s = np.asarray(s, dtype=float)
-    c = np.array([0.0, 0.0, 0.0, 10.0, -15.0, 6.0])
     out = np.empty((n_deriv + 1,) + s.shape)
     for m in range(n_deriv + 1):
-        out[m] = P.polyval(s, P.polyder(c, m)) if m <= 5 else 0.0
+        out[m] = P.polyval(s, _SIGMA_DERIVS[m]) if m <= 5 else 0.0
     return out

@@ -248,7 +248,6 @@ def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=N
             fields = dict(converged=True, status="closed-form", message="closed-form solution",
                           iterations=0, cost=traj.cost(crit))
         else:
-            from ._spectral import Problem
             fields, traj, B = _solve_dynamic(crit, arm, plane, T, ths, thf, kind, B, opts, timings)
         tt = np.linspace(0.0, T, samples)
         q = traj.derivatives(tt, 2)
@@ -286,55 +285,31 @@ def _check_basis_size(k):
 
 
 def _solve_dynamic(crit, arm, plane, T, ths, thf, kind, B, opts, timings):
-    from ._spectral import Problem, solve_constant_B
+    from ._spectral import solve_point_to_point
 
     t0 = time.perf_counter()
-    coeffs = None
-    total_it = 0
-    history: list = []
-    v_it = 0
-    v_ok = True
-    v_change = 0.0
-    if kind == "gomi-osu":
-        B = gomi_osu(mean_abs_torque(SpectralTrajectory(arm, plane, T, ths, thf)))
-    while True:
-        prob = Problem(arm, plane, T, ths, thf, np.asarray(B, float))
-        r = solve_constant_B(prob, opts, coeffs)
-        total_it += r.iterations
-        history += r.history
-        coeffs = r.coeffs
-        if kind != "gomi-osu" or not r.inner_converged:
-            break
-        traj = SpectralTrajectory(arm, plane, T, ths, thf, coeffs)
-        B_new = gomi_osu(mean_abs_torque(traj))
-        v_change = float(np.max(np.abs(B_new - B)))
-        v_it += 1
-        B = B_new
-        if v_change <= opts.viscosity_tol:
-            prob = Problem(arm, plane, T, ths, thf, np.asarray(B, float))
-            from ._spectral import ep_residual
-
-            r.ep_max, r.ep_rel, _ = ep_residual(prob, coeffs)
-            break
-        if v_it >= opts.viscosity_max_iter:
-            v_ok = False
-            break
+    o = solve_point_to_point(arm, plane, T, ths, thf, B if B is not None else np.zeros((2, 2)),
+                             kind == "gomi-osu", opts)
     timings["spectral"] = time.perf_counter() - t0
-    traj = SpectralTrajectory(arm, plane, T, ths, thf, coeffs, viscosity=B)
+    B = o.B
+    traj = SpectralTrajectory(arm, plane, T, ths, thf, o.coeffs, viscosity=B)
     cost = traj.cost(crit, viscosity=B)
-    ep_ok = r.ep_rel <= opts.ep_tol
-    if not r.inner_converged:
-        status, msg = "not-converged", f"{opts.method}: {r.message} (|E|max {r.ep_max:.3g}, relative {r.ep_rel:.3g})"
-    elif not v_ok:
-        status, msg = "viscosity-not-converged", (f"Gomi-Osu viscosity did not reach a fixed point in "
-                                                   f"{v_it} updates (last change {v_change:.3g} N*m*s/rad)")
-    elif not ep_ok:
-        status, msg = "residual-too-large", (f"Euler-Poisson residual {r.ep_rel:.3g} (relative) exceeds "
-                                             f"ep_tol {opts.ep_tol:.3g} at K = {r.K} (|E|max {r.ep_max:.3g})")
+    where = f"(|E|max {o.ep_max:.3g}, relative {o.ep_rel:.3g}, K = {o.K})"
+    if not o.inner_converged:
+        status, msg = "not-converged", f"{opts.method}: {o.message} {where}"
+    elif not o.viscosity_converged:
+        status, msg = "viscosity-not-converged", (
+            f"Gomi-Osu viscosity did not reach a fixed point in {o.viscosity_iterations} updates "
+            f"(last change {o.viscosity_change:.3g} N*m*s/rad)")
+    elif not o.ep_rel <= opts.ep_tol:
+        status, msg = "residual-too-large", (
+            f"Euler-Poisson residual {o.ep_rel:.3g} (relative) exceeds ep_tol {opts.ep_tol:.3g} "
+            f"at K = {o.K} (|E|max {o.ep_max:.3g})")
     else:
-        status, msg = "converged", (f"{opts.method}: Euler-Poisson residual {r.ep_rel:.2g} relative "
-                                    f"(|E|max {r.ep_max:.3g}) at K = {r.K}")
-    fields = dict(converged=status == "converged", status=status, message=msg, iterations=total_it,
-                  cost=cost, method=opts.method, basis_size=r.K, ep_residual_max=r.ep_max,
-                  ep_residual_rel=r.ep_rel, residual_history=history, viscosity_iterations=v_it)
+        status, msg = "converged", (f"{opts.method}: Euler-Poisson residual {o.ep_rel:.2g} relative "
+                                    f"(|E|max {o.ep_max:.3g}) at K = {o.K}")
+    fields = dict(converged=status == "converged", status=status, message=msg, iterations=o.iterations,
+                  cost=cost, method=opts.method, basis_size=o.K, ep_residual_max=o.ep_max,
+                  ep_residual_rel=o.ep_rel, residual_history=o.history,
+                  viscosity_iterations=o.viscosity_iterations)
     return fields, traj, B

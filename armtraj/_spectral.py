@@ -119,26 +119,37 @@ def _gauss(K: int):
     return (x + 1) / 2, w / 2
 
 
-def _cost_grad_hess(prob, coeffs, s, w, Phi, need_hess=True):
+def _expanded(P: np.ndarray) -> np.ndarray:
+    r"""Map from the unknowns to the per-point variables, shape (m, 2 * n_orders, 2 (K+1)).
+
+    ``out[q, 2n + j, j (K+1) + k] = P[n, q, k]``: the n-th derivative of joint
+    j at point q depends on joint j's coefficients only. Dense (with zeros) so
+    that every contraction below is a batched matrix product.
+    """
+    n_ord, m, Kp1 = P.shape
+    out = np.zeros((m, n_ord, 2, 2, Kp1))
+    for j in range(2):
+        out[:, :, j, j, :] = np.moveaxis(P, 0, 1)
+    return out.reshape(m, 2 * n_ord, 2 * Kp1)
+
+
+def _cost_grad_hess(prob, coeffs, s, w, Phi, X=None, need_hess=True):
     T = prob.T
-    P = Phi * (T ** -np.arange(4))[:, None, None]                    # physical-time basis (4, nq, K+1)
     q = _states(prob, s, coeffs, 3, Phi)
     td = gen.taudot(prob.params, q)                                  # (2, nq)
     wq = T * w
     cost = 0.5 * float(np.sum(wq * np.sum(td**2, axis=0)))
     if not need_hess:
         return cost, None, None, None
-    G = gen.taudot_grad(prob.params, q).reshape(2, 4, 2, -1)         # [i, n, j, q]
-    # R[i, q, j, k] = d taudot_i(q) / d a_{kj}
-    R = np.einsum("injq,nqk->iqjk", G, P)
-    Kp1 = coeffs.shape[0]
-    Rf = R.reshape(2, -1, 2 * Kp1)
-    grad = np.einsum("q,iq,iqa->a", wq, td, Rf)
-    Hgn = np.einsum("iqa,q,iqb->ab", Rf, wq, Rf)
-    Hs = gen.taudot_hess(prob.params, q).reshape(2, 4, 2, 4, 2, -1)  # [i, n, j, m, l, q]
-    W = np.einsum("q,iq,injmlq->qnjml", wq, td, Hs)
-    Y = np.einsum("qnjml,mqb->qnjlb", W, P)
-    H2 = np.einsum("nqa,qnjlb->jalb", P, Y).reshape(2 * Kp1, 2 * Kp1)
+    G = np.moveaxis(gen.taudot_grad(prob.params, q), -1, 0)          # (nq, 2, 8): d taudot_i / d x
+    Hs = np.moveaxis(gen.taudot_hess(prob.params, q), -1, 0)         # (nq, 2, 8, 8)
+    R = G @ X                                                        # (nq, 2, N): d taudot_i / d a
+    grad = np.einsum("q,qi,qia->a", wq, td.T, R)
+    Rw = R * np.sqrt(wq)[:, None, None]
+    Rf = Rw.reshape(-1, R.shape[-1])
+    Hgn = Rf.T @ Rf
+    W = np.einsum("q,qi,qixy->qxy", wq, td.T, Hs)                    # second-order weight per point
+    H2 = X.reshape(-1, X.shape[-1]).T @ (W @ X).reshape(-1, X.shape[-1])
     return cost, grad, Hgn, Hgn + H2
 
 
@@ -156,8 +167,9 @@ def _galerkin(prob, coeffs, tol, max_iter):
     K = coeffs.shape[0] - 1
     s, w = _gauss(K)
     Phi = basis(s, K, 3)
+    X = _expanded(Phi * (prob.T ** -np.arange(4))[:, None, None])
     hist = []
-    cost, grad, Hgn, H = _cost_grad_hess(prob, coeffs, s, w, Phi)
+    cost, grad, Hgn, H = _cost_grad_hess(prob, coeffs, s, w, Phi, X)
     a = coeffs.ravel(order="F").copy()        # unknowns ordered (joint, k)
     for it in range(1, max_iter + 1):
         step = _spd_solve(H, grad)
@@ -171,7 +183,7 @@ def _galerkin(prob, coeffs, tol, max_iter):
         lam = 1.0
         while True:
             trial = a + lam * step
-            c_new = _cost_grad_hess(prob, trial.reshape(-1, 2, order="F"), s, w, Phi, need_hess=False)[0]
+            c_new = _cost_grad_hess(prob, trial.reshape(-1, 2, order="F"), s, w, Phi, X, need_hess=False)[0]
             if c_new <= cost - 1e-4 * lam * decrement or lam < 1e-10:
                 break
             lam *= 0.5
@@ -179,7 +191,7 @@ def _galerkin(prob, coeffs, tol, max_iter):
             return SpectralSolution(a.reshape(-1, 2, order="F"), it, False,
                                     "line search failed: no descent along the Newton direction", hist)
         a = trial
-        cost, grad, Hgn, H = _cost_grad_hess(prob, a.reshape(-1, 2, order="F"), s, w, Phi)
+        cost, grad, Hgn, H = _cost_grad_hess(prob, a.reshape(-1, 2, order="F"), s, w, Phi, X)
         hist.append(cost)
     return SpectralSolution(a.reshape(-1, 2, order="F"), max_iter, False,
                             f"no convergence in {max_iter} Newton iterations", hist)
@@ -232,7 +244,7 @@ def _newton_colloc(prob, coeffs, tol, max_iter, M):
     s = _uniform(M)
     T = prob.T
     Phi = basis(s, K, 6)
-    P = Phi * (T ** -np.arange(7))[:, None, None]
+    X = _expanded(Phi * (T ** -np.arange(7))[:, None, None])         # (m, 14, N)
     hist = []
     a = coeffs.copy()
 
@@ -244,10 +256,18 @@ def _newton_colloc(prob, coeffs, tol, max_iter, M):
     r, q = resid(a)
     for it in range(1, max_iter + 1):
         dE = gen.ep_jac(prob.params, q)                              # (7, i, j, m)
-        Jm = np.einsum("nijm,nmk->imjk", dE, P).reshape(2 * (M + 1), 2 * (K + 1))
+        dEx = np.moveaxis(dE, (0, 1, 2, 3), (2, 1, 3, 0)).reshape(M + 1, 2, 14)  # [m, i, 2n + j]
+        Jm = np.swapaxes(dEx @ X, 0, 1).reshape(2 * (M + 1), 2 * (K + 1))
         col = np.linalg.norm(Jm, axis=0)
         col[col == 0] = 1.0
         step = -np.linalg.lstsq(Jm / col, r, rcond=None)[0] / col
+        if np.max(np.abs(step)) <= tol * max(1.0, np.max(np.abs(a))):
+            # At the least-squares solution the step is rounding noise; a line
+            # search on it would only halve its way down to failure.
+            a = a + step.reshape(2, K + 1).T
+            r, q = resid(a)
+            hist.append(float(np.max(np.sum(np.abs(r.reshape(2, -1)), axis=0))))
+            return SpectralSolution(a, it, True, "coefficients converged", hist)
         f0 = float(r @ r)
         lam = 1.0
         while True:
@@ -316,21 +336,21 @@ def _pad(coeffs, K):
 
 
 def solve_fixed_B(prob: Problem, K: int, method: str = "galerkin", coeffs0=None,
-                  tol: float = 1e-12, max_iter: int = 200, collocation_points: int | None = None
-                  ) -> SpectralSolution:
+                  tol: float = 1e-12, max_iter: int = 200, collocation_points: int | None = None,
+                  polish: bool = True) -> SpectralSolution:
     """Run one method at one basis size K on a constant-B problem.
 
     ``coeffs0`` (shape (K0+1, 2)) warm-starts; it is truncated or zero-padded
-    to K + 1. For ``galerkin`` the Galerkin optimum is followed by a few
-    collocation Newton steps, so that the Euler–Poisson equations hold
-    pointwise (the Galerkin residual is weakest at the ends, where every basis
-    function vanishes to third order).
+    to K + 1. For ``galerkin`` with ``polish`` the Galerkin optimum is
+    followed by a few collocation Newton steps, so that the Euler–Poisson
+    equations hold pointwise (the Galerkin residual is weakest at the ends,
+    where every basis function vanishes to third order).
     """
     c = _pad(coeffs0, K)
     M = collocation_points if collocation_points is not None else 4 * (K + 1)
     if method == "galerkin":
         g = _galerkin(prob, c, tol, max_iter)
-        if not g.converged:
+        if not (g.converged and polish):
             return g
         p = _newton_colloc(prob, g.coeffs, 1e-10, 10, M)
         return SpectralSolution(p.coeffs, g.iterations + p.iterations, p.converged,
@@ -343,40 +363,118 @@ def solve_fixed_B(prob: Problem, K: int, method: str = "galerkin", coeffs0=None,
 
 
 @dataclass
-class ConstantBResult:
+class Outcome:
+    """Everything a torque-change solve found (see :func:`solve_point_to_point`)."""
+
     coeffs: np.ndarray
     K: int
+    B: np.ndarray
     iterations: int
+    history: list
     inner_converged: bool
     message: str
     ep_max: float
     ep_rel: float
-    history: list
+    viscosity_iterations: int
+    viscosity_converged: bool
+    viscosity_change: float
 
 
-def solve_constant_B(prob: Problem, opts: SolverOptions, coeffs0=None) -> ConstantBResult:
-    """Solve with a constant B, choosing K automatically if asked."""
-    sizes = [int(opts.basis_size)] if opts.basis_size != "auto" else list(opts.auto_sizes)
-    if coeffs0 is not None and opts.basis_size == "auto":
-        # a warm start knows roughly how many functions are needed
-        sizes = [k for k in sizes if k >= coeffs0.shape[0] - 1] or sizes[-1:]
-    total_it = 0
-    history: list = []
-    c = coeffs0
-    best = None
-    for K in sizes:
-        sol = solve_fixed_B(prob, K, opts.method, c, opts.tol, opts.max_iter, opts.collocation_points)
-        total_it += sol.iterations
-        history += sol.history
+def _tail(coeffs) -> float:
+    """Size of the last three coefficients relative to the largest (basis resolution)."""
+    big = np.max(np.abs(coeffs))
+    return float(np.max(np.abs(coeffs[-3:])) / big) if big > 0 else 0.0
+
+
+def solve_point_to_point(arm, plane, T, theta_start, theta_end, B, gomi_osu_rule: bool,
+                         opts: SolverOptions) -> Outcome:
+    r"""Minimum (commanded) torque change between two postures, rest to rest.
+
+    Three phases:
+
+    1. choose K: the smallest of ``opts.auto_sizes`` whose solution is
+       resolved (galerkin: the last coefficients are below 1e-12 of the
+       largest; collocation methods: the certificate meets ``ep_tol``), or
+       the given ``basis_size``;
+    2. with the Gomi–Osu rule, iterate B ← B(τ^{ma}(θ)) to a fixed point,
+       re-solving warm-started at that K;
+    3. certify: polish (galerkin), evaluate the Euler–Poisson residual,
+       and raise K along ``auto_sizes`` while it exceeds ``ep_tol``; with
+       the Gomi–Osu rule, check that B is still a fixed point for the
+       certified trajectory (else return to phase 2).
+    """
+    from ._trajectory import SpectralTrajectory
+    from ._viscosity import gomi_osu, mean_abs_torque
+
+    ths, thf = np.asarray(theta_start, float), np.asarray(theta_end, float)
+    auto = opts.basis_size == "auto"
+    sizes = list(opts.auto_sizes) if auto else [int(opts.basis_size)]
+    B = np.asarray(B, dtype=float)
+    if gomi_osu_rule:
+        B = gomi_osu(mean_abs_torque(SpectralTrajectory(arm, plane, T, ths, thf)))
+    galerkin = opts.method == "galerkin"
+    its, hist = 0, []
+
+    def run(K, c0, B, polish):
+        nonlocal its, hist
+        prob = Problem(arm, plane, T, ths, thf, B)
+        sol = solve_fixed_B(prob, K, opts.method, c0, opts.tol, opts.max_iter, opts.collocation_points, polish)
+        its += sol.iterations
+        hist += sol.history
+        return prob, sol
+
+    def fail(sol, K, prob):
         emax, erel, _ = ep_residual(prob, sol.coeffs)
-        res = ConstantBResult(sol.coeffs, K, total_it, sol.converged, sol.message, emax, erel, history)
-        if sol.converged and np.isfinite(erel) and (best is None or erel < best.ep_rel):
-            best = res
-        if sol.converged and erel <= opts.ep_tol:
-            return res
-        if sol.converged:
-            c = sol.coeffs
-    if best is not None:
-        best.iterations, best.history = total_it, history
-        return best
-    return res
+        return Outcome(sol.coeffs, K, B, its, hist, False, sol.message, emax, erel, v_it, False, np.nan)
+
+    v_it, v_change = 0, 0.0
+    # phase 1: basis size
+    coeffs, ki = None, 0
+    for ki, K in enumerate(sizes):
+        prob, sol = run(K, coeffs, B, polish=False)
+        if not sol.converged:
+            if ki + 1 < len(sizes) and not galerkin:
+                continue
+            return fail(sol, K, prob)
+        coeffs = sol.coeffs
+        if galerkin and _tail(coeffs) <= 1e-12:
+            break
+        if not galerkin and ep_residual(prob, coeffs)[1] <= opts.ep_tol:
+            break
+    K = sizes[ki]
+    while True:
+        # phase 2: viscosity fixed point
+        while gomi_osu_rule:
+            B_new = gomi_osu(mean_abs_torque(SpectralTrajectory(arm, plane, T, ths, thf, coeffs)))
+            v_change = float(np.max(np.abs(B_new - B)))
+            B = B_new
+            if v_change <= opts.viscosity_tol:
+                break
+            v_it += 1
+            if v_it >= opts.viscosity_max_iter:
+                emax, erel, _ = ep_residual(Problem(arm, plane, T, ths, thf, B), coeffs)
+                return Outcome(coeffs, K, B, its, hist, True, "viscosity fixed point not reached", emax, erel,
+                               v_it, False, v_change)
+            prob, sol = run(K, coeffs, B, polish=False)
+            if not sol.converged:
+                return fail(sol, K, prob)
+            coeffs = sol.coeffs
+        # phase 3: certificate
+        while True:
+            prob, sol = run(K, coeffs, B, polish=True)
+            if not sol.converged:
+                return fail(sol, K, prob)
+            coeffs = sol.coeffs
+            emax, erel, _ = ep_residual(prob, coeffs)
+            if erel <= opts.ep_tol or not auto or ki + 1 >= len(sizes):
+                break
+            ki += 1
+            K = sizes[ki]
+        if gomi_osu_rule:
+            B_chk = gomi_osu(mean_abs_torque(SpectralTrajectory(arm, plane, T, ths, thf, coeffs)))
+            v_change = float(np.max(np.abs(B_chk - B)))
+            if v_change > opts.viscosity_tol and v_it < opts.viscosity_max_iter:
+                v_it += 1
+                continue
+        return Outcome(coeffs, K, B, its, hist, True, sol.message, emax, erel, v_it,
+                       v_change <= opts.viscosity_tol, v_change)

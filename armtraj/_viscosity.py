@@ -57,43 +57,55 @@ def gomi_osu(tau_ma) -> np.ndarray:
     return np.array([[0.63 + 0.095 * t1, b12], [b12, 0.76 + 0.185 * t2]])
 
 
-_XG, _WG = leggauss(48)
+_PANELS = 64
+_NODES = 12
 
 
-def mean_abs_torque(traj, n_grid: int = 512) -> np.ndarray:
+def _lobatto(n):
+    """Gauss–Lobatto nodes and weights on [-1, 1] (ends included)."""
+    from numpy.polynomial import legendre as L
+
+    c = np.zeros(n)
+    c[-1] = 1.0
+    x = np.concatenate([[-1.0], np.sort(L.legroots(L.legder(c))), [1.0]])
+    w = 2.0 / (n * (n - 1) * L.legval(x, c) ** 2)
+    return x, w
+
+
+_XL, _WL = _lobatto(_NODES)
+_VANDER_INV = np.linalg.inv(np.polynomial.legendre.legvander(_XL, _NODES - 1))
+
+
+def mean_abs_torque(traj) -> np.ndarray:
     r"""Time mean of :math:`|\tau_i|` (N·m) of the link torque (B = 0) of a trajectory.
 
-    :math:`|\tau_i|` has kinks where :math:`\tau_i` changes sign, which would
-    limit a plain quadrature to low order; the sign changes are located on a
-    grid, refined by bisection-secant steps, and each smooth piece between
-    them is integrated by 48-point Gauss–Legendre quadrature.
+    :math:`|\tau_i|` has kinks where :math:`\tau_i` changes sign, which
+    would limit a plain quadrature to low order. The torque is sampled at
+    Gauss–Lobatto nodes of 64 panels per smooth piece; panels without a sign
+    change use the Lobatto rule on :math:`|\tau_i|`; on a panel with a sign
+    change the degree-11 interpolant is split at its roots and integrated
+    exactly piece by piece. Accurate to about 1e-12 relative for the smooth
+    torques of planned movements.
     """
-    T = traj.duration
-    edges = np.unique(np.concatenate([np.linspace(0.0, T, n_grid + 1), np.asarray(traj.breakpoints)]))
+    from numpy.polynomial import legendre as L
+
+    bp = np.asarray(traj.breakpoints, dtype=float)
+    edges = np.concatenate([np.linspace(a, b, _PANELS + 1)[:-1] for a, b in zip(bp[:-1], bp[1:])] + [bp[-1:]])
+    a, b = edges[:-1, None], edges[1:, None]
+    half = 0.5 * (b - a)
+    t = (half * _XL + 0.5 * (a + b)).ravel()
+    tau = traj.torque(t, B=np.zeros((2, 2))).reshape(len(edges) - 1, _NODES, 2)
     out = np.empty(2)
-    zero = np.zeros((2, 2))
-    tau_all = traj.torque(edges, B=zero)
     for i in range(2):
-        f = tau_all[:, i]
-        idx = np.nonzero(np.sign(f[:-1]) * np.sign(f[1:]) < 0)[0]
-        roots = []
-        if idx.size:
-            lo, hi = edges[idx].copy(), edges[idx + 1].copy()
-            flo, fhi = f[idx].copy(), f[idx + 1].copy()
-            for _ in range(60):  # regula falsi (Illinois) with a bisection guard, vectorised
-                mid = np.where(np.abs(fhi - flo) > 0, lo - flo * (hi - lo) / (fhi - flo), 0.5 * (lo + hi))
-                mid = np.where((mid <= lo) | (mid >= hi), 0.5 * (lo + hi), mid)
-                fm = traj.torque(mid, B=zero)[:, i]
-                left = np.sign(fm) == np.sign(flo)
-                lo, flo = np.where(left, mid, lo), np.where(left, fm, flo)
-                hi, fhi = np.where(left, hi, mid), np.where(left, fhi, fm)
-                if np.max(hi - lo) < 1e-15 * T:
-                    break
-            roots = list(0.5 * (lo + hi))
-        cuts = np.unique(np.concatenate([[0.0, T], roots, np.asarray(traj.breakpoints)]))
-        a, b = cuts[:-1], cuts[1:]
-        tq = (0.5 * (b - a))[:, None] * _XG[None, :] + (0.5 * (a + b))[:, None]
-        wq = (0.5 * (b - a))[:, None] * _WG[None, :]
-        vals = np.abs(traj.torque(tq.ravel(), B=zero)[:, i]).reshape(tq.shape)
-        out[i] = np.sum(vals * wq) / T
+        f = tau[:, :, i]
+        total = np.sum(np.abs(f) * _WL * half)
+        for k in np.nonzero(np.any(f > 0, axis=1) & np.any(f < 0, axis=1))[0]:
+            c = _VANDER_INV @ f[k]
+            r = L.legroots(c)
+            r = np.sort(r.real[(np.abs(r.imag) < 1e-9) & (np.abs(r.real) < 1.0)])
+            cuts = np.concatenate([[-1.0], r, [1.0]])
+            ci = L.legint(c)
+            exact = np.sum(np.abs(np.diff(L.legval(cuts, ci))))
+            total += (exact - np.sum(np.abs(f[k]) * _WL)) * half[k, 0]
+        out[i] = total / traj.duration
     return out
