@@ -58,7 +58,7 @@ class SolveResult:
     basis_size : int or None
         K used (K + 1 Jacobi functions per joint).
     ep_residual_max : float or None
-        |E|max of Eq. (21) in physical time on a 201-point grid, N²·m²/s⁶ per rad.
+        |E|max of Eq. (21) in physical time on a 201-point grid, N²·m²/(s²·rad) (the units of ∂F/∂θ).
     ep_residual_rel : float or None
         |E|max divided by the largest summed magnitude of the four terms of Eq. (11).
     residual_history : list of float
@@ -107,14 +107,14 @@ class SolveResult:
             "residual_history": list(self.residual_history),
             "viscosity_iterations": self.viscosity_iterations,
             "units": {"t": "s", "theta": "rad", "hand": "m", "speed": "m/s", "torque": "N*m",
-                      "viscosity": "N*m*s/rad", "cost": _COST_UNITS[self.criterion], "duration": "s"},
+                      "viscosity": "N*m*s/rad", "cost": COST_UNITS[self.criterion], "duration": "s"},
         }
         for k in ("t", "theta", "hand", "speed", "torque"):
             d[k] = np.asarray(getattr(self, k)).tolist()
         return d
 
 
-_COST_UNITS = {"hand-jerk": "m^2/s^5", "angle-jerk": "rad^2/s^5",
+COST_UNITS = {"hand-jerk": "m^2/s^5", "angle-jerk": "rad^2/s^5",
                "torque-change": "N^2*m^2/s", "commanded-torque-change": "N^2*m^2/s"}
 
 _controller = None

@@ -1,0 +1,141 @@
+"""A two-panel summary figure of a solve result (needs matplotlib: ``pip install armtraj[plot]``).
+
+Left: the workspace, with the shoulder at the origin, the arm drawn at its
+start and end postures and the hand path. Right: the hand's tangential speed
+against time. matplotlib is imported only when a figure is made, and the
+figure is drawn on its own Agg canvas: no display is needed and the
+caller's pyplot backend and state are left alone.
+"""
+
+from __future__ import annotations
+
+import io as _stdio
+import os
+from typing import Any
+
+import numpy as np
+
+from ._errors import InputError
+from ._kinematics import plane_offset
+
+__all__ = ["plot_result", "render_png", "require_matplotlib"]
+
+# Cost units as mathtext (the JSON output spells them in ASCII under "units").
+_COST_UNITS_TEX = {
+    "hand-jerk": r"$\mathrm{m^2/s^5}$",
+    "angle-jerk": r"$\mathrm{rad^2/s^5}$",
+    "torque-change": r"$\mathrm{N^2\,m^2/s}$",
+    "commanded-torque-change": r"$\mathrm{N^2\,m^2/s}$",
+}
+
+# Dense sampling for smooth curves whatever the result's own number of samples.
+_N_PLOT = 401
+
+
+def require_matplotlib() -> None:
+    """Raise :class:`InputError` with an install hint if matplotlib is missing."""
+    import importlib.util
+
+    if importlib.util.find_spec("matplotlib") is None:
+        raise InputError("plotting needs matplotlib, which is not installed "
+                         "(pip install 'armtraj[plot]')")
+
+
+def _curves(result: Any):
+    """Times (s), hand path (m) and speed (m/s) to draw."""
+    traj = getattr(result, "trajectory", None)
+    if traj is not None:
+        t = np.linspace(0.0, result.duration, _N_PLOT)
+        return t, np.asarray(traj.hand(t)), np.asarray(traj.speed(t))
+    return np.asarray(result.t), np.asarray(result.hand), np.asarray(result.speed)
+
+
+def _elbow(result: Any, theta: np.ndarray) -> np.ndarray:
+    # Link 1 alone: the forward kinematics of CONVENTIONS.md with L2 = 0; the
+    # plane offset turns the sagittal angle (from hanging down) into the
+    # horizontal-plane formula.
+    a = theta[0] + plane_offset(result.plane)
+    return result.arm.L1 * np.array([np.cos(a), np.sin(a)])
+
+
+def build_figure(result: Any):
+    """The summary :class:`matplotlib.figure.Figure` of a result (not saved).
+
+    Parameters
+    ----------
+    result : SolveResult
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Attached to an Agg canvas; ``fig.axes[0]`` is the workspace,
+        ``fig.axes[1]`` the speed profile.
+    """
+    require_matplotlib()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    second = "z" if result.plane == "sagittal" else "y"
+    t, hand, speed = _curves(result)
+    theta = np.asarray(result.theta)
+    hand_samples = np.asarray(result.hand)
+
+    fig = Figure(figsize=(10.0, 4.6), dpi=110, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax, ax_v = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.15, 1.0]})
+
+    # Workspace: arm postures as shoulder -> elbow -> hand polylines.
+    for th, p, colour, label in ((theta[0], hand_samples[0], "tab:blue", "start posture"),
+                                 (theta[-1], hand_samples[-1], "tab:red", "end posture")):
+        e = _elbow(result, th)
+        ax.plot([0.0, e[0], p[0]], [0.0, e[1], p[1]], "-o", color=colour, lw=2.5, ms=4,
+                alpha=0.8, label=label)
+    ax.plot(hand[:, 0], hand[:, 1], "k-", lw=1.5, label="hand path")
+    ax.plot([0.0], [0.0], "ks", ms=8, label="shoulder")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel(f"{second} (m)")
+    ax.set_title(f"workspace ({result.plane} plane)", fontsize="medium")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small", loc="best")
+
+    ax_v.plot(t, speed, "k-", lw=1.5)
+    ax_v.set_xlim(0.0, result.duration)
+    ax_v.set_ylim(bottom=0.0)
+    ax_v.set_xlabel("time (s)")
+    ax_v.set_ylabel("speed (m/s)")
+    ax_v.set_title("tangential hand speed", fontsize="medium")
+    ax_v.grid(True, alpha=0.3)
+
+    unit = _COST_UNITS_TEX.get(result.criterion, "")
+    fig.suptitle(f"{result.criterion}:  T = {result.duration:g} s,  cost = {result.cost:.5g} {unit}")
+    return fig
+
+
+def render_png(result: Any) -> bytes:
+    """The summary figure of a result as PNG bytes (see :func:`build_figure`)."""
+    fig = build_figure(result)
+    buf = _stdio.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()
+
+
+def plot_result(result: Any, path: str | os.PathLike) -> None:
+    """Write the summary figure of a result as a PNG file, atomically.
+
+    Parameters
+    ----------
+    result : SolveResult
+    path : str or path-like
+        Output file; its directory must exist.
+
+    Raises
+    ------
+    InputError
+        If the directory does not exist or is not writable, or matplotlib is
+        not installed.
+    """
+    from .io import check_output_path, write_files
+
+    check_output_path(path, "plot")  # fail before the (slow) drawing
+    write_files({path: render_png(result)}, name="plot")

@@ -1,0 +1,324 @@
+"""The ``armtraj`` command line, run in-process through ``armtraj.cli.main``."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import armtraj
+from armtraj.cli import main
+from armtraj.io import read_csv, read_json
+
+START, END, T = (-0.1, 0.35), (0.2, 0.45), 0.6
+POS = ["--start", "-0.1,0.35", "--end", "0.2,0.45", "--duration", "0.6"]
+
+COMMON_KEYS = {"criterion", "plane", "duration", "cost", "converged", "status", "message", "iterations",
+               "solve_time_s", "arm", "viscosity", "t", "theta", "hand", "speed", "torque"}
+DYNAMIC_KEYS = {"method", "basis_size", "ep_residual_max", "ep_residual_rel", "residual_history"}
+ARRAYS = ("t", "theta", "hand", "speed", "torque", "viscosity")
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def outputs(tmp_path):
+    """Output flags into tmp_path, and the paths."""
+    paths = {k: tmp_path / f"out.{ext}" for k, ext in (("json", "json"), ("csv", "csv"), ("plot", "png"))}
+    return ["--json", str(paths["json"]), "--csv", str(paths["csv"]), "--plot", str(paths["plot"])], paths
+
+
+def run_ok(capsys, args):
+    code = main(args)
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert err == ""
+    return out
+
+
+def check_round_trip(paths, expected, plane="horizontal"):
+    """JSON equals armtraj.solve's result; CSV columns equal the JSON arrays; the PNG is a PNG."""
+    d = read_json(paths["json"])
+    exp = expected.to_dict()
+    assert COMMON_KEYS <= set(d)
+    if expected.criterion in ("torque-change", "commanded-torque-change"):
+        assert DYNAMIC_KEYS <= set(d)
+    for k, v in exp.items():
+        if k == "solve_time_s":  # wall time differs between two solves
+            assert d[k] > 0
+        elif k in ARRAYS or k == "residual_history":
+            np.testing.assert_array_equal(np.asarray(d[k], float), np.asarray(v, float), err_msg=k)
+        else:
+            assert d[k] == v, k
+    n = len(d["t"])
+    assert np.shape(d["theta"]) == np.shape(d["hand"]) == np.shape(d["torque"]) == (n, 2)
+    assert np.shape(d["viscosity"]) == (2, 2)
+
+    cols = read_csv(paths["csv"])
+    second = "z_m" if plane == "sagittal" else "y_m"
+    assert list(cols) == ["t_s", "theta1_rad", "theta2_rad", "x_m", second, "speed_m_per_s",
+                          "tau1_Nm", "tau2_Nm"]
+    theta, hand, torque = (np.asarray(d[k]) for k in ("theta", "hand", "torque"))
+    np.testing.assert_array_equal(cols["t_s"], d["t"])
+    np.testing.assert_array_equal(cols["theta1_rad"], theta[:, 0])
+    np.testing.assert_array_equal(cols["theta2_rad"], theta[:, 1])
+    np.testing.assert_array_equal(cols["x_m"], hand[:, 0])
+    np.testing.assert_array_equal(cols[second], hand[:, 1])
+    np.testing.assert_array_equal(cols["speed_m_per_s"], d["speed"])
+    np.testing.assert_array_equal(cols["tau1_Nm"], torque[:, 0])
+    np.testing.assert_array_equal(cols["tau2_Nm"], torque[:, 1])
+
+    png = paths["plot"].read_bytes()
+    assert png[:8] == PNG_MAGIC and 10_000 < len(png) < 2_000_000
+    return d
+
+
+# -- successful runs --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("alias, criterion", [("hj", "hand-jerk"), ("angle-jerk", "angle-jerk")])
+def test_kinematic_round_trip(tmp_path, capsys, alias, criterion):
+    flags, paths = outputs(tmp_path)
+    out = run_ok(capsys, ["solve", "--criterion", alias, *POS, *flags])
+    expected = armtraj.solve(criterion, start=START, end=END, duration=T)
+    d = check_round_trip(paths, expected)
+    assert d["criterion"] == criterion and len(d["t"]) == 101
+    assert criterion in out and "/s^5" in out  # the cost's units
+    for p in paths.values():
+        assert f"wrote {p}" in out
+
+
+def test_ctc_round_trip(tmp_path, capsys):
+    flags, paths = outputs(tmp_path)
+    out = run_ok(capsys, ["solve", "--criterion", "ctc", *POS, "--samples", "31", *flags])
+    expected = armtraj.solve("ctc", start=START, end=END, duration=T, samples=31)
+    d = check_round_trip(paths, expected)
+    assert d["method"] == "galerkin" and d["converged"] is True
+    assert d["ep_residual_rel"] <= 1e-6 and d["basis_size"] >= 4
+    # The summary reports the certificate and the B used.
+    for word in ("commanded-torque-change", "N^2*m^2/s", "converged", "iterations", "solve time",
+                 "K ", "|E|max", "relative residual", "N*m*s/rad", "Gomi-Osu"):
+        assert word in out, word
+
+
+def test_tc_sagittal_round_trip(tmp_path, capsys):
+    flags, paths = outputs(tmp_path)
+    args = ["solve", "--criterion", "tc", "--plane", "sagittal", "--start", "0.3,-0.3", "--end", "0.35,0.1",
+            "--duration", "0.8", "--samples", "21", "--method", "wada2001", *flags]
+    run_ok(capsys, args)
+    expected = armtraj.solve("tc", start=(0.3, -0.3), end=(0.35, 0.1), duration=0.8, plane="sagittal",
+                             samples=21, method="wada2001")
+    d = check_round_trip(paths, expected, plane="sagittal")
+    assert d["method"] == "wada2001" and d["viscosity"] == [[0.0, 0.0], [0.0, 0.0]]
+
+
+def test_samples(tmp_path, capsys):
+    run_ok(capsys, ["solve", "--criterion", "aj", *POS, "--samples", "7", "--json", str(tmp_path / "r.json"),
+                    "--csv", str(tmp_path / "r.csv")])
+    d = read_json(tmp_path / "r.json")
+    assert len(d["t"]) == 7 and np.shape(d["theta"]) == (7, 2)
+    assert len(read_csv(tmp_path / "r.csv")["t_s"]) == 7
+    assert d["t"][0] == 0.0 and d["t"][-1] == pytest.approx(0.6)
+
+
+@pytest.mark.parametrize("start", [["--start", "-0.1,0.35"], ["--start=-0.1,0.35"], ["--start", "-.1,.35"]])
+def test_negative_numbers_parse(tmp_path, capsys, start):
+    run_ok(capsys, ["solve", "--criterion", "hj", *start, "--end", "0.2,0.45", "--duration", "0.6",
+                    "--json", str(tmp_path / "r.json")])
+    assert read_json(tmp_path / "r.json")["hand"][0] == pytest.approx([-0.1, 0.35], abs=1e-12)
+
+
+def test_angles_in_degrees(tmp_path, capsys):
+    run_ok(capsys, ["solve", "--criterion", "aj", "--start-angles-deg", "-10,90", "--end-angles-deg", "45,60",
+                    "--duration", "0.5", "--viscosity", "table", "--json", str(tmp_path / "r.json")])
+    expected = armtraj.solve("aj", start_angles=np.radians([-10, 90]), end_angles=np.radians([45, 60]),
+                             duration=0.5, viscosity="table")
+    d = read_json(tmp_path / "r.json")
+    np.testing.assert_array_equal(d["theta"], expected.theta)
+    np.testing.assert_array_equal(d["torque"], expected.torque)
+    assert d["viscosity"] == [[0.7, 0.18], [0.18, 0.8]]
+
+
+def test_viscosity_matrix_and_arm_file(tmp_path, capsys):
+    arm_file = tmp_path / "subject.toml"
+    arm_file.write_text("L1 = 0.30\nL2 = 0.33\n")
+    run_ok(capsys, ["solve", "--criterion", "hj", *POS, "--arm", str(arm_file), "--viscosity", "-0.1,0,0,1",
+                    "--json", str(tmp_path / "r.json")])
+    d = read_json(tmp_path / "r.json")
+    assert d["arm"]["L1"] == 0.30 and d["arm"]["L2"] == 0.33
+    assert d["viscosity"] == [[-0.1, 0.0], [0.0, 1.0]]
+
+
+def test_summary_without_outputs(capsys):
+    out = run_ok(capsys, ["solve", "--criterion", "hj", *POS])
+    assert "hand-jerk" in out and "horizontal" in out and "0.6 s" in out and "closed-form" in out
+    assert "wrote" not in out
+
+
+def test_version(capsys):
+    assert main(["--version"]) == 0
+    assert armtraj.__version__ in capsys.readouterr().out
+
+
+def test_help_states_units(capsys):
+    assert main(["solve", "--help"]) == 0
+    out = capsys.readouterr().out
+    for flag in ("--criterion", "--start", "--start-angles-deg", "--duration", "--plane", "--arm",
+                 "--viscosity", "--samples", "--method", "--basis-size", "--json", "--csv", "--plot"):
+        assert flag in out
+    for unit in ("(m)", "(deg)", "(s)", "N*m*s/rad"):
+        assert unit in out
+
+
+# -- bad input: exit 2, one line naming the input, no file --------------------------------------
+
+def _toml(tmp_path, name, text):
+    p = tmp_path / name
+    p.write_text(text)
+    return str(p)
+
+
+BAD_INPUTS = {
+    # bad numbers
+    "start-not-numbers": (["--criterion", "hj", "--start", "a,b", "--end", "0.2,0.45", "--duration", "0.6"],
+                          "--start"),
+    "end-three-numbers": (["--criterion", "hj", "--start", "0,0.4", "--end", "0.2,0.45,1", "--duration", "1"],
+                          "--end"),
+    "start-nan": (["--criterion", "hj", "--start", "nan,0.4", "--end", "0.2,0.45", "--duration", "1"],
+                  "--start"),
+    "duration-not-number": (["--criterion", "hj", *POS[:4], "--duration", "fast"], "--duration"),
+    "samples-not-integer": (["--criterion", "hj", *POS, "--samples", "7.5"], "--samples"),
+    "samples-too-few": (["--criterion", "hj", *POS, "--samples", "1"], "--samples"),
+    "viscosity-bad-matrix": (["--criterion", "ctc", *POS, "--viscosity", "1,2,3"], "--viscosity"),
+    "basis-size-bad": (["--criterion", "tc", *POS, "--basis-size", "many"], "--basis-size"),
+    # unreachable positions
+    "start-unreachable": (["--criterion", "hj", "--start", "1.0,1.0", "--end", "0.2,0.45", "--duration", "1"],
+                          "--start"),
+    "end-at-shoulder": (["--criterion", "aj", "--start", "0,0.4", "--end", "0,0", "--duration", "1"], "--end"),
+    # elbow outside (0, pi)
+    "elbow-too-large": (["--criterion", "aj", "--start-angles-deg", "10,190", "--end-angles-deg", "20,90",
+                         "--duration", "1"], "--start-angles-deg"),
+    "elbow-negative": (["--criterion", "aj", "--start-angles-deg", "10,90", "--end-angles-deg", "20,-5",
+                        "--duration", "1"], "--end-angles-deg"),
+    # durations
+    "duration-zero": (["--criterion", "hj", *POS[:4], "--duration", "0"], "--duration"),
+    "duration-negative": (["--criterion", "hj", *POS[:4], "--duration", "-1"], "--duration"),
+    "duration-inf": (["--criterion", "hj", *POS[:4], "--duration", "inf"], "--duration"),
+    "duration-nan": (["--criterion", "hj", *POS[:4], "--duration", "nan"], "--duration"),
+    # unknown names
+    "criterion-unknown": (["--criterion", "min-effort", *POS], "--criterion"),
+    "plane-unknown": (["--criterion", "hj", *POS, "--plane", "frontal"], "--plane"),
+    "preset-unknown": (["--criterion", "hj", *POS, "--arm", "gorilla"], "gorilla"),
+    "method-unknown": (["--criterion", "tc", *POS, "--method", "magic"], "--method"),
+    "viscosity-unknown": (["--criterion", "ctc", *POS, "--viscosity", "sticky"], "--viscosity"),
+    "tc-with-viscosity": (["--criterion", "tc", *POS, "--viscosity", "table"], "--viscosity"),
+    # TOML
+    "toml-malformed": (["--criterion", "hj", *POS, "--arm", "@TOML:bad.toml:L1 = = 0.3"], "bad.toml"),
+    "toml-incomplete": (["--criterion", "hj", *POS, "--arm", "@TOML:part.toml:M1 = 1.5\nL1 = 0.3\n"],
+                        "missing"),
+    "toml-missing-file": (["--criterion", "hj", *POS, "--arm", "/no/such/arm.toml"], "arm.toml"),
+    # missing or conflicting arguments
+    "missing-criterion": ([*POS], "--criterion"),
+    "missing-duration": (["--criterion", "hj", *POS[:4]], "--duration"),
+    "missing-positions": (["--criterion", "hj", "--duration", "1"], "--start"),
+    "missing-end": (["--criterion", "hj", "--start", "0,0.4", "--duration", "1"], "--end"),
+    "missing-end-angles": (["--criterion", "aj", "--start-angles-deg", "10,90", "--duration", "1"],
+                           "--end-angles-deg"),
+    "mixed-start-and-angles": (["--criterion", "hj", "--start", "0,0.4", "--start-angles-deg", "10,90",
+                                "--end", "0.2,0.45", "--duration", "1"], "--start-angles-deg"),
+}
+
+
+def _materialise(tmp_path, args):
+    # "@TOML:name:text" stands for a TOML file with that content, made in tmp_path.
+    out = []
+    for a in args:
+        if a.startswith("@TOML:"):
+            _, name, text = a.split(":", 2)
+            a = _toml(tmp_path, name, text)
+        out.append(a)
+    return out
+
+
+def _assert_input_error(capsys, tmp_path, args, needle, outdir=None, code=2):
+    outdir = outdir or tmp_path / "out"
+    outdir.mkdir(exist_ok=True)
+    flags, paths = outputs(outdir)
+    rc = main(["solve", *args, *flags])
+    out, err = capsys.readouterr()
+    assert rc == code, err
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("armtraj: error: ")
+    assert needle in lines[0]
+    assert "Traceback" not in err and out == ""
+    assert list(outdir.iterdir()) == []
+    return lines[0]
+
+
+@pytest.mark.parametrize("case", sorted(BAD_INPUTS))
+def test_bad_input(tmp_path, capsys, case):
+    args, needle = BAD_INPUTS[case]
+    _assert_input_error(capsys, tmp_path, _materialise(tmp_path, args), needle)
+
+
+@pytest.mark.parametrize("flag, name", [("--json", "r.json"), ("--csv", "r.csv"), ("--plot", "r.png")])
+def test_unwritable_output_path(tmp_path, capsys, flag, name):
+    # The other two outputs are valid: none of them may be written.
+    out = tmp_path / "out"
+    out.mkdir()
+    good = {"--json": out / "ok.json", "--csv": out / "ok.csv", "--plot": out / "ok.png"}
+    args = ["solve", "--criterion", "hj", *POS]
+    for f, p in good.items():
+        args += [f, str(tmp_path / "missing-dir" / name) if f == flag else str(p)]
+    assert main(args) == 2
+    _, err = capsys.readouterr()
+    assert len(err.splitlines()) == 1 and flag in err and "does not exist" in err
+    assert list(out.iterdir()) == []
+
+
+def test_plot_needs_png_name(tmp_path, capsys):
+    assert main(["solve", "--criterion", "hj", *POS, "--plot", str(tmp_path / "fig.pdf")]) == 2
+    assert "--plot" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_same_file_twice(tmp_path, capsys):
+    p = str(tmp_path / "r.out")
+    assert main(["solve", "--criterion", "hj", *POS, "--json", p, "--csv", p]) == 2
+    assert "--csv" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_usage_error(capsys):
+    assert main(["solve", "--criterion", "hj", *POS, "--no-such-flag"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage:") and "--no-such-flag" in err.splitlines()[-1]
+    assert main([]) == 2  # a subcommand is required
+    capsys.readouterr()
+
+
+# -- convergence failure: exit 3 ----------------------------------------------------------------
+
+def test_convergence_error(tmp_path, capsys):
+    # K = 4 cannot meet the Euler-Poisson tolerance: the library raises ...
+    with pytest.raises(armtraj.ConvergenceError):
+        armtraj.solve("tc", start=START, end=END, duration=T, basis_size=4)
+    # ... and the command line turns it into exit code 3 and one line, with no output written.
+    line = _assert_input_error(capsys, tmp_path, ["--criterion", "tc", *POS, "--basis-size", "4"],
+                               "did not converge", code=3)
+    assert "K = 4" in line
+
+
+# -- the installed entry point ------------------------------------------------------------------
+
+def test_console_script(tmp_path):
+    script = Path(sys.executable).with_name("armtraj")
+    cmd = [str(script)] if script.exists() else [sys.executable, "-m", "armtraj.cli"]
+    r = subprocess.run([*cmd, "solve", "--criterion", "hj", "--start", "-0.1,0.35", "--end", "0.2,0.45",
+                        "--duration", "0.6", "--samples", "5", "--csv", str(tmp_path / "r.csv")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "hand-jerk" in r.stdout
+    assert len(read_csv(tmp_path / "r.csv")["t_s"]) == 5
+    bad = subprocess.run([*cmd, "solve", "--criterion", "hj", "--start", "-0.1,0.35", "--end", "0.2,0.45",
+                          "--duration", "-1"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "Traceback" not in bad.stderr
