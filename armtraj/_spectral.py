@@ -324,7 +324,7 @@ class SolverOptions:
     collocation_points: int | None = None
     viscosity_tol: float = 1e-12
     viscosity_max_iter: int = 50
-    auto_sizes: tuple = (24, 32, 40, 48, 56, 64, 72, 80, 96)
+    auto_sizes: tuple = (24, 32, 40, 48, 56, 64, 80, 96, 128, 160)
 
 
 def _pad(coeffs, K):
@@ -346,13 +346,24 @@ def solve_fixed_B(prob: Problem, K: int, method: str = "galerkin", coeffs0=None,
     equations hold pointwise (the Galerkin residual is weakest at the ends,
     where every basis function vanishes to third order).
     """
-    c = _pad(coeffs0, K)
+    # A diverging iterate overflows on its way out; that is detected (non-finite
+    # coefficients or residuals end the iteration) and reported, not printed.
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _solve_fixed_B(prob, K, method, _pad(coeffs0, K), tol, max_iter, collocation_points, polish)
+
+
+def _solve_fixed_B(prob, K, method, c, tol, max_iter, collocation_points, polish):
     M = collocation_points if collocation_points is not None else 4 * (K + 1)
     if method == "galerkin":
         g = _galerkin(prob, c, tol, max_iter)
         if not (g.converged and polish):
             return g
         p = _newton_colloc(prob, g.coeffs, 1e-10, 10, M)
+        if not p.converged:
+            # Keep the Galerkin optimum (its cost is right); the certificate then tells.
+            return SpectralSolution(g.coeffs, g.iterations + p.iterations, True,
+                                    f"{g.message}; collocation polish failed ({p.message}), Galerkin solution kept",
+                                    g.history + p.history)
         return SpectralSolution(p.coeffs, g.iterations + p.iterations, p.converged,
                                 f"{g.message}; collocation polish: {p.message}", g.history + p.history)
     if method == "wada2001":

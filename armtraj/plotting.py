@@ -18,7 +18,7 @@ import numpy as np
 from ._errors import InputError
 from ._kinematics import plane_offset
 
-__all__ = ["plot_result", "render_png", "require_matplotlib"]
+__all__ = ["plot_result", "render_png", "require_matplotlib", "plot_comparison", "build_comparison_figure"]
 
 # Cost units as mathtext (the JSON output spells them in ASCII under "units").
 _COST_UNITS_TEX = {
@@ -139,3 +139,68 @@ def plot_result(result: Any, path: str | os.PathLike) -> None:
 
     check_output_path(path, "plot")  # fail before the (slow) drawing
     write_files({path: render_png(result)}, name="plot")
+
+
+_CRITERION_STYLE = {
+    "hand-jerk": ("HJ", "tab:gray", "--"),
+    "angle-jerk": ("AJ", "tab:green", "-."),
+    "torque-change": ("TC", "tab:orange", ":"),
+    "commanded-torque-change": ("CTC", "tab:blue", "-"),
+}
+
+
+def build_comparison_figure(results, title: str | None = None):
+    """Paths and speed profiles of several results of the same movement on one figure.
+
+    Parameters
+    ----------
+    results : sequence of SolveResult
+        Typically the four criteria for one start, end and duration.
+    title : str, optional
+    """
+    require_matplotlib()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    first = results[0]
+    second = "z" if first.plane == "sagittal" else "y"
+    fig = Figure(figsize=(10.0, 4.6), dpi=110, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax, ax_v = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.15, 1.0]})
+    theta = np.asarray(first.theta)
+    for th, p, colour, label in ((theta[0], first.hand[0], "0.55", "start posture"),
+                                 (theta[-1], first.hand[-1], "0.25", "end posture")):
+        e = _elbow(first, th)
+        ax.plot([0.0, e[0], p[0]], [0.0, e[1], p[1]], "-o", color=colour, lw=2, ms=4, alpha=0.7, label=label)
+    ax.plot([0.0], [0.0], "ks", ms=8, label="shoulder")
+    for r in results:
+        short, colour, ls = _CRITERION_STYLE.get(r.criterion, (r.criterion, None, "-"))
+        t, hand, speed = _curves(r)
+        ax.plot(hand[:, 0], hand[:, 1], ls=ls, color=colour, lw=1.8, label=short)
+        ax_v.plot(t, speed, ls=ls, color=colour, lw=1.8, label=short)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel(f"{second} (m)")
+    ax.set_title(f"hand paths ({first.plane} plane)", fontsize="medium")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small", loc="best")
+    ax_v.set_xlim(0.0, first.duration)
+    ax_v.set_ylim(bottom=0.0)
+    ax_v.set_xlabel("time (s)")
+    ax_v.set_ylabel("speed (m/s)")
+    ax_v.set_title("tangential hand speed", fontsize="medium")
+    ax_v.grid(True, alpha=0.3)
+    ax_v.legend(fontsize="small")
+    fig.suptitle(title or f"{len(results)} criteria, T = {first.duration:g} s")
+    return fig
+
+
+def plot_comparison(results, path: str | os.PathLike, title: str | None = None) -> None:
+    """Write :func:`build_comparison_figure` as a PNG file, atomically."""
+    from .io import check_output_path, write_files
+
+    check_output_path(path, "plot")
+    fig = build_comparison_figure(results, title)
+    buf = _stdio.BytesIO()
+    fig.savefig(buf, format="png")
+    write_files({path: buf.getvalue()}, name="plot")
