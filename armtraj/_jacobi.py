@@ -29,7 +29,7 @@ import numpy as np
 from numpy.polynomial import polynomial as P
 from scipy.special import gammaln, comb
 
-__all__ = ["jacobi", "basis", "angle_jerk_profile"]
+__all__ = ["jacobi", "basis", "angle_jerk_profile", "gauss_legendre"]
 
 ALPHA = 6
 
@@ -53,6 +53,17 @@ def jacobi(n_max: int, a: float, x: np.ndarray) -> np.ndarray:
         out[k] = ((c - 1) * c * (c - 2) * x * out[k - 1] - 2 * (k + a - 1) ** 2 * c * out[k - 2]) / (
             2 * k * (k + 2 * a) * (c - 2))
     return out
+
+
+@lru_cache(maxsize=64)
+def gauss_legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss–Legendre nodes and weights on [-1, 1] (cached; read-only arrays)."""
+    from numpy.polynomial.legendre import leggauss
+
+    x, w = leggauss(int(n))
+    x.setflags(write=False)
+    w.setflags(write=False)
+    return x, w
 
 
 def _log_norm(k: np.ndarray, a: float) -> np.ndarray:

@@ -42,11 +42,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.polynomial.legendre import leggauss
 import scipy.linalg as sla
 
 from ._generated import euler_poisson as gen
-from ._jacobi import angle_jerk_profile, basis
+from ._jacobi import angle_jerk_profile, basis, gauss_legendre
 from ._kinematics import GRAVITY
 
 __all__ = ["Problem", "SpectralSolution", "solve_fixed_B", "ep_residual"]
@@ -115,7 +114,7 @@ def ep_residual(prob: Problem, coeffs: np.ndarray, n_grid: int = 201):
 
 def _gauss(K: int):
     nq = 2 * K + 32
-    x, w = leggauss(nq)
+    x, w = gauss_legendre(nq)
     return (x + 1) / 2, w / 2
 
 

@@ -18,10 +18,9 @@ integrands to rounding accuracy.
 from __future__ import annotations
 
 import numpy as np
-from numpy.polynomial.legendre import leggauss
 
 from ._errors import InputError
-from ._jacobi import angle_jerk_profile, basis
+from ._jacobi import angle_jerk_profile, basis, gauss_legendre
 from ._kinematics import hand_derivatives, joint_derivatives, check_plane
 from ._dynamics import inverse_dynamics, torque_rate
 
@@ -137,7 +136,7 @@ class Trajectory:
     # -- costs ------------------------------------------------------------------------
     def quadrature(self, n_nodes: int = _QUAD_NODES):
         """Gauss–Legendre nodes (s) and weights on each smooth piece, concatenated."""
-        x, w = leggauss(n_nodes)
+        x, w = gauss_legendre(n_nodes)
         bp = np.asarray(self.breakpoints)
         a, b = bp[:-1, None], bp[1:, None]
         return ((b - a) / 2 * x + (a + b) / 2).ravel(), ((b - a) / 2 * w).ravel()
