@@ -221,6 +221,8 @@ def _wada2001(prob, coeffs, tol, max_iter, M, rcond=None):
         # H[(i,m), (j,k)] = sum_n A_n[i,j,m] Phi_n[m,k];  J = R + sum_n A_n theta_AJ^(n)
         H = np.einsum("nijm,nmk->imjk", A, Phi[4:7]).reshape(2 * (M + 1), 2 * (K + 1))
         J = R + np.einsum("nijm,nm,j->im", A, sig[4:7], d)
+        if not (np.all(np.isfinite(H)) and np.all(np.isfinite(J))):
+            return SpectralSolution(a, it, False, "the iteration diverged", hist)
         e = float(np.max(np.sum(np.abs((H @ a.T.ravel()).reshape(2, -1) + J), axis=0)))
         hist.append(e)  # |E|max at the collocation points for the current iterate
         # Column scaling: the basis derivatives of order 4-6 span many orders of
@@ -257,6 +259,8 @@ def _newton_colloc(prob, coeffs, tol, max_iter, M):
         dE = gen.ep_jac(prob.params, q)                              # (7, i, j, m)
         dEx = np.moveaxis(dE, (0, 1, 2, 3), (2, 1, 3, 0)).reshape(M + 1, 2, 14)  # [m, i, 2n + j]
         Jm = np.swapaxes(dEx @ X, 0, 1).reshape(2 * (M + 1), 2 * (K + 1))
+        if not (np.all(np.isfinite(Jm)) and np.all(np.isfinite(r))):
+            return SpectralSolution(a, it, False, "the iteration diverged", hist)
         col = np.linalg.norm(Jm, axis=0)
         col[col == 0] = 1.0
         step = -np.linalg.lstsq(Jm / col, r, rcond=None)[0] / col
