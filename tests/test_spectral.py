@@ -131,3 +131,13 @@ def test_bad_solver_input():
         armtraj.solve("ctc", viscosity="sticky", **H_MOVE)
     with pytest.raises(InputError, match="elbow"):
         armtraj.solve("ctc", start_angles=[0.1, -0.2], end_angles=[0.5, 1.0], duration=0.5)
+
+
+def test_import_and_first_solve_do_not_load_sympy():
+    import subprocess
+    import sys
+
+    code = ("import sys, armtraj; armtraj.solve('ctc', start=(-0.1, 0.35), end=(0.2, 0.45), duration=0.6); "
+            "print('sympy' in sys.modules, 'matplotlib' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"]
