@@ -29,7 +29,7 @@ import numpy as np
 from numpy.polynomial import polynomial as P
 from scipy.special import gammaln, comb
 
-__all__ = ["jacobi", "basis", "angle_jerk_profile", "gauss_legendre"]
+__all__ = ["jacobi", "basis", "angle_jerk_profile", "gauss_legendre", "hermite_basis"]
 
 ALPHA = 6
 
@@ -137,4 +137,36 @@ def angle_jerk_profile(s, n_deriv: int = 3) -> np.ndarray:
     out = np.empty((n_deriv + 1,) + s.shape)
     for m in range(n_deriv + 1):
         out[m] = P.polyval(s, _SIGMA_DERIVS[m]) if m <= 5 else 0.0
+    return out
+
+
+# Quintic Hermite basis on [0, 1]: value, first and second derivative at s = 0 (H00, H01, H02)
+# and at s = 1 (H10, H11, H12); each is 1 in its own slot and 0 in the five others.
+_HERMITE = np.array([
+    [1.0, 0.0, 0.0, -10.0, 15.0, -6.0],
+    [0.0, 1.0, 0.0, -6.0, 8.0, -3.0],
+    [0.0, 0.0, 0.5, -1.5, 1.5, -0.5],
+    [0.0, 0.0, 0.0, 10.0, -15.0, 6.0],
+    [0.0, 0.0, 0.0, -4.0, 7.0, -3.0],
+    [0.0, 0.0, 0.0, 0.5, -1.0, 0.5],
+])
+_HERMITE_DERIVS = [[P.polyder(c, m) for c in _HERMITE] for m in range(6)]
+
+
+def hermite_basis(s, n_deriv: int = 3) -> np.ndarray:
+    r"""The quintic Hermite functions and their derivatives with respect to s.
+
+    ``out[m, i, r]`` is :math:`d^m H_r/ds^m` at ``s[i]`` for
+    ``r = 0..5`` = (H00, H01, H02, H10, H11, H12): the quintics whose value,
+    first and second derivative at s = 0 and s = 1 are all zero but one,
+    which is one. A segment of duration h from state (θ, θ', θ'') at its
+    start to state (θ, θ', θ'') at its end is
+    :math:`\theta_a H_{00} + h\theta_a' H_{01} + h^2\theta_a'' H_{02} + \theta_b H_{10} + h\theta_b' H_{11} + h^2\theta_b'' H_{12}`.
+    H10 is the minimum-jerk profile :math:`10s^3 - 15s^4 + 6s^5`.
+    """
+    s = np.asarray(s, dtype=float)
+    out = np.zeros((n_deriv + 1,) + s.shape + (6,))
+    for m in range(min(n_deriv, 5) + 1):
+        for r in range(6):
+            out[m, ..., r] = P.polyval(s, _HERMITE_DERIVS[m][r])
     return out

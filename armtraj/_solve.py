@@ -11,9 +11,9 @@ import numpy as np
 from ._arm import Arm, get_arm
 from ._errors import ConvergenceError, InputError
 from ._kinematics import check_elbow, check_plane, forward_kinematics, inverse_kinematics
-from ._trajectory import HandJerkTrajectory, SpectralTrajectory, Trajectory, canonical_criterion
+from ._trajectory import Trajectory, canonical_criterion
 from ._validate import positive_finite, vector2
-from ._viscosity import gomi_osu, mean_abs_torque, resolve_viscosity
+from ._viscosity import resolve_viscosity
 
 __all__ = ["solve", "SolveResult", "SolverOptions"]
 
@@ -152,11 +152,72 @@ def _endpoints(arm, plane, start, end, start_angles, end_angles):
     return (inverse_kinematics(arm, ps, plane, "start"), inverse_kinematics(arm, pf, plane, "end"), ps, pf)
 
 
+def check_state(name, value) -> np.ndarray:
+    """A joint state (velocity rad/s, acceleration rad/s²) as a finite (2, 2) array; None is rest."""
+    if value is None:
+        return np.zeros((2, 2))
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected [[v1, v2], [a1, a2]] (rad/s, rad/s^2), got {value!r}") from None
+    if a.shape != (2, 2) or not np.all(np.isfinite(a)):
+        raise InputError(f"{name}: expected finite [[v1, v2], [a1, a2]] (rad/s, rad/s^2), got {value!r}")
+    return a
+
+
+def _check_samples(samples) -> int:
+    try:
+        n = int(samples)
+    except (TypeError, ValueError):
+        raise InputError(f"samples: expected an integer >= 2, got {samples!r}") from None
+    if n != samples or n < 2:
+        raise InputError(f"samples: expected an integer >= 2, got {samples!r}")
+    return n
+
+
+def resolve_options(options, method, basis_size) -> SolverOptions:
+    """SolverOptions with the method= and basis_size= overrides applied and validated."""
+    from ._validate import choice
+
+    opts = options or SolverOptions()
+    if not isinstance(opts, SolverOptions):
+        raise InputError(f"options: expected an armtraj.SolverOptions, got {type(opts).__name__}")
+    if method is not None:
+        opts = _replace(opts, method=choice("method", method, METHODS))
+    if basis_size is not None:
+        opts = _replace(opts, basis_size=_check_basis_size(basis_size))
+    return opts
+
+
+def criterion_viscosity(crit, viscosity, arm):
+    """(kind, B) for a criterion and a viscosity= argument (defaults by criterion, CONVENTIONS.md)."""
+    if crit == "torque-change":
+        if viscosity is not None:
+            kind, B = resolve_viscosity(viscosity, arm)
+            if kind != "constant" or np.any(B != 0):
+                raise InputError("viscosity: the torque-change criterion has B = 0 by definition; "
+                                 "use commanded-torque-change for a non-zero viscosity")
+        spec = "none"
+    elif crit == "commanded-torque-change":
+        spec = "gomi-osu" if viscosity is None else viscosity
+    else:
+        spec = "none" if viscosity is None else viscosity
+    return resolve_viscosity(spec, arm)
+
+
+def plan_fields(crit, plan, opts) -> dict:
+    """The status and solver fields of a result from a :class:`armtraj._plan.Plan`."""
+    if plan.outcome is None:
+        return dict(converged=True, status="closed-form", message="closed-form solution", iterations=0)
+    return outcome_fields(plan.outcome, opts)
+
+
 def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=None, end_angles=None,
           plane: str = "horizontal", arm: Arm | str | None = None, viscosity=None,
           method: str | None = None, basis_size: int | str | None = None,
+          start_state=None, end_state=None,
           samples: int = 101, options: SolverOptions | None = None, throw: bool = True) -> SolveResult:
-    r"""Optimal rest-to-rest trajectory of one criterion.
+    r"""Optimal trajectory of one criterion between two postures.
 
     Parameters
     ----------
@@ -181,6 +242,11 @@ def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=N
         Euler–Poisson method for tc/ctc (default ``galerkin``); overrides ``options.method``.
     basis_size : int or "auto", optional
         K for tc/ctc; overrides ``options.basis_size``.
+    start_state, end_state : array_like (2, 2), optional
+        Joint velocities (row 0, rad/s) and accelerations (row 1, rad/s²) at
+        the start and the end, for a movement that does not start or end at
+        rest (re-planning on the move). Default rest. For the hand-jerk
+        criterion they are mapped to the hand.
     samples : int
         Number of uniformly spaced samples in the result (>= 2).
     options : SolverOptions, optional
@@ -197,70 +263,38 @@ def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=N
     Notes
     -----
     Hand jerk has the closed form of Eqs. (2–3) (straight hand path),
-    angle jerk that of Eq. (5); both are exact. Torque change and commanded
-    torque change are solved by the Euler–Poisson spectral method
+    angle jerk that of Eq. (5); both are exact (with non-rest end states,
+    the quintic Hermite interpolants of the end states, which are the
+    minimum-jerk solutions then). Torque change and commanded torque change
+    are solved by the Euler–Poisson spectral method
     (:mod:`armtraj._spectral`), whose certificate is reported.
     """
+    from ._plan import Planner
+
     t_start = time.perf_counter()
     crit = canonical_criterion(criterion)
     plane = check_plane(plane)
     arm = get_arm(arm)
     T = positive_finite("duration", duration)
-    try:
-        samples = int(samples)
-    except (TypeError, ValueError):
-        raise InputError(f"samples: expected an integer >= 2, got {samples!r}") from None
-    if samples < 2:
-        raise InputError(f"samples: expected an integer >= 2, got {samples}")
+    samples = _check_samples(samples)
     ths, thf, ps, pf = _endpoints(arm, plane, start, end, start_angles, end_angles)
-
-    opts = options or SolverOptions()
-    if method is not None:
-        from ._validate import choice
-
-        opts = _replace(opts, method=choice("method", method, METHODS))
-    if basis_size is not None:
-        opts = _replace(opts, basis_size=_check_basis_size(basis_size))
-
-    if crit == "torque-change":
-        if viscosity is not None:
-            kind, B = resolve_viscosity(viscosity, arm)
-            if kind != "constant" or np.any(B != 0):
-                raise InputError("viscosity: the torque-change criterion has B = 0 by definition; "
-                                 "use commanded-torque-change for a non-zero viscosity")
-        spec = "none"
-    elif crit == "commanded-torque-change":
-        spec = "gomi-osu" if viscosity is None else viscosity
-    else:
-        spec = "none" if viscosity is None else viscosity
-    kind, B = resolve_viscosity(spec, arm)
+    s0, s1 = check_state("start_state", start_state), check_state("end_state", end_state)
+    opts = resolve_options(options, method, basis_size)
+    kind, B = criterion_viscosity(crit, viscosity, arm)
 
     timings: dict[str, float] = {}
     with _blas_single_thread():
-        if crit in ("hand-jerk", "angle-jerk"):
-            if crit == "hand-jerk":
-                traj = HandJerkTrajectory(arm, plane, T, ps, pf)
-            else:
-                traj = SpectralTrajectory(arm, plane, T, ths, thf)
-            if kind == "gomi-osu":
-                B = gomi_osu(mean_abs_torque(traj))
-            traj.viscosity = B
-            fields = dict(converged=True, status="closed-form", message="closed-form solution",
-                          iterations=0, cost=traj.cost(crit))
-        else:
-            fields, traj, B = _solve_dynamic(crit, arm, plane, T, ths, thf, kind, B, opts, timings)
-        tt = np.linspace(0.0, T, samples)
-        q = traj.derivatives(tt, 2)
-        from ._kinematics import hand_derivatives
-        from ._dynamics import inverse_dynamics
-
-        hd = hand_derivatives(arm, q[0], q[1], plane=plane)
-        torque = inverse_dynamics(arm, q[0], q[1], q[2], plane, B)
+        planner = Planner(crit, arm, plane, np.stack([ths, thf]), np.stack([ps, pf]), s0, s1, kind, B, opts)
+        plan = planner.solve(np.array([0.0, T]))
+        timings["solve"] = time.perf_counter() - t_start
+        fields = plan_fields(crit, plan, opts)
+        fields["cost"] = plan.trajectory.cost(crit, viscosity=plan.B)
+        tt, theta, hand, speed, torque = planner.samples(plan, samples)
     elapsed = time.perf_counter() - t_start
     timings["total"] = elapsed
-    res = SolveResult(criterion=crit, plane=plane, duration=T, arm=arm, viscosity=np.asarray(B, float),
-                      t=tt, theta=q[0], hand=hd[0], speed=np.linalg.norm(hd[1], axis=-1), torque=torque,
-                      trajectory=traj, solve_time_s=elapsed, timings=timings, **fields)
+    res = SolveResult(criterion=crit, plane=plane, duration=T, arm=arm, viscosity=np.asarray(plan.B, float),
+                      t=tt, theta=theta, hand=hand, speed=speed, torque=torque,
+                      trajectory=plan.trajectory, solve_time_s=elapsed, timings=timings, **fields)
     if throw and not res.converged:
         raise ConvergenceError(f"{crit} solve did not converge ({res.status}): {res.message}", res)
     return res
@@ -284,16 +318,8 @@ def _check_basis_size(k):
     return kk
 
 
-def _solve_dynamic(crit, arm, plane, T, ths, thf, kind, B, opts, timings):
-    from ._spectral import solve_point_to_point
-
-    t0 = time.perf_counter()
-    o = solve_point_to_point(arm, plane, T, ths, thf, B if B is not None else np.zeros((2, 2)),
-                             kind == "gomi-osu", opts)
-    timings["spectral"] = time.perf_counter() - t0
-    B = o.B
-    traj = SpectralTrajectory(arm, plane, T, ths, thf, o.coeffs, viscosity=B)
-    cost = traj.cost(crit, viscosity=B)
+def outcome_fields(o, opts) -> dict:
+    """Status, message and solver fields of a :class:`SolveResult` from a spectral outcome."""
     where = f"(|E|max {o.ep_max:.3g}, relative {o.ep_rel:.3g}, K = {o.K})"
     if not o.inner_converged:
         status, msg = "not-converged", f"{opts.method}: {o.message} {where}"
@@ -308,8 +334,7 @@ def _solve_dynamic(crit, arm, plane, T, ths, thf, kind, B, opts, timings):
     else:
         status, msg = "converged", (f"{opts.method}: Euler-Poisson residual {o.ep_rel:.2g} relative "
                                     f"(|E|max {o.ep_max:.3g}) at K = {o.K}")
-    fields = dict(converged=status == "converged", status=status, message=msg, iterations=o.iterations,
-                  cost=cost, method=opts.method, basis_size=o.K, ep_residual_max=o.ep_max,
-                  ep_residual_rel=o.ep_rel, residual_history=o.history,
-                  viscosity_iterations=o.viscosity_iterations)
-    return fields, traj, B
+    return dict(converged=status == "converged", status=status, message=msg, iterations=o.iterations,
+                method=opts.method, basis_size=o.K, ep_residual_max=o.ep_max,
+                ep_residual_rel=o.ep_rel, residual_history=o.history,
+                viscosity_iterations=o.viscosity_iterations)

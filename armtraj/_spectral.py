@@ -2,8 +2,12 @@ r"""Euler–Poisson solver for the torque-change criteria (Wada et al. 2001).
 
 The unknowns are the coefficients :math:`a_{ik}` of the Jacobi series of
 Eq. (15) (see :class:`armtraj._trajectory.SpectralTrajectory`); the boundary
-conditions hold exactly for any coefficients. Three methods reach the same
-optimum:
+conditions hold exactly for any coefficients. Through via points there is
+one expansion per segment between consecutive knots (see
+:class:`armtraj._trajectory.PiecewiseTrajectory`): the positions at the knots
+are fixed, and the velocities and accelerations at interior knots are
+unknowns too. Three methods reach the same optimum (``wada2001`` and
+``newton`` for point-to-point problems):
 
 ``galerkin`` (default)
     Newton's method on the cost discretized by Gauss–Legendre quadrature,
@@ -27,6 +31,10 @@ optimum:
 ``newton``
     Gauss–Newton (quadratically convergent for a zero residual) on the same
     collocated equations :math:`E(t_m; a) = 0` with their full Jacobian.
+    Through via points (as the polish of ``galerkin``) the collocated
+    equations of every segment are joined by the natural conditions at the
+    interior knots: with the position fixed and velocity and acceleration
+    free, the third and fourth derivatives are continuous at the optimum.
 
 The certificate is the Euler–Poisson residual of Eq. (21),
 :math:`|E|_{max} = \max_m \sum_i |E_i(t_m)|` on a uniform grid of at least 201
@@ -45,28 +53,62 @@ import numpy as np
 import scipy.linalg as sla
 
 from ._generated import euler_poisson as gen
-from ._jacobi import angle_jerk_profile, basis, gauss_legendre
+from ._jacobi import basis, gauss_legendre, hermite_basis
 from ._kinematics import GRAVITY
 
-__all__ = ["Problem", "SpectralSolution", "solve_fixed_B", "ep_residual"]
+__all__ = ["Problem", "Layout", "SpectralSolution", "SolverOptions", "solve_fixed_B", "ep_residual",
+           "solve_problem", "segment_costs", "duration_gradient"]
 
 METHODS = ("galerkin", "wada2001", "newton")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Problem:
-    """A point-to-point torque-change problem with a constant viscosity B.
+    """A torque-change problem with a constant viscosity B, through fixed knots.
 
-    Attributes: arm, plane, T (s), theta_start/theta_end (rad, shape (2,)),
-    B (2, 2) N·m·s/rad.
+    Attributes
+    ----------
+    arm : Arm
+    plane : str
+    knots : ndarray (n_seg + 1,)
+        Knot times (s): 0, the via times, T.
+    positions : ndarray (n_seg + 1, 2)
+        Joint angles (rad) at the knots.
+    B : ndarray (2, 2)
+        Viscosity, N·m·s/rad.
+    start_state, end_state : ndarray (2, 2)
+        Velocity (rad/s, row 0) and acceleration (rad/s², row 1) at t = 0 and
+        at t = T; zero for a movement from rest to rest.
     """
 
     arm: object
     plane: str
-    T: float
-    theta_start: np.ndarray
-    theta_end: np.ndarray
+    knots: np.ndarray
+    positions: np.ndarray
     B: np.ndarray
+    start_state: np.ndarray = field(default_factory=lambda: np.zeros((2, 2)))
+    end_state: np.ndarray = field(default_factory=lambda: np.zeros((2, 2)))
+
+    @classmethod
+    def point_to_point(cls, arm, plane, T, theta_start, theta_end, B, start_state=None, end_state=None):
+        return cls(arm, plane, np.array([0.0, float(T)]),
+                   np.stack([np.asarray(theta_start, float), np.asarray(theta_end, float)]),
+                   np.asarray(B, float),
+                   np.zeros((2, 2)) if start_state is None else np.asarray(start_state, float),
+                   np.zeros((2, 2)) if end_state is None else np.asarray(end_state, float))
+
+    def replace(self, **kw) -> "Problem":
+        import dataclasses
+
+        return dataclasses.replace(self, **kw)
+
+    @property
+    def n_seg(self) -> int:
+        return len(self.knots) - 1
+
+    @property
+    def T(self) -> float:
+        return float(self.knots[-1] - self.knots[0])
 
     @property
     def params(self) -> tuple:
@@ -76,80 +118,252 @@ class Problem:
                 B[0, 0], B[0, 1], B[1, 0], B[1, 1], GRAVITY[self.plane])
 
 
+class Layout:
+    r"""The affine map from the unknown vector u to the joint derivatives on each segment.
+
+    u holds, per segment, the Jacobi coefficients of joint 0 then of joint 1
+    (K + 1 each), followed, per interior knot, by (θ₀', θ₁', θ₀'', θ₁'')
+    (rad/s, rad/s²). On segment j at normalized times s, the n-th time
+    derivative of joint i is ``c[m, 2n+i] + X[m, 2n+i, :] @ u[index(j)]``
+    with ``(c, X) = affine(j, s, order)``.
+    """
+
+    def __init__(self, prob: Problem, K: int):
+        self.prob = prob
+        self.K = int(K)
+        self.n_seg = prob.n_seg
+        self.nc = 2 * (self.K + 1)
+        self.n_coef = self.n_seg * self.nc
+        self.N = self.n_coef + 4 * (self.n_seg - 1)
+        self.h = np.diff(prob.knots)
+        self._cache: dict = {}
+
+    def index(self, j: int) -> np.ndarray:
+        """Global indices of the unknowns that segment j depends on."""
+        idx = [np.arange(j * self.nc, (j + 1) * self.nc)]
+        if j > 0:
+            idx.append(self.n_coef + 4 * (j - 1) + np.arange(4))
+        if j < self.n_seg - 1:
+            idx.append(self.n_coef + 4 * j + np.arange(4))
+        return np.concatenate(idx)
+
+    def affine(self, j: int, s: np.ndarray, order: int):
+        """(c, X) of segment j at normalized times s, shapes (m, 2(order+1)) and (m, 2(order+1), n_local)."""
+        prob, K, h = self.prob, self.K, self.h[j]
+        n_ord = order + 1
+        Q = basis(s, K, order)                                     # (n_ord, m, K+1)
+        Hb = hermite_basis(s, order)                               # (n_ord, m, 6)
+        m = len(s)
+        left, right = j > 0, j < self.n_seg - 1
+        X = np.zeros((m, n_ord, 2, self.nc + 4 * left + 4 * right))
+        c = np.zeros((m, n_ord, 2))
+        hp = h ** -np.arange(n_ord)                                # h^-n
+        for i in range(2):
+            X[:, :, i, i * (K + 1):(i + 1) * (K + 1)] = np.moveaxis(Q * hp[:, None, None], 0, 1)
+        col = self.nc
+        for (iv, ia), free, fixed in (((1, 2), left, prob.start_state), ((4, 5), right, prob.end_state)):
+            v_part = (Hb[:, :, iv] * (hp * h)[:, None]).T          # h^(1-n) H^(n), (m, n_ord)
+            a_part = (Hb[:, :, ia] * (hp * h * h)[:, None]).T      # h^(2-n) H^(n)
+            if free:
+                for i in range(2):
+                    X[:, :, i, col + i] = v_part
+                    X[:, :, i, col + 2 + i] = a_part
+                col += 4
+            else:   # an end of the movement: its velocity and acceleration are given
+                c += v_part[:, :, None] * fixed[0] + a_part[:, :, None] * fixed[1]
+        c += ((Hb[:, :, 0] * hp[:, None]).T[:, :, None] * prob.positions[j]
+              + (Hb[:, :, 3] * hp[:, None]).T[:, :, None] * prob.positions[j + 1])
+        return c.reshape(m, 2 * n_ord), X.reshape(m, 2 * n_ord, -1)
+
+    def cached_affine(self, j: int, key, s: np.ndarray, order: int):
+        k = (j, key, order)
+        if k not in self._cache:
+            self._cache[k] = self.affine(j, s, order)
+        return self._cache[k]
+
+    def unpack(self, u):
+        """(coeffs (n_seg, K+1, 2), knot states (n_seg+1, 3, 2)) from u."""
+        coeffs = u[: self.n_coef].reshape(self.n_seg, 2, self.K + 1).transpose(0, 2, 1)
+        states = np.zeros((self.n_seg + 1, 3, 2))
+        states[:, 0] = self.prob.positions
+        states[0, 1:] = self.prob.start_state
+        states[-1, 1:] = self.prob.end_state
+        if self.n_seg > 1:
+            states[1:-1, 1:] = u[self.n_coef:].reshape(self.n_seg - 1, 2, 2)
+        return coeffs, states
+
+    def pack(self, coeffs=None, states=None) -> np.ndarray:
+        """u from coefficients (n_seg, K0+1, 2), truncated or zero-padded to K + 1, and knot states."""
+        u = np.zeros(self.N)
+        if coeffs is not None and np.size(coeffs):
+            c = np.zeros((self.n_seg, self.K + 1, 2))
+            n = min(self.K + 1, coeffs.shape[1])
+            c[:, :n] = coeffs[:, :n]
+            u[: self.n_coef] = c.transpose(0, 2, 1).ravel()
+        if states is not None and self.n_seg > 1:
+            u[self.n_coef:] = np.asarray(states)[1:-1, 1:].ravel()
+        return u
+
+    def repack(self, other: "Layout", u) -> np.ndarray:
+        """u of another layout (other K, same knots) carried over to this one."""
+        coeffs, states = other.unpack(u)
+        return self.pack(coeffs, states)
+
+    def trajectory(self, u, viscosity=None):
+        """The :class:`PiecewiseTrajectory` (or, for one segment, SpectralTrajectory) of u."""
+        from ._trajectory import PiecewiseTrajectory, SpectralTrajectory
+
+        coeffs, states = self.unpack(u)
+        p = self.prob
+        if self.n_seg == 1:
+            return SpectralTrajectory(p.arm, p.plane, p.T, p.positions[0], p.positions[1], coeffs[0], viscosity,
+                                      p.start_state, p.end_state)
+        return PiecewiseTrajectory(p.arm, p.plane, p.knots, states, coeffs, viscosity)
+
+
 @dataclass
 class SpectralSolution:
-    coeffs: np.ndarray                # (K+1, 2)
+    u: np.ndarray
+    layout: Layout
     iterations: int
     converged: bool                   # the inner iteration met its tolerance
     message: str
-    history: list = field(default_factory=list)   # |E|max (wada2001/newton) or cost (galerkin) per iteration
+    history: list = field(default_factory=list)   # cost (galerkin) or |E|max at the collocation points
+
+    @property
+    def K(self) -> int:
+        return self.layout.K
+
+    @property
+    def coeffs(self) -> np.ndarray:
+        """Jacobi coefficients: (K+1, 2) for one segment, else (n_seg, K+1, 2)."""
+        c = self.layout.unpack(self.u)[0]
+        return c[0] if self.layout.n_seg == 1 else c
 
 
-def _states(prob: Problem, s: np.ndarray, coeffs: np.ndarray, order: int, Phi=None) -> np.ndarray:
-    """q[n, j, m]: n-th physical time derivative of joint j at normalized times s."""
-    T = prob.T
-    sig = angle_jerk_profile(s, order)                               # (order+1, m)
-    d = prob.theta_end - prob.theta_start
-    q = sig[:, None, :] * d[None, :, None]
-    q[0] += prob.theta_start[:, None]
-    if Phi is None:
-        Phi = basis(s, coeffs.shape[0] - 1, order)                   # (order+1, m, K+1)
-    q += np.einsum("nmk,kj->njm", Phi[: order + 1], coeffs)
-    return q * (T ** -np.arange(order + 1))[:, None, None]
+def _states(layout: Layout, j: int, s, u, order, key=None):
+    """q[n, i, m], the n-th time derivative of joint i on segment j at normalized times s; and (c, X)."""
+    c, X = layout.cached_affine(j, key, s, order) if key is not None else layout.affine(j, s, order)
+    x = c + X @ u[layout.index(j)]
+    return x.T.reshape(order + 1, 2, -1), c, X
 
 
-def ep_residual(prob: Problem, coeffs: np.ndarray, n_grid: int = 201):
-    """(|E|max, relative |E|max, E of shape (n_grid, 2)) on a uniform grid, ends included."""
+def _ep(params, q):
+    t = gen.ep_terms(params, q)
+    return t[:, 0] - t[:, 1] + t[:, 2] - t[:, 3], t
+
+
+def ep_residual(layout: Layout, u, n_grid: int = 201):
+    """Certificate: (|E|max, relative |E|max, per-segment list of (|E|max, relative)).
+
+    Each segment is evaluated on its own uniform grid of ``n_grid`` (>= 201)
+    points, ends included; the totals are the maxima over the segments.
+    """
     s = np.linspace(0.0, 1.0, max(int(n_grid), 201))
-    q = _states(prob, s, coeffs, 6)
-    terms = gen.ep_terms(prob.params, q)                             # (2, 4, m)
-    E = terms[:, 0] - terms[:, 1] + terms[:, 2] - terms[:, 3]        # (2, m)
-    emax = float(np.max(np.sum(np.abs(E), axis=0)))
-    scale = float(np.max(np.sum(np.abs(terms), axis=(0, 1))))
-    return emax, emax / scale if scale > 0 else 0.0, E.T
+    per = []
+    for j in range(layout.n_seg):
+        q = _states(layout, j, s, u, 6, key=("ep", len(s)))[0]
+        E, terms = _ep(layout.prob.params, q)
+        emax = float(np.max(np.sum(np.abs(E), axis=0)))
+        scale = float(np.max(np.sum(np.abs(terms), axis=(0, 1))))
+        per.append((emax, emax / scale if scale > 0 else 0.0))
+    return max(p[0] for p in per), max(p[1] for p in per), per
+
+
+def ep_values(layout: Layout, u, t) -> np.ndarray:
+    """E_i (n, 2) at physical times t, N²·m²/(s²·rad) (for plots of |E_i| along the movement)."""
+    t = np.asarray(t, float)
+    knots = layout.prob.knots
+    seg = np.clip(np.searchsorted(knots, t, side="left") - 1, 0, layout.n_seg - 1)
+    out = np.empty((t.size, 2))
+    for j in np.unique(seg):
+        idx = np.nonzero(seg == j)[0]
+        s = (t[idx] - knots[j]) / layout.h[j]
+        out[idx] = _ep(layout.prob.params, _states(layout, j, s, u, 6)[0])[0].T
+    return out
 
 
 # ----------------------------------------------------------------------------------------
 # galerkin: Newton on the quadrature-discretized cost
 
 def _gauss(K: int):
-    nq = 2 * K + 32
-    x, w = gauss_legendre(nq)
+    x, w = gauss_legendre(2 * K + 32)
     return (x + 1) / 2, w / 2
 
 
-def _expanded(P: np.ndarray) -> np.ndarray:
-    r"""Map from the unknowns to the per-point variables, shape (m, 2 * n_orders, 2 (K+1)).
-
-    ``out[q, 2n + j, j (K+1) + k] = P[n, q, k]``: the n-th derivative of joint
-    j at point q depends on joint j's coefficients only. Dense (with zeros) so
-    that every contraction below is a batched matrix product.
-    """
-    n_ord, m, Kp1 = P.shape
-    out = np.zeros((m, n_ord, 2, 2, Kp1))
-    for j in range(2):
-        out[:, :, j, j, :] = np.moveaxis(P, 0, 1)
-    return out.reshape(m, 2 * n_ord, 2 * Kp1)
-
-
-def _cost_grad_hess(prob, coeffs, s, w, Phi, X=None, need_hess=True):
-    T = prob.T
-    q = _states(prob, s, coeffs, 3, Phi)
-    td = gen.taudot(prob.params, q)                                  # (2, nq)
-    wq = T * w
-    cost = 0.5 * float(np.sum(wq * np.sum(td**2, axis=0)))
+def _cost_grad_hess(layout: Layout, u, need_hess=True):
+    prob = layout.prob
+    s, w = _gauss(layout.K)
+    cost = 0.0
+    if need_hess:
+        grad = np.zeros(layout.N)
+        Hgn = np.zeros((layout.N, layout.N))
+        H2 = np.zeros((layout.N, layout.N))
+    for j in range(layout.n_seg):
+        q, c, X = _states(layout, j, s, u, 3, key="gauss")
+        td = gen.taudot(prob.params, q)                              # (2, nq)
+        wq = layout.h[j] * w
+        cost += 0.5 * float(np.sum(wq * np.sum(td**2, axis=0)))
+        if not need_hess:
+            continue
+        idx = layout.index(j)
+        G = np.moveaxis(gen.taudot_grad(prob.params, q), -1, 0)      # (nq, 2, 8): d taudot_i / d x
+        Hs = np.moveaxis(gen.taudot_hess(prob.params, q), -1, 0)     # (nq, 2, 8, 8)
+        R = G @ X                                                    # (nq, 2, n_local): d taudot_i / d u
+        grad[idx] += np.einsum("q,qi,qia->a", wq, td.T, R)
+        Rf = (R * np.sqrt(wq)[:, None, None]).reshape(-1, R.shape[-1])
+        W = np.einsum("q,qi,qixy->qxy", wq, td.T, Hs)                # second-order weight per point
+        ix = np.ix_(idx, idx)
+        Hgn[ix] += Rf.T @ Rf
+        H2[ix] += X.reshape(-1, X.shape[-1]).T @ (W @ X).reshape(-1, X.shape[-1])
     if not need_hess:
         return cost, None, None, None
-    G = np.moveaxis(gen.taudot_grad(prob.params, q), -1, 0)          # (nq, 2, 8): d taudot_i / d x
-    Hs = np.moveaxis(gen.taudot_hess(prob.params, q), -1, 0)         # (nq, 2, 8, 8)
-    R = G @ X                                                        # (nq, 2, N): d taudot_i / d a
-    grad = np.einsum("q,qi,qia->a", wq, td.T, R)
-    Rw = R * np.sqrt(wq)[:, None, None]
-    Rf = Rw.reshape(-1, R.shape[-1])
-    Hgn = Rf.T @ Rf
-    W = np.einsum("q,qi,qixy->qxy", wq, td.T, Hs)                    # second-order weight per point
-    H2 = X.reshape(-1, X.shape[-1]).T @ (W @ X).reshape(-1, X.shape[-1])
     return cost, grad, Hgn, Hgn + H2
+
+
+def segment_costs(layout: Layout, u) -> np.ndarray:
+    """Cost ½∫Σ(dτᵢ/dt)² of each segment (N²·m²/s), by the solver's quadrature."""
+    s, w = _gauss(layout.K)
+    out = np.empty(layout.n_seg)
+    for j in range(layout.n_seg):
+        q = _states(layout, j, s, u, 3, key="gauss")[0]
+        td = gen.taudot(layout.prob.params, q)
+        out[j] = 0.5 * layout.h[j] * float(np.sum(w * np.sum(td**2, axis=0)))
+    return out
+
+
+def duration_gradient(layout: Layout, u) -> np.ndarray:
+    r"""∂C/∂h_j of the total cost with respect to each segment duration, at fixed u (N²·m²/s²).
+
+    At an optimum u*(h) this is, by the envelope theorem, the derivative of
+    the optimal cost :math:`dC^*/dh_j`: the unknowns (Jacobi coefficients,
+    knot velocities and accelerations) are free whatever h, and the knot
+    positions do not depend on h. With :math:`C_j = \tfrac{h}{2}\sum_q w_q
+    |\dot\tau(x(s_q; h))|^2` and :math:`x_n = \sum_m h^{m-n} A_m` (m = 0:
+    positions and Jacobi terms, m = 1: knot velocities, m = 2: knot
+    accelerations), :math:`\partial x_n/\partial h = \sum_m (m-n) h^{m-n-1} A_m`.
+    """
+    prob = layout.prob
+    s, w = _gauss(layout.K)
+    g = np.zeros(layout.n_seg)
+    Q = basis(s, layout.K, 3)
+    Hb = hermite_basis(s, 3)
+    coeffs, states = layout.unpack(u)
+    n = np.arange(4.0)
+    for j in range(layout.n_seg):
+        h = layout.h[j]
+        a, b = states[j], states[j + 1]
+        A = [Hb[..., 0:1] * a[0] + Hb[..., 3:4] * b[0] + Q @ coeffs[j],   # (4, m, 2)
+             Hb[..., 1:2] * a[1] + Hb[..., 4:5] * b[1],
+             Hb[..., 2:3] * a[2] + Hb[..., 5:6] * b[2]]
+        x = sum(A[m] * (h ** (m - n))[:, None, None] for m in range(3))
+        dx = sum(A[m] * ((m - n) * h ** (m - n - 1.0))[:, None, None] for m in range(3))
+        q = np.moveaxis(x, 1, 2)                                     # (4, 2, m)
+        td = gen.taudot(prob.params, q)
+        G = gen.taudot_grad(prob.params, q).reshape(2, 4, 2, -1)     # [i, n, j, q]
+        dtd = np.einsum("injq,nqj->iq", G, dx)
+        g[j] = 0.5 * np.sum(w * np.sum(td**2, axis=0)) + h * np.sum(w * np.sum(td * dtd, axis=0))
+    return g
 
 
 def _spd_solve(H, g):
@@ -162,38 +376,33 @@ def _spd_solve(H, g):
     return -sla.cho_solve(c, g / d, check_finite=False) / d
 
 
-def _galerkin(prob, coeffs, tol, max_iter):
-    K = coeffs.shape[0] - 1
-    s, w = _gauss(K)
-    Phi = basis(s, K, 3)
-    X = _expanded(Phi * (prob.T ** -np.arange(4))[:, None, None])
+def _galerkin(layout: Layout, u, tol, max_iter):
     hist = []
-    cost, grad, Hgn, H = _cost_grad_hess(prob, coeffs, s, w, Phi, X)
-    a = coeffs.ravel(order="F").copy()        # unknowns ordered (joint, k)
+    cost, grad, Hgn, H = _cost_grad_hess(layout, u)
     for it in range(1, max_iter + 1):
         step = _spd_solve(H, grad)
         if step is None or grad @ step >= 0:
-            step = _spd_solve(Hgn + 1e-14 * np.trace(Hgn) / len(a) * np.eye(len(a)), grad)
+            step = _spd_solve(Hgn + 1e-14 * np.trace(Hgn) / len(u) * np.eye(len(u)), grad)
+        if step is None:
+            return SpectralSolution(u, layout, it, False, "singular Gauss-Newton matrix", hist)
         decrement = -float(grad @ step)
         if decrement <= tol * max(cost, 1e-300):
             hist.append(cost)
-            return SpectralSolution(a.reshape(-1, 2, order="F"), it - 1, True,
-                                    "Newton decrement below tolerance", hist)
+            return SpectralSolution(u, layout, it - 1, True, "Newton decrement below tolerance", hist)
         lam = 1.0
         while True:
-            trial = a + lam * step
-            c_new = _cost_grad_hess(prob, trial.reshape(-1, 2, order="F"), s, w, Phi, X, need_hess=False)[0]
+            trial = u + lam * step
+            c_new = _cost_grad_hess(layout, trial, need_hess=False)[0]
             if c_new <= cost - 1e-4 * lam * decrement or lam < 1e-10:
                 break
             lam *= 0.5
         if lam < 1e-10:
-            return SpectralSolution(a.reshape(-1, 2, order="F"), it, False,
+            return SpectralSolution(u, layout, it, False,
                                     "line search failed: no descent along the Newton direction", hist)
-        a = trial
-        cost, grad, Hgn, H = _cost_grad_hess(prob, a.reshape(-1, 2, order="F"), s, w, Phi, X)
+        u = trial
+        cost, grad, Hgn, H = _cost_grad_hess(layout, u)
         hist.append(cost)
-    return SpectralSolution(a.reshape(-1, 2, order="F"), max_iter, False,
-                            f"no convergence in {max_iter} Newton iterations", hist)
+    return SpectralSolution(u, layout, max_iter, False, f"no convergence in {max_iter} Newton iterations", hist)
 
 
 # ----------------------------------------------------------------------------------------
@@ -203,93 +412,145 @@ def _uniform(M: int):
     return np.linspace(0.0, 1.0, M + 1)
 
 
-def _wada2001(prob, coeffs, tol, max_iter, M, rcond=None):
-    K = coeffs.shape[0] - 1
+def _wada2001(layout: Layout, u, tol, max_iter, M, rcond=None):
+    prob = layout.prob
     s = _uniform(M)
-    T = prob.T
-    Phi = basis(s, K, 6) * (T ** -np.arange(7))[:, None, None]       # (7, M+1, K+1)
-    sig = angle_jerk_profile(s, 6) * (T ** -np.arange(7))[:, None]
-    d = prob.theta_end - prob.theta_start
+    c7, X7 = layout.cached_affine(0, ("uniform", M), s, 6)          # (m, 14), (m, 14, N)
+    Xh, ch = X7[:, 8:14], c7[:, 8:14]                                # derivative orders 4..6
     hist = []
-    a = coeffs.copy()
-    prev_e = np.inf
     for it in range(1, max_iter + 1):
-        q = _states(prob, s, a, 3)
+        q = _states(layout, 0, s, u, 3)[0]
         aff = gen.ep_affine(prob.params, q)                          # (14, m)
-        A = aff[:12].reshape(3, 2, 2, -1)                            # [n-4, i, j, m]
-        R = aff[12:]                                                 # (2, m)
-        # H[(i,m), (j,k)] = sum_n A_n[i,j,m] Phi_n[m,k];  J = R + sum_n A_n theta_AJ^(n)
-        H = np.einsum("nijm,nmk->imjk", A, Phi[4:7]).reshape(2 * (M + 1), 2 * (K + 1))
-        J = R + np.einsum("nijm,nm,j->im", A, sig[4:7], d)
+        A = np.moveaxis(aff[:12].reshape(3, 2, 2, -1), -1, 0)        # [m, n-4, i, j]
+        A = A.transpose(0, 2, 1, 3).reshape(M + 1, 2, 6)             # [m, i, 2(n-4) + j]
+        R = aff[12:].T                                               # (m, 2)
+        # E = A (c_high + X_high u) + R, so H = A X_high and J = R + A c_high
+        H = np.swapaxes(A @ Xh, 0, 1).reshape(2 * (M + 1), -1)
+        J = (R + np.einsum("mix,mx->mi", A, ch)).T.ravel()
         if not (np.all(np.isfinite(H)) and np.all(np.isfinite(J))):
-            return SpectralSolution(a, it, False, "the iteration diverged", hist)
-        e = float(np.max(np.sum(np.abs((H @ a.T.ravel()).reshape(2, -1) + J), axis=0)))
-        hist.append(e)  # |E|max at the collocation points for the current iterate
+            return SpectralSolution(u, layout, it, False, "the iteration diverged", hist)
+        hist.append(float(np.max(np.sum(np.abs((H @ u + J).reshape(2, -1)), axis=0))))  # |E|max now
         # Column scaling: the basis derivatives of order 4-6 span many orders of
         # magnitude across k, and an unscaled pseudo-inverse discards the large-k columns.
         col = np.linalg.norm(H, axis=0)
         col[col == 0] = 1.0
-        a_new = -(np.linalg.lstsq(H / col, J.ravel(), rcond=rcond)[0] / col).reshape(2, K + 1).T
-        change = np.max(np.abs(a_new - a))
-        a = a_new
-        if change <= tol * max(1.0, np.max(np.abs(a))):
-            return SpectralSolution(a, it, True, "coefficients converged", hist)
-        if not np.all(np.isfinite(a)) or (it > 20 and e > 1e6 * prev_e):
-            return SpectralSolution(a, it, False, "the iteration diverged", hist)
-        prev_e = min(prev_e, e)
-    return SpectralSolution(a, max_iter, False, f"no convergence in {max_iter} iterations", hist)
+        u_new = -np.linalg.lstsq(H / col, J, rcond=rcond)[0] / col
+        change = np.max(np.abs(u_new - u))
+        u = u_new
+        if change <= tol * max(1.0, np.max(np.abs(u))):
+            return SpectralSolution(u, layout, it, True, "coefficients converged", hist)
+        if not np.all(np.isfinite(u)) or (it > 20 and hist[-1] > 1e6 * min(hist)):
+            return SpectralSolution(u, layout, it, False, "the iteration diverged", hist)
+    return SpectralSolution(u, layout, max_iter, False, f"no convergence in {max_iter} iterations", hist)
 
 
-def _newton_colloc(prob, coeffs, tol, max_iter, M):
-    K = coeffs.shape[0] - 1
+_ENDS = np.array([0.0, 1.0])
+
+
+def _scatter(block, idx, N):
+    out = np.zeros((block.shape[0], N))
+    out[:, idx] = block
+    return out
+
+
+def _newton_colloc(layout: Layout, u, tol, max_iter, M):
+    prob = layout.prob
     s = _uniform(M)
-    T = prob.T
-    Phi = basis(s, K, 6)
-    X = _expanded(Phi * (T ** -np.arange(7))[:, None, None])         # (m, 14, N)
+    key = ("uniform", M)
+    n_if = layout.n_seg - 1
+    rows = 2 * (M + 1)
     hist = []
-    a = coeffs.copy()
 
-    def resid(a):
-        q = _states(prob, s, a, 6, Phi)
-        t = gen.ep_terms(prob.params, q)
-        return (t[:, 0] - t[:, 1] + t[:, 2] - t[:, 3]).ravel(), q
+    def resid(u):
+        parts, qs = [], []
+        for j in range(layout.n_seg):
+            q = _states(layout, j, s, u, 6, key=key)[0]
+            parts.append(_ep(prob.params, q)[0].ravel())
+            qs.append(q)
+        jumps = []
+        for i in range(n_if):   # third and fourth derivatives continuous at interior knots
+            xl = _states(layout, i, _ENDS, u, 4, key="ends")[0][3:5, :, 1]
+            xr = _states(layout, i + 1, _ENDS, u, 4, key="ends")[0][3:5, :, 0]
+            jumps.append((xl - xr).ravel())
+        return np.concatenate(parts), (np.concatenate(jumps) if jumps else np.zeros(0)), qs
 
-    r, q = resid(a)
+    def blocks(qs):
+        """Per-segment Jacobian blocks of E (rows, n_local) and the knot-condition rows (4, N)."""
+        JE = []
+        for j, q in enumerate(qs):
+            X = layout.cached_affine(j, key, s, 6)[1]
+            dE = gen.ep_jac(prob.params, q)                          # (7, i, j, m)
+            dEx = np.moveaxis(dE, (0, 1, 2, 3), (2, 1, 3, 0)).reshape(M + 1, 2, 14)  # [m, i, 2n + j]
+            JE.append(np.swapaxes(dEx @ X, 0, 1).reshape(rows, -1))
+        JJ = np.zeros((4 * n_if, layout.N))
+        for i in range(n_if):
+            Xl = layout.cached_affine(i, "ends", _ENDS, 4)[1][1, 6:10]       # orders 3, 4 at s = 1
+            Xr = layout.cached_affine(i + 1, "ends", _ENDS, 4)[1][0, 6:10]   # and at s = 0
+            JJ[4 * i:4 * i + 4, layout.index(i)] += Xl
+            JJ[4 * i:4 * i + 4, layout.index(i + 1)] -= Xr
+        return JE, JJ
+
+    def gauss_newton_step(JE, JJ, rE, rJ, wJ):
+        # Normal equations assembled segment by segment (each block touches only its own
+        # unknowns), column-scaled: the scaled Jacobian has a condition number of about
+        # 1e5-1e6 here, so its square stays far from rounding and the Cholesky factor of
+        # an N x N matrix replaces a QR of the much taller stacked Jacobian.
+        N = layout.N
+        A = wJ**2 * (JJ.T @ JJ)
+        g = wJ**2 * (JJ.T @ rJ)
+        for j, Jb in enumerate(JE):
+            idx = layout.index(j)
+            A[np.ix_(idx, idx)] += Jb.T @ Jb
+            g[idx] += Jb.T @ rE[j * rows:(j + 1) * rows]
+        d = np.sqrt(np.diag(A))
+        d[d == 0] = 1.0
+        try:
+            c = sla.cho_factor(A / d[:, None] / d[None, :], check_finite=False)
+            return -sla.cho_solve(c, g / d, check_finite=False) / d
+        except np.linalg.LinAlgError:
+            full = np.vstack([np.zeros((0, N))] + [_scatter(Jb, layout.index(j), N) for j, Jb in enumerate(JE)]
+                             + [wJ * JJ])
+            r = np.concatenate([rE, wJ * rJ])
+            return -np.linalg.lstsq(full / d, r, rcond=None)[0] / d
+
+    def size(u):
+        return max(1.0, np.max(np.abs(u[: layout.n_coef])))
+
+    rE, rJ, qs = resid(u)
     for it in range(1, max_iter + 1):
-        dE = gen.ep_jac(prob.params, q)                              # (7, i, j, m)
-        dEx = np.moveaxis(dE, (0, 1, 2, 3), (2, 1, 3, 0)).reshape(M + 1, 2, 14)  # [m, i, 2n + j]
-        Jm = np.swapaxes(dEx @ X, 0, 1).reshape(2 * (M + 1), 2 * (K + 1))
-        if not (np.all(np.isfinite(Jm)) and np.all(np.isfinite(r))):
-            return SpectralSolution(a, it, False, "the iteration diverged", hist)
-        col = np.linalg.norm(Jm, axis=0)
-        col[col == 0] = 1.0
-        step = -np.linalg.lstsq(Jm / col, r, rcond=None)[0] / col
-        if np.max(np.abs(step)) <= tol * max(1.0, np.max(np.abs(a))):
+        JE, JJ = blocks(qs)
+        if not (all(np.all(np.isfinite(b)) for b in JE) and np.all(np.isfinite(rE))):
+            return SpectralSolution(u, layout, it, False, "the iteration diverged", hist)
+        # The knot conditions hold exactly at the optimum, as the collocated E = 0 do; their
+        # units differ, so they are weighted to count like the E rows.
+        wJ = (np.sqrt(sum(float(np.sum(b**2)) for b in JE)) / max(np.linalg.norm(JJ), 1e-300)) if n_if else 1.0
+        step = gauss_newton_step(JE, JJ, rE, rJ, wJ)
+        if np.max(np.abs(step[: layout.n_coef])) <= tol * size(u):
             # At the least-squares solution the step is rounding noise; a line
             # search on it would only halve its way down to failure.
-            a = a + step.reshape(2, K + 1).T
-            r, q = resid(a)
-            hist.append(float(np.max(np.sum(np.abs(r.reshape(2, -1)), axis=0))))
-            return SpectralSolution(a, it, True, "coefficients converged", hist)
-        f0 = float(r @ r)
+            u = u + step
+            rE, rJ, qs = resid(u)
+            hist.append(float(np.max(np.abs(rE))))
+            return SpectralSolution(u, layout, it, True, "coefficients converged", hist)
+        f0 = float(rE @ rE + wJ**2 * (rJ @ rJ))
         lam = 1.0
         while True:
-            trial = a + lam * step.reshape(2, K + 1).T
-            r_new, q_new = resid(trial)
-            f1 = float(r_new @ r_new)
+            trial = u + lam * step
+            tE, tJ, tq = resid(trial)
+            f1 = float(tE @ tE + wJ**2 * (tJ @ tJ))
             if np.isfinite(f1) and (f1 <= (1 - 1e-4 * lam) * f0 or lam < 1e-8):
                 break
             lam *= 0.5
-        change = lam * np.max(np.abs(step))
-        a, r, q = trial, r_new, q_new
-        hist.append(float(np.max(np.sum(np.abs(r.reshape(2, -1)), axis=0))))
-        if not np.all(np.isfinite(a)):
-            return SpectralSolution(a, it, False, "the iteration diverged", hist)
-        if change <= tol * max(1.0, np.max(np.abs(a))):
-            return SpectralSolution(a, it, True, "coefficients converged", hist)
+        change = lam * np.max(np.abs(step[: layout.n_coef]))
+        u, rE, rJ, qs = trial, tE, tJ, tq
+        hist.append(float(np.max(np.abs(rE))))
+        if not np.all(np.isfinite(u)):
+            return SpectralSolution(u, layout, it, False, "the iteration diverged", hist)
+        if change <= tol * size(u):
+            return SpectralSolution(u, layout, it, True, "coefficients converged", hist)
         if lam < 1e-8:
-            return SpectralSolution(a, it, False, "line search failed", hist)
-    return SpectralSolution(a, max_iter, False, f"no convergence in {max_iter} iterations", hist)
+            return SpectralSolution(u, layout, it, False, "line search failed", hist)
+    return SpectralSolution(u, layout, max_iter, False, f"no convergence in {max_iter} iterations", hist)
 
 
 @dataclass(frozen=True)
@@ -317,6 +578,9 @@ class SolverOptions:
         Gomi–Osu fixed point: stop when B changes by less than this (N·m·s/rad).
     viscosity_max_iter : int
         Gomi–Osu fixed point iteration limit.
+    auto_sizes, auto_sizes_via : tuple of int
+        The K tried by ``"auto"`` for point-to-point and via-point problems
+        (segments between via points are shorter and need fewer functions).
     """
 
     method: str = "galerkin"
@@ -328,60 +592,60 @@ class SolverOptions:
     viscosity_tol: float = 1e-12
     viscosity_max_iter: int = 50
     auto_sizes: tuple = (24, 32, 40, 48, 56, 64, 80, 96, 128, 160)
+    auto_sizes_via: tuple = (12, 16, 20, 24, 32, 40, 48, 64, 80)
 
 
-def _pad(coeffs, K):
-    c = np.zeros((K + 1, 2))
-    if coeffs is not None and len(coeffs):
-        n = min(K + 1, coeffs.shape[0])
-        c[:n] = coeffs[:n]
-    return c
-
-
-def solve_fixed_B(prob: Problem, K: int, method: str = "galerkin", coeffs0=None,
+def solve_fixed_B(prob: Problem, K: int, method: str = "galerkin", start=None,
                   tol: float = 1e-12, max_iter: int = 200, collocation_points: int | None = None,
                   polish: bool = True) -> SpectralSolution:
     """Run one method at one basis size K on a constant-B problem.
 
-    ``coeffs0`` (shape (K0+1, 2)) warm-starts; it is truncated or zero-padded
-    to K + 1. For ``galerkin`` with ``polish`` the Galerkin optimum is
-    followed by a few collocation Newton steps, so that the Euler–Poisson
-    equations hold pointwise (the Galerkin residual is weakest at the ends,
-    where every basis function vanishes to third order).
+    ``start`` warm-starts: a :class:`SpectralSolution` of the same knots (any
+    K; coefficients are truncated or zero-padded), or an unknown vector u of
+    this K, or None (the quintic Hermite base alone: for a point-to-point
+    movement the minimum angle-jerk trajectory). For ``galerkin`` with
+    ``polish`` the Galerkin optimum is followed by a few collocation Newton
+    steps, so that the Euler–Poisson equations hold pointwise (the Galerkin
+    residual is weakest at the segment ends, where every basis function
+    vanishes to third order).
     """
+    layout = Layout(prob, K)
+    if isinstance(start, SpectralSolution):
+        u = layout.repack(start.layout, start.u)
+    elif start is None:
+        u = np.zeros(layout.N)
+    else:
+        u = np.asarray(start, dtype=float).copy()
+    if method in ("wada2001", "newton") and prob.n_seg != 1:
+        raise ValueError(f"method {method!r} solves point-to-point problems only")
     # A diverging iterate overflows on its way out; that is detected (non-finite
     # coefficients or residuals end the iteration) and reported, not printed.
     with np.errstate(over="ignore", invalid="ignore"):
-        return _solve_fixed_B(prob, K, method, _pad(coeffs0, K), tol, max_iter, collocation_points, polish)
-
-
-def _solve_fixed_B(prob, K, method, c, tol, max_iter, collocation_points, polish):
-    M = collocation_points if collocation_points is not None else 4 * (K + 1)
-    if method == "galerkin":
-        g = _galerkin(prob, c, tol, max_iter)
-        if not (g.converged and polish):
-            return g
-        p = _newton_colloc(prob, g.coeffs, 1e-10, 10, M)
-        if not p.converged:
-            # Keep the Galerkin optimum (its cost is right); the certificate then tells.
-            return SpectralSolution(g.coeffs, g.iterations + p.iterations, True,
-                                    f"{g.message}; collocation polish failed ({p.message}), Galerkin solution kept",
-                                    g.history + p.history)
-        return SpectralSolution(p.coeffs, g.iterations + p.iterations, p.converged,
-                                f"{g.message}; collocation polish: {p.message}", g.history + p.history)
-    if method == "wada2001":
-        return _wada2001(prob, c, tol, max_iter, M)
-    if method == "newton":
-        return _newton_colloc(prob, c, tol, max_iter, M)
+        M = collocation_points if collocation_points is not None else 4 * (K + 1)
+        if method == "galerkin":
+            g = _galerkin(layout, u, tol, max_iter)
+            if not (g.converged and polish):
+                return g
+            p = _newton_colloc(layout, g.u, 1e-10, 10, M)
+            if not p.converged:
+                # Keep the Galerkin optimum (its cost is right); the certificate then tells.
+                return SpectralSolution(g.u, layout, g.iterations + p.iterations, True,
+                                        f"{g.message}; collocation polish failed ({p.message}), "
+                                        "Galerkin solution kept", g.history + p.history)
+            return SpectralSolution(p.u, layout, g.iterations + p.iterations, True,
+                                    f"{g.message}; collocation polish: {p.message}", g.history + p.history)
+        if method == "wada2001":
+            return _wada2001(layout, u, tol, max_iter, M)
+        if method == "newton":
+            return _newton_colloc(layout, u, tol, max_iter, M)
     raise ValueError(f"unknown method {method!r}")
 
 
 @dataclass
 class Outcome:
-    """Everything a torque-change solve found (see :func:`solve_point_to_point`)."""
+    """Everything a torque-change solve found (see :func:`solve_problem`)."""
 
-    coeffs: np.ndarray
-    K: int
+    solution: SpectralSolution
     B: np.ndarray
     iterations: int
     history: list
@@ -389,106 +653,131 @@ class Outcome:
     message: str
     ep_max: float
     ep_rel: float
+    ep_segments: list
     viscosity_iterations: int
     viscosity_converged: bool
     viscosity_change: float
 
+    @property
+    def K(self) -> int:
+        return self.solution.K
 
-def _tail(coeffs) -> float:
-    """Size of the last three coefficients relative to the largest (basis resolution)."""
+    @property
+    def layout(self) -> Layout:
+        return self.solution.layout
+
+    def trajectory(self, viscosity=None):
+        return self.layout.trajectory(self.solution.u, self.B if viscosity is None else viscosity)
+
+
+def _tail(layout: Layout, u) -> float:
+    """Size of the last three coefficients of every segment relative to the largest (resolution)."""
+    coeffs = layout.unpack(u)[0]
     big = np.max(np.abs(coeffs))
-    return float(np.max(np.abs(coeffs[-3:])) / big) if big > 0 else 0.0
+    return float(np.max(np.abs(coeffs[:, -3:])) / big) if big > 0 else 0.0
 
 
-def solve_point_to_point(arm, plane, T, theta_start, theta_end, B, gomi_osu_rule: bool,
-                         opts: SolverOptions) -> Outcome:
-    r"""Minimum (commanded) torque change between two postures, rest to rest.
+def solve_problem(prob: Problem, gomi_osu_rule: bool, opts: SolverOptions, start=None) -> Outcome:
+    r"""Minimum (commanded) torque change through the knots of ``prob``.
 
     Three phases:
 
-    1. choose K: the smallest of ``opts.auto_sizes`` whose solution is
-       resolved (galerkin: the last coefficients are below 1e-12 of the
-       largest; collocation methods: the certificate meets ``ep_tol``), or
-       the given ``basis_size``;
+    1. choose K: the smallest of ``opts.auto_sizes`` (``auto_sizes_via``
+       through via points) whose solution is resolved (galerkin: the last
+       coefficients are below 1e-12 of the largest; collocation methods: the
+       certificate meets ``ep_tol``), or the given ``basis_size``;
     2. with the Gomi–Osu rule, iterate B ← B(τ^{ma}(θ)) to a fixed point,
-       re-solving warm-started at that K;
-    3. certify: polish (galerkin), evaluate the Euler–Poisson residual,
-       and raise K along ``auto_sizes`` while it exceeds ``ep_tol``; with
-       the Gomi–Osu rule, check that B is still a fixed point for the
-       certified trajectory (else return to phase 2).
+       re-solving warm-started at that K (``prob.B`` is ignored then);
+    3. certify: polish (galerkin), evaluate the Euler–Poisson residual on
+       every segment, and raise K while it exceeds ``ep_tol``; with the
+       Gomi–Osu rule, check that B is still a fixed point for the certified
+       trajectory (else return to phase 2).
+
+    ``start``, a :class:`SpectralSolution` of the same knots, warm-starts
+    every phase (and, with ``basis_size="auto"``, the search starts at its K).
     """
-    from ._trajectory import SpectralTrajectory
     from ._viscosity import gomi_osu, mean_abs_torque
 
-    ths, thf = np.asarray(theta_start, float), np.asarray(theta_end, float)
     auto = opts.basis_size == "auto"
-    sizes = list(opts.auto_sizes) if auto else [int(opts.basis_size)]
-    B = np.asarray(B, dtype=float)
+    sizes = list(opts.auto_sizes if prob.n_seg == 1 else opts.auto_sizes_via) if auto else [int(opts.basis_size)]
+    if start is not None and auto:
+        sizes = [k for k in sizes if k >= start.K] or sizes[-1:]
+    if start is None and prob.n_seg > 1:
+        start = _spline_start(prob)
+    B = np.asarray(prob.B, dtype=float)
     if gomi_osu_rule:
-        B = gomi_osu(mean_abs_torque(SpectralTrajectory(arm, plane, T, ths, thf)))
+        base = start if start is not None else SpectralSolution(np.zeros(Layout(prob, 0).N), Layout(prob, 0),
+                                                                0, True, "")
+        B = gomi_osu(mean_abs_torque(base.layout.trajectory(base.u)))
     galerkin = opts.method == "galerkin"
     its, hist = 0, []
+    v_it, v_change = 0, 0.0
 
-    def run(K, c0, B, polish):
+    def run(K, sol0, B, polish):
         nonlocal its, hist
-        prob = Problem(arm, plane, T, ths, thf, B)
-        sol = solve_fixed_B(prob, K, opts.method, c0, opts.tol, opts.max_iter, opts.collocation_points, polish)
+        sol = solve_fixed_B(prob.replace(B=np.asarray(B, float)), K, opts.method, sol0, opts.tol, opts.max_iter,
+                            opts.collocation_points, polish)
         its += sol.iterations
         hist += sol.history
-        return prob, sol
+        return sol
 
-    def fail(sol, K, prob):
-        emax, erel, _ = ep_residual(prob, sol.coeffs)
-        return Outcome(sol.coeffs, K, B, its, hist, False, sol.message, emax, erel, v_it, False, np.nan)
+    def done(sol, ok, message, v_ok):
+        emax, erel, per = ep_residual(sol.layout, sol.u)
+        return Outcome(sol, B, its, hist, ok, message, emax, erel, per, v_it, v_ok, v_change)
 
-    v_it, v_change = 0, 0.0
     # phase 1: basis size
-    coeffs, ki = None, 0
+    sol, ki = start, 0
     for ki, K in enumerate(sizes):
-        prob, sol = run(K, coeffs, B, polish=False)
-        if not sol.converged:
+        trial = run(K, sol, B, polish=False)
+        if not trial.converged:
             if ki + 1 < len(sizes) and not galerkin:
                 continue
-            return fail(sol, K, prob)
-        coeffs = sol.coeffs
-        if galerkin and _tail(coeffs) <= 1e-12:
+            return done(trial, False, trial.message, False)
+        sol = trial
+        if galerkin and _tail(sol.layout, sol.u) <= 1e-12:
             break
-        if not galerkin and ep_residual(prob, coeffs)[1] <= opts.ep_tol:
+        if not galerkin and ep_residual(sol.layout, sol.u)[1] <= opts.ep_tol:
             break
     K = sizes[ki]
     while True:
         # phase 2: viscosity fixed point
         while gomi_osu_rule:
-            B_new = gomi_osu(mean_abs_torque(SpectralTrajectory(arm, plane, T, ths, thf, coeffs)))
+            B_new = gomi_osu(mean_abs_torque(sol.layout.trajectory(sol.u)))
             v_change = float(np.max(np.abs(B_new - B)))
             B = B_new
             if v_change <= opts.viscosity_tol:
                 break
             v_it += 1
             if v_it >= opts.viscosity_max_iter:
-                emax, erel, _ = ep_residual(Problem(arm, plane, T, ths, thf, B), coeffs)
-                return Outcome(coeffs, K, B, its, hist, True, "viscosity fixed point not reached", emax, erel,
-                               v_it, False, v_change)
-            prob, sol = run(K, coeffs, B, polish=False)
-            if not sol.converged:
-                return fail(sol, K, prob)
-            coeffs = sol.coeffs
+                return done(sol, True, "viscosity fixed point not reached", False)
+            trial = run(K, sol, B, polish=False)
+            if not trial.converged:
+                return done(trial, False, trial.message, False)
+            sol = trial
         # phase 3: certificate
         while True:
-            prob, sol = run(K, coeffs, B, polish=True)
-            if not sol.converged:
-                return fail(sol, K, prob)
-            coeffs = sol.coeffs
-            emax, erel, _ = ep_residual(prob, coeffs)
+            trial = run(K, sol, B, polish=True)
+            if not trial.converged:
+                return done(trial, False, trial.message, False)
+            sol = trial
+            erel = ep_residual(sol.layout, sol.u)[1]
             if erel <= opts.ep_tol or not auto or ki + 1 >= len(sizes):
                 break
             ki += 1
             K = sizes[ki]
         if gomi_osu_rule:
-            B_chk = gomi_osu(mean_abs_torque(SpectralTrajectory(arm, plane, T, ths, thf, coeffs)))
+            B_chk = gomi_osu(mean_abs_torque(sol.layout.trajectory(sol.u)))
             v_change = float(np.max(np.abs(B_chk - B)))
             if v_change > opts.viscosity_tol and v_it < opts.viscosity_max_iter:
                 v_it += 1
                 continue
-        return Outcome(coeffs, K, B, its, hist, True, sol.message, emax, erel, v_it,
-                       v_change <= opts.viscosity_tol, v_change)
+        return done(sol, True, sol.message, v_change <= opts.viscosity_tol)
+
+
+def _spline_start(prob: Problem) -> SpectralSolution:
+    """The minimum angle-jerk spline through the knots: no Jacobi terms, C⁴ quintic pieces."""
+    from ._splines import quintic_spline_states
+
+    states = quintic_spline_states(prob.knots, prob.positions, prob.start_state, prob.end_state)
+    layout = Layout(prob, 0)
+    return SpectralSolution(layout.pack(None, states), layout, 0, True, "minimum angle-jerk spline")

@@ -24,7 +24,8 @@ from ._jacobi import angle_jerk_profile, basis, gauss_legendre
 from ._kinematics import hand_derivatives, joint_derivatives, check_plane
 from ._dynamics import inverse_dynamics, torque_rate
 
-__all__ = ["Trajectory", "SpectralTrajectory", "HandJerkTrajectory", "CRITERIA", "canonical_criterion"]
+__all__ = ["Trajectory", "PiecewiseTrajectory", "SpectralTrajectory", "HandSplineTrajectory", "HandJerkTrajectory",
+           "CRITERIA", "canonical_criterion"]
 
 #: Accepted criterion names and aliases.
 CRITERIA = {
@@ -172,8 +173,94 @@ class Trajectory:
         return 0.5 * float(np.sum(w * np.sum(f**2, axis=-1)))
 
 
-class SpectralTrajectory(Trajectory):
-    r"""Angle-jerk trajectory plus a Jacobi-series correction (Eq. 15).
+def _segments(knots: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Segment index of each time (a knot time belongs to the segment it ends, 0 to the first)."""
+    return np.clip(np.searchsorted(knots, t, side="left") - 1, 0, len(knots) - 2)
+
+
+class PiecewiseTrajectory(Trajectory):
+    r"""Joint trajectory made of segments between knots (via points), each a quintic
+    Hermite interpolant of the knot states plus a Jacobi-series correction.
+
+    On segment j, from knot time :math:`t_j` to :math:`t_{j+1}` (duration h,
+    :math:`s = (t - t_j)/h`),
+
+    .. math::
+        \theta(t) = \sum_{m=0}^{2} h^m\big(\theta^{(m)}_j H_{0m}(s) + \theta^{(m)}_{j+1} H_{1m}(s)\big)
+                    + \sum_{k=0}^{K} a_{jk} Q_k(s),
+
+    where :math:`\theta^{(m)}_j` are the angle, velocity and acceleration at
+    knot j and :math:`H` the quintic Hermite functions
+    (:func:`armtraj._jacobi.hermite_basis`). The :math:`Q_k` vanish to second
+    order at both ends, so the knot states are met exactly and θ, θ', θ''
+    are continuous whatever the coefficients.
+
+    Parameters
+    ----------
+    knots : array_like (n_seg + 1,)
+        Increasing knot times (s), from 0 to T.
+    states : array_like (n_seg + 1, 3, 2)
+        Angle (rad), velocity (rad/s) and acceleration (rad/s²) at each knot.
+    coeffs : array_like (n_seg, K + 1, 2), optional
+        Jacobi coefficients per segment (rad); None for none.
+    """
+
+    max_order = 6
+
+    def __init__(self, arm, plane, knots, states, coeffs=None, viscosity=None):
+        knots = np.asarray(knots, dtype=float)
+        super().__init__(arm, plane, knots[-1], viscosity)
+        self.knots = knots
+        self.states = np.asarray(states, dtype=float)
+        n_seg = len(knots) - 1
+        self.segment_coeffs = (np.zeros((n_seg, 0, 2)) if coeffs is None else np.asarray(coeffs, dtype=float))
+
+    @property
+    def breakpoints(self) -> tuple[float, ...]:
+        return tuple(self.knots)
+
+    @property
+    def basis_size(self) -> int:
+        return self.segment_coeffs.shape[1]
+
+    def _segment_derivs(self, j, s, order):
+        from ._jacobi import hermite_basis
+
+        h = self.knots[j + 1] - self.knots[j]
+        Hb = hermite_basis(s, order)                                    # (order+1, m, 6)
+        a, b = self.states[j], self.states[j + 1]                       # (3, 2) each
+        w = np.concatenate([a * (h ** np.arange(3))[:, None], b * (h ** np.arange(3))[:, None]])  # (6, 2)
+        val = Hb @ w
+        c = self.segment_coeffs[j]
+        if c.shape[0]:
+            val += basis(s, c.shape[0] - 1, order) @ c
+        return val * (h ** -np.arange(order + 1))[:, None, None]
+
+    def _derivs(self, t, order):
+        out = np.empty((order + 1, t.size, 2))
+        seg = _segments(self.knots, t)
+        for j in np.unique(seg):
+            idx = np.nonzero(seg == j)[0]
+            out[:, idx] = self._segment_derivs(j, (t[idx] - self.knots[j]) / (self.knots[j + 1] - self.knots[j]),
+                                               order)
+        return out
+
+    def knot_jumps(self, order: int = 6) -> np.ndarray:
+        """Jumps (right limit minus left limit) of derivatives 0..order at the interior knots.
+
+        Returns shape (n_seg - 1, order + 1, 2), in rad/s^n.
+        """
+        n = len(self.knots) - 1
+        out = np.zeros((max(n - 1, 0), order + 1, 2))
+        for i in range(1, n):
+            left = self._segment_derivs(i - 1, np.array([1.0]), order)[:, 0]
+            right = self._segment_derivs(i, np.array([0.0]), order)[:, 0]
+            out[i - 1] = right - left
+        return out
+
+
+class SpectralTrajectory(PiecewiseTrajectory):
+    r"""Point-to-point trajectory of Eq. (15): the angle-jerk quintic plus a Jacobi series.
 
     .. math::
         \theta_i(t) = \theta_i^s + (\theta_i^f - \theta_i^s)\,\sigma(s)
@@ -181,7 +268,10 @@ class SpectralTrajectory(Trajectory):
 
     with :math:`\sigma(s) = 10s^3 - 15s^4 + 6s^5` and :math:`Q_k` of
     :mod:`armtraj._jacobi`. With all :math:`a_{ik} = 0` this is exactly the
-    minimum angle-jerk trajectory (Eq. 5).
+    minimum angle-jerk trajectory (Eq. 5). A movement that does not start or
+    end at rest (re-planning on the move) gives ``start_state`` /
+    ``end_state``: velocity and acceleration (rad/s, rad/s²), shape (2, 2);
+    the base is then the quintic Hermite interpolant of the end states.
 
     Parameters
     ----------
@@ -191,67 +281,93 @@ class SpectralTrajectory(Trajectory):
         :math:`a_{ik}` (rad), column i for joint i; None for none.
     """
 
-    max_order = 6
-
-    def __init__(self, arm, plane, duration, theta_start, theta_end, coeffs=None, viscosity=None):
-        super().__init__(arm, plane, duration, viscosity)
-        self.theta_start = np.asarray(theta_start, dtype=float)
-        self.theta_end = np.asarray(theta_end, dtype=float)
-        self.coeffs = np.zeros((0, 2)) if coeffs is None else np.asarray(coeffs, dtype=float)
+    def __init__(self, arm, plane, duration, theta_start, theta_end, coeffs=None, viscosity=None,
+                 start_state=None, end_state=None):
+        states = np.zeros((2, 3, 2))
+        states[0, 0], states[1, 0] = theta_start, theta_end
+        if start_state is not None:
+            states[0, 1:] = start_state
+        if end_state is not None:
+            states[1, 1:] = end_state
+        c = None if coeffs is None else np.asarray(coeffs, dtype=float)[None]
+        super().__init__(arm, plane, [0.0, float(duration)], states, c, viscosity)
+        self.theta_start = self.states[0, 0]
+        self.theta_end = self.states[1, 0]
 
     @property
-    def basis_size(self) -> int:
-        return self.coeffs.shape[0]
-
-    def _derivs(self, t, order):
-        T = self.duration
-        s = t / T
-        sig = angle_jerk_profile(s, order)                       # (order+1, n)
-        out = sig[:, :, None] * (self.theta_end - self.theta_start)
-        out[0] += self.theta_start
-        if self.coeffs.shape[0]:
-            out += basis(s, self.coeffs.shape[0] - 1, order) @ self.coeffs
-        scale = T ** -np.arange(order + 1)
-        return out * scale[:, None, None]
+    def coeffs(self) -> np.ndarray:
+        """Jacobi coefficients, shape (K + 1, 2)."""
+        return self.segment_coeffs[0]
 
 
-class HandJerkTrajectory(Trajectory):
-    r"""Minimum hand-jerk trajectory (Eqs. 2–3): a straight hand path with the
-    minimum-jerk time profile, mapped to joint space by inverse kinematics.
+class HandSplineTrajectory(Trajectory):
+    r"""Minimum hand-jerk trajectory: the hand follows the minimum-jerk quintic spline
+    through its knots (Flash & Hogan 1985; Eqs. 2–3 of Wada et al. 2001 without
+    via points), mapped to joint space by inverse kinematics.
 
-    .. math:: p(t) = p^s + (p^f - p^s)\,\sigma(t/T)
+    Parameters
+    ----------
+    knots : array_like (n_seg + 1,)
+        Knot times (s), 0 to T.
+    hand_states : array_like (n_seg + 1, 3, 2)
+        Hand position (m), velocity (m/s) and acceleration (m/s²) at the knots
+        (see :func:`armtraj._splines.quintic_spline_states`).
 
-    Raises :class:`InputError` if the straight segment leaves the reachable
-    annulus of the arm.
+    Raises :class:`InputError` if the hand path leaves the reachable annulus of the arm.
     """
 
     max_order = 3
 
-    def __init__(self, arm, plane, duration, hand_start, hand_end, viscosity=None):
-        super().__init__(arm, plane, duration, viscosity)
-        self.hand_start = np.asarray(hand_start, dtype=float)
-        self.hand_end = np.asarray(hand_end, dtype=float)
-        d = self.hand_end - self.hand_start
-        # The distance to the shoulder is convex along the segment: its maximum is at an
-        # end (checked by IK of the ends) and its minimum at the closest point.
-        u = np.clip(-np.dot(self.hand_start, d) / max(np.dot(d, d), 1e-300), 0.0, 1.0)
-        rmin = np.linalg.norm(self.hand_start + u * d)
-        inner = abs(arm.L1 - arm.L2)
-        if rmin <= inner:
+    def __init__(self, arm, plane, knots, hand_states, viscosity=None):
+        from ._splines import spline_derivatives
+
+        knots = np.asarray(knots, dtype=float)
+        super().__init__(arm, plane, knots[-1], viscosity)
+        self.knots = knots
+        self.hand_states = np.asarray(hand_states, dtype=float)
+        inner, outer = abs(arm.L1 - arm.L2), arm.L1 + arm.L2
+        if len(knots) == 2 and not np.any(self.hand_states[:, 1:]):
+            # a straight segment: the distance to the shoulder is convex along it, so its
+            # minimum is at the closest point and its maximum at an end (checked by IK)
+            p0, d = self.hand_states[0, 0], self.hand_states[1, 0] - self.hand_states[0, 0]
+            u = np.clip(-np.dot(p0, d) / max(np.dot(d, d), 1e-300), 0.0, 1.0)
+            r = np.array([np.linalg.norm(p0 + u * d)])
+        else:
+            t = np.concatenate([np.linspace(a, b, 65) for a, b in zip(knots[:-1], knots[1:])])
+            r = np.linalg.norm(spline_derivatives(knots, self.hand_states, t, 0)[0], axis=-1)
+        if np.min(r) <= inner:
             raise InputError(
-                f"start/end: the straight hand path passes {rmin:.4g} m from the shoulder, inside the "
+                f"start/end: the hand path passes {np.min(r):.4g} m from the shoulder, inside the "
                 f"unreachable disc of radius {inner:.4g} m of this arm")
-        self._theta_ref = None
+        if np.max(r) >= outer:
+            raise InputError(f"via: the hand path reaches {np.max(r):.4g} m from the shoulder, beyond the "
+                             f"reach {outer:.4g} m of this arm")
+
+    @property
+    def breakpoints(self) -> tuple[float, ...]:
+        return tuple(self.knots)
 
     def _derivs(self, t, order):
-        T = self.duration
-        sig = angle_jerk_profile(t / T, order)
-        d = self.hand_end - self.hand_start
-        hd = [sig[m][:, None] * d * T**-m for m in range(order + 1)]
-        hd[0] = hd[0] + self.hand_start
+        from ._splines import spline_derivatives
+
+        hd = spline_derivatives(self.knots, self.hand_states, t, order)
         q = joint_derivatives(self.arm, *hd, plane=self.plane)
         # inverse kinematics wraps theta1 into (-pi, pi]; keep it continuous with the start
         th = q[0]
-        ref = joint_derivatives(self.arm, self.hand_start, plane=self.plane)[0]
+        ref = joint_derivatives(self.arm, self.hand_states[0, 0], plane=self.plane)[0]
         th[:, 0] = ref[0] + np.mod(th[:, 0] - ref[0] + np.pi, 2 * np.pi) - np.pi
         return np.stack(q)
+
+
+class HandJerkTrajectory(HandSplineTrajectory):
+    r"""Point-to-point minimum hand-jerk trajectory (Eqs. 2–3): a straight hand path with
+    the minimum-jerk time profile :math:`p(t) = p^s + (p^f - p^s)\,\sigma(t/T)`, mapped
+    to joint space by inverse kinematics.
+    """
+
+    def __init__(self, arm, plane, duration, hand_start, hand_end, viscosity=None):
+        states = np.zeros((2, 3, 2))
+        states[0, 0], states[1, 0] = hand_start, hand_end
+        super().__init__(arm, plane, [0.0, float(duration)], states, viscosity)
+        self.hand_start = self.hand_states[0, 0]
+        self.hand_end = self.hand_states[1, 0]

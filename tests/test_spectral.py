@@ -5,7 +5,7 @@ import pytest
 
 import armtraj
 from armtraj import ConvergenceError, InputError, SolverOptions
-from armtraj._spectral import Problem, solve_fixed_B, ep_residual
+from armtraj._spectral import Layout, Problem, solve_fixed_B, ep_residual
 from armtraj._viscosity import gomi_osu, mean_abs_torque
 
 H_MOVE = dict(start_angles=np.radians([20, 100]), end_angles=np.radians([80, 40]), duration=0.5)
@@ -35,13 +35,11 @@ def test_constant_inertia_limit_is_the_angle_jerk_quintic(arm):
 
 
 def test_cost_converges_geometrically_with_K(arm):
-    prob = Problem(arm, "horizontal", 0.5, H_MOVE["start_angles"], H_MOVE["end_angles"], arm.B)
-    from armtraj._trajectory import SpectralTrajectory
+    prob = Problem.point_to_point(arm, "horizontal", 0.5, H_MOVE["start_angles"], H_MOVE["end_angles"], arm.B)
 
     def cost(K):
-        c = solve_fixed_B(prob, K, "galerkin", polish=False).coeffs
-        return SpectralTrajectory(arm, "horizontal", 0.5, prob.theta_start, prob.theta_end, c).cost(
-            "ctc", viscosity=arm.B)
+        sol = solve_fixed_B(prob, K, "galerkin", polish=False)
+        return sol.layout.trajectory(sol.u).cost("ctc", viscosity=arm.B)
 
     ref = cost(48)
     Ks = np.array([4, 8, 12, 16, 20])
@@ -53,8 +51,10 @@ def test_cost_converges_geometrically_with_K(arm):
 
 
 def test_euler_poisson_residual_falls_as_K_grows(arm):
-    prob = Problem(arm, "horizontal", 0.5, H_MOVE["start_angles"], H_MOVE["end_angles"], np.zeros((2, 2)))
-    rel = [ep_residual(prob, solve_fixed_B(prob, K, "newton").coeffs)[1] for K in (24, 32, 40, 48)]
+    prob = Problem.point_to_point(arm, "horizontal", 0.5, H_MOVE["start_angles"], H_MOVE["end_angles"],
+                                  np.zeros((2, 2)))
+    sols = [solve_fixed_B(prob, K, "newton") for K in (24, 32, 40, 48)]
+    rel = [ep_residual(s.layout, s.u)[1] for s in sols]
     assert all(b < a / 3 for a, b in zip(rel, rel[1:])), rel
 
 

@@ -8,7 +8,7 @@ from numpy.polynomial.legendre import leggauss
 
 import armtraj
 from armtraj._generated import euler_poisson as gen
-from armtraj._spectral import Problem, _states, ep_residual
+from armtraj._spectral import Layout, Problem, _states
 from armtraj._jacobi import basis
 
 
@@ -83,20 +83,21 @@ def test_E_is_the_variational_derivative_of_the_cost(arm, plane):
     """d/de C(theta + e*eta) = 1/2 * integral E . eta dt for eta vanishing to 2nd order at the ends."""
     T = 0.6
     coeffs = np.array([[0.05, -0.03], [0.02, 0.04], [-0.01, 0.01]])
-    prob = Problem(arm, plane, T, np.array([0.3, 1.5]), np.array([1.0, 0.7]), arm.B)
+    prob = Problem.point_to_point(arm, plane, T, np.array([0.3, 1.5]), np.array([1.0, 0.7]), arm.B)
+    layout = Layout(prob, 4)
     x, w = leggauss(120)
     s, w = (x + 1) / 2, w / 2
     eta = np.array([[0.0, 0.0], [0.3, -0.2], [0.1, 0.25], [0.0, 0.0], [0.05, 0.0]])  # coefficient direction
 
     def cost(c):
-        q = _states(prob, s, c, 3)
+        q = _states(layout, 0, s, layout.pack(c[None]), 3)[0]
         return 0.5 * T * np.sum(w * np.sum(gen.taudot(prob.params, q) ** 2, axis=0))
 
     c0 = np.zeros((5, 2))
     c0[:3] = coeffs
     h = 1e-6
     dC = (cost(c0 + h * eta) - cost(c0 - h * eta)) / (2 * h)
-    q = _states(prob, s, c0, 6)
+    q = _states(layout, 0, s, layout.pack(c0[None]), 6)[0]
     terms = gen.ep_terms(prob.params, q)
     E = terms[:, 0] - terms[:, 1] + terms[:, 2] - terms[:, 3]          # (2, m)
     eta_t = (basis(s, 4, 0)[0] @ eta).T                                # (2, m)
