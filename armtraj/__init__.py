@@ -17,8 +17,9 @@ from ._arm import Arm, PRESETS, get_arm
 from ._errors import ArmtrajError, ConvergenceError, InputError
 from ._kinematics import forward_kinematics, inverse_kinematics, jacobian, hand_derivatives, joint_derivatives
 from ._dynamics import inverse_dynamics, torque_rate, forward_dynamics, simulate, mass_matrix
-from ._trajectory import Trajectory, SpectralTrajectory, HandJerkTrajectory, CRITERIA
+from ._trajectory import Trajectory, PiecewiseTrajectory, SpectralTrajectory, HandJerkTrajectory, HandSplineTrajectory, CRITERIA
 from ._solve import solve, SolveResult, SolverOptions
+from ._via import solve_via, ViaResult, TimeOptions, replan, rescale
 
 __version__ = "0.1.0"
 
@@ -27,6 +28,8 @@ __all__ = [
     "ArmtrajError", "ConvergenceError", "InputError",
     "forward_kinematics", "inverse_kinematics", "jacobian", "hand_derivatives", "joint_derivatives",
     "inverse_dynamics", "torque_rate", "forward_dynamics", "simulate", "mass_matrix",
-    "Trajectory", "SpectralTrajectory", "HandJerkTrajectory", "CRITERIA",
+    "Trajectory", "PiecewiseTrajectory", "SpectralTrajectory", "HandJerkTrajectory", "HandSplineTrajectory",
+    "CRITERIA",
     "solve", "SolveResult", "SolverOptions",
+    "solve_via", "ViaResult", "TimeOptions", "replan", "rescale",
 ]
