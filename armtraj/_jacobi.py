@@ -165,8 +165,15 @@ def hermite_basis(s, n_deriv: int = 3) -> np.ndarray:
     H10 is the minimum-jerk profile :math:`10s^3 - 15s^4 + 6s^5`.
     """
     s = np.asarray(s, dtype=float)
+    return _hermite_cached(s.tobytes(), s.shape, int(n_deriv)).copy()
+
+
+@lru_cache(maxsize=512)
+def _hermite_cached(s_bytes, shape, n_deriv):
+    s = np.frombuffer(s_bytes, dtype=float).reshape(shape)
     out = np.zeros((n_deriv + 1,) + s.shape + (6,))
     for m in range(min(n_deriv, 5) + 1):
         for r in range(6):
             out[m, ..., r] = P.polyval(s, _HERMITE_DERIVS[m][r])
+    out.setflags(write=False)
     return out

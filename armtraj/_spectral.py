@@ -175,6 +175,15 @@ class Layout:
               + (Hb[:, :, 3] * hp[:, None]).T[:, :, None] * prob.positions[j + 1])
         return c.reshape(m, 2 * n_ord), X.reshape(m, 2 * n_ord, -1)
 
+    def band_order(self):
+        """(permutation, bandwidth): unknowns ordered knot 1, coefficients 1, knot 2, ... per segment."""
+        perm = []
+        for j in range(self.n_seg):
+            if j > 0:
+                perm.append(self.n_coef + 4 * (j - 1) + np.arange(4))
+            perm.append(np.arange(j * self.nc, (j + 1) * self.nc))
+        return np.concatenate(perm), self.nc + 7
+
     def cached_affine(self, j: int, key, s: np.ndarray, order: int):
         k = (j, key, order)
         if k not in self._cache:
@@ -248,6 +257,20 @@ def _states(layout: Layout, j: int, s, u, order, key=None):
     return x.T.reshape(order + 1, 2, -1), c, X
 
 
+def _all_states(layout: Layout, s, u, order, key):
+    """q for every segment at the same normalized times, stacked: (order+1, 2, n_seg * m).
+
+    The generated expressions are long chains of elementwise operations, so one call on
+    all segments' points costs little more than one call on a single segment's.
+    """
+    xs = []
+    for j in range(layout.n_seg):
+        c, X = layout.cached_affine(j, key, s, order)
+        xs.append(c + X @ u[layout.index(j)])
+    x = np.concatenate(xs, axis=0)                                    # (n_seg * m, 2(order+1))
+    return x.T.reshape(order + 1, 2, -1)
+
+
 def _ep(params, q):
     t = gen.ep_terms(params, q)
     return t[:, 0] - t[:, 1] + t[:, 2] - t[:, 3], t
@@ -260,12 +283,14 @@ def ep_residual(layout: Layout, u, n_grid: int = 201):
     points, ends included; the totals are the maxima over the segments.
     """
     s = np.linspace(0.0, 1.0, max(int(n_grid), 201))
+    q = _all_states(layout, s, u, 6, ("ep", len(s)))
+    E, terms = _ep(layout.prob.params, q)
+    m = len(s)
     per = []
     for j in range(layout.n_seg):
-        q = _states(layout, j, s, u, 6, key=("ep", len(s)))[0]
-        E, terms = _ep(layout.prob.params, q)
-        emax = float(np.max(np.sum(np.abs(E), axis=0)))
-        scale = float(np.max(np.sum(np.abs(terms), axis=(0, 1))))
+        sl = slice(j * m, (j + 1) * m)
+        emax = float(np.max(np.sum(np.abs(E[:, sl]), axis=0)))
+        scale = float(np.max(np.sum(np.abs(terms[:, :, sl]), axis=(0, 1))))
         per.append((emax, emax / scale if scale > 0 else 0.0))
     return max(p[0] for p in per), max(p[1] for p in per), per
 
@@ -294,42 +319,39 @@ def _gauss(K: int):
 def _cost_grad_hess(layout: Layout, u, need_hess=True):
     prob = layout.prob
     s, w = _gauss(layout.K)
-    cost = 0.0
-    if need_hess:
-        grad = np.zeros(layout.N)
-        Hgn = np.zeros((layout.N, layout.N))
-        H2 = np.zeros((layout.N, layout.N))
-    for j in range(layout.n_seg):
-        q, c, X = _states(layout, j, s, u, 3, key="gauss")
-        td = gen.taudot(prob.params, q)                              # (2, nq)
-        wq = layout.h[j] * w
-        cost += 0.5 * float(np.sum(wq * np.sum(td**2, axis=0)))
-        if not need_hess:
-            continue
-        idx = layout.index(j)
-        G = np.moveaxis(gen.taudot_grad(prob.params, q), -1, 0)      # (nq, 2, 8): d taudot_i / d x
-        Hs = np.moveaxis(gen.taudot_hess(prob.params, q), -1, 0)     # (nq, 2, 8, 8)
-        R = G @ X                                                    # (nq, 2, n_local): d taudot_i / d u
-        grad[idx] += np.einsum("q,qi,qia->a", wq, td.T, R)
-        Rf = (R * np.sqrt(wq)[:, None, None]).reshape(-1, R.shape[-1])
-        W = np.einsum("q,qi,qixy->qxy", wq, td.T, Hs)                # second-order weight per point
-        ix = np.ix_(idx, idx)
-        Hgn[ix] += Rf.T @ Rf
-        H2[ix] += X.reshape(-1, X.shape[-1]).T @ (W @ X).reshape(-1, X.shape[-1])
+    m = len(s)
+    q = _all_states(layout, s, u, 3, "gauss")
+    td = gen.taudot(prob.params, q)                                  # (2, n_seg * nq)
+    wq = (layout.h[:, None] * w[None, :]).ravel()
+    cost = 0.5 * float(np.sum(wq * np.sum(td**2, axis=0)))
     if not need_hess:
         return cost, None, None, None
+    grad = np.zeros(layout.N)
+    Hgn = np.zeros((layout.N, layout.N))
+    H2 = np.zeros((layout.N, layout.N))
+    G_all = np.moveaxis(gen.taudot_grad(prob.params, q), -1, 0)      # (n_seg*nq, 2, 8): d taudot_i / d x
+    Hs_all = np.moveaxis(gen.taudot_hess(prob.params, q), -1, 0)     # (n_seg*nq, 2, 8, 8)
+    # second-order weight per point: sum_i w taudot_i d2 taudot_i / dx2
+    W_all = np.einsum("q,qi,qixy->qxy", wq, td.T, Hs_all)
+    for j in range(layout.n_seg):
+        sl = slice(j * m, (j + 1) * m)
+        X = layout.cached_affine(j, "gauss", s, 3)[1]
+        idx = layout.index(j)
+        R = G_all[sl] @ X                                            # (nq, 2, n_local): d taudot_i / d u
+        grad[idx] += np.einsum("q,qi,qia->a", wq[sl], td[:, sl].T, R)
+        Rf = (R * np.sqrt(wq[sl])[:, None, None]).reshape(-1, R.shape[-1])
+        ix = np.ix_(idx, idx)
+        Hgn[ix] += Rf.T @ Rf
+        H2[ix] += X.reshape(-1, X.shape[-1]).T @ (W_all[sl] @ X).reshape(-1, X.shape[-1])
     return cost, grad, Hgn, Hgn + H2
 
 
 def segment_costs(layout: Layout, u) -> np.ndarray:
     """Cost ½∫Σ(dτᵢ/dt)² of each segment (N²·m²/s), by the solver's quadrature."""
     s, w = _gauss(layout.K)
-    out = np.empty(layout.n_seg)
-    for j in range(layout.n_seg):
-        q = _states(layout, j, s, u, 3, key="gauss")[0]
-        td = gen.taudot(layout.prob.params, q)
-        out[j] = 0.5 * layout.h[j] * float(np.sum(w * np.sum(td**2, axis=0)))
-    return out
+    td = gen.taudot(layout.prob.params, _all_states(layout, s, u, 3, "gauss"))
+    per_point = np.sum(td**2, axis=0).reshape(layout.n_seg, -1)
+    return 0.5 * layout.h * (per_point @ w)
 
 
 def duration_gradient(layout: Layout, u) -> np.ndarray:
@@ -366,23 +388,44 @@ def duration_gradient(layout: Layout, u) -> np.ndarray:
     return g
 
 
-def _spd_solve(H, g):
+def _spd_solve(H, g, layout: Layout | None = None, knot_rows: bool = False):
+    """Solve H x = -g for symmetric positive definite H (diagonally scaled); None if not SPD.
+
+    Through via points H couples each segment only with its two knots: ordered
+    segment by segment (knot j, coefficients j, knot j + 1, ...) it is banded,
+    and a banded Cholesky factorization replaces the dense one. ``knot_rows``:
+    H also holds the knot conditions, which couple neighbouring segments (a
+    band twice as wide).
+    """
     d = np.sqrt(np.maximum(np.diag(H), 1e-300))
     Hs = H / d[:, None] / d[None, :]
+    rhs = g / d
     try:
+        if layout is not None and layout.n_seg > 2:
+            perm, bw = layout.band_order()
+            if knot_rows:
+                bw = 2 * layout.nc + 11
+            A = Hs[np.ix_(perm, perm)]
+            ab = np.zeros((bw + 1, len(perm)))
+            for k in range(bw + 1):
+                ab[bw - k, k:] = np.diagonal(A, k)
+            cb = sla.cholesky_banded(ab, check_finite=False)
+            x = np.empty_like(rhs)
+            x[perm] = sla.cho_solve_banded((cb, False), rhs[perm], check_finite=False)
+            return -x / d
         c = sla.cho_factor(Hs, lower=False, check_finite=False)
     except np.linalg.LinAlgError:
         return None
-    return -sla.cho_solve(c, g / d, check_finite=False) / d
+    return -sla.cho_solve(c, rhs, check_finite=False) / d
 
 
 def _galerkin(layout: Layout, u, tol, max_iter):
     hist = []
     cost, grad, Hgn, H = _cost_grad_hess(layout, u)
     for it in range(1, max_iter + 1):
-        step = _spd_solve(H, grad)
+        step = _spd_solve(H, grad, layout)
         if step is None or grad @ step >= 0:
-            step = _spd_solve(Hgn + 1e-14 * np.trace(Hgn) / len(u) * np.eye(len(u)), grad)
+            step = _spd_solve(Hgn + 1e-14 * np.trace(Hgn) / len(u) * np.eye(len(u)), grad, layout)
         if step is None:
             return SpectralSolution(u, layout, it, False, "singular Gauss-Newton matrix", hist)
         decrement = -float(grad @ step)
@@ -462,26 +505,26 @@ def _newton_colloc(layout: Layout, u, tol, max_iter, M):
     hist = []
 
     def resid(u):
-        parts, qs = [], []
-        for j in range(layout.n_seg):
-            q = _states(layout, j, s, u, 6, key=key)[0]
-            parts.append(_ep(prob.params, q)[0].ravel())
-            qs.append(q)
+        q = _all_states(layout, s, u, 6, key)
+        E = _ep(prob.params, q)[0]                                   # (2, n_seg * (M+1))
+        # rows ordered segment by segment, joint-major within a segment
+        rE = E.reshape(2, layout.n_seg, M + 1).transpose(1, 0, 2).ravel()
         jumps = []
         for i in range(n_if):   # third and fourth derivatives continuous at interior knots
             xl = _states(layout, i, _ENDS, u, 4, key="ends")[0][3:5, :, 1]
             xr = _states(layout, i + 1, _ENDS, u, 4, key="ends")[0][3:5, :, 0]
             jumps.append((xl - xr).ravel())
-        return np.concatenate(parts), (np.concatenate(jumps) if jumps else np.zeros(0)), qs
+        return rE, (np.concatenate(jumps) if jumps else np.zeros(0)), q
 
-    def blocks(qs):
+    def blocks(q):
         """Per-segment Jacobian blocks of E (rows, n_local) and the knot-condition rows (4, N)."""
+        dE = gen.ep_jac(prob.params, q)                              # (7, i, j, n_seg*(M+1))
+        dEx = np.moveaxis(dE, (0, 1, 2, 3), (2, 1, 3, 0)).reshape(-1, 2, 14)   # [point, i, 2n + j]
         JE = []
-        for j, q in enumerate(qs):
+        for j in range(layout.n_seg):
             X = layout.cached_affine(j, key, s, 6)[1]
-            dE = gen.ep_jac(prob.params, q)                          # (7, i, j, m)
-            dEx = np.moveaxis(dE, (0, 1, 2, 3), (2, 1, 3, 0)).reshape(M + 1, 2, 14)  # [m, i, 2n + j]
-            JE.append(np.swapaxes(dEx @ X, 0, 1).reshape(rows, -1))
+            sl = slice(j * (M + 1), (j + 1) * (M + 1))
+            JE.append(np.swapaxes(dEx[sl] @ X, 0, 1).reshape(rows, -1))
         JJ = np.zeros((4 * n_if, layout.N))
         for i in range(n_if):
             Xl = layout.cached_affine(i, "ends", _ENDS, 4)[1][1, 6:10]       # orders 3, 4 at s = 1
@@ -502,16 +545,14 @@ def _newton_colloc(layout: Layout, u, tol, max_iter, M):
             idx = layout.index(j)
             A[np.ix_(idx, idx)] += Jb.T @ Jb
             g[idx] += Jb.T @ rE[j * rows:(j + 1) * rows]
-        d = np.sqrt(np.diag(A))
-        d[d == 0] = 1.0
-        try:
-            c = sla.cho_factor(A / d[:, None] / d[None, :], check_finite=False)
-            return -sla.cho_solve(c, g / d, check_finite=False) / d
-        except np.linalg.LinAlgError:
-            full = np.vstack([np.zeros((0, N))] + [_scatter(Jb, layout.index(j), N) for j, Jb in enumerate(JE)]
-                             + [wJ * JJ])
-            r = np.concatenate([rE, wJ * rJ])
-            return -np.linalg.lstsq(full / d, r, rcond=None)[0] / d
+        step = _spd_solve(A, g, layout, knot_rows=True)
+        if step is not None:
+            return step
+        # rank deficient: fall back to a least-squares solve of the stacked Jacobian
+        d = np.sqrt(np.maximum(np.diag(A), 1e-300))
+        full = np.vstack([_scatter(Jb, layout.index(j), N) for j, Jb in enumerate(JE)] + [wJ * JJ])
+        r = np.concatenate([rE, wJ * rJ])
+        return -np.linalg.lstsq(full / d, r, rcond=None)[0] / d
 
     def size(u):
         return max(1.0, np.max(np.abs(u[: layout.n_coef])))
