@@ -105,6 +105,9 @@ class ViaResult(SolveResult):
     knot_jumps : ndarray (n_via, 5)
         Largest jump over both joints of the joint-angle derivatives of
         orders 0–4 at each via point (rad/s^n); ~0 at an optimum.
+    solve_status : str
+        Status of the final trajectory solve alone (``status`` also covers
+        the time optimization).
     """
 
     via_times: np.ndarray = None
@@ -119,6 +122,7 @@ class ViaResult(SolveResult):
     dt_std_history: list = field(default_factory=list, repr=False)
     duration_gradient: np.ndarray = None
     knot_jumps: np.ndarray = None
+    solve_status: str = ""
     request: dict = field(default_factory=dict, repr=False, compare=False)
 
     def to_dict(self) -> dict[str, Any]:
@@ -136,6 +140,7 @@ class ViaResult(SolveResult):
             "dt_std_history": list(self.dt_std_history),
             "duration_gradient": np.asarray(self.duration_gradient).tolist(),
             "knot_jumps": np.asarray(self.knot_jumps).tolist(),
+            "solve_status": self.solve_status,
         })
         cu = d["units"]["cost"]
         d["units"].update({"via_times": "s", "via": "t in s, x and y in m", "via_angles": "rad",
@@ -292,9 +297,12 @@ def solve_via(criterion: str, start=None, end=None, duration=None, via=None, *, 
         tt, theta, hand, speed, torque = planner.samples(plan, samples)
         traj = plan.trajectory
         jumps = _knot_jumps(traj, plan.knots)
+    fields["solve_status"] = fields["status"]
     if not t_ok:
+        # the solve's own failure, if any, is the more basic one and keeps the status
+        if fields["converged"]:
+            fields["status"] = "times-not-converged"
         fields["converged"] = False
-        fields["status"] = "times-not-converged"
         fields["message"] = (f"via-time optimization ({times}) did not converge in {n_it} iterations"
                              + (f": {note}" if note else "") + "; " + fields["message"])
     elapsed = time.perf_counter() - t_start
@@ -349,8 +357,12 @@ def _wada2004(planner, knots0, topts: TimeOptions):
         h = (np.diff(knots) + dt) * T / (T + np.sum(dt))                 # Eq. (7)
         new = np.concatenate([[0.0], np.cumsum(h)[:-1], [T]])
         move = float(np.max(np.abs(new - knots)))
-        knots = new
-        plan = planner.solve(knots, warm=plan)
+        try:
+            nxt = planner.solve(new, warm=plan)
+        except InputError as exc:
+            return plan, hist, std_hist, it, False, f"the update moved the via times to where the movement " \
+                                                    f"cannot be planned ({exc})"
+        knots, plan = new, nxt
         hist.append(plan.cost)
         std_hist.append(float(np.std(_dt_prime(plan))))
         if move <= topts.time_tol:
@@ -381,7 +393,12 @@ def _optimal_fixed(planner, knots0, topts: TimeOptions):
         key = z.tobytes()
         if key not in cache:
             p, h = h_of(z)
-            plan = planner.solve(np.concatenate([[0.0], np.cumsum(h)[:-1], [T]]), warm=state["plan"])
+            try:
+                plan = planner.solve(np.concatenate([[0.0], np.cumsum(h)[:-1], [T]]), warm=state["plan"])
+            except InputError:
+                # Trial times for which the movement cannot be planned (a hand path that
+                # leaves the workspace): a rejected step, so the line search backs off.
+                return None, None, p
             state["plan"] = plan
             g = planner.duration_gradient(plan)
             cache.clear()   # BFGS asks for the current point only; keep memory flat
@@ -395,6 +412,8 @@ def _optimal_fixed(planner, knots0, topts: TimeOptions):
 
     def fun(z):
         plan, g, p = evaluate(z)
+        if plan is None:
+            return 1e3, np.zeros_like(z)
         # h = T softmax(z): dh/dz = T (diag(p) - p p^T); the objective is scaled by the first cost
         grad_z = T * p * (g - np.dot(p, g))
         return plan.cost / c0, grad_z / c0
@@ -404,6 +423,8 @@ def _optimal_fixed(planner, knots0, topts: TimeOptions):
 
     def callback(zk):
         plan, g, p = evaluate(zk)
+        if plan is None:
+            return
         hist.append(plan.cost)
         std_hist.append(float(np.std(_dt_prime(plan))))
         if spread(g) <= topts.time_tol:
@@ -416,8 +437,10 @@ def _optimal_fixed(planner, knots0, topts: TimeOptions):
                    bounds=[(lo, None)] * n,
                    options={"maxiter": topts.max_iter, "gtol": 1e-14, "ftol": 1e-15})
     plan, g, p = evaluate(res.x)
+    if plan is None:
+        plan, g = plan0, planner.duration_gradient(plan0)
     ok = spread(g) <= max(topts.time_tol, 1e-6) or bool(res.success and spread(g) <= 1e-4)
-    if plan.cost > plan0.cost:        # never worse than where it started
+    if plan.cost > plan0.cost * (1 + 1e-12):        # never worse than where it started
         plan, ok = plan0, False
     return plan, hist, std_hist, int(res.nit), ok, ""
 
