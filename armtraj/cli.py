@@ -129,8 +129,8 @@ def add_viscosity_option(p: argparse.ArgumentParser) -> None:
                         "(where B only changes the reported torques)")
 
 
-def add_output_options(p: argparse.ArgumentParser, plot: bool = True) -> None:
-    """``--json``, ``--csv`` and (optionally) ``--plot``."""
+def add_output_options(p: argparse.ArgumentParser, plot: bool = True):
+    """``--json``, ``--csv`` and (optionally) ``--plot``; returns the argument group (for more outputs)."""
     g = p.add_argument_group("outputs (written only if the whole command succeeds)")
     g.add_argument("--json", metavar="FILE", default=None,
                    help="write the full result as JSON (SI units, listed under the 'units' key)")
@@ -140,6 +140,7 @@ def add_output_options(p: argparse.ArgumentParser, plot: bool = True) -> None:
     if plot:
         g.add_argument("--plot", metavar="FILE.png", default=None,
                        help="write a PNG figure: workspace (m) and tangential speed (m/s) against time (s)")
+    return g
 
 
 @dataclass
@@ -149,6 +150,7 @@ class Outputs:
     json: str | None = None
     csv: str | None = None
     plot: str | None = None
+    convergence_plot: str | None = None
 
 
 def prepare_outputs(args: argparse.Namespace) -> Outputs:
@@ -164,9 +166,10 @@ def prepare_outputs(args: argparse.Namespace) -> Outputs:
     from .io import check_output_path
 
     out = Outputs(json=getattr(args, "json", None), csv=getattr(args, "csv", None),
-                  plot=getattr(args, "plot", None))
+                  plot=getattr(args, "plot", None), convergence_plot=getattr(args, "convergence_plot", None))
     seen: dict[str, str] = {}
-    for flag, path in (("--json", out.json), ("--csv", out.csv), ("--plot", out.plot)):
+    for flag, path in (("--json", out.json), ("--csv", out.csv), ("--plot", out.plot),
+                       ("--convergence-plot", out.convergence_plot)):
         if path is None:
             continue
         p = check_output_path(path, flag)
@@ -174,20 +177,27 @@ def prepare_outputs(args: argparse.Namespace) -> Outputs:
         if key in seen:
             raise InputError(f"{flag}: {path!r} is also the {seen[key]} file; give different files")
         seen[key] = flag
-    if out.plot is not None:
-        if not out.plot.lower().endswith(".png"):
-            raise InputError(f"--plot: expected a .png file name, got {out.plot!r}")
+    for flag, path in (("--plot", out.plot), ("--convergence-plot", out.convergence_plot)):
+        if path is None:
+            continue
+        if not path.lower().endswith(".png"):
+            raise InputError(f"{flag}: expected a .png file name, got {path!r}")
         from .plotting import require_matplotlib
 
         try:
             require_matplotlib()
         except InputError as exc:
-            raise InputError(f"--plot: {exc}") from None
+            raise InputError(f"{flag}: {exc}") from None
     return out
 
 
-def write_outputs(result, outputs: Outputs) -> list[str]:
-    """Render every requested output, then write them together (atomically); return the paths."""
+def write_outputs(result, outputs: Outputs, plot: Callable | None = None,
+                  convergence_plot: Callable | None = None) -> list[str]:
+    """Render every requested output, then write them together (atomically); return the paths.
+
+    ``plot`` and ``convergence_plot`` turn the result into PNG bytes (default
+    for ``plot``: :func:`armtraj.plotting.render_png`, the solve figure).
+    """
     from .io import csv_text, json_text, write_files
 
     files: dict[str, str | bytes] = {}
@@ -196,9 +206,13 @@ def write_outputs(result, outputs: Outputs) -> list[str]:
     if outputs.csv is not None:
         files[outputs.csv] = csv_text(result)
     if outputs.plot is not None:
-        from .plotting import render_png
-
-        files[outputs.plot] = render_png(result)
+        if plot is None:
+            from .plotting import render_png as plot
+        files[outputs.plot] = plot(result)
+    if outputs.convergence_plot is not None:
+        if convergence_plot is None:
+            raise InputError("--convergence-plot: this command has no convergence figure")
+        files[outputs.convergence_plot] = convergence_plot(result)
     if files:
         write_files(files)
     return list(files)
@@ -287,8 +301,8 @@ def _fmt_pair(a, fmt: str = ".4g") -> str:
     return "(" + ", ".join(format(float(v), fmt) for v in a) + ")"
 
 
-def format_summary(result) -> str:
-    """A short human-readable report of a :class:`~armtraj.SolveResult`."""
+def _summary_rows(result) -> list[tuple[str, str]]:
+    """(label, value) rows of :func:`format_summary`."""
     from ._solve import COST_UNITS
 
     second = "z" if result.plane == "sagittal" else "y"
@@ -320,8 +334,17 @@ def format_summary(result) -> str:
     if result.viscosity_iterations:
         b_note = f" (Gomi-Osu fixed point, {result.viscosity_iterations} updates)"
     rows.append(("B", f"[[{B[0, 0]:.4g}, {B[0, 1]:.4g}], [{B[1, 0]:.4g}, {B[1, 1]:.4g}]] N*m*s/rad{b_note}"))
+    return rows
+
+
+def _format_rows(rows) -> str:
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+
+def format_summary(result) -> str:
+    """A short human-readable report of a :class:`~armtraj.SolveResult`."""
+    return _format_rows(_summary_rows(result))
 
 
 #: Keyword names of the library that have a command-line flag of another spelling.
@@ -331,18 +354,23 @@ _FLAG_OF = {"criterion": "--criterion", "duration": "--duration", "start": "--st
 
 
 @contextlib.contextmanager
-def _library_names_as_flags():
+def _library_names_as_flags(flags: dict | None = None, via_flag: str | None = None):
     """Re-raise a library InputError that starts with ``name:`` as ``--flag:``.
 
     The library names its keyword arguments; a command-line user typed flags.
+    ``flags`` maps keyword names to flags (default :data:`_FLAG_OF`); with
+    ``via_flag``, messages about ``via point k`` are prefixed with that flag.
     """
+    flags = _FLAG_OF if flags is None else flags
     try:
         yield
     except InputError as exc:
         msg = str(exc)
         name, sep, rest = msg.partition(":")
-        if sep and name in _FLAG_OF:
-            raise InputError(f"{_FLAG_OF[name]}:{rest}") from None
+        if sep and name in flags:
+            raise InputError(f"{flags[name]}:{rest}") from None
+        if via_flag is not None and msg.startswith("via point"):
+            raise InputError(f"{via_flag}: {msg}") from None
         raise
 
 
@@ -360,10 +388,266 @@ def _cmd_solve(args) -> int:
     return 0
 
 
+# -- armtraj via -----------------------------------------------------------------------------
+
+_TIMES = ("given", "wada2004", "optimal")
+_INITIAL = ("uniform", "random", "given")
+
+
+def _add_via(sub) -> None:
+    p = sub.add_parser(
+        "via", help="compute an optimal trajectory through via points",
+        description="Compute the optimal rest-to-rest trajectory of one criterion from a start to an end "
+                    "through via points, at given via times or with the via times optimized for a fixed "
+                    "total duration (Wada & Kawato 2004). Units are SI; the frame has the shoulder at the "
+                    "origin (CONVENTIONS.md). See docs/via.md.",
+        allow_abbrev=False)
+    p.add_argument("--criterion", metavar="CRITERION", help=f"optimality criterion: {_CRITERION_HELP}")
+    p.add_argument("--start", metavar="X,Y",
+                   help="start hand position (m), shoulder at the origin; X,Z in the sagittal plane")
+    p.add_argument("--end", metavar="X,Y", help="end hand position (m); X,Z in the sagittal plane")
+    p.add_argument("--start-angles-deg", metavar="A,B",
+                   help="start posture instead of --start: shoulder, elbow angles (deg), elbow in (0, 180)")
+    p.add_argument("--end-angles-deg", metavar="A,B",
+                   help="end posture instead of --end: shoulder, elbow angles (deg), elbow in (0, 180)")
+    p.add_argument("--duration", metavar="T", help="total movement time (s), > 0")
+    g = p.add_argument_group("via points (one of)")
+    g.add_argument("--via", action="append", default=None, metavar="X,Y[@t]",
+                   help="a via point: hand position (m), optionally with the time it is passed (s, inside "
+                        "(0, T)), e.g. 0.05,0.48@0.25. Repeat for several via points, in the order they are "
+                        "passed; give a time to every via point or to none")
+    g.add_argument("--via-file", metavar="FILE.csv", default=None,
+                   help="via points from a CSV file with a header line and columns x,y[,t] (y is z in the "
+                        "sagittal plane; the names may carry units: x_m, y_m, t_s), one row a via point, SI units")
+    t = p.add_argument_group("via times")
+    t.add_argument("--times", default=None, metavar="given|wada2004|optimal",
+                   help="given: the via times given; wada2004: the iteration of Eqs. 6-7 of Wada & Kawato "
+                        "2004; optimal: minimize the total cost over the via times (envelope-theorem "
+                        "gradient). Default: given if every via point has a time, else optimal")
+    t.add_argument("--initial-times", default=None, metavar="uniform|random|given",
+                   help="where wada2004/optimal start: equal segment durations, random ones (--seed), or the "
+                        "given via times. Default: given if the via points have times, else uniform")
+    t.add_argument("--seed", default=None, metavar="N", help="seed of --initial-times random (integer >= 0)")
+    t.add_argument("--beta", default=None, metavar="B",
+                   help="beta of wada2004 (s), > 0: the total lengthening per iteration (default 0.65, the "
+                        "paper's value)")
+    t.add_argument("--allow-unconverged-times", action="store_true",
+                   help="if the via-time optimization does not converge (status times-not-converged), warn "
+                        "and write the outputs anyway (exit code 0) instead of failing with exit code 3")
+    add_arm_options(p)
+    add_viscosity_option(p)
+    p.add_argument("--samples", default="101", metavar="N",
+                   help="number of uniformly spaced time samples in the outputs, >= 2 (default: 101)")
+    p.add_argument("--basis-size", default="auto", metavar="auto|K",
+                   help="basis size K per segment for tc/ctc (K + 1 Jacobi functions per joint and segment), "
+                        "an integer from 4 to 200, or auto (default: auto)")
+    g = add_output_options(p)
+    g.add_argument(
+        "--convergence-plot", metavar="FILE.png", default=None,
+        help="write a PNG figure of the via-time optimization: total cost and the standard deviation of "
+             "the paper's dt'_i per iteration")
+    p.set_defaults(func=_cmd_via)
+
+
+def _parse_via_option(texts: Sequence[str]) -> tuple[list, list]:
+    """``--via X,Y`` / ``--via X,Y@t`` options -> (positions, times or None per point)."""
+    points, times = [], []
+    for k, text in enumerate(texts, start=1):
+        pos, sep, tt = str(text).partition("@")
+        points.append(parse_numbers(f"--via (via point {k})", pos, 2, "X,Y", "m"))
+        if sep:
+            v = parse_float(f"--via (via point {k})", tt.strip(), "s")
+            if not math.isfinite(v):
+                raise InputError(f"--via (via point {k}): expected a finite time (s) after '@', got {text!r}")
+            times.append(v)
+        else:
+            times.append(None)
+    return points, times
+
+
+def _read_via_file(path: str) -> tuple[list, list]:
+    """A CSV file of via points (header line, columns x,y[,t]) -> (positions, times or None per point)."""
+    import csv
+    import io as _stdio
+    from pathlib import Path
+
+    flag = "--via-file"
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        why = getattr(exc, "strerror", None) or str(exc)
+        raise InputError(f"{flag}: cannot read {path!r} ({why})") from None
+    rows = [(n, r) for n, r in enumerate(csv.reader(_stdio.StringIO(text)), start=1)
+            if r and any(c.strip() for c in r)]
+    if not rows:
+        raise InputError(f"{flag}: {path!r} is empty; expected a header line x,y[,t] and one row per via point")
+    aliases = {"x": "x", "x_m": "x", "y": "y", "y_m": "y", "z": "y", "z_m": "y", "t": "t", "t_s": "t"}
+    header = [c.strip().lower() for c in rows[0][1]]
+    cols: dict[str, int] = {}
+    for j, name in enumerate(header):
+        key = aliases.get(name)
+        if key is None:
+            raise InputError(f"{flag}: {path!r}: unknown column {rows[0][1][j].strip()!r}; expected x,y[,t] "
+                             "(or x_m,y_m[,t_s]; z for y in the sagittal plane)")
+        if key in cols:
+            raise InputError(f"{flag}: {path!r}: column {key!r} appears twice in the header")
+        cols[key] = j
+    missing = [c for c in ("x", "y") if c not in cols]
+    if missing:
+        raise InputError(f"{flag}: {path!r}: missing column(s) {', '.join(missing)} in the header "
+                         f"{','.join(header)!r}; expected x,y[,t]")
+    if len(rows) < 2:
+        raise InputError(f"{flag}: {path!r} has a header but no via point")
+    points, times = [], []
+    for lineno, row in rows[1:]:
+        if len(row) != len(header):
+            raise InputError(f"{flag}: {path!r}, line {lineno}: {len(row)} fields, expected {len(header)} "
+                             f"({','.join(header)})")
+        values = {}
+        for key, j in cols.items():
+            cell = row[j].strip()
+            if key == "t" and cell == "":
+                values[key] = None
+                continue
+            try:
+                v = float(cell)
+            except ValueError:
+                raise InputError(f"{flag}: {path!r}, line {lineno}: column {key}: expected a number, "
+                                 f"got {cell!r}") from None
+            if not math.isfinite(v):
+                raise InputError(f"{flag}: {path!r}, line {lineno}: column {key}: expected a finite number, "
+                                 f"got {cell!r}")
+            values[key] = v
+        points.append(np.array([values["x"], values["y"]]))
+        times.append(values.get("t"))
+    return points, times
+
+
+def _via_kwargs(args) -> tuple[dict, str]:
+    """Keywords of :func:`armtraj.solve_via` from the parsed options, and the via flag used."""
+    import armtraj
+
+    if args.criterion is None:
+        raise InputError(f"--criterion is required: {_CRITERION_HELP}")
+    if args.duration is None:
+        raise InputError("--duration is required (total movement time in s)")
+    T = parse_float("--duration", args.duration, "s")
+    if args.via is not None and args.via_file is not None:
+        raise InputError("--via, --via-file: give the via points either as --via options or in a file, not both")
+    if args.via is None and args.via_file is None:
+        raise InputError("--via X,Y[@t] (repeatable) or --via-file FILE.csv is required: at least one via point")
+    flag = "--via" if args.via is not None else "--via-file"
+    points, times = _parse_via_option(args.via) if args.via is not None else _read_via_file(args.via_file)
+    timed = [t is not None for t in times]
+    if any(timed) and not all(timed):
+        which = ", ".join(str(k + 1) for k, ok in enumerate(timed) if not ok)
+        raise InputError(f"{flag}: via point(s) {which} have no time while others do; give a time to every "
+                         "via point or to none")
+    via_times = np.array(times, dtype=float) if all(timed) else None
+    if via_times is not None and math.isfinite(T) and T > 0:
+        full = np.concatenate([[0.0], via_times, [T]])
+        if np.any(np.diff(full) <= 0):
+            raise InputError(f"{flag}: via times {via_times.tolist()} s must be strictly increasing inside "
+                             f"(0, {T:g}) s (the duration)")
+    times_method = args.times
+    if times_method is not None and times_method not in _TIMES:
+        raise InputError(f"--times: expected one of {', '.join(_TIMES)}, got {times_method!r}")
+    if times_method is None:
+        times_method = "given" if via_times is not None else "optimal"
+    if times_method == "given" and via_times is None:
+        raise InputError(f"--times given needs a time for every via point ({flag} X,Y@t, or a t column)")
+    initial = args.initial_times
+    if initial is not None and initial not in _INITIAL:
+        raise InputError(f"--initial-times: expected one of {', '.join(_INITIAL)}, got {initial!r}")
+    if initial == "given" and via_times is None:
+        raise InputError(f"--initial-times given needs a time for every via point ({flag} X,Y@t, or a t column)")
+    if initial is not None and times_method == "given":
+        raise InputError("--initial-times: only with --times wada2004 or optimal (given times are not optimized)")
+    if initial is None and times_method != "given":
+        initial = "given" if via_times is not None else "uniform"
+    seed = None
+    if args.seed is not None:
+        seed = parse_int("--seed", args.seed, 0)
+    topts = None
+    if args.beta is not None:
+        beta = parse_float("--beta", args.beta, "s")
+        if not (math.isfinite(beta) and beta > 0):
+            raise InputError(f"--beta: expected a positive finite number (s), got {args.beta!r}")
+        topts = armtraj.TimeOptions(beta=beta)
+    kw = dict(criterion=args.criterion, duration=T, via=np.array(points), via_times=via_times,
+              times=times_method, initial_times=initial, seed=seed, time_options=topts,
+              plane=args.plane, arm=args.arm, viscosity=parse_viscosity("--viscosity", args.viscosity),
+              basis_size=args.basis_size, samples=parse_int("--samples", args.samples, 2))
+    kw.update(_endpoints(args))
+    return kw, flag
+
+
+def format_via_summary(result) -> str:
+    """:func:`format_summary` plus the via points, their times, the segment costs and the time optimization."""
+    from ._solve import COST_UNITS
+
+    unit = COST_UNITS.get(result.criterion, "")
+    second = "z" if result.plane == "sagittal" else "y"
+    rows = []
+    for k, (t, p) in enumerate(zip(result.via_times, result.via_hand), start=1):
+        rows.append((f"via point {k}", f"hand (x, {second}) = {_fmt_pair(p)} m at t = {t:.6g} s"))
+    rows += [
+        ("via times", ", ".join(f"{t:.6g}" for t in result.via_times) + " s"),
+        ("segment costs", ", ".join(f"{c:.6g}" for c in result.segment_costs) + f" {unit}"),
+        ("time method", result.times_method),
+    ]
+    if result.times_method != "given":
+        rows += [
+            ("initial times", ", ".join(f"{t:.6g}" for t in result.initial_times) + " s"),
+            ("time iterations", str(result.time_iterations)),
+            ("times converged", "yes" if result.time_converged else "no"),
+        ]
+        if result.times_method == "wada2004":
+            beta = result.request.get("time_options").beta if result.request.get("time_options") else 0.65
+            rows.append(("beta", f"{beta:g} s"))
+        hist = result.cost_history
+        if len(hist) > 1:
+            rows.append(("cost history", f"{hist[0]:.6g} -> {hist[-1]:.6g} {unit} ({len(hist)} entries)"))
+    if result.duration_gradient is not None:
+        rows.append(("dC*/dt_i", ", ".join(f"{g:.6g}" for g in result.duration_gradient) + f" ({unit})/s"))
+    return _format_rows(_summary_rows(result) + rows)
+
+
+def _cmd_via(args) -> int:
+    import armtraj
+    from .plotting import render_time_convergence_png, render_via_png
+
+    kwargs, via_flag = _via_kwargs(args)
+    outputs = prepare_outputs(args)   # before the solve: a bad path costs nothing
+    names = dict(_FLAG_OF, via=via_flag, via_times=via_flag, times="--times", initial_times="--initial-times",
+                 seed="--seed", start_angles="--start-angles-deg", end_angles="--end-angles-deg")
+    with _library_names_as_flags(names, via_flag):
+        result = armtraj.solve_via(**kwargs, throw=False)
+    warning = None
+    if not result.converged:
+        inner_ok = result.status == "times-not-converged" and (
+            result.ep_residual_rel is None or result.ep_residual_rel <= armtraj.SolverOptions().ep_tol)
+        if not (args.allow_unconverged_times and inner_ok):
+            hint = (" (--allow-unconverged-times writes the outputs anyway)"
+                    if result.status == "times-not-converged" and inner_ok else "")
+            raise ConvergenceError(f"{result.criterion} via-point solve did not converge ({result.status}): "
+                                   f"{result.message}{hint}", result)
+        warning = (f"{PROG}: warning: the via-time optimization ({result.times_method}) did not converge "
+                   f"after {result.time_iterations} iterations; writing the last iterate "
+                   f"(via times {', '.join(f'{t:.6g}' for t in result.via_times)} s)")
+    written = write_outputs(result, outputs, plot=render_via_png, convergence_plot=render_time_convergence_png)
+    if warning:
+        print(" ".join(warning.split()), file=sys.stderr)
+    print(format_via_summary(result))
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
 # -- entry point -----------------------------------------------------------------------------
 
 #: Functions adding one subcommand each to the subparsers object.
-SUBCOMMANDS: list[Callable] = [_add_solve]
+SUBCOMMANDS: list[Callable] = [_add_solve, _add_via]
 
 
 def build_parser() -> argparse.ArgumentParser:
