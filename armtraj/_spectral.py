@@ -622,6 +622,10 @@ class SolverOptions:
     auto_sizes, auto_sizes_via : tuple of int
         The K tried by ``"auto"`` for point-to-point and via-point problems
         (segments between via points are shorter and need fewer functions).
+    certify : bool
+        False skips the collocation polish and the Euler–Poisson certificate
+        (a search that needs only the trajectory, e.g. via-point extraction,
+        uses it with a fixed K); the result then never counts as converged.
     """
 
     method: str = "galerkin"
@@ -634,6 +638,7 @@ class SolverOptions:
     viscosity_max_iter: int = 50
     auto_sizes: tuple = (24, 32, 40, 48, 56, 64, 80, 96, 128, 160)
     auto_sizes_via: tuple = (12, 16, 20, 24, 32, 40, 48, 64, 80)
+    certify: bool = True
 
 
 def solve_fixed_B(prob: Problem, K: int, method: str = "galerkin", start=None,
@@ -795,6 +800,9 @@ def solve_problem(prob: Problem, gomi_osu_rule: bool, opts: SolverOptions, start
             if not trial.converged:
                 return done(trial, False, trial.message, False)
             sol = trial
+        if not opts.certify:
+            return Outcome(sol, B, its, hist, True, "not certified (certify=False)", np.nan, np.nan, [], v_it,
+                           True, v_change)
         # phase 3: certificate
         while True:
             trial = run(K, sol, B, polish=True)

@@ -647,7 +647,25 @@ def _cmd_via(args) -> int:
 # -- entry point -----------------------------------------------------------------------------
 
 #: Functions adding one subcommand each to the subparsers object.
-SUBCOMMANDS: list[Callable] = [_add_solve, _add_via]
+def _add_extract(sub) -> None:
+    from .cli_handwriting import add_extract
+
+    add_extract(sub)
+
+
+def _add_handwriting(sub) -> None:
+    from .cli_handwriting import add_handwriting
+
+    add_handwriting(sub)
+
+
+def _add_compare(sub) -> None:
+    from .cli_compare import add_compare
+
+    add_compare(sub)
+
+
+SUBCOMMANDS: list[Callable] = [_add_solve, _add_via, _add_extract, _add_handwriting, _add_compare]
 
 
 def build_parser() -> argparse.ArgumentParser:
