@@ -20,6 +20,8 @@ from ._dynamics import inverse_dynamics, torque_rate, forward_dynamics, simulate
 from ._trajectory import Trajectory, PiecewiseTrajectory, SpectralTrajectory, HandJerkTrajectory, HandSplineTrajectory, CRITERIA
 from ._solve import solve, SolveResult, SolverOptions
 from ._via import solve_via, ViaResult, TimeOptions, replan, rescale
+from ._batch import solve_many
+from ._extract import extract_via_points, ExtractionResult
 
 __version__ = "0.1.0"
 
@@ -32,4 +34,5 @@ __all__ = [
     "CRITERIA",
     "solve", "SolveResult", "SolverOptions",
     "solve_via", "ViaResult", "TimeOptions", "replan", "rescale",
+    "solve_many", "extract_via_points", "ExtractionResult",
 ]

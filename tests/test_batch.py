@@ -1,0 +1,62 @@
+"""solve_many: batches equal one-by-one solves, serially, over processes and on a local Dask cluster."""
+
+import numpy as np
+import pytest
+
+import armtraj
+from armtraj import InputError
+
+STARTS = np.array([[-0.15, 0.30], [0.0, 0.35], [0.10, 0.25], [-0.05, 0.45], [0.2, 0.4]])
+ENDS = np.array([[0.20, 0.45], [0.15, 0.50], [-0.1, 0.40], [0.15, 0.30], [-0.1, 0.3]])
+DUR = np.array([0.5, 0.6, 0.7, 0.8, 0.9])
+
+
+def _same(a, b):
+    assert a.criterion == b.criterion and a.status == b.status and a.basis_size == b.basis_size
+    assert a.cost == b.cost
+    np.testing.assert_array_equal(a.theta, b.theta)
+    np.testing.assert_array_equal(a.viscosity, b.viscosity)
+
+
+@pytest.fixture(scope="module")
+def one_by_one():
+    return [armtraj.solve("ctc", s, e, d, viscosity="table") for s, e, d in zip(STARTS, ENDS, DUR)]
+
+
+@pytest.mark.parametrize("backend", ["serial", "process"])
+def test_batch_equals_one_by_one(one_by_one, backend):
+    res = armtraj.solve_many("ctc", STARTS, ENDS, DUR, viscosity="table", backend=backend, workers=2, chunk_size=2)
+    assert len(res) == len(one_by_one)
+    for a, b in zip(res, one_by_one):
+        _same(a, b)
+
+
+def test_dask_local_cluster_equals_one_by_one(one_by_one):
+    pytest.importorskip("distributed")
+    res = armtraj.solve_many("ctc", STARTS, ENDS, DUR, viscosity="table", backend="dask", workers=2, chunk_size=2)
+    for a, b in zip(res, one_by_one):
+        _same(a, b)
+
+
+def test_angles_one_duration_and_unconverged_members():
+    a = np.radians([[20, 100], [30, 90]])
+    b = np.radians([[80, 40], [60, 60]])
+    res = armtraj.solve_many("tc", start_angles=a, end_angles=b, durations=0.5, backend="serial", basis_size=4)
+    assert [r.converged for r in res] == [False, False]          # reported, the batch goes on
+    with pytest.raises(armtraj.ConvergenceError):
+        armtraj.solve_many("tc", start_angles=a, end_angles=b, durations=0.5, backend="serial", basis_size=4,
+                           throw=True)
+    ok = armtraj.solve_many("aj", start_angles=a, end_angles=b, durations=0.5, backend="serial")
+    assert [r.duration for r in ok] == [0.5, 0.5]
+
+
+@pytest.mark.parametrize("kw,match", [
+    (dict(starts=STARTS, ends=ENDS[:3], durations=DUR), "expected 5 rows"),
+    (dict(starts=STARTS, ends=ENDS, durations=DUR[:2]), "durations"),
+    (dict(starts=STARTS, ends=ENDS, durations=DUR, backend="spark"), "backend"),
+    (dict(starts=STARTS, ends=ENDS, durations=DUR, workers=0), "workers"),
+    (dict(starts=STARTS, durations=DUR), "required"),
+])
+def test_bad_batch_input(kw, match):
+    with pytest.raises(InputError, match=match):
+        armtraj.solve_many("aj", **kw)
