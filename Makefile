@@ -22,6 +22,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_solve.py
 	$(BIN)/python benchmarks/bench_via.py
+	$(BIN)/python benchmarks/bench_batch.py --n 240
 
 clean:
 	rm -rf $(VENV) out build *.egg-info
