@@ -152,6 +152,16 @@ def _endpoints(arm, plane, start, end, start_angles, end_angles):
     return (inverse_kinematics(arm, ps, plane, "start"), inverse_kinematics(arm, pf, plane, "end"), ps, pf)
 
 
+def common_inputs(criterion, plane, arm, duration, samples, start, end, start_angles, end_angles):
+    """The arguments every planning entry point validates the same way."""
+    crit = canonical_criterion(criterion)
+    plane = check_plane(plane)
+    arm = get_arm(arm)
+    T = positive_finite("duration", duration)
+    samples = _check_samples(samples)
+    return crit, plane, arm, T, samples, _endpoints(arm, plane, start, end, start_angles, end_angles)
+
+
 def check_state(name, value) -> np.ndarray:
     """A joint state (velocity rad/s, acceleration rad/s²) as a finite (2, 2) array; None is rest."""
     if value is None:
@@ -272,12 +282,8 @@ def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=N
     from ._plan import Planner
 
     t_start = time.perf_counter()
-    crit = canonical_criterion(criterion)
-    plane = check_plane(plane)
-    arm = get_arm(arm)
-    T = positive_finite("duration", duration)
-    samples = _check_samples(samples)
-    ths, thf, ps, pf = _endpoints(arm, plane, start, end, start_angles, end_angles)
+    crit, plane, arm, T, samples, (ths, thf, ps, pf) = common_inputs(
+        criterion, plane, arm, duration, samples, start, end, start_angles, end_angles)
     s0, s1 = check_state("start_state", start_state), check_state("end_state", end_state)
     opts = resolve_options(options, method, basis_size)
     kind, B = criterion_viscosity(crit, viscosity, arm)

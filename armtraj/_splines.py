@@ -118,20 +118,24 @@ def _segment_parts(knots, states, j, s, order):
     return [Hb[..., m:m + 1] * a[m] + Hb[..., 3 + m:4 + m] * b[m] for m in range(3)]   # each (order+1, q, d)
 
 
-def spline_segment_costs(knots, states) -> np.ndarray:
-    r"""½∫|x'''|² dt of each segment (exact: Gauss–Legendre with 4 nodes on a quartic)."""
+def _segment_jerks(knots, states):
+    """Per segment: h, the Gauss weights, the jerk and its derivative with respect to h at fixed states."""
     from ._jacobi import gauss_legendre
 
     xg, wg = gauss_legendre(4)
     s, w = (xg + 1) / 2, wg / 2
     knots = np.asarray(knots, float)
-    out = np.empty(len(knots) - 1)
     for j in range(len(knots) - 1):
         h = knots[j + 1] - knots[j]
         A = _segment_parts(knots, states, j, s, 3)
         jerk = sum(A[m][3] * h ** (m - 3.0) for m in range(3))
-        out[j] = 0.5 * h * float(np.sum(w[:, None] * jerk**2))
-    return out
+        djerk = sum(A[m][3] * (m - 3.0) * h ** (m - 4.0) for m in range(3))
+        yield h, w[:, None], jerk, djerk
+
+
+def spline_segment_costs(knots, states) -> np.ndarray:
+    r"""½∫|x'''|² dt of each segment (exact: Gauss–Legendre with 4 nodes on a quartic)."""
+    return np.array([0.5 * h * float(np.sum(w * jerk**2)) for h, w, jerk, _ in _segment_jerks(knots, states)])
 
 
 def spline_duration_gradient(knots, states) -> np.ndarray:
@@ -144,16 +148,5 @@ def spline_duration_gradient(knots, states) -> np.ndarray:
     :math:`C_j = \tfrac h2\int_0^1 |x'''|^2 ds` and
     :math:`\partial C_j/\partial h = \tfrac12\int|x'''|^2 ds + h\int x'''\cdot\sum_m (m-3)h^{m-4}A_m'''\,ds`.
     """
-    from ._jacobi import gauss_legendre
-
-    xg, wg = gauss_legendre(4)
-    s, w = (xg + 1) / 2, wg / 2
-    knots = np.asarray(knots, float)
-    out = np.empty(len(knots) - 1)
-    for j in range(len(knots) - 1):
-        h = knots[j + 1] - knots[j]
-        A = _segment_parts(knots, states, j, s, 3)
-        jerk = sum(A[m][3] * h ** (m - 3.0) for m in range(3))
-        djerk = sum(A[m][3] * (m - 3.0) * h ** (m - 4.0) for m in range(3))
-        out[j] = 0.5 * float(np.sum(w[:, None] * jerk**2)) + h * float(np.sum(w[:, None] * jerk * djerk))
-    return out
+    return np.array([0.5 * float(np.sum(w * jerk**2)) + h * float(np.sum(w * jerk * djerk))
+                     for h, w, jerk, djerk in _segment_jerks(knots, states)])

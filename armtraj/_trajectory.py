@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._errors import InputError
-from ._jacobi import angle_jerk_profile, basis, gauss_legendre
+from ._jacobi import basis, gauss_legendre
 from ._kinematics import hand_derivatives, joint_derivatives, check_plane
 from ._dynamics import inverse_dynamics, torque_rate
 

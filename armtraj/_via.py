@@ -34,12 +34,10 @@ from typing import Any
 
 import numpy as np
 
-from ._arm import get_arm
 from ._errors import ConvergenceError, InputError
-from ._kinematics import check_elbow, check_plane, forward_kinematics, inverse_kinematics
-from ._solve import (SolveResult, SolverOptions, _blas_single_thread, _check_samples, _endpoints, check_state,
+from ._kinematics import check_elbow, forward_kinematics, inverse_kinematics
+from ._solve import (SolveResult, SolverOptions, _blas_single_thread, check_state, common_inputs,
                      criterion_viscosity, plan_fields, resolve_options)
-from ._trajectory import canonical_criterion
 from ._validate import choice, positive_finite
 
 __all__ = ["solve_via", "ViaResult", "TimeOptions", "replan", "rescale"]
@@ -239,12 +237,8 @@ def solve_via(criterion: str, start=None, end=None, duration=None, via=None, *, 
         and the optimization history.
     """
     t_start = time.perf_counter()
-    crit = canonical_criterion(criterion)
-    plane = check_plane(plane)
-    arm = get_arm(arm)
-    T = positive_finite("duration", duration)
-    samples = _check_samples(samples)
-    ths, thf, ps, pf = _endpoints(arm, plane, start, end, start_angles, end_angles)
+    crit, plane, arm, T, samples, (ths, thf, ps, pf) = common_inputs(
+        criterion, plane, arm, duration, samples, start, end, start_angles, end_angles)
     vj, vh = _via_points(arm, plane, via, via_angles)
     n_via = len(vj)
     if n_via == 0:

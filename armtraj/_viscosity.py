@@ -18,7 +18,6 @@ r"""Viscosity choices for the torque-change criteria (CONVENTIONS.md).
 from __future__ import annotations
 
 import numpy as np
-from numpy.polynomial.legendre import leggauss
 
 from ._errors import InputError
 

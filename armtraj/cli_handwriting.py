@@ -4,7 +4,6 @@ handwriting experiment (registered in :data:`armtraj.cli.SUBCOMMANDS`)."""
 from __future__ import annotations
 
 import csv
-import os
 from pathlib import Path
 
 import numpy as np
