@@ -16,9 +16,11 @@ The search (:func:`extract_via_points`):
 2. *Pruning.* Try removing each via point, the one whose neighbours are
    closest first; keep the removal when the error stays within tolerance.
    Repeat until no point can go.
-3. *Sliding* (``refine=True``). Move each via point along the recording by
-   a few samples either way when that lowers the error, then prune again:
-   a point placed well can make a neighbour redundant.
+3. *Sliding* (``refine=True``). A second pruning pass: when removing a via
+   point misses the tolerance by at most a factor of ten, its two
+   neighbours are slid along the recording (a few samples either way, while
+   the error falls) and the removal is kept if that brings the error within
+   tolerance: two well-placed points can do the work of three.
 
 The error is the distance between the recorded and the regenerated hand
 positions at the recording's sample times: its maximum (``metric="max"``)

@@ -30,7 +30,7 @@ def add_compare(sub) -> None:
     """Add the ``compare`` subparser to an ``add_subparsers()`` object."""
     p = sub.add_parser(
         "compare", help="compare measured movements with the four criteria (Tables 3-4 of Wada et al. 2001)",
-        description="Segment measured movements (5 %% rule), predict each by hj, aj, tc and ctc with the same "
+        description="Segment measured movements (5 % rule), predict each by hj, aj, tc and ctc with the same "
                     "start, end, duration and plane on the subject's arm, and compare: whole deviations "
                     "(Table 3: r, t, df, p, slope of predicted on measured) and mean squared errors of hand "
                     "position, velocity, acceleration and joint torque (Table 4: paired t-tests between "
@@ -46,7 +46,8 @@ def add_compare(sub) -> None:
     p.add_argument("--plane", default="horizontal", metavar="horizontal|sagittal",
                    help="plane of the movements (default: horizontal)")
     p.add_argument("--out", metavar="DIR", default=None,
-                   help="output directory (created if missing; its parent must exist): " + ", ".join(OUTPUT_FILES))
+                   help="output directory, required (created if missing; its parent must exist): "
+                        + ", ".join(OUTPUT_FILES))
     p.add_argument("--criteria", default="hj,aj,tc,ctc", metavar="LIST",
                    help="comma-separated criteria to compare (default: hj,aj,tc,ctc)")
     p.add_argument("--cutoff-hz", default="10", metavar="F",

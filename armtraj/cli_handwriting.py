@@ -97,7 +97,11 @@ def _load(args):
     if args.lasa is not None:
         from .datasets import load_lasa
 
-        rec = load_lasa(args.lasa, parse_int("--demo", args.demo, 0))
+        try:
+            rec = load_lasa(args.lasa, parse_int("--demo", args.demo, 0))
+        except InputError as exc:
+            raise InputError(str(exc).replace("demo:", "--demo:", 1) if str(exc).startswith("demo:")
+                             else str(exc)) from None
         name = rec.trial
         place = True
     else:
@@ -127,7 +131,7 @@ def _load(args):
 # -- armtraj extract ---------------------------------------------------------------------------
 
 def add_extract(sub) -> None:
-    from .cli import add_arm_options, add_output_options, add_viscosity_option
+    from .cli import add_arm_options, add_viscosity_option
 
     p = sub.add_parser(
         "extract", help="extract the fewest via points that regenerate a recorded movement",
@@ -139,7 +143,12 @@ def add_extract(sub) -> None:
                    help="greedy insertion and pruning only (no sliding of via points; faster)")
     add_arm_options(p)
     add_viscosity_option(p)
-    g = add_output_options(p, plot=False)
+    g = p.add_argument_group("outputs (written only if the whole command succeeds)")
+    g.add_argument("--json", metavar="FILE", default=None,
+                   help="write the result as JSON: count, via (t s, x m, y m), max_error and rms_error (m), "
+                        "tolerance, t and hand (the regenerated samples), the recording as data")
+    g.add_argument("--csv", metavar="FILE", default=None,
+                   help="write the samples as CSV: t_s, x_data_m, y_data_m, x_m, y_m (regenerated), error_m")
     g.add_argument("--plot", metavar="FILE.png", default=None,
                    help="write a PNG: recorded and regenerated paths (m) with the via points, and the error "
                         "(mm) against time (s)")
@@ -193,7 +202,7 @@ def _cmd_extract(args) -> int:
 # -- armtraj handwriting -----------------------------------------------------------------------
 
 def add_handwriting(sub) -> None:
-    from .cli import add_arm_options, add_viscosity_option
+    from .cli import add_arm_options
 
     p = sub.add_parser(
         "handwriting", help="the 2004 paper's handwriting experiment: regenerate a shape from via-point positions",
@@ -214,8 +223,10 @@ def add_handwriting(sub) -> None:
     p.add_argument("--workers", default=None, metavar="N", help="processes (default: the machine's cores)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_arm_options(p)
-    add_viscosity_option(p)
-    p.set_defaults(func=_cmd_handwriting, viscosity_default="table")
+    p.add_argument("--viscosity", default=None, metavar="table|gomi-osu|none|B11,B12,B21,B22",
+                   help="joint viscosity B (N*m*s/rad) of the regenerations; default table, the constant "
+                        "Table 1 viscosity the 2004 paper used for handwriting")
+    p.set_defaults(func=_cmd_handwriting)
 
 
 def _cmd_handwriting(args) -> int:
