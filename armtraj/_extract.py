@@ -145,7 +145,7 @@ def regenerate(criterion, t, xy, via_index, *, via_times=None, plane="horizontal
 
 def extract_via_points(t, xy, tolerance, *, criterion="commanded-torque-change", metric="max",
                        plane="horizontal", arm=None, viscosity=None, options=None, refine=True,
-                       max_via=80, min_gap=3, search_basis_size=16, progress=None) -> ExtractionResult:
+                       max_via=80, min_gap=3, search_basis_size=12, progress=None) -> ExtractionResult:
     """Extract the fewest via points that regenerate the recording within ``tolerance``.
 
     Parameters
@@ -266,7 +266,11 @@ def extract_via_points(t, xy, tolerance, *, criterion="commanded-torque-change",
             changed = False
             full = [0] + idx + [n - 1]
             gaps = [full[i + 2] - full[i] for i in range(len(idx))]
-            for k in [idx[i] for i in np.argsort(gaps)]:     # closest neighbours first: most likely redundant
+            # closest neighbours first (most likely redundant); after a removal the pass goes on
+            # with the others rather than starting again, and passes repeat while any succeeds
+            for k in [idx[i] for i in np.argsort(gaps)]:
+                if k not in idx:
+                    continue
                 trial = [j for j in idx if j != k]
                 r2, d2, e2, rm2, why = evaluate(trial, "prune")
                 if r2 is None:
@@ -280,7 +284,6 @@ def extract_via_points(t, xy, tolerance, *, criterion="commanded-torque-change",
                 if score(cand[3], cand[4]) <= tol:
                     idx, r, d, emax, erms = cand
                     changed = True
-                    break
         return idx, r, d, emax, erms
 
     # 1. greedy insertion
