@@ -183,7 +183,12 @@ def _dask(criterion, chunks: Sequence, options, scheduler, n_workers, tick):
         raise InputError("backend 'dask' needs dask.distributed: pip install 'armtraj[distributed]'") from None
     own = None
     if scheduler is None:
-        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        import logging
+
+        # silence_logs: workers that outlive a closing scheduler by a heartbeat log a
+        # harmless error each; a user's own cluster keeps its own logging
+        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.CRITICAL)
         client = own = Client(cluster)
     elif isinstance(scheduler, str):
         client = own = Client(scheduler)
