@@ -23,6 +23,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_solve.py
 	$(BIN)/python benchmarks/bench_via.py
 	$(BIN)/python benchmarks/bench_batch.py --n 240
+	$(BIN)/python benchmarks/bench_solvers.py --json out/bench_solvers.json
 
 clean:
 	rm -rf $(VENV) out build *.egg-info
