@@ -20,6 +20,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
+	mkdir -p out
 	$(BIN)/python benchmarks/bench_solve.py
 	$(BIN)/python benchmarks/bench_via.py
 	$(BIN)/python benchmarks/bench_batch.py --n 240
