@@ -218,15 +218,8 @@ def write_outputs(result, outputs: Outputs, plot: Callable | None = None,
     return list(files)
 
 
-# -- armtraj solve ---------------------------------------------------------------------------
-
-def _add_solve(sub) -> None:
-    p = sub.add_parser(
-        "solve", help="compute one optimal point-to-point trajectory",
-        description="Compute the optimal rest-to-rest trajectory of one criterion between two hand "
-                    "positions (or joint postures) in a given time. Units are SI; the frame has the "
-                    "shoulder at the origin (CONVENTIONS.md).",
-        allow_abbrev=False)
+def add_endpoint_options(p: argparse.ArgumentParser, duration_help: str) -> None:
+    """``--criterion``, the start and end (hand positions or postures) and ``--duration``."""
     p.add_argument("--criterion", metavar="CRITERION", help=f"optimality criterion: {_CRITERION_HELP}")
     p.add_argument("--start", metavar="X,Y",
                    help="start hand position (m), shoulder at the origin; X,Z in the sagittal plane")
@@ -237,7 +230,19 @@ def _add_solve(sub) -> None:
                         "the upper arm, in (0, 180)")
     p.add_argument("--end-angles-deg", metavar="A,B",
                    help="end posture instead of --end: shoulder, elbow angles (deg); elbow in (0, 180)")
-    p.add_argument("--duration", metavar="T", help="movement time (s), > 0")
+    p.add_argument("--duration", metavar="T", help=duration_help)
+
+
+# -- armtraj solve ---------------------------------------------------------------------------
+
+def _add_solve(sub) -> None:
+    p = sub.add_parser(
+        "solve", help="compute one optimal point-to-point trajectory",
+        description="Compute the optimal rest-to-rest trajectory of one criterion between two hand "
+                    "positions (or joint postures) in a given time. Units are SI; the frame has the "
+                    "shoulder at the origin (CONVENTIONS.md).",
+        allow_abbrev=False)
+    add_endpoint_options(p, "movement time (s), > 0")
     add_arm_options(p)
     add_viscosity_option(p)
     p.add_argument("--samples", default="101", metavar="N",
@@ -402,15 +407,7 @@ def _add_via(sub) -> None:
                     "total duration (Wada & Kawato 2004). Units are SI; the frame has the shoulder at the "
                     "origin (CONVENTIONS.md). See docs/via.md.",
         allow_abbrev=False)
-    p.add_argument("--criterion", metavar="CRITERION", help=f"optimality criterion: {_CRITERION_HELP}")
-    p.add_argument("--start", metavar="X,Y",
-                   help="start hand position (m), shoulder at the origin; X,Z in the sagittal plane")
-    p.add_argument("--end", metavar="X,Y", help="end hand position (m); X,Z in the sagittal plane")
-    p.add_argument("--start-angles-deg", metavar="A,B",
-                   help="start posture instead of --start: shoulder, elbow angles (deg), elbow in (0, 180)")
-    p.add_argument("--end-angles-deg", metavar="A,B",
-                   help="end posture instead of --end: shoulder, elbow angles (deg), elbow in (0, 180)")
-    p.add_argument("--duration", metavar="T", help="total movement time (s), > 0")
+    add_endpoint_options(p, "total movement time (s), > 0")
     g = p.add_argument_group("via points (one of)")
     g.add_argument("--via", action="append", default=None, metavar="X,Y[@t]",
                    help="a via point: hand position (m), optionally with the time it is passed (s, inside "
