@@ -1,4 +1,4 @@
-# Quick start:  make demo   (venv, install, run the demonstration into out/)
+# Quick start:  make demo   (venv, install, regenerate the papers' figures and tables (quick) into out/)
 #               make test   (venv, install with test extras, run the test suite)
 PYTHON ?= python3
 VENV   ?= .venv
@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/python -m armtraj.demo --out out
+	$(BIN)/armtraj reproduce --out out --quick
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

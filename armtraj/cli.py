@@ -662,7 +662,13 @@ def _add_compare(sub) -> None:
     add_compare(sub)
 
 
-SUBCOMMANDS: list[Callable] = [_add_solve, _add_via, _add_extract, _add_handwriting, _add_compare]
+def _add_reproduce(sub) -> None:
+    from .cli_reproduce import add_reproduce
+
+    add_reproduce(sub)
+
+
+SUBCOMMANDS: list[Callable] = [_add_solve, _add_via, _add_extract, _add_handwriting, _add_compare, _add_reproduce]
 
 
 def build_parser() -> argparse.ArgumentParser:
