@@ -767,8 +767,8 @@ def solve_problem(prob: Problem, gomi_osu_rule: bool, opts: SolverOptions, start
         hist += sol.history
         return sol
 
-    def done(sol, ok, message, v_ok):
-        emax, erel, per = ep_residual(sol.layout, sol.u)
+    def done(sol, ok, message, v_ok, cert=None):
+        emax, erel, per = cert if cert is not None else ep_residual(sol.layout, sol.u)
         return Outcome(sol, B, its, hist, ok, message, emax, erel, per, v_it, v_ok, v_change)
 
     # phase 1: basis size
@@ -809,7 +809,8 @@ def solve_problem(prob: Problem, gomi_osu_rule: bool, opts: SolverOptions, start
             if not trial.converged:
                 return done(trial, False, trial.message, False)
             sol = trial
-            erel = ep_residual(sol.layout, sol.u)[1]
+            cert = ep_residual(sol.layout, sol.u)
+            erel = cert[1]
             if erel <= opts.ep_tol or not auto or ki + 1 >= len(sizes):
                 break
             ki += 1
@@ -820,7 +821,7 @@ def solve_problem(prob: Problem, gomi_osu_rule: bool, opts: SolverOptions, start
             if v_change > opts.viscosity_tol and v_it < opts.viscosity_max_iter:
                 v_it += 1
                 continue
-        return done(sol, True, sol.message, v_change <= opts.viscosity_tol)
+        return done(sol, True, sol.message, v_change <= opts.viscosity_tol, cert)
 
 
 def _spline_start(prob: Problem) -> SpectralSolution:
