@@ -40,6 +40,18 @@ _COST_UNITS_TEX = {
 _N_PLOT = 401
 
 
+def new_figure(w: float = 10.0, h: float = 4.6, ncols: int = 2, ratios=None, dpi: int = 100):
+    """A Figure on its own Agg canvas with one row of ``ncols`` axes: (fig, axes)."""
+    require_matplotlib()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(w, h), dpi=dpi, layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, ncols, gridspec_kw={"width_ratios": ratios} if ratios else None)
+    return fig, axes
+
+
 def require_matplotlib() -> None:
     """Raise :class:`InputError` with an install hint if matplotlib is missing."""
     import importlib.util

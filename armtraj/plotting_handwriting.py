@@ -7,31 +7,21 @@ The handwriting figures follow Figs. 8–12 of Wada & Kawato (2004).
 
 from __future__ import annotations
 
-import io as _stdio
 import os
 
 import numpy as np
 
-from .plotting import require_matplotlib
+from .plotting import _save_png, new_figure
 
 __all__ = ["build_extraction_figure", "plot_extraction", "handwriting_figures", "write_handwriting_figures"]
 
 
 def _figure(w=10.0, h=4.6, ncols=2, ratios=None):
-    require_matplotlib()
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(w, h), dpi=100, layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(1, ncols, gridspec_kw={"width_ratios": ratios} if ratios else None)
-    return fig, axes
+    return new_figure(w, h, ncols, ratios)
 
 
 def _png(fig) -> bytes:
-    buf = _stdio.BytesIO()
-    fig.savefig(buf, format="png")
-    return buf.getvalue()
+    return _save_png(fig)
 
 
 def _path_axes(ax, title):

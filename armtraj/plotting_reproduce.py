@@ -8,11 +8,10 @@ state untouched). :func:`reproduce_figures` returns the figures by file stem;
 
 from __future__ import annotations
 
-import io as _stdio
 
 import numpy as np
 
-from .plotting import require_matplotlib
+from .plotting import _save_png, new_figure
 
 __all__ = ["reproduce_figures", "render_pngs"]
 
@@ -23,20 +22,11 @@ _COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab
 
 
 def _figure(w=11.0, h=4.6, ncols=2, ratios=None):
-    require_matplotlib()
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(w, h), dpi=100, layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(1, ncols, gridspec_kw={"width_ratios": ratios} if ratios else None)
-    return fig, axes
+    return new_figure(w, h, ncols, ratios)
 
 
 def _png(fig) -> bytes:
-    buf = _stdio.BytesIO()
-    fig.savefig(buf, format="png")
-    return buf.getvalue()
+    return _save_png(fig)
 
 
 def _positive(y):
