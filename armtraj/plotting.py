@@ -52,6 +52,18 @@ def new_figure(w: float = 10.0, h: float = 4.6, ncols: int = 2, ratios=None, dpi
     return fig, axes
 
 
+def write_png(path, render) -> None:
+    """Check ``path``, then write the PNG bytes of ``render()`` there atomically.
+
+    ``render`` is called only after the path passed, so a bad path fails
+    before the (slow) drawing.
+    """
+    from .io import check_output_path, write_files
+
+    check_output_path(path, "plot")
+    write_files({path: render()}, name="plot")
+
+
 def require_matplotlib() -> None:
     """Raise :class:`InputError` with an install hint if matplotlib is missing."""
     import importlib.util
@@ -155,10 +167,7 @@ def plot_result(result: Any, path: str | os.PathLike) -> None:
         If the directory does not exist or is not writable, or matplotlib is
         not installed.
     """
-    from .io import check_output_path, write_files
-
-    check_output_path(path, "plot")  # fail before the (slow) drawing
-    write_files({path: render_png(result)}, name="plot")
+    write_png(path, lambda: render_png(result))
 
 
 _CRITERION_STYLE = {
@@ -217,13 +226,7 @@ def build_comparison_figure(results, title: str | None = None):
 
 def plot_comparison(results, path: str | os.PathLike, title: str | None = None) -> None:
     """Write :func:`build_comparison_figure` as a PNG file, atomically."""
-    from .io import check_output_path, write_files
-
-    check_output_path(path, "plot")
-    fig = build_comparison_figure(results, title)
-    buf = _stdio.BytesIO()
-    fig.savefig(buf, format="png")
-    write_files({path: buf.getvalue()}, name="plot")
+    write_png(path, lambda: _save_png(build_comparison_figure(results, title)))
 
 
 # -- via-point movements ---------------------------------------------------------------------
@@ -331,10 +334,7 @@ def plot_via(result: Any, path: str | os.PathLike) -> None:
         If the directory does not exist or is not writable, or matplotlib is
         not installed.
     """
-    from .io import check_output_path, write_files
-
-    check_output_path(path, "plot")
-    write_files({path: render_via_png(result)}, name="plot")
+    write_png(path, lambda: render_via_png(result))
 
 
 def build_time_convergence_figure(result: Any):
@@ -385,7 +385,4 @@ def render_time_convergence_png(result: Any) -> bytes:
 
 def plot_time_convergence(result: Any, path: str | os.PathLike) -> None:
     """Write :func:`build_time_convergence_figure` as a PNG file, atomically."""
-    from .io import check_output_path, write_files
-
-    check_output_path(path, "plot")
-    write_files({path: render_time_convergence_png(result)}, name="plot")
+    write_png(path, lambda: render_time_convergence_png(result))

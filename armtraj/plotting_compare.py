@@ -144,15 +144,13 @@ def render_whole_deviation_png(movements: Sequence, table3_rows: Sequence | None
 
 def plot_paths(movements: Sequence, path: str | os.PathLike, max_movements: int = 16) -> None:
     """Write the paths figure as a PNG file, atomically."""
-    from .io import check_output_path, write_files
+    from .plotting import write_png
 
-    check_output_path(path, "plot")
-    write_files({path: render_paths_png(movements, max_movements)}, name="plot")
+    write_png(path, lambda: render_paths_png(movements, max_movements))
 
 
 def plot_whole_deviation(movements: Sequence, path: str | os.PathLike, table3_rows=None) -> None:
     """Write the whole-deviation figure as a PNG file, atomically."""
-    from .io import check_output_path, write_files
+    from .plotting import write_png
 
-    check_output_path(path, "plot")
-    write_files({path: render_whole_deviation_png(movements, table3_rows)}, name="plot")
+    write_png(path, lambda: render_whole_deviation_png(movements, table3_rows))

@@ -60,10 +60,9 @@ def build_extraction_figure(ex, title: str | None = None):
 
 def plot_extraction(ex, path, title: str | None = None) -> None:
     """Write :func:`build_extraction_figure` as a PNG, atomically."""
-    from .io import check_output_path, write_files
+    from .plotting import write_png
 
-    check_output_path(path, "plot")
-    write_files({path: _png(build_extraction_figure(ex, title))}, name="plot")
+    write_png(path, lambda: _png(build_extraction_figure(ex, title)))
 
 
 def handwriting_figures(res) -> dict:
