@@ -7,6 +7,9 @@ this file matches a fresh derivation.
 import numpy
 import numpy as np
 
+GALERKIN_POINT_XY = ((0, 0), (0, 2), (0, 4), (0, 6), (2, 2), (2, 4), (2, 6), (4, 4), (4, 6), (6, 6), (1, 1), (1, 3), (1, 5), (1, 7), (3, 3), (3, 5), (3, 7), (5, 5), (5, 7), (7, 7), (0, 1), (0, 3), (0, 5), (0, 7), (2, 1), (2, 3), (2, 5), (2, 7), (4, 1), (4, 3), (4, 5), (4, 7), (6, 1), (6, 3), (6, 5), (6, 7))
+
+
 def taudot(p, q):
     """d tau_i / dt, N·m/s.
 
@@ -2383,3 +2386,159 @@ def ep_jac(p, q):
     out[26] = x1126
     out[27] = -2*I2**2 - 2*x1125
     return out.reshape((7, 2, 2) + np.shape(q)[2:])
+
+
+def galerkin_point(p, q):
+    """dtau_i/dt (2), its gradient d(dtau_i/dt)/dx_k (2 x 8), then the entries
+    GALERKIN_POINT_XY of the point matrix sum_i (grad_i grad_i^T + dtau_i/dt hess_i).
+
+    ``p``: the parameters M1, M2, L1, L2, S1, S2, I1, I2, B11, B12, B21, B22, g; ``q``: array (>= 4, 2, ...) of
+    joint-angle derivatives q[n, j]. Returns an array of shape (54,) + q.shape[2:].
+    """
+    M1, M2, L1, L2, S1, S2, I1, I2, B11, B12, B21, B22, g = p
+    q0_0 = q[0, 0]
+    q1_0 = q[0, 1]
+    q0_1 = q[1, 0]
+    q1_1 = q[1, 1]
+    q0_2 = q[2, 0]
+    q1_2 = q[2, 1]
+    q0_3 = q[3, 0]
+    q1_3 = q[3, 1]
+    x0 = numpy.cos(q1_0)
+    x1 = L1*M2
+    x2 = S2*x1
+    x3 = x0*x2
+    x4 = I2 + x3
+    x5 = numpy.sin(q1_0)
+    x6 = x2*x5
+    x7 = q1_1*x6
+    x8 = 2*x7
+    x9 = 2*x3
+    x10 = I1 + L1**2*M2 + x9
+    x11 = I2 + x10
+    x12 = q0_0 + q1_0
+    x13 = numpy.cos(x12)
+    x14 = M2*S2
+    x15 = x13*x14
+    x16 = M1*S1 + x1
+    x17 = x15 + x16*numpy.cos(q0_0)
+    x18 = 2*q0_1
+    x19 = q1_1 + x18
+    x20 = -B12 + x19*x6
+    x21 = L1*x5
+    x22 = q0_2*x21
+    x23 = 2*x22
+    x24 = q1_2*x21
+    x25 = g*x13
+    x26 = L1*x0
+    x27 = q1_1*x19
+    x28 = -x25 + x26*x27
+    x29 = q1_1*(x23 + x24 + x28)
+    x30 = g*q0_1*x17 + q0_2*(B11 - x8) + q0_3*x11 - q1_2*(x20 + x7) + q1_3*x4 - x14*x29
+    x31 = q0_1*x25
+    x32 = B21 + x18*x6
+    x33 = q0_1**2
+    x34 = -x22 + x25 + x26*x33
+    x35 = q1_1*x34
+    x36 = B22*q1_2 + I2*q1_3 + q0_2*x32 + q0_3*x4 + x14*x31 + x14*x35
+    x37 = numpy.sin(x12)
+    x38 = x14*x37
+    x39 = x16*numpy.sin(q0_0) + x38
+    x40 = q0_1*x39 + q1_1*x38
+    x41 = q1_2*x26
+    x42 = q0_2*x26
+    x43 = 2*x42
+    x44 = g*x37
+    x45 = -x21*x27 + x44
+    x46 = x41 + x43 + x45
+    x47 = q0_1*x44
+    x48 = q0_3*x21
+    x49 = q0_1 + q1_1
+    x50 = 2*x41
+    x51 = q1_1*x43 + q1_3*x21 + x47 + 2*x48 + x49*x50
+    x52 = q1_1*x46 + x51
+    x53 = 2*x6
+    x54 = q1_1**2
+    x55 = -g*x17 + q1_2*x53 + x54*x9
+    x56 = q1_1*x26
+    x57 = 2*x49
+    x58 = 4*x22 + 3*x24 + x28 + x56*x57
+    x59 = B11 - 4*x7
+    x60 = x20 + x8
+    x61 = x21*x33 + x42 + x44
+    x62 = -2*L1*q0_1*q0_2*x0 + q1_1*x61 + x47 + x48
+    x63 = -x62
+    x64 = x14*x63
+    x65 = x18*x56 + x23 + x25
+    x66 = x14*x65
+    x67 = x32 - x7
+    x68 = M2**2*S2**2
+    x69 = x36*x37
+    x70 = x38*x49
+    x71 = x4**2
+    x72 = q0_3*x26
+    x73 = q1_1*x46 + x51
+    x74 = 2*x21
+    x75 = x26*x30
+    x76 = x75*(3*q1_1 + x18)
+    x77 = x21*x30
+    x78 = x13*x49
+    x79 = g*x14
+    x80 = 4*q1_1*x75
+    x81 = x21*x36
+    out = np.empty((54,) + np.shape(q)[2:])
+    out[0] = x30
+    out[1] = x36
+    out[2] = -g*x40
+    out[3] = -x14*x52
+    out[4] = -x55
+    out[5] = -x14*x58
+    out[6] = x59
+    out[7] = -x60
+    out[8] = x11
+    out[9] = x4
+    out[10] = -x14*x44*x49
+    out[11] = x64
+    out[12] = x66
+    out[13] = x14*x34
+    out[14] = x67
+    out[15] = B22
+    out[16] = x4
+    out[17] = I2
+    out[18] = g*(g*x37**2*x49**2*x68 + g*x40**2 - x15*x36*x49 - x30*(q0_1*x17 + q1_1*x15))
+    out[19] = g*(-x14*x69 - x30*x39 - x37*x49*x65*x68 + x40*x55)
+    out[20] = -g*(x40*x59 + x67*x70)
+    out[21] = -g*(x11*x40 + x4*x70)
+    out[22] = q1_1*x36*x9 + x55**2 + x65**2*x68
+    out[23] = x36*x53 - x55*x59 + x66*x67
+    out[24] = -x11*x55 + x4*x66
+    out[25] = x59**2 + x67**2
+    out[26] = x11*x59 + x4*x67
+    out[27] = x11**2 + x71
+    out[28] = x14*(x14*x52**2 + x14*x62**2 + x30*(q1_1*x23 - q1_3*x26 + x24*x57 + x29 - x31 - 2*x72) - x36*(x18*x22 + x31 + x35 + x72))
+    out[29] = x14*(x14*x58*x73 - x30*(-q1_1*x49*x74 + 3*x41 + 4*x42 + x45) + x34*x64 - x36*x61)
+    out[30] = x14*(-B22*x62 + x52*x60 - x76)
+    out[31] = x14*(I2*x63 - x4*x73 - x77)
+    out[32] = x14*(x14*x34**2 + x14*x58**2 - 2*x76)
+    out[33] = x14*(B22*x34 + x58*x60 - 3*x77)
+    out[34] = x14*(I2*x34 - x4*x58)
+    out[35] = B22**2 + x60**2
+    out[36] = B22*I2 - x4*x60
+    out[37] = I2**2 + x71
+    out[38] = x79*(-x30*x78 - x36*x78 + x40*x73 - x63*x70)
+    out[39] = x79*(-x30*x37 - x34*x70 + x40*x58 - x69)
+    out[40] = g*(-B22*x70 + x40*x60)
+    out[41] = -g*(I2*x70 + x4*x40)
+    out[42] = x14*(-x30*(x44 + x50 - x54*x74) - x36*(q1_1*x18*x21 - x43 + x44) + x55*x73 + x64*x65)
+    out[43] = x14*(x18*x26*x36 + x34*x66 + x55*x58 - x80)
+    out[44] = B22*x66 - x30*x53 + x55*x60
+    out[45] = I2*x66 - x4*x55
+    out[46] = x14*(L1*x0*x36*(-q1_1 + x18) - x59*x73 + x63*x67 - x80)
+    out[47] = x14*(x34*x67 - x58*x59 - 4*x77 - x81)
+    out[48] = B22*x67 - x59*x60
+    out[49] = I2*x67 + x4*x59
+    out[50] = x14*(-x11*x73 + x4*x63 - 2*x77 - x81)
+    out[51] = x14*(-x11*x58 + x34*x4)
+    out[52] = B22*x4 - x11*x60
+    out[53] = x4*(2*I2 + x10)
+    return out.reshape((54,) + np.shape(q)[2:])
