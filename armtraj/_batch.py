@@ -1,15 +1,28 @@
-"""Many movements at once: :func:`solve_many`, in this process, over the machine's cores, or on Dask.
+"""Many movements at once: :func:`solve_many`, vectorised, over the machine's cores, or on Dask.
 
-Every movement is solved by the same code as :func:`armtraj.solve`, so a
-batch gives exactly the results of one-by-one solves (tested). Movements are
-sent to workers in chunks, so that task overhead stays small against the
-solves (a chunk of tens of movements is seconds of work).
+Two ways to solve a batch, chosen by what the movements need:
+
+*stacked* (torque change, or commanded torque change with a constant
+    viscosity, with ``SolverOptions(certificate="cost")``): all movements of a
+    chunk go through one Newton iteration together (:mod:`armtraj._stacked`),
+    the generated expressions evaluated once on arrays of shape (movements,
+    quadrature points) and the Hessians assembled in one matrix product. This
+    is what makes workspace sweeps fast (1,200 movements in about 0.4 s here;
+    docs/benchmarks.md). :func:`armtraj.solve` runs the same code with one
+    movement, so batch and one-by-one results agree to rounding (the matrix
+    products may sum in another order; tested to 1e-12).
+*one by one* (everything else, e.g. the Gomi–Osu viscosity or the default
+    Euler–Poisson residual certificate): each movement is solved by
+    :func:`armtraj.solve`, so a batch gives exactly its results (tested).
+
+Movements are sent to workers in chunks, so that task overhead stays small
+against the solves.
 
 Backends
 --------
-``"serial"``
-    A loop in this process.
-``"process"`` (default for more than one movement when the machine has more than one core)
+``"serial"`` (default for stacked batches)
+    In this process.
+``"process"`` (default for one-by-one batches of more than one movement when the machine has more than one core)
     A :class:`concurrent.futures.ProcessPoolExecutor` with ``workers``
     processes (default: the machine's cores).
 ``"dask"``
@@ -68,15 +81,142 @@ def _jobs(criterion, starts, ends, durations, start_angles, end_angles):
         d = np.full(n, float(d))
     if d.shape != (n,):
         raise InputError(f"durations: expected one duration or {n} (one per movement), got shape {d.shape}")
-    return [{keys[0]: a[k], keys[1]: b[k], "duration": float(d[k])} for k in range(n)]
+    return [{keys[0]: a[k], keys[1]: b[k], "duration": float(d[k]), "index": k} for k in range(n)]
+
+
+def stacked_eligible(crit, kind, opts) -> bool:
+    """True when movements of this criterion, viscosity kind and options are solved stacked."""
+    return (crit in ("torque-change", "commanded-torque-change") and kind == "constant"
+            and opts.certificate == "cost" and opts.method == "galerkin")
+
+
+def solve_stacked_results(crit, plane, arm, T, ths, thf, ps, pf, s0, s1, B, opts, samples) -> list:
+    """SolveResults of point-to-point tc/ctc movements with a constant B, solved together.
+
+    ``T`` (n,), ``ths``/``thf`` (n, 2) rad, ``ps``/``pf`` (n, 2) m, ``s0``/``s1``
+    (n, 2, 2) end states, ``B`` (2, 2). The ``"cost"`` certificate's stacked
+    Newton (:mod:`armtraj._stacked`), then the samples of all movements at
+    once. Each result's ``solve_time_s`` is the batch's wall time over n.
+    """
+    import time
+    from types import SimpleNamespace
+
+    from ._dynamics import inverse_dynamics
+    from ._kinematics import hand_derivatives
+    from ._solve import SolveResult, outcome_fields
+    from ._stacked import StackedProblems, sample, solve_stacked
+    from ._trajectory import SpectralTrajectory
+
+    t0 = time.perf_counter()
+    n = len(T)
+    B = np.zeros((2, 2)) if B is None else np.asarray(B, float)
+    probs = StackedProblems(arm, plane, np.asarray(T, float), ths, thf, np.broadcast_to(B, (n, 2, 2)), s0, s1)
+    out = solve_stacked(probs, opts.levels(1), opts.max_iter, opts.cost_tol,
+                        enrich=opts.basis_size == "auto")
+    t_solve = time.perf_counter() - t0
+    s = np.linspace(0.0, 1.0, int(samples))
+    theta = np.empty((n, len(s), 2))
+    dtheta, ddtheta = np.empty_like(theta), np.empty_like(theta)
+    for K in np.unique(out.K):
+        rows = np.nonzero(out.K == K)[0]
+        U = np.stack([out.U[r].T for r in rows])
+        theta[rows], dtheta[rows], ddtheta[rows] = sample(probs, rows, U, s, 2)
+    hd = hand_derivatives(arm, theta, dtheta, plane=plane)
+    speed = np.linalg.norm(hd[1], axis=-1)
+    torque = inverse_dynamics(arm, theta, dtheta, ddtheta, plane, B)
+    elapsed = time.perf_counter() - t0
+    results = []
+    for r in range(n):
+        o = SimpleNamespace(inner_converged=bool(out.newton_converged[r]),
+                            viscosity_converged=True, viscosity_iterations=0, viscosity_change=0.0,
+                            cost_change=float(out.cost_change[r]), K=int(out.K[r]), message=out.message[r],
+                            iterations=int(out.iterations[r]), history=[], certificate="cost", ep_max=None,
+                            ep_rel=None)
+        traj = SpectralTrajectory(arm, plane, float(T[r]), ths[r], thf[r], out.U[r], B, s0[r], s1[r])
+        results.append(SolveResult(
+            criterion=crit, plane=plane, duration=float(T[r]), cost=float(out.cost[r]), arm=arm, viscosity=B.copy(),
+            t=s * T[r], theta=theta[r], hand=hd[0][r], speed=speed[r], torque=torque[r], trajectory=traj,
+            solve_time_s=elapsed / n, timings={"solve": t_solve / n, "total": elapsed / n},
+            **outcome_fields(o, opts)))
+    return results
+
+
+def _stacked_setup(criterion, options: dict):
+    """The validated common inputs of a batch, if its movements are solved stacked; else None."""
+    import inspect
+
+    from ._arm import get_arm
+    from ._kinematics import check_plane
+    from ._solve import _check_samples, check_state, criterion_viscosity, resolve_options, solve
+    from ._trajectory import canonical_criterion
+
+    per_movement = {"criterion", "start", "end", "duration", "start_angles", "end_angles", "throw"}
+    allowed = set(inspect.signature(solve).parameters) - per_movement
+    unknown = sorted(set(options) - allowed - {"throw"})
+    if unknown:
+        raise InputError(f"solve_many: unknown option(s) {', '.join(unknown)}; "
+                         f"expected keywords of armtraj.solve: {', '.join(sorted(allowed))}")
+    crit = canonical_criterion(criterion)
+    arm = get_arm(options.get("arm"))
+    opts = resolve_options(options.get("options"), options.get("method"), options.get("basis_size"))
+    kind, B = criterion_viscosity(crit, options.get("viscosity"), arm)
+    if not stacked_eligible(crit, kind, opts):
+        return None
+    return dict(crit=crit, plane=check_plane(options.get("plane", "horizontal")), arm=arm, B=B, opts=opts,
+                samples=_check_samples(options.get("samples", 101)),
+                s0=check_state("start_state", options.get("start_state")),
+                s1=check_state("end_state", options.get("end_state")))
+
+
+def _stacked_chunk(setup, jobs, throw):
+    """Solve a chunk of movements stacked (see :func:`solve_stacked_results`); validates the rows."""
+    from ._errors import ConvergenceError
+    from ._kinematics import forward_kinematics, inverse_kinematics
+
+    arm, plane = setup["arm"], setup["plane"]
+    n = len(jobs)
+    T = np.array([j["duration"] for j in jobs])
+    bad = np.nonzero(~(np.isfinite(T) & (T > 0)))[0]
+    if len(bad):
+        raise InputError(f"durations: expected positive finite times (s), got {T[bad[0]]!r} for movement "
+                         f"{jobs[bad[0]]['index']}")
+    if "start_angles" in jobs[0]:
+        ths = np.array([j["start_angles"] for j in jobs])
+        thf = np.array([j["end_angles"] for j in jobs])
+        for name, th in (("start_angles", ths), ("end_angles", thf)):
+            wrong = np.nonzero(~((th[:, 1] > 0) & (th[:, 1] < np.pi)))[0]
+            if len(wrong):
+                k = wrong[0]
+                raise InputError(f"{name}: elbow angle {th[k, 1]:.6g} rad of movement {jobs[k]['index']} is "
+                                 "outside (0, pi); a human elbow is flexed between 0 and 180 deg")
+        ps, pf = forward_kinematics(arm, ths, plane), forward_kinematics(arm, thf, plane)
+    else:
+        ps = np.array([j["start"] for j in jobs])
+        pf = np.array([j["end"] for j in jobs])
+        ths, thf = inverse_kinematics(arm, ps, plane, "starts"), inverse_kinematics(arm, pf, plane, "ends")
+    s0 = np.broadcast_to(setup["s0"], (n, 2, 2))
+    s1 = np.broadcast_to(setup["s1"], (n, 2, 2))
+    from ._solve import _blas_single_thread
+
+    with _blas_single_thread():
+        results = solve_stacked_results(setup["crit"], plane, arm, T, ths, thf, ps, pf, s0, s1, setup["B"],
+                                        setup["opts"], setup["samples"])
+    if throw:
+        for r in results:
+            if not r.converged:
+                raise ConvergenceError(f"{r.criterion} solve did not converge ({r.status}): {r.message}", r)
+    return results
 
 
 def _solve_chunk(criterion, jobs, options):
     from ._solve import solve
 
+    setup = _stacked_setup(criterion, {k: v for k, v in options.items() if k != "throw"})
+    if setup is not None:
+        return _stacked_chunk(setup, jobs, options.get("throw", False))
     out = []
     for job in jobs:
-        out.append(solve(criterion, **job, **options))
+        out.append(solve(criterion, **{k: v for k, v in job.items() if k != "index"}, **options))
     return out
 
 
@@ -106,7 +246,8 @@ def solve_many(criterion: str, starts=None, ends=None, durations=None, *, start_
         Processes (``process``) or local Dask workers (``dask`` without a
         scheduler); default the machine's cores.
     chunk_size : int, optional
-        Movements per task; default about four tasks per worker.
+        Movements per task; default about four tasks per worker (stacked
+        batches in this process: up to 2,000 movements per chunk).
     scheduler : str or distributed.Client, optional
         ``dask`` only: an existing scheduler's address or a client; default a
         local cluster, closed afterwards.
@@ -123,7 +264,18 @@ def solve_many(criterion: str, starts=None, ends=None, durations=None, *, start_
     Returns
     -------
     list of SolveResult
-        In the order of the movements; equal to one-by-one solves.
+        In the order of the movements; equal to one-by-one solves (to
+        rounding for stacked batches, see the module notes). A stacked
+        result's ``solve_time_s`` is the chunk's wall time over its movements.
+
+    Examples
+    --------
+    A workspace sweep of commanded-torque-change movements with the Table 1
+    viscosity, certified by the cost (the fast path):
+
+    >>> opts = armtraj.SolverOptions(certificate="cost")
+    >>> res = armtraj.solve_many("ctc", starts, ends, durations, viscosity="table",
+    ...                          options=opts)                      # doctest: +SKIP
     """
     from ._solve import canonical_criterion
 
@@ -134,14 +286,23 @@ def solve_many(criterion: str, starts=None, ends=None, durations=None, *, start_
     if n == 0:
         return []
     cores = os.cpu_count() or 1
+    stacked = _stacked_setup(criterion, {k: v for k, v in options.items() if k != "throw"}) is not None
     if backend is None:
-        backend = "process" if n > 1 and cores > 1 else "serial"
+        # stacked movements are vectorised in this process; a pool pays off only for per-movement solves
+        backend = "process" if n > 1 and cores > 1 and not stacked else "serial"
     if backend not in BACKENDS:
         raise InputError(f"backend: unknown value {backend!r}; expected one of {', '.join(BACKENDS)}")
     if workers is not None and (int(workers) != workers or workers < 1):
         raise InputError(f"workers: expected a positive integer, got {workers!r}")
     n_workers = int(workers) if workers else cores
-    size = int(chunk_size) if chunk_size else max(1, -(-n // (4 * n_workers)))
+    if chunk_size is not None and (int(chunk_size) != chunk_size or chunk_size < 1):
+        raise InputError(f"chunk_size: expected a positive integer, got {chunk_size!r}")
+    if chunk_size:
+        size = int(chunk_size)
+    elif stacked and backend == "serial":
+        size = min(n, 2000)
+    else:
+        size = max(1, -(-n // (4 * n_workers)))
     chunks = _chunks(jobs, size)
     bar = None
     if progress:

@@ -17,7 +17,7 @@ from ._viscosity import resolve_viscosity
 
 __all__ = ["solve", "SolveResult", "SolverOptions"]
 
-from ._spectral import SolverOptions, METHODS  # noqa: E402  (re-exported)
+from ._spectral import CERTIFICATES, METHODS, SolverOptions  # noqa: E402  (re-exported)
 
 
 @dataclass(frozen=True)
@@ -39,7 +39,7 @@ class SolveResult:
         tolerance (inner iteration, Euler–Poisson certificate, viscosity fixed point).
     status : str
         ``closed-form``, ``converged``, or why not (``not-converged``,
-        ``residual-too-large``, ``viscosity-not-converged``).
+        ``residual-too-large``, ``cost-not-certified``, ``viscosity-not-converged``).
     message : str
     iterations : int
         Inner iterations in total (all basis sizes and viscosity updates).
@@ -61,6 +61,10 @@ class SolveResult:
         |E|max of Eq. (21) in physical time on a 201-point grid, N²·m²/(s²·rad) (the units of ∂F/∂θ).
     ep_residual_rel : float or None
         |E|max divided by the largest summed magnitude of the four terms of Eq. (11).
+        None with the ``"cost"`` certificate, which does not evaluate it.
+    cost_change : float or None
+        ``"cost"`` certificate: the relative change of the cost on enriching the
+        basis (see :class:`SolverOptions`); None with the ``"residual"`` certificate.
     residual_history : list of float
         Per inner iteration: the cost (galerkin) or |E|max at the collocation points.
     viscosity_iterations : int
@@ -90,6 +94,7 @@ class SolveResult:
     basis_size: int | None = None
     ep_residual_max: float | None = None
     ep_residual_rel: float | None = None
+    cost_change: float | None = None
     residual_history: list = field(default_factory=list, repr=False)
     viscosity_iterations: int = 0
     timings: dict = field(default_factory=dict)
@@ -104,6 +109,7 @@ class SolveResult:
             "viscosity": np.asarray(self.viscosity).tolist(),
             "method": self.method, "basis_size": self.basis_size,
             "ep_residual_max": self.ep_residual_max, "ep_residual_rel": self.ep_residual_rel,
+            "cost_change": self.cost_change,
             "residual_history": list(self.residual_history),
             "viscosity_iterations": self.viscosity_iterations,
             "units": {"t": "s", "theta": "rad", "hand": "m", "speed": "m/s", "torque": "N*m",
@@ -196,6 +202,11 @@ def resolve_options(options, method, basis_size) -> SolverOptions:
         opts = _replace(opts, method=choice("method", method, METHODS))
     if basis_size is not None:
         opts = _replace(opts, basis_size=_check_basis_size(basis_size))
+    opts = _replace(opts, certificate=choice("options.certificate", opts.certificate, CERTIFICATES))
+    if opts.certificate == "cost" and opts.method != "galerkin":
+        raise InputError(f"options.certificate: 'cost' needs method 'galerkin', got method {opts.method!r}")
+    if not (isinstance(opts.cost_tol, (int, float)) and 0 < opts.cost_tol < 1):
+        raise InputError(f"options.cost_tol: expected a number in (0, 1), got {opts.cost_tol!r}")
     return opts
 
 
@@ -289,6 +300,16 @@ def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=N
     kind, B = criterion_viscosity(crit, viscosity, arm)
 
     timings: dict[str, float] = {}
+    from ._batch import solve_stacked_results, stacked_eligible
+
+    if stacked_eligible(crit, kind, opts):
+        # the same code as solve_many's vectorised path, with one movement
+        with _blas_single_thread():
+            res = solve_stacked_results(crit, plane, arm, np.array([T]), ths[None], thf[None], ps[None], pf[None],
+                                        s0[None], s1[None], B, opts, samples)[0]
+        if throw and not res.converged:
+            raise ConvergenceError(f"{crit} solve did not converge ({res.status}): {res.message}", res)
+        return res
     with _blas_single_thread():
         planner = Planner(crit, arm, plane, np.stack([ths, thf]), np.stack([ps, pf]), s0, s1, kind, B, opts)
         plan = planner.solve(np.array([0.0, T]))
@@ -326,21 +347,33 @@ def _check_basis_size(k):
 
 def outcome_fields(o, opts) -> dict:
     """Status, message and solver fields of a :class:`SolveResult` from a spectral outcome."""
-    where = f"(|E|max {o.ep_max:.3g}, relative {o.ep_rel:.3g}, K = {o.K})"
+    cost_cert = getattr(o, "certificate", "residual") == "cost"
+    if cost_cert:
+        where = f"(relative cost change {o.cost_change:.3g} on enriching the basis, K = {o.K})"
+    else:
+        where = f"(|E|max {o.ep_max:.3g}, relative {o.ep_rel:.3g}, K = {o.K})"
     if not o.inner_converged:
         status, msg = "not-converged", f"{opts.method}: {o.message} {where}"
     elif not o.viscosity_converged:
         status, msg = "viscosity-not-converged", (
             f"Gomi-Osu viscosity did not reach a fixed point in {o.viscosity_iterations} updates "
             f"(last change {o.viscosity_change:.3g} N*m*s/rad)")
-    elif not o.ep_rel <= opts.ep_tol:
+    elif cost_cert and not o.cost_change <= opts.cost_tol:
+        status, msg = "cost-not-certified", (
+            f"cost changes by {o.cost_change:.3g} (relative) on enriching the basis at K = {o.K}, "
+            f"more than cost_tol {opts.cost_tol:.3g} ({o.message})")
+    elif not cost_cert and not o.ep_rel <= opts.ep_tol:
         status, msg = "residual-too-large", (
             f"Euler-Poisson residual {o.ep_rel:.3g} (relative) exceeds ep_tol {opts.ep_tol:.3g} "
             f"at K = {o.K} (|E|max {o.ep_max:.3g})")
+    elif cost_cert:
+        status, msg = "converged", f"{opts.method}: {o.message} {where}"
     else:
         status, msg = "converged", (f"{opts.method}: Euler-Poisson residual {o.ep_rel:.2g} relative "
                                     f"(|E|max {o.ep_max:.3g}) at K = {o.K}")
     return dict(converged=status == "converged", status=status, message=msg, iterations=o.iterations,
-                method=opts.method, basis_size=o.K, ep_residual_max=o.ep_max,
-                ep_residual_rel=o.ep_rel, residual_history=o.history,
+                method=opts.method, basis_size=o.K,
+                ep_residual_max=None if cost_cert else o.ep_max,
+                ep_residual_rel=None if cost_cert else o.ep_rel,
+                cost_change=o.cost_change if cost_cert else None, residual_history=o.history,
                 viscosity_iterations=o.viscosity_iterations)

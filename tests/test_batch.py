@@ -60,3 +60,63 @@ def test_angles_one_duration_and_unconverged_members():
 def test_bad_batch_input(kw, match):
     with pytest.raises(InputError, match=match):
         armtraj.solve_many("aj", **kw)
+
+
+# ---- stacked batches: the "cost" certificate with a constant viscosity -----------------------
+
+COST = armtraj.SolverOptions(certificate="cost")
+
+
+def _close(a, b):
+    assert a.criterion == b.criterion and a.status == b.status and a.basis_size == b.basis_size
+    assert a.iterations == b.iterations and a.cost_change == pytest.approx(b.cost_change, rel=1e-6, abs=1e-15)
+    assert a.cost == pytest.approx(b.cost, rel=1e-12)
+    np.testing.assert_allclose(a.trajectory.coeffs, b.trajectory.coeffs, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a.theta, b.theta, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a.torque, b.torque, rtol=1e-10, atol=1e-10)
+
+
+@pytest.fixture(scope="module")
+def stacked_one_by_one():
+    return [armtraj.solve("ctc", s, e, d, viscosity="table", options=COST, samples=21)
+            for s, e, d in zip(STARTS, ENDS, DUR)]
+
+
+@pytest.mark.parametrize("backend,chunk", [("serial", None), ("serial", 2), ("process", 2)])
+def test_stacked_batch_equals_one_by_one(stacked_one_by_one, backend, chunk):
+    res = armtraj.solve_many("ctc", STARTS, ENDS, DUR, viscosity="table", options=COST, samples=21,
+                             backend=backend, workers=2, chunk_size=chunk)
+    assert all(r.converged for r in res)
+    for a, b in zip(res, stacked_one_by_one):
+        _close(a, b)
+        np.testing.assert_allclose(a.hand[[0, -1]], [b.hand[0], b.hand[-1]], atol=1e-12)
+
+
+def test_stacked_batch_with_angles_states_and_failures():
+    a = np.radians([[20, 100], [30, 90], [-10, 140]])
+    b = np.radians([[80, 40], [60, 60], [70, 25]])
+    s1 = [[0.2, -0.1], [0.5, 0.0]]
+    res = armtraj.solve_many("tc", start_angles=a, end_angles=b, durations=[0.5, 0.9, 1.6], end_state=s1,
+                             plane="sagittal", options=COST)
+    for k, r in enumerate(res):
+        one = armtraj.solve("tc", start_angles=a[k], end_angles=b[k], duration=[0.5, 0.9, 1.6][k],
+                            end_state=s1, plane="sagittal", options=COST)
+        _close(r, one)
+        assert r.converged
+    few = armtraj.SolverOptions(certificate="cost", cost_sizes=(5, 6))
+    bad = armtraj.solve_many("tc", start_angles=a, end_angles=b, durations=1.6, options=few)
+    assert [r.status for r in bad] == ["cost-not-certified"] * 3              # reported, the batch goes on
+    with pytest.raises(armtraj.ConvergenceError, match="cost-not-certified"):
+        armtraj.solve_many("tc", start_angles=a, end_angles=b, durations=1.6, options=few, throw=True)
+
+
+@pytest.mark.parametrize("kw,match", [
+    (dict(starts=STARTS, ends=ENDS, durations=[0.5, 0.6, -0.7, 0.8, 0.9]), "movement 2"),
+    (dict(starts=STARTS, ends=np.vstack([ENDS[:4], [[0.9, 0.2]]]), durations=DUR), "ends.*reachable"),
+    (dict(start_angles=np.radians([[20, 100], [30, 190]]), end_angles=np.radians([[80, 40], [60, 60]]),
+          durations=0.5), "start_angles: elbow angle .* movement 1"),
+    (dict(starts=STARTS, ends=ENDS, durations=DUR, colour="red"), "unknown option"),
+])
+def test_bad_stacked_batch_input(kw, match):
+    with pytest.raises(InputError, match=match):
+        armtraj.solve_many("ctc", viscosity="table", options=COST, backend="serial", **kw)

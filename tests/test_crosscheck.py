@@ -33,17 +33,31 @@ def _ids():
     return [f"{c}-{p}-{s}-{e}-{T}s-{v if isinstance(v, str) or v is None else 'B'}" for c, p, s, e, T, v in CASES]
 
 
+_REFERENCES: dict = {}
+
+
+def _reference(crit, plane, ths, thf, T, visc):
+    """The CasADi/IPOPT optimum of a case, solved once per test session."""
+    key = (crit, plane, tuple(ths), tuple(thf), T, repr(visc))
+    if key not in _REFERENCES:
+        if isinstance(visc, str) and visc == "gomi-osu":
+            _REFERENCES[key] = casadi_reference.reference_cost(ARM_DICT, plane, ths, thf, T, viscosity="gomi-osu")
+        else:
+            B = np.zeros((2, 2)) if visc is None else (ARM.B if isinstance(visc, str) else visc)
+            _REFERENCES[key] = casadi_reference.reference_cost(ARM_DICT, plane, ths, thf, T, B=B)
+    return _REFERENCES[key]
+
+
+@pytest.mark.parametrize("certificate", ["residual", "cost"])
 @pytest.mark.parametrize("crit,plane,start,end,T,visc", CASES, ids=_ids())
-def test_cost_agrees_with_casadi_ipopt(crit, plane, start, end, T, visc):
+def test_cost_agrees_with_casadi_ipopt(crit, plane, start, end, T, visc, certificate):
     ths, thf = np.radians(start), np.radians(end)
-    ours = armtraj.solve(crit, start_angles=ths, end_angles=thf, duration=T, plane=plane, viscosity=visc)
+    ours = armtraj.solve(crit, start_angles=ths, end_angles=thf, duration=T, plane=plane, viscosity=visc,
+                         options=armtraj.SolverOptions(certificate=certificate))
     assert ours.converged
+    ref = _reference(crit, plane, ths, thf, T, visc)
     if isinstance(visc, str) and visc == "gomi-osu":
-        ref = casadi_reference.reference_cost(ARM_DICT, plane, ths, thf, T, viscosity="gomi-osu")
         np.testing.assert_allclose(ours.viscosity, ref["B"], rtol=1e-7)
-    else:
-        B = np.zeros((2, 2)) if visc is None else (ARM.B if isinstance(visc, str) else visc)
-        ref = casadi_reference.reference_cost(ARM_DICT, plane, ths, thf, T, B=B)
     assert ref["success"]
     assert ours.cost == pytest.approx(ref["cost"], rel=1e-7)
     # the trajectories agree too, not only the costs

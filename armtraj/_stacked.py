@@ -1,0 +1,444 @@
+r"""Many point-to-point torque-change problems solved together (stacked Galerkin–Newton).
+
+The problems share the arm, the plane and the basis size K; durations,
+postures, end states and (constant) viscosities differ. Each Newton iteration
+evaluates the generated expressions once for all movements at once, as arrays
+of shape (movements, quadrature points): the expressions are long chains of
+elementwise operations, so the cost per movement falls with the batch until
+the arithmetic, not the interpreter, dominates. The Hessians are assembled for
+all movements in one matrix product and factorized in one batched call.
+
+Discretization
+--------------
+The unknowns of movement b are the Jacobi coefficients ``U[b, i, k]`` of
+Eq. (15) (see :class:`armtraj._spectral.Layout`, one segment). The cost is
+the Gauss–Legendre quadrature with M = K + 10 nodes on [0, 1],
+
+.. math::
+    C_b(U) = \tfrac{T_b}{2} \sum_m w_m \sum_i \dot\tau_i(s_m; U_b)^2 ,
+
+accurate to rounding for the K used here (the integrand is an entire
+function of s; measured against 2K + 32 nodes: equal to 1e-14).
+
+Certificate by basis enrichment
+-------------------------------
+At the Galerkin optimum :math:`U_K` of basis size K, the coefficients are
+padded with zeros to a larger K' and one Newton step is taken there. Its
+predicted decrease :math:`\delta = -\tfrac12 g^\top p` (g the gradient, p the
+step; exact for a quadratic cost) and the decrease it actually achieves
+estimate how much the cost can still fall when the basis grows; the
+movement is certified when :math:`\max(\delta, C(U_K) - C(U_{K'})) \le
+\text{cost\_tol}\cdot C`. The returned solution is the enriched one, whose
+error is smaller still (the coefficients decay geometrically). Otherwise K
+moves up to K' and the next size.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import scipy.linalg as sla
+
+from ._generated import euler_poisson as gen
+from ._jacobi import basis, gauss_legendre, hermite_basis
+from ._kinematics import GRAVITY
+
+__all__ = ["StackedProblems", "StackedOutcome", "solve_stacked", "n_nodes"]
+
+
+def n_nodes(K: int) -> int:
+    """Quadrature nodes M of basis size K (see the module notes)."""
+    return int(K) + 10
+
+
+@lru_cache(maxsize=32)
+def _tables(K: int):
+    """Nodes, weights and the basis products the Hessian assembly contracts with.
+
+    ``Zd`` (10 M, (K+1)^2), rows (pair, m): for n <= n', Q_n(k) Q_n'(k') + Q_n'(k) Q_n(k') (n < n')
+    or Q_n(k) Q_n(k'), for the diagonal (same joint) blocks whose 4 x 4 point
+    matrices are symmetric in (n, n'); ``Zo`` (16 M, (K+1)^2), rows (n, n', m): all 16 products, for
+    the block that couples the joints.
+    """
+    M = n_nodes(K)
+    x, w = gauss_legendre(M)
+    s, w = (x + 1) / 2, w / 2
+    Q = basis(s, K, 3)                              # (4, M, K+1)
+    Hb = hermite_basis(s, 3)                        # (4, M, 6)
+    outer = np.einsum("amk,bml->mabkl", Q, Q)       # (M, 4, 4, K+1, K+1)
+    pairs = [(n, p) for n in range(4) for p in range(n, 4)]
+    Zd = np.stack([outer[:, n, p] + (outer[:, p, n] if n != p else 0) for n, p in pairs], 0)
+    Zd = np.ascontiguousarray(Zd.reshape(len(pairs) * M, -1))       # [(pair, m), (k, k')]
+    Zo = np.ascontiguousarray(outer.transpose(1, 2, 0, 3, 4).reshape(16 * M, -1))   # [(n, n', m), (k, k')]
+    Qflat = np.ascontiguousarray(np.moveaxis(Q, 2, 0).reshape(K + 1, 4 * M))   # [k, (n, m)]
+    for a in (s, w, Q, Hb, Zd, Zo, Qflat):
+        a.setflags(write=False)
+    return s, w, Q, Hb, Zd, Zo, Qflat, np.array(pairs)
+
+
+_ENTRIES = tuple(np.array(v) for v in zip(*gen.GALERKIN_POINT_XY))   # (x, y) of the point matrix
+
+
+@dataclass(frozen=True, eq=False)
+class StackedProblems:
+    """n point-to-point problems with a constant viscosity, sharing arm and plane.
+
+    Attributes
+    ----------
+    arm : Arm
+    plane : str
+    T : ndarray (n,)
+        Durations, s.
+    theta_start, theta_end : ndarray (n, 2)
+        Joint angles at t = 0 and t = T, rad.
+    B : ndarray (n, 2, 2)
+        Viscosities, N·m·s/rad.
+    start_state, end_state : ndarray (n, 2, 2)
+        Velocity (rad/s, row 0) and acceleration (rad/s², row 1) at the ends.
+    """
+
+    arm: object
+    plane: str
+    T: np.ndarray
+    theta_start: np.ndarray
+    theta_end: np.ndarray
+    B: np.ndarray
+    start_state: np.ndarray
+    end_state: np.ndarray
+
+    @classmethod
+    def from_problems(cls, problems) -> "StackedProblems":
+        """Stack :class:`armtraj._spectral.Problem` s (one segment each, same arm and plane)."""
+        p0 = problems[0]
+        if any(p.n_seg != 1 or p.arm != p0.arm or p.plane != p0.plane for p in problems):
+            raise ValueError("stacked problems must be point-to-point with the same arm and plane")
+        return cls(p0.arm, p0.plane, np.array([p.T for p in problems]),
+                   np.array([p.positions[0] for p in problems]), np.array([p.positions[1] for p in problems]),
+                   np.array([p.B for p in problems], float), np.array([p.start_state for p in problems]),
+                   np.array([p.end_state for p in problems]))
+
+    def __len__(self) -> int:
+        return len(self.T)
+
+    def params(self, idx):
+        """Parameters of the generated code for movements idx; viscosities as (b, 1) columns."""
+        a = self.arm
+        B = self.B[idx]
+        cols = []
+        for r, c in ((0, 0), (0, 1), (1, 0), (1, 1)):
+            v = B[:, r, c]
+            cols.append(float(v[0]) if np.all(v == v[0]) else v[:, None])
+        return (a.M1, a.M2, a.L1, a.L2, a.S1, a.S2, a.I1, a.I2, *cols, GRAVITY[self.plane])
+
+
+def _hermite_weights(probs: StackedProblems, idx) -> np.ndarray:
+    """(b, 6, 2): the weights of the six quintic Hermite functions (ends' angles, T·velocities, T²·accelerations)."""
+    T = probs.T[idx][:, None]
+    return np.stack([probs.theta_start[idx], T * probs.start_state[idx, 0], T ** 2 * probs.start_state[idx, 1],
+                     probs.theta_end[idx], T * probs.end_state[idx, 0], T ** 2 * probs.end_state[idx, 1]], 1)
+
+
+def sample(probs: StackedProblems, idx, U, s, order: int = 2) -> np.ndarray:
+    """Joint-angle derivatives of movements idx at normalized times s, physical units.
+
+    ``U`` (b, 2, K+1) Jacobi coefficients; returns (order + 1, b, len(s), 2):
+    angles (rad), velocities (rad/s), ...
+    """
+    idx = np.asarray(idx)
+    s = np.asarray(s, float)
+    Q = basis(s, U.shape[-1] - 1, order)                         # (n, m, K+1)
+    Hb = hermite_basis(s, order)                                 # (n, m, 6)
+    x = np.einsum("nmr,bri->nbmi", Hb, _hermite_weights(probs, idx)) + np.einsum("nmk,bik->nbmi", Q, U)
+    return x * (probs.T[idx][None, :] ** -np.arange(order + 1.0)[:, None])[:, :, None, None]
+
+
+class _Stage:
+    """Problems idx at basis size K: fixed (Hermite) part of the states and the time scales."""
+
+    def __init__(self, probs: StackedProblems, idx, K: int):
+        self.K, self.idx = int(K), np.asarray(idx)
+        self.s, self.w, self.Q, Hb, self.Zd, self.Zo, self.Qflat, self.pairs = _tables(self.K)
+        self.M = len(self.s)
+        self.entries = xs, ys = _ENTRIES
+        T = probs.T[self.idx]
+        self.T = T
+        self.p = probs.params(self.idx)
+        self.Tn = T[:, None] ** -np.arange(4.0)                              # (b, 4): T^-n
+        E = _hermite_weights(probs, self.idx)
+        self.c = np.einsum("nmr,bri->bnim", Hb, E) * self.Tn[:, :, None, None]  # (b, 4, 2, M)
+        self.tw = T[:, None] * self.w                                         # (b, M)
+        self.gscale = self.tw[None] * np.repeat(self.Tn.T, 2, axis=0)[:, :, None]          # (8, b, M)
+        self.pscale = self.tw[None] * (self.Tn.T[xs // 2] * self.Tn.T[ys // 2])[:, :, None]  # (36, b, M)
+
+    def sub(self, keep) -> "_Stage":
+        """The same stage restricted to the rows ``keep`` (positions within idx)."""
+        new = object.__new__(_Stage)
+        new.__dict__.update(self.__dict__)
+        new.idx, new.T, new.Tn, new.c, new.tw = (self.idx[keep], self.T[keep], self.Tn[keep], self.c[keep],
+                                                  self.tw[keep])
+        new.gscale, new.pscale = self.gscale[:, keep], self.pscale[:, keep]
+        new.p = tuple(v[keep] if isinstance(v, np.ndarray) else v for v in self.p)
+        return new
+
+    def states(self, U):
+        """q (4, 2, b, M): time derivatives of the joint angles at the nodes, for U (b, 2, K+1)."""
+        b = len(U)
+        z = (U.reshape(2 * b, -1) @ self.Qflat).reshape(b, 2, 4, self.M).transpose(0, 2, 1, 3)
+        x = self.c + z * self.Tn[:, :, None, None]
+        return x.transpose(1, 2, 0, 3)
+
+    def cost(self, U):
+        td = gen.taudot(self.p, self.states(U))                              # (2, b, M)
+        return 0.5 * np.sum(self.tw * (td[0] ** 2 + td[1] ** 2), axis=1)
+
+    def derivatives(self, U, hessian=True, gauss_newton=False):
+        """cost (b,), gradient (b, N) and Hessian (b, N, N) (exact, or Gauss–Newton), N = 2(K+1)."""
+        b, K1, M = len(U), self.K + 1, self.M
+        q = self.states(U)
+        if hessian and not gauss_newton:
+            out = gen.galerkin_point(self.p, q)                              # (54, b, M)
+            td, G, P = out[:2], out[2:18].reshape(2, 8, b, M), out[18:]
+        else:
+            td = gen.taudot(self.p, q)                                       # (2, b, M)
+            G = gen.taudot_grad(self.p, q)                                   # (2, 8, b, M)
+            P = None
+        cost = 0.5 * np.sum(self.tw * (td[0] ** 2 + td[1] ** 2), axis=1)
+        # d x_(n,i) / d U[i, k] = T^-n Q_n(s_m)[k]: T^-n and the weights go into the point terms
+        y = (G[0] * td[0] + G[1] * td[1]) * self.gscale                     # (8, b, M)
+        grad = (y.reshape(4, 2, b, M).transpose(2, 1, 0, 3).reshape(2 * b, 4 * M)
+                @ self.Qflat.T).reshape(b, 2 * K1)
+        if not hessian:
+            return cost, grad, None
+        if P is None:   # Gauss-Newton: the first-order part of the point matrix only
+            xs, ys = self.entries
+            P = G[0, xs] * G[0, ys] + G[1, xs] * G[1, ys]
+        # the 36 distinct entries of the symmetric 8 x 8 point matrix, in the order of Zd (per
+        # joint) and Zo (coupling): one matrix product per block for all movements
+        P = (P * self.pscale).transpose(1, 0, 2)                             # (b, 36, M)
+        nd = len(self.pairs)
+        H = np.empty((b, 2, 2, K1 * K1))
+        H[:, 0, 0] = P[:, :nd].reshape(b, -1) @ self.Zd
+        H[:, 1, 1] = P[:, nd:2 * nd].reshape(b, -1) @ self.Zd
+        H[:, 0, 1] = P[:, 2 * nd:].reshape(b, -1) @ self.Zo
+        H = H.reshape(b, 2, 2, K1, K1)
+        H[:, 1, 0] = H[:, 0, 1].transpose(0, 2, 1)
+        return cost, grad, H.transpose(0, 1, 3, 2, 4).reshape(b, 2 * K1, 2 * K1)
+
+
+def _cho_solve(L, r):
+    """Solve L L^T x = r for lower-triangular L (b, N, N), r (b, N).
+
+    Few systems: LAPACK one by one; many: substitution over N, batched over b
+    (2N vector operations instead of b LAPACK calls).
+    """
+    N = L.shape[-1]
+    if len(L) < N:
+        return np.stack([sla.cho_solve((L[k], True), r[k], check_finite=False) for k in range(len(L))])
+    y = np.empty_like(r)
+    for i in range(N):
+        y[:, i] = (r[:, i] - np.einsum("bj,bj->b", L[:, i, :i], y[:, :i])) / L[:, i, i]
+    x = np.empty_like(r)
+    for i in range(N - 1, -1, -1):
+        x[:, i] = (y[:, i] - np.einsum("bj,bj->b", L[:, i + 1:, i], x[:, i + 1:])) / L[:, i, i]
+    return x
+
+
+def _spd_solve(H, g):
+    """Steps -H⁻¹g (b, N) for SPD H (diagonally scaled), and a mask of the rows where H is SPD."""
+    d = np.sqrt(np.maximum(np.einsum("bii->bi", H), 1e-300))
+    Hs = H / d[:, :, None] / d[:, None, :]
+    ok = np.ones(len(H), bool)
+    try:
+        L = np.linalg.cholesky(Hs)
+        return -_cho_solve(L, g / d) / d, ok
+    except np.linalg.LinAlgError:
+        for k in range(len(H)):
+            try:
+                np.linalg.cholesky(Hs[k])
+            except np.linalg.LinAlgError:
+                ok[k] = False
+    step = np.zeros_like(g)
+    if ok.any():
+        step[ok] = -_cho_solve(np.linalg.cholesky(Hs[ok]), g[ok] / d[ok]) / d[ok]
+    return step, ok
+
+
+def _newton_step(stage, U, need_gn=None):
+    """cost, gradient, Newton (or Gauss–Newton where needed) step and the mask of failed rows."""
+    b = len(U)
+    cost, g, H = stage.derivatives(U)
+    step, ok = _spd_solve(H, g)
+    ok &= np.einsum("bi,bi->b", g, step) < 0
+    bad = ~ok
+    if bad.any():
+        sub = stage.sub(bad)
+        _, _, Hgn = sub.derivatives(U[bad], gauss_newton=True)
+        N = Hgn.shape[-1]
+        ridge = 1e-14 * np.einsum("bii->b", Hgn) / N
+        s2, ok2 = _spd_solve(Hgn + ridge[:, None, None] * np.eye(N), g[bad])
+        step[bad] = s2
+        failed = np.zeros(b, bool)
+        failed[np.nonzero(bad)[0][~ok2]] = True
+        return cost, g, step, failed
+    return cost, g, step, np.zeros(b, bool)
+
+
+@dataclass
+class StackedOutcome:
+    """Per movement: coefficients, cost, status of a stacked solve."""
+
+    U: list                      # (K+1, 2) Jacobi coefficients per movement (None if not converged)
+    K: np.ndarray                # basis size of U
+    cost: np.ndarray             # cost at U, N²·m²/s
+    cost_change: np.ndarray      # certificate: estimated relative cost change on enlarging the basis
+    iterations: np.ndarray       # Newton iterations in total
+    newton_converged: np.ndarray  # bool: the Newton iteration of the last level met its tolerance
+    converged: np.ndarray        # bool: certified
+    message: list
+
+
+def _galerkin(stage: _Stage, U, tol, max_iter):
+    """Batched Newton with a backtracking line search on the cost (as ``_spectral._galerkin``).
+
+    A row stops after the step whose Newton decrement is at most ``tol`` times
+    its cost (that step is taken: what is left of the decrement is then of
+    the order of its square, and the enrichment step that follows measures it).
+    Returns (U, iterations, converged, messages).
+    """
+    b = len(U)
+    U = U.copy()
+    its = np.zeros(b, int)
+    done = np.zeros(b, bool)
+    msg = [""] * b
+    active = np.arange(b)
+    st = stage
+    for it in range(1, max_iter + 1):
+        if not len(active):
+            break
+        Ua = U[active].reshape(len(active), -1)
+        cost, g, step, failed = _newton_step(st, U[active])
+        dec = -np.einsum("bi,bi->b", g, step)
+        last = (dec <= tol * np.maximum(cost, 1e-300)) & ~failed
+        for k in np.nonzero(failed)[0]:
+            msg[active[k]] = "singular Gauss-Newton matrix"
+            its[active[k]] = it
+        # backtracking line search on the rows that have a step; a final step (decrement below
+        # tolerance) is tried once, in full, and not taken if rounding makes the cost rise
+        rows = np.nonzero(~failed)[0]
+        lam = np.ones(len(rows))
+        base, d0, s0 = cost[rows], dec[rows], step[rows]
+        fin_row = last[rows]
+        pending = np.arange(len(rows))
+        trial = Ua[rows].copy()
+        while len(pending):
+            cand = Ua[rows[pending]] + lam[pending, None] * s0[pending]
+            c_new = st.sub(rows[pending]).cost(cand.reshape((len(pending),) + U.shape[1:]))
+            acc = (c_new <= base[pending] - 1e-4 * lam[pending] * d0[pending]) | (lam[pending] < 1e-10)
+            give_up = fin_row[pending] & ~acc
+            trial[pending[acc]] = cand[acc]
+            lam[pending[give_up]] = 0.0
+            pending = pending[~(acc | give_up)]
+            lam[pending] *= 0.5
+        stuck = (lam < 1e-10) & ~last[rows]
+        for k in np.nonzero(stuck)[0]:
+            msg[active[rows[k]]] = "line search failed: no descent along the Newton direction"
+            its[active[rows[k]]] = it
+        moved = rows[~stuck]
+        # a final step that does not descend (the decrement is at rounding level) is not taken
+        take = ~stuck & ~(fin_row & (lam < 1e-10))
+        U[active[rows[take]]] = trial[take].reshape((int(take.sum()),) + U.shape[1:])
+        its[active[moved]] = it
+        fin = moved[last[moved]]
+        done[active[fin]] = True
+        for k in fin:
+            msg[active[k]] = "Newton decrement below tolerance"
+        keep = moved[~last[moved]]
+        active, st = active[keep], st.sub(keep)
+    for k in active:
+        msg[k] = f"no convergence in {max_iter} Newton iterations"
+    return U, its, done, msg
+
+
+def solve_stacked(probs: StackedProblems, sizes, max_iter: int = 200, cost_tol: float = 1e-9,
+                  enrich: bool = True) -> StackedOutcome:
+    """Galerkin optimum of every problem, certified by basis enrichment (see the module notes).
+
+    ``sizes``: the basis sizes K in order. Newton's method converges at
+    ``sizes[0]`` (to a decrement of ``cost_tol / 100`` of the cost); then each
+    level takes one Newton step in the next larger basis, until that step
+    changes the cost by at most ``cost_tol`` (relative). Rows whose step does
+    not descend are re-converged by Newton's method at that size. Rows that
+    are not certified at the last size keep their last solution with
+    ``converged = False``. ``enrich=False`` (a fixed basis size, ``sizes =
+    [K, K']``) returns the solution at K and uses the step only for the certificate.
+    """
+    n = len(probs)
+    sizes = [int(k) for k in sizes]
+    if len(sizes) < 2:
+        raise ValueError("the cost certificate needs at least two basis sizes")
+    newton_tol = 1e-2 * cost_tol
+    U_out: list = [None] * n
+    K_out = np.zeros(n, int)
+    cost_out = np.full(n, np.nan)
+    change_out = np.full(n, np.nan)
+    its_out = np.zeros(n, int)
+    conv_out = np.zeros(n, bool)
+    newton_out = np.zeros(n, bool)
+    msg_out = [""] * n
+
+    def newton(idx, U, K):
+        """Converge rows idx at K; record the failures; return the rows (positions) that converged."""
+        stage = _Stage(probs, idx, K)
+        U, its, ok, msg = _galerkin(stage, U, newton_tol, max_iter)
+        its_out[idx] += its
+        for j in np.nonzero(~ok)[0]:
+            r = idx[j]
+            msg_out[r], K_out[r], U_out[r] = msg[j], K, U[j].T.copy()
+            cost_out[r] = stage.sub([j]).cost(U[j:j + 1])[0]
+        return U, ok
+
+    idx = np.arange(n)
+    with np.errstate(over="ignore", invalid="ignore"):
+        U, ok = newton(idx, np.zeros((n, 2, sizes[0] + 1)), sizes[0])
+        idx, U = idx[ok], U[ok]
+        for level in range(len(sizes) - 1):
+            if not len(idx):
+                break
+            K, K2 = sizes[level], sizes[level + 1]
+            stage2 = _Stage(probs, idx, K2)
+            U2 = np.zeros((len(idx), 2, K2 + 1))
+            U2[:, :, :K + 1] = U
+            c0, g, step, failed = _newton_step(stage2, U2)
+            Un = U2 + step.reshape(U2.shape)
+            c1 = stage2.cost(Un)
+            its_out[idx] += 1
+            predicted = -0.5 * np.einsum("bi,bi->b", g, step)
+            change = np.maximum(predicted, c0 - c1) / np.maximum(c1, 1e-300)
+            # a step that changes the cost only at rounding level counts as descending
+            good = ~failed & (c1 <= c0 * (1 + 1e-13)) & np.isfinite(c1)
+            cert = good & (change <= cost_tol)
+            last = level == len(sizes) - 2
+            for j in np.nonzero(cert | last)[0]:
+                r = idx[j]
+                if enrich and good[j]:
+                    U_out[r], K_out[r], cost_out[r] = Un[j].T.copy(), K2, c1[j]
+                else:
+                    U_out[r], K_out[r], cost_out[r] = U[j].T.copy(), K, c0[j]
+                change_out[r] = change[j] if good[j] else np.nan
+                conv_out[r] = bool(cert[j])
+                newton_out[r] = True
+                msg_out[r] = (f"cost certified by enriching the basis from K = {K} to {K2}" if cert[j] else
+                              f"enriching the basis from K = {K} to {K2} at the largest size")
+            rest = ~(cert | last)
+            U = Un[rest]
+            idx = idx[rest]
+            redo = ~good[rest]
+            if redo.any():
+                Ur, ok = newton(idx[redo], U2[rest][redo], K2)
+                U[redo] = Ur
+                keep = np.ones(len(idx), bool)
+                keep[np.nonzero(redo)[0][~ok]] = False
+                idx, U = idx[keep], U[keep]
+    return StackedOutcome(U_out, K_out, cost_out, change_out, its_out, newton_out, conv_out, msg_out)

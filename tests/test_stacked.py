@@ -1,0 +1,169 @@
+"""The stacked Galerkin–Newton solver and the cost certificate (armtraj._stacked, SolverOptions.certificate)."""
+
+import numpy as np
+import pytest
+
+import armtraj
+from armtraj import _spectral as sp
+from armtraj import _stacked as st
+from armtraj._generated import euler_poisson as gen
+
+ARM = armtraj.Arm()
+COST = armtraj.SolverOptions(certificate="cost")
+
+
+def _problems(n, plane="horizontal", seed=0, per_movement_B=False, moving=False):
+    rng = np.random.default_rng(seed)
+    th0 = np.stack([np.radians(rng.uniform(-10, 70, n)), np.radians(rng.uniform(30, 140, n))], -1)
+    th1 = np.stack([np.radians(rng.uniform(-10, 70, n)), np.radians(rng.uniform(30, 140, n))], -1)
+    T = rng.uniform(0.3, 1.4, n)
+    B = np.broadcast_to(ARM.B, (n, 2, 2)).copy()
+    if per_movement_B:
+        B *= rng.uniform(0.0, 3.0, (n, 1, 1))
+    s0 = np.zeros((n, 2, 2))
+    s1 = rng.normal(0, 0.5, (n, 2, 2)) if moving else np.zeros((n, 2, 2))
+    return st.StackedProblems(ARM, plane, T, th0, th1, B, s0, s1)
+
+
+def test_galerkin_point_is_the_point_matrix_of_the_separate_expressions():
+    rng = np.random.default_rng(1)
+    q = rng.normal(0, 1, (4, 2, 3, 5))
+    p = (*[getattr(ARM, k) for k in ("M1", "M2", "L1", "L2", "S1", "S2", "I1", "I2")], 0.6, 0.2, 0.3, 0.7, 9.8)
+    out = gen.galerkin_point(p, q)
+    td, G, Hs = gen.taudot(p, q), gen.taudot_grad(p, q), gen.taudot_hess(p, q)
+    np.testing.assert_allclose(out[:2], td, rtol=1e-13)
+    np.testing.assert_allclose(out[2:18].reshape(G.shape), G, rtol=1e-13)
+    full = np.einsum("ixbm,iybm->xybm", G, G) + np.einsum("ibm,ixybm->xybm", td, Hs)
+    xs, ys = zip(*gen.GALERKIN_POINT_XY)
+    np.testing.assert_allclose(out[18:], full[list(xs), list(ys)], rtol=1e-12, atol=1e-12)
+    # the entries are what the assembly needs: each distinct one of the symmetric matrix once
+    # for the two diagonal blocks, and all 16 of the coupling block
+    assert len(set(gen.GALERKIN_POINT_XY)) == 36
+
+
+@pytest.mark.parametrize("plane", ["horizontal", "sagittal"])
+@pytest.mark.parametrize("K", [6, 13])
+def test_gradient_and_hessian_match_finite_differences(plane, K):
+    probs = _problems(3, plane, seed=K, per_movement_B=True, moving=True)
+    stage = st._Stage(probs, np.arange(3), K)
+    rng = np.random.default_rng(K)
+    U = rng.normal(0, 0.02, (3, 2, K + 1))
+    cost, g, H = stage.derivatives(U)
+    _, _, Hgn = stage.derivatives(U, gauss_newton=True)
+    np.testing.assert_allclose(stage.cost(U), cost, rtol=1e-14)
+    e = 1e-6
+    for k in (0, K // 2, K + 1, 2 * K + 1):
+        d = np.zeros(2 * (K + 1))
+        d[k] = e
+        d = d.reshape(2, K + 1)
+        cp, gp, _ = stage.derivatives(U + d, hessian=False)
+        cm, gm, _ = stage.derivatives(U - d, hessian=False)
+        np.testing.assert_allclose((cp - cm) / (2 * e), g[:, k], rtol=1e-6, atol=1e-8 * np.abs(g).max())
+        np.testing.assert_allclose((gp - gm) / (2 * e), H[:, :, k], rtol=1e-5, atol=1e-7 * np.abs(H).max())
+    np.testing.assert_allclose(H, H.transpose(0, 2, 1), rtol=1e-12, atol=1e-12 * np.abs(H).max())
+    # Gauss-Newton is the first-order part: positive semi-definite, and not the exact Hessian
+    assert np.all(np.linalg.eigvalsh(Hgn) > -1e-9 * np.abs(Hgn).max())
+    assert not np.allclose(Hgn, H)
+
+
+def test_stacked_optimum_is_the_layout_optimum():
+    probs = _problems(4, "sagittal", seed=3, moving=True)
+    K = 14
+    U, its, ok, _ = st._galerkin(st._Stage(probs, np.arange(4), K), np.zeros((4, 2, K + 1)), 1e-14, 50)
+    assert ok.all()
+    for b in range(4):
+        prob = sp.Problem(ARM, "sagittal", np.array([0.0, probs.T[b]]),
+                          np.stack([probs.theta_start[b], probs.theta_end[b]]), probs.B[b],
+                          probs.start_state[b], probs.end_state[b])
+        ref = sp.solve_fixed_B(prob, K, polish=False)
+        # the two use different quadratures (K + 10 and 2K + 32 nodes): the optima agree to
+        # their discretization, the costs (second order in the difference) to rounding
+        np.testing.assert_allclose(U[b].ravel(), ref.u, atol=1e-7 * np.abs(ref.u).max())
+        fine = sp._cost_grad_hess(sp.Layout(prob, K), U[b].ravel(), need_hess=False)[0]
+        assert fine == pytest.approx(sp._cost_grad_hess(ref.layout, ref.u, need_hess=False)[0], rel=1e-13)
+
+
+def test_rows_are_independent_of_the_batch():
+    probs = _problems(6, seed=4, per_movement_B=True)
+    sizes = COST.levels(1)
+    full = st.solve_stacked(probs, sizes)
+    for b in (0, 5):
+        one = st.solve_stacked(st.StackedProblems(ARM, "horizontal", probs.T[b:b + 1], probs.theta_start[b:b + 1],
+                                                  probs.theta_end[b:b + 1], probs.B[b:b + 1],
+                                                  probs.start_state[b:b + 1], probs.end_state[b:b + 1]), sizes)
+        assert one.K[0] == full.K[b] and one.iterations[0] == full.iterations[b]
+        np.testing.assert_allclose(one.U[0], full.U[b], rtol=0, atol=1e-13)
+
+
+CASES = [("tc", "horizontal", (20, 100), (80, 40), 0.5), ("tc", "sagittal", (10, 90), (60, 60), 0.8),
+         ("ctc", "horizontal", (-10, 140), (70, 25), 1.6), ("ctc", "sagittal", (100, 40), (0, 100), 2.0),
+         ("ctc", "horizontal", (60, 160), (0, 20), 0.25)]
+
+
+@pytest.mark.parametrize("crit,plane,a,b,T", CASES)
+def test_cost_certificate_agrees_with_the_residual_certificate(crit, plane, a, b, T):
+    kw = dict(start_angles=np.radians(a), end_angles=np.radians(b), duration=T, plane=plane,
+              viscosity="table" if crit == "ctc" else None)
+    ref = armtraj.solve(crit, **kw)
+    fast = armtraj.solve(crit, **kw, options=COST)
+    assert fast.converged and fast.status == "converged" and fast.cost_change <= COST.cost_tol
+    assert fast.ep_residual_rel is None and ref.cost_change is None
+    assert fast.cost == pytest.approx(ref.cost, rel=1e-9)
+    np.testing.assert_allclose(fast.theta, ref.theta, atol=1e-6)
+    np.testing.assert_allclose(fast.torque, ref.torque, atol=1e-4 * np.abs(ref.torque).max())
+    # the reported cost is the trajectory's (an independent quadrature)
+    assert fast.trajectory.cost(fast.criterion, viscosity=fast.viscosity) == pytest.approx(fast.cost, rel=1e-12)
+
+
+def test_cost_certificate_can_fail():
+    kw = dict(start_angles=np.radians([-10, 140]), end_angles=np.radians([70, 25]), duration=1.6,
+              plane="sagittal", viscosity="table", throw=False)
+    small = armtraj.solve("ctc", **kw, basis_size=5, options=COST)
+    assert not small.converged and small.status == "cost-not-certified" and small.basis_size == 5
+    assert small.cost_change > COST.cost_tol
+    few = armtraj.SolverOptions(certificate="cost", cost_sizes=(6, 8))
+    r = armtraj.solve("ctc", **kw, options=few)
+    assert r.status == "cost-not-certified" and r.basis_size == 8
+    with pytest.raises(armtraj.ConvergenceError, match="cost-not-certified"):
+        armtraj.solve("ctc", **dict(kw, throw=True), options=few)
+
+
+def test_fixed_basis_size_returns_that_size():
+    kw = dict(start_angles=np.radians([20, 100]), end_angles=np.radians([80, 40]), duration=0.8,
+              viscosity="table")
+    r = armtraj.solve("ctc", **kw, basis_size=24, options=COST)
+    assert r.converged and r.basis_size == 24 and r.trajectory.coeffs.shape == (25, 2)
+
+
+def test_start_and_end_states_and_torque_change():
+    s1 = np.array([[0.3, -0.2], [1.0, 0.5]])
+    kw = dict(start_angles=np.radians([20, 100]), end_angles=np.radians([80, 40]), duration=0.7, end_state=s1)
+    ref = armtraj.solve("tc", **kw)
+    fast = armtraj.solve("tc", **kw, options=COST)
+    assert fast.cost == pytest.approx(ref.cost, rel=1e-9)
+    np.testing.assert_allclose(fast.trajectory.derivatives(np.array([0.7]), 2)[1:, 0], s1, atol=1e-12)
+
+
+def test_via_points_and_gomi_osu_use_the_layout_path():
+    kw = dict(start_angles=np.radians([20, 100]), end_angles=np.radians([80, 40]), duration=1.0,
+              via_angles=np.radians([[50, 60], [70, 70]]), via_times=[0.35, 0.7], samples=11)
+    for visc in ("table", "gomi-osu"):
+        ref = armtraj.solve_via("ctc", **kw, viscosity=visc)
+        fast = armtraj.solve_via("ctc", **kw, viscosity=visc, options=COST)
+        assert fast.converged and fast.cost == pytest.approx(ref.cost, rel=1e-9)
+    p2p = dict(start_angles=np.radians([45, 30]), end_angles=np.radians([100, 150]), duration=0.3)
+    ref = armtraj.solve("ctc", **p2p)                       # Gomi-Osu by default
+    fast = armtraj.solve("ctc", **p2p, options=COST)
+    assert fast.converged and fast.cost == pytest.approx(ref.cost, rel=1e-9)
+    np.testing.assert_allclose(fast.viscosity, ref.viscosity, rtol=1e-8)
+
+
+@pytest.mark.parametrize("opts,match", [
+    (dict(certificate="energy"), "certificate"),
+    (dict(certificate="cost", method="wada2001"), "galerkin"),
+    (dict(certificate="cost", cost_tol=0.0), "cost_tol"),
+])
+def test_bad_certificate_options(opts, match):
+    with pytest.raises(armtraj.InputError, match=match):
+        armtraj.solve("tc", start_angles=[0.3, 1.2], end_angles=[0.6, 1.0], duration=0.5,
+                      options=armtraj.SolverOptions(**opts))
