@@ -251,10 +251,24 @@ def _add_solve(sub) -> None:
                    help="Euler-Poisson solver for tc/ctc (default: galerkin); ignored by hj/aj")
     p.add_argument("--basis-size", default="auto", metavar="auto|K",
                    help="basis size K for tc/ctc (K + 1 Jacobi functions per joint), an integer from 4 to 200, "
-                        "or auto to increase K until the Euler-Poisson residual meets its tolerance "
-                        "(default: auto)")
+                        "or auto to increase K until the solution is certified (default: auto)")
+    add_certificate_option(p)
     add_output_options(p)
     p.set_defaults(func=_cmd_solve)
+
+
+def add_certificate_option(p) -> None:
+    p.add_argument("--certificate", default="residual", metavar="residual|cost",
+                   help="what a converged tc/ctc solution guarantees: residual (default): the pointwise "
+                        "Euler-Poisson residual meets its tolerance; cost: the cost changes by at most 1e-9 "
+                        "(relative) when the basis is enlarged (several times faster)")
+
+
+def solver_options(args):
+    """The SolverOptions of the --certificate flag (validated by the library)."""
+    import armtraj
+
+    return armtraj.SolverOptions(certificate=args.certificate)
 
 
 def _endpoints(args) -> dict:
@@ -296,7 +310,7 @@ def _solve_kwargs(args) -> dict:
         raise InputError("--duration is required (movement time in s)")
     kw = dict(criterion=args.criterion, duration=parse_float("--duration", args.duration, "s"),
               plane=args.plane, arm=args.arm, viscosity=parse_viscosity("--viscosity", args.viscosity),
-              method=args.method, basis_size=args.basis_size,
+              method=args.method, basis_size=args.basis_size, options=solver_options(args),
               samples=parse_int("--samples", args.samples, 2))
     kw.update(_endpoints(args))
     return kw
@@ -331,10 +345,15 @@ def _summary_rows(result) -> list[tuple[str, str]]:
         rows += [
             ("method", result.method),
             ("K", str(result.basis_size)),
-            # E_i of Eq. (11) has the units of dF/dtheta_i, F = sum (dtau_i/dt)^2.
-            ("|E|max", f"{result.ep_residual_max:.3g} N^2*m^2/(s^2*rad)"),
-            ("relative residual", f"{result.ep_residual_rel:.3g}"),
         ]
+        if result.cost_change is not None:
+            rows.append(("cost change", f"{result.cost_change:.3g} (relative, on enlarging the basis)"))
+        else:
+            rows += [
+                # E_i of Eq. (11) has the units of dF/dtheta_i, F = sum (dtau_i/dt)^2.
+                ("|E|max", f"{result.ep_residual_max:.3g} N^2*m^2/(s^2*rad)"),
+                ("relative residual", f"{result.ep_residual_rel:.3g}"),
+            ]
     b_note = ""
     if result.viscosity_iterations:
         b_note = f" (Gomi-Osu fixed point, {result.viscosity_iterations} updates)"
@@ -355,7 +374,7 @@ def format_summary(result) -> str:
 #: Keyword names of the library that have a command-line flag of another spelling.
 _FLAG_OF = {"criterion": "--criterion", "duration": "--duration", "start": "--start", "end": "--end",
             "plane": "--plane", "arm": "--arm", "viscosity": "--viscosity", "method": "--method",
-            "basis_size": "--basis-size", "samples": "--samples"}
+            "basis_size": "--basis-size", "samples": "--samples", "options.certificate": "--certificate"}
 
 
 @contextlib.contextmanager
@@ -438,6 +457,7 @@ def _add_via(sub) -> None:
     p.add_argument("--basis-size", default="auto", metavar="auto|K",
                    help="basis size K per segment for tc/ctc (K + 1 Jacobi functions per joint and segment), "
                         "an integer from 4 to 200, or auto (default: auto)")
+    add_certificate_option(p)
     g = add_output_options(p)
     g.add_argument(
         "--convergence-plot", metavar="FILE.png", default=None,
@@ -574,7 +594,8 @@ def _via_kwargs(args) -> tuple[dict, str]:
     kw = dict(criterion=args.criterion, duration=T, via=np.array(points), via_times=via_times,
               times=times_method, initial_times=initial, seed=seed, time_options=topts,
               plane=args.plane, arm=args.arm, viscosity=parse_viscosity("--viscosity", args.viscosity),
-              basis_size=args.basis_size, samples=parse_int("--samples", args.samples, 2))
+              basis_size=args.basis_size, samples=parse_int("--samples", args.samples, 2),
+              options=solver_options(args))
     kw.update(_endpoints(args))
     return kw, flag
 

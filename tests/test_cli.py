@@ -322,3 +322,18 @@ def test_console_script(tmp_path):
     bad = subprocess.run([*cmd, "solve", "--criterion", "hj", "--start", "-0.1,0.35", "--end", "0.2,0.45",
                           "--duration", "-1"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "Traceback" not in bad.stderr
+
+
+def test_solve_with_the_cost_certificate(capsys, tmp_path):
+    base = ["solve", "--criterion", "ctc", "--start-angles-deg", "20,100", "--end-angles-deg", "80,40",
+            "--duration", "0.5", "--viscosity", "table"]
+    out = run_ok(capsys, base + ["--certificate", "cost", "--json", str(tmp_path / "r.json")])
+    assert "cost change" in out and "|E|max" not in out
+    data = read_json(tmp_path / "r.json")
+    assert data["converged"] and data["cost_change"] <= 1e-9 and data["ep_residual_rel"] is None
+    ref = armtraj.solve("ctc", start_angles=np.radians([20, 100]), end_angles=np.radians([80, 40]), duration=0.5,
+                        viscosity="table")
+    assert data["cost"] == pytest.approx(ref.cost, rel=1e-9)
+    assert main(base + ["--certificate", "energy"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("armtraj: error: --certificate: unknown value 'energy'") and "Traceback" not in err
