@@ -128,9 +128,14 @@ class Layout:
     with ``(c, X) = affine(j, s, order)``.
     """
 
-    def __init__(self, prob: Problem, K: int):
+    def __init__(self, prob: Problem, K: int, lean: bool = False):
         self.prob = prob
         self.K = int(K)
+        # Gauss-Legendre nodes per segment of the Galerkin cost: 2K + 32 resolve the
+        # coefficients to rounding (the residual certificate's tail test needs that); K + 10
+        # resolve the cost to rounding, which is all the cost certificate needs.
+        self.lean = bool(lean)
+        self.n_quad = self.K + 10 if lean else 2 * self.K + 32
         self.n_seg = prob.n_seg
         self.nc = 2 * (self.K + 1)
         self.n_coef = self.n_seg * self.nc
@@ -311,14 +316,14 @@ def ep_values(layout: Layout, u, t) -> np.ndarray:
 # ----------------------------------------------------------------------------------------
 # galerkin: Newton on the quadrature-discretized cost
 
-def _gauss(K: int):
-    x, w = gauss_legendre(2 * K + 32)
+def _gauss(layout: Layout):
+    x, w = gauss_legendre(layout.n_quad)
     return (x + 1) / 2, w / 2
 
 
 def _cost_grad_hess(layout: Layout, u, need_hess=True):
     prob = layout.prob
-    s, w = _gauss(layout.K)
+    s, w = _gauss(layout)
     m = len(s)
     q = _all_states(layout, s, u, 3, "gauss")
     td = gen.taudot(prob.params, q)                                  # (2, n_seg * nq)
@@ -348,7 +353,7 @@ def _cost_grad_hess(layout: Layout, u, need_hess=True):
 
 def segment_costs(layout: Layout, u) -> np.ndarray:
     """Cost ½∫Σ(dτᵢ/dt)² of each segment (N²·m²/s), by the solver's quadrature."""
-    s, w = _gauss(layout.K)
+    s, w = _gauss(layout)
     td = gen.taudot(layout.prob.params, _all_states(layout, s, u, 3, "gauss"))
     per_point = np.sum(td**2, axis=0).reshape(layout.n_seg, -1)
     return 0.5 * layout.h * (per_point @ w)
@@ -366,7 +371,7 @@ def duration_gradient(layout: Layout, u) -> np.ndarray:
     accelerations), :math:`\partial x_n/\partial h = \sum_m (m-n) h^{m-n-1} A_m`.
     """
     prob = layout.prob
-    s, w = _gauss(layout.K)
+    s, w = _gauss(layout)
     g = np.zeros(layout.n_seg)
     Q = basis(s, layout.K, 3)
     Hb = hermite_basis(s, 3)
@@ -637,7 +642,9 @@ class SolverOptions:
         returned. Much cheaper, and what workspace sweeps need; see
         docs/solver.md.
     cost_tol : float
-        Relative cost change allowed by the ``"cost"`` certificate.
+        Relative cost change allowed by the ``"cost"`` certificate (with the
+        Gomi–Osu rule a tenth of it is required: B follows the trajectory to
+        first order, so the cost converges less steadily in K).
     cost_sizes, cost_sizes_via : tuple of int
         The K tried in turn by the ``"cost"`` certificate with ``basis_size="auto"``
         (point-to-point and via-point problems); each level enriches to the next.
@@ -675,7 +682,7 @@ CERTIFICATES = ("residual", "cost")
 
 def solve_fixed_B(prob: Problem, K: int, method: str = "galerkin", start=None,
                   tol: float = 1e-12, max_iter: int = 200, collocation_points: int | None = None,
-                  polish: bool = True) -> SpectralSolution:
+                  polish: bool = True, lean: bool = False) -> SpectralSolution:
     """Run one method at one basis size K on a constant-B problem.
 
     ``start`` warm-starts: a :class:`SpectralSolution` of the same knots (any
@@ -685,9 +692,10 @@ def solve_fixed_B(prob: Problem, K: int, method: str = "galerkin", start=None,
     ``polish`` the Galerkin optimum is followed by a few collocation Newton
     steps, so that the Euler–Poisson equations hold pointwise (the Galerkin
     residual is weakest at the segment ends, where every basis function
-    vanishes to third order).
+    vanishes to third order). ``lean``: the cost quadrature of the cost
+    certificate (see :class:`Layout`).
     """
-    layout = Layout(prob, K)
+    layout = Layout(prob, K, lean)
     if isinstance(start, SpectralSolution):
         u = layout.repack(start.layout, start.u)
     elif start is None:
@@ -878,7 +886,7 @@ def enrich(prob: Problem, sol: SpectralSolution, K2: int):
     False when the step is not a descent step (then the solution is ``sol``
     padded).
     """
-    layout = Layout(prob, K2)
+    layout = Layout(prob, K2, lean=True)
     u = layout.repack(sol.layout, sol.u)
     c0, grad, Hgn, H = _cost_grad_hess(layout, u)
     step = _spd_solve(H, grad, layout)
@@ -897,11 +905,13 @@ def enrich(prob: Problem, sol: SpectralSolution, K2: int):
 def _solve_cost_certified(prob: Problem, gomi_osu_rule: bool, opts: SolverOptions, start=None) -> Outcome:
     """:func:`solve_problem` with the ``"cost"`` certificate (galerkin; see :class:`SolverOptions`).
 
-    Level by level through ``opts.levels``: the Galerkin optimum at K (with
-    the Gomi–Osu rule, at its viscosity fixed point), then one Newton step at
-    the next size; certified when that changes the cost by at most
-    ``cost_tol`` and, with the Gomi–Osu rule, B is still a fixed point for the
-    enriched trajectory. Otherwise the next level starts from the enriched solution.
+    Level by level through ``opts.levels``: the Galerkin optimum at the first
+    K (with the Gomi–Osu rule, at its viscosity fixed point), then one Newton
+    step at the next size; certified when that changes the cost by at most
+    ``cost_tol`` (with the Gomi–Osu rule, counting the change of the fixed
+    point too). Otherwise the enriched solution is the next level's start (with
+    the Gomi–Osu rule, after re-converging the fixed point at its size), as in
+    :func:`armtraj._stacked.solve_stacked`.
     """
     from ._viscosity import gomi_osu, mean_abs_torque
 
@@ -928,7 +938,8 @@ def _solve_cost_certified(prob: Problem, gomi_osu_rule: bool, opts: SolverOption
         """The Galerkin optimum at K; with the Gomi–Osu rule at its viscosity fixed point. (sol, failure)."""
         nonlocal B, its, hist, v_it, v_change
         while True:
-            trial = solve_fixed_B(prob.replace(B=B), K, "galerkin", sol, opts.tol, opts.max_iter, polish=False)
+            trial = solve_fixed_B(prob.replace(B=B), K, "galerkin", sol, newton_tol, opts.max_iter, polish=False,
+                                  lean=True)
             its += trial.iterations
             hist += trial.history
             if not trial.converged:
@@ -945,11 +956,17 @@ def _solve_cost_certified(prob: Problem, gomi_osu_rule: bool, opts: SolverOption
             if v_it >= opts.viscosity_max_iter:
                 return sol, out(sol, True, "viscosity fixed point not reached", False)
 
+    # What the enrichment step measures includes what is left of the Newton decrement at K, so
+    # Newton's method need not go below a hundredth of cost_tol; and with a constant B the
+    # enriched solution (a Newton iterate in the larger basis) is the next level's start as it is.
+    newton_tol = max(opts.tol, 1e-2 * opts.cost_tol)
+    chained = False
     for level in range(len(levels) - 1):
         K, K2 = levels[level], levels[level + 1]
-        sol, failure = galerkin_at(K, sol)
-        if failure is not None:
-            return failure
+        if not chained or gomi_osu_rule:
+            sol, failure = galerkin_at(K, sol)
+            if failure is not None:
+                return failure
         enriched, change, ok = enrich(prob.replace(B=B), sol, K2)
         its += 1
         if ok and change <= opts.cost_tol or level == len(levels) - 2:
@@ -965,10 +982,14 @@ def _solve_cost_certified(prob: Problem, gomi_osu_rule: bool, opts: SolverOption
                     return failure
                 c_K2 = float(np.sum(segment_costs(enriched.layout, enriched.u)))
                 change = max(change, abs(c_K2 - c_K) / max(c_K2, 1e-300))
-                if change > opts.cost_tol and level < len(levels) - 2:
+                # B follows the trajectory to first order (the cost at fixed B only to second), so
+                # the change from K' on is not much smaller than from K to K': a tenth of cost_tol
+                # (measured over the robustness sweep: the cost then within cost_tol of K -> oo)
+                if change > 0.1 * opts.cost_tol and level < len(levels) - 2:
                     sol = enriched
                     continue
             return out(enriched, True, msg, True, change)
+        chained = ok
         if ok:
             sol = enriched
     raise AssertionError("unreachable")  # pragma: no cover

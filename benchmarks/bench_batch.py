@@ -2,9 +2,17 @@
 
 Movements between random pairs of points in front of the body (horizontal
 plane, 0.25-0.55 m from the shoulder), durations 0.4-1.2 s, constant (Table 1)
-viscosity, solved serially, over a process pool and on a local Dask cluster.
+viscosity. Two ways:
 
-    python benchmarks/bench_batch.py [--n 1200] [--backends serial process dask] [--json FILE]
+* the cost certificate (``SolverOptions(certificate="cost")``): stacked, all
+  movements through one Newton iteration together, in this process (and, for
+  comparison, split over a process pool);
+* the default Euler–Poisson residual certificate: one movement at a time,
+  serially, over a process pool and on a local Dask cluster (``--n-residual``
+  movements, fewer, as these take about 15 ms each).
+
+    python benchmarks/bench_batch.py [--n 1200] [--n-residual 240] [--backends serial process dask]
+                                     [--repeat 3] [--json FILE]
 """
 
 from __future__ import annotations
@@ -28,23 +36,40 @@ def workspace(n, seed=0):
     return pts[:, 0], pts[:, 1], rng.uniform(0.4, 1.2, n)
 
 
+def run(n, certificate, backend, repeat):
+    starts, ends, T = workspace(n)
+    opts = armtraj.SolverOptions(certificate=certificate)
+    walls = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        res = armtraj.solve_many("ctc", starts, ends, T, viscosity="table", backend=backend, samples=2,
+                                 options=opts)
+        walls.append(time.perf_counter() - t0)
+    wall = float(np.median(walls))
+    conv = sum(r.converged for r in res)
+    K = np.bincount([r.basis_size for r in res])
+    row = dict(certificate=certificate, backend=backend, n=n, wall_s=wall, min_wall_s=float(min(walls)),
+               per_movement_ms=1e3 * wall / n, converged=conv, cores=os.cpu_count(),
+               basis_sizes={int(k): int(c) for k, c in enumerate(K) if c})
+    print(f"{certificate:8s} {backend:8s} {n:5d} movements in {wall:7.3f} s (median of {repeat}; "
+          f"{1e3 * wall / n:6.3f} ms each), {conv} converged, K used {row['basis_sizes']}")
+    return row
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1200)
+    ap.add_argument("--n-residual", type=int, default=240)
     ap.add_argument("--backends", nargs="*", default=["serial", "process", "dask"])
+    ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--json")
     a = ap.parse_args(argv)
-    starts, ends, T = workspace(a.n)
     rows = []
     for backend in a.backends:
-        t0 = time.perf_counter()
-        res = armtraj.solve_many("ctc", starts, ends, T, viscosity="table", backend=backend, samples=2)
-        wall = time.perf_counter() - t0
-        conv = sum(r.converged for r in res)
-        rows.append(dict(backend=backend, n=a.n, wall_s=wall, per_movement_ms=1e3 * wall / a.n, converged=conv,
-                         cores=os.cpu_count()))
-        print(f"{backend:8s} {a.n} movements in {wall:7.2f} s ({1e3 * wall / a.n:6.2f} ms each), "
-              f"{conv} converged")
+        if backend != "dask":
+            rows.append(run(a.n, "cost", backend, a.repeat))
+    for backend in a.backends:
+        rows.append(run(a.n_residual, "residual", backend, 1))
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(rows, fh, indent=1)

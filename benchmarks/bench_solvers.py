@@ -10,7 +10,9 @@ collocation) whose cost is within 1e-8 relative of it; the problem is built
 once and re-solved. solve_bvp is the Newton-like baseline
 (``armtraj.baselines.newton_like``), point-to-point only. armtraj runs its
 default (certified, automatic K) and, for speed at matched accuracy, the
-Galerkin–Newton optimum at K = 16 without the certificate.
+Galerkin–Newton optimum certified by the cost (``certificate="cost"``), alone
+and per movement in a stacked batch of 1,000, and at K = 16 without any
+certificate.
 
     python benchmarks/bench_solvers.py [--repeat 7] [--json out/bench_solvers.json]
 """
@@ -34,6 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 ARM = armtraj.Arm()
 ARM_DICT = {k: getattr(ARM, k) for k in ("M1", "M2", "L1", "L2", "S1", "S2", "I1", "I2")}
 MESHES = (10, 20, 40, 80, 160)
+BATCH = 1000
 
 
 def via_sequence(n_via, T=4.0):
@@ -100,7 +103,25 @@ def main(argv=None) -> int:
             entries.append((f"armtraj {m}", med, q1, q3, abs(r.cost - ref) / ref, r.converged, {}))
             if m == "galerkin":
                 base = med
-        # the Galerkin-Newton optimum alone, at a fixed K, without the Euler-Poisson certificate
+        # the cost certificate (SolverOptions(certificate="cost")): one solve, and per movement in a
+        # stacked batch of BATCH movements (point-to-point)
+        cost_opts = armtraj.SolverOptions(certificate="cost")
+        med, q1, q3, r = timed(armtraj_solver(c, "galerkin", cost_opts), a.repeat)
+        entries.append(("armtraj cost-certified", med, q1, q3, abs(r.cost - ref) / ref, r.converged,
+                        {"basis_size": r.basis_size}))
+        cost_med = med
+        batch_med = None
+        if not len(c["vt"]):
+            n = BATCH
+            kw = dict(viscosity=c["B"] if c["crit"] == "ctc" else None, plane=c["plane"], options=cost_opts,
+                      samples=2, backend="serial")
+            go = lambda: armtraj.solve_many(c["crit"], start_angles=np.tile(c["ths"], (n, 1)),  # noqa: E731
+                                            end_angles=np.tile(c["thf"], (n, 1)), durations=c["T"], **kw)
+            med, q1, q3, rs = timed(go, max(3, a.repeat // 2))
+            batch_med = med / n
+            entries.append((f"armtraj batch/{n}", med / n, q1 / n, q3 / n, abs(rs[0].cost - ref) / ref,
+                            all(x.converged for x in rs), {"batch": n}))
+        # the Galerkin-Newton optimum alone, at a fixed K, without any certificate
         fast = armtraj.SolverOptions(basis_size=16, certify=False)
         med, q1, q3, r = timed(armtraj_solver(c, "galerkin", fast), a.repeat)
         entries.append(("armtraj K=16 uncertified", med, q1, q3, abs(r.cost - ref) / ref, True, {}))
@@ -125,12 +146,19 @@ def main(argv=None) -> int:
                                    max(3, a.repeat // 2))
             err = abs(r.cost - ref) / ref if r.converged else float("nan")
             entries.append(("scipy solve_bvp", med, q1, q3, err, bool(r.converged), {"status": r.status}))
+        casadi_med = next(e[1] for e in entries if e[0].startswith("casadi"))
+        speed = f"CasADi/armtraj: {casadi_med / cost_med:.1f}x one solve (cost-certified)"
+        if batch_med is not None:
+            speed += f", {casadi_med / batch_med:.0f}x per movement in a batch"
         for name, med, q1, q3, err, ok, extra in entries:
             ratio = med / base
             rows.append(dict(case=c["name"], solver=name, median_s=med, q1_s=q1, q3_s=q3, rel_cost_error=err,
                              converged=ok, ratio_to_armtraj=ratio, **extra))
             print(f"{c['name']:24s} {name:22s} {med * 1e3:10.2f} {q1 * 1e3:7.2f}-{q3 * 1e3:7.2f} "
                   f"{err:15.2e} {ratio:9.2f}{'' if ok else '  (not converged)'}")
+        print(f"{'':24s} {speed}")
+        rows.append(dict(case=c["name"], solver="speedup", casadi_over_cost_certified=casadi_med / cost_med,
+                         casadi_over_batch=None if batch_med is None else casadi_med / batch_med))
     if a.json:
         machine = dict(python=platform.python_version(), machine=platform.machine(), cores=os.cpu_count(),
                        numpy=np.__version__)

@@ -3,7 +3,8 @@
 A handwriting-like sequence of via points in front of the body (a loop
 repeated three times), total duration 4 s, horizontal plane. Reports the
 median wall time of a CTC solve at given times (constant and Gomi–Osu
-viscosity) and of the via-time optimization: 35 iterations of the paper's
+viscosity; the default Euler–Poisson residual certificate and the cost
+certificate) and of the via-time optimization: 35 iterations of the paper's
 ``wada2004`` update and a full ``optimal`` solve.
 
     python benchmarks/bench_via.py [--repeat 5] [--json out/bench_via.json]
@@ -19,6 +20,8 @@ import time
 import numpy as np
 
 import armtraj
+
+COST = armtraj.SolverOptions(certificate="cost")
 
 
 def sequence(n_via: int, T: float = 4.0):
@@ -48,18 +51,24 @@ def main(argv=None) -> int:
         cases = [
             ("ctc given, table B", lambda: armtraj.solve_via("ctc", start, end, T, via, via_times=tv,
                                                               viscosity="table")),
+            ("ctc given, table B, cost cert.", lambda: armtraj.solve_via(
+                "ctc", start, end, T, via, via_times=tv, viscosity="table", options=COST)),
             ("ctc given, Gomi-Osu", lambda: armtraj.solve_via("ctc", start, end, T, via, via_times=tv)),
+            ("ctc given, Gomi-Osu, cost cert.", lambda: armtraj.solve_via("ctc", start, end, T, via, via_times=tv,
+                                                                          options=COST)),
             ("ctc wada2004 x35, table B", lambda: armtraj.solve_via(
                 "ctc", start, end, T, via, via_times=tv, times="wada2004", viscosity="table", throw=False,
                 time_options=armtraj.TimeOptions(max_iter=35, time_tol=0.0))),
             ("ctc optimal, table B", lambda: armtraj.solve_via("ctc", start, end, T, via, via_times=tv,
                                                                 times="optimal", viscosity="table")),
+            ("ctc optimal, table B, cost cert.", lambda: armtraj.solve_via(
+                "ctc", start, end, T, via, via_times=tv, times="optimal", viscosity="table", options=COST)),
         ]
         for name, fn in cases:
             med, r = timed(fn, a.repeat if "given" in name else 1)
             rows.append(dict(n_via=n, case=name, median_s=med, cost=r.cost, time_iterations=r.time_iterations,
                              basis_size=r.basis_size, converged=r.converged, status=r.status))
-            print(f"{n:2d} via  {name:28s} {med * 1e3:9.1f} ms  cost {r.cost:.6g}  K {r.basis_size}  "
+            print(f"{n:2d} via  {name:33s} {med * 1e3:9.1f} ms  cost {r.cost:.6g}  K {r.basis_size}  "
                   f"time iterations {r.time_iterations}  {r.status}")
     if a.json:
         with open(a.json, "w") as fh:
