@@ -792,13 +792,7 @@ def solve_problem(prob: Problem, gomi_osu_rule: bool, opts: SolverOptions, start
     sizes = list(opts.auto_sizes if prob.n_seg == 1 else opts.auto_sizes_via) if auto else [int(opts.basis_size)]
     if start is not None and auto:
         sizes = [k for k in sizes if k >= start.K] or sizes[-1:]
-    if start is None and prob.n_seg > 1:
-        start = _spline_start(prob)
-    B = np.asarray(prob.B, dtype=float)
-    if gomi_osu_rule:
-        base = start if start is not None else SpectralSolution(np.zeros(Layout(prob, 0).N), Layout(prob, 0),
-                                                                0, True, "")
-        B = gomi_osu(mean_abs_torque(base.layout.trajectory(base.u)))
+    start, B = _initial(prob, gomi_osu_rule, start)
     galerkin = opts.method == "galerkin"
     its, hist = 0, []
     v_it, v_change = 0, 0.0
@@ -868,6 +862,21 @@ def solve_problem(prob: Problem, gomi_osu_rule: bool, opts: SolverOptions, start
         return done(sol, True, sol.message, v_change <= opts.viscosity_tol, cert)
 
 
+def _initial(prob: Problem, gomi_osu_rule: bool, start):
+    """(start, B) of a solve: through via points the angle-jerk spline if no start is given; with
+    the Gomi–Osu rule, B of the start (or of the minimum angle-jerk trajectory)."""
+    from ._viscosity import gomi_osu, mean_abs_torque
+
+    if start is None and prob.n_seg > 1:
+        start = _spline_start(prob)
+    B = np.asarray(prob.B, dtype=float)
+    if gomi_osu_rule:
+        base = start if start is not None else SpectralSolution(np.zeros(Layout(prob, 0).N), Layout(prob, 0),
+                                                                0, True, "")
+        B = gomi_osu(mean_abs_torque(base.layout.trajectory(base.u)))
+    return start, B
+
+
 def _spline_start(prob: Problem) -> SpectralSolution:
     """The minimum angle-jerk spline through the knots: no Jacobi terms, C⁴ quintic pieces."""
     from ._splines import quintic_spline_states
@@ -920,14 +929,11 @@ def _solve_cost_certified(prob: Problem, gomi_osu_rule: bool, opts: SolverOption
     levels = opts.levels(prob.n_seg)
     fixed = opts.basis_size != "auto"
     if start is not None and not fixed:
-        levels = [k for k in levels if k >= start.K] or levels[-2:]
-    if start is None and prob.n_seg > 1:
-        start = _spline_start(prob)
-    B = np.asarray(prob.B, dtype=float)
-    if gomi_osu_rule:
-        base = start if start is not None else SpectralSolution(np.zeros(Layout(prob, 0).N), Layout(prob, 0),
-                                                                0, True, "")
-        B = gomi_osu(mean_abs_torque(base.layout.trajectory(base.u)))
+        # A warm start (re-planning, via-time optimization) is usually an enriched solution: begin
+        # at the size below it, so that a sequence of warm-started solves does not climb in K.
+        first = next((j for j, k in enumerate(levels) if k >= start.K), len(levels) - 1)
+        levels = levels[max(0, min(first - 1, len(levels) - 2)):]
+    start, B = _initial(prob, gomi_osu_rule, start)
     its, hist, v_it, v_change = 0, [], 0, 0.0
     sol = start
 

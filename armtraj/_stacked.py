@@ -29,8 +29,24 @@ step; exact for a quadratic cost) and the decrease it actually achieves
 estimate how much the cost can still fall when the basis grows; the
 movement is certified when :math:`\max(\delta, C(U_K) - C(U_{K'})) \le
 \text{cost\_tol}\cdot C`. The returned solution is the enriched one, whose
-error is smaller still (the coefficients decay geometrically). Otherwise K
-moves up to K' and the next size.
+error is smaller still (the coefficients decay geometrically; over the
+robustness sweep 30 times smaller). Otherwise the enriched solution, a Newton
+iterate in the larger basis, is enriched again to the next size.
+
+Hessian assembly
+----------------
+With :math:`x_{(n,i)}(s_m) = T^{-n}(c_{n,i}(s_m) + \sum_k U_{ik} Q_k^{(n)}(s_m))`
+the n-th time derivative of joint i,
+
+.. math::
+    H_{(i,k),(i',k')} = \sum_m T w_m \sum_{n,n'} T^{-n-n'}\, Q^{(n)}_k(s_m)\,
+        P_{(n,i),(n',i')}(s_m)\, Q^{(n')}_{k'}(s_m),\qquad
+    P = \sum_l \left(\nabla\dot\tau_l \nabla\dot\tau_l^\top + \dot\tau_l \nabla^2\dot\tau_l\right),
+
+P the symmetric 8 x 8 point matrix (``galerkin_point`` of the generated
+code). For all movements at once, each block (i, i') of H (per pair of joints) is one matrix
+product of the (movements, entries x nodes) array of P with the precomputed
+products :math:`Q^{(n)}_k Q^{(n')}_{k'}` (``_tables``).
 """
 
 from __future__ import annotations
@@ -265,7 +281,7 @@ def _spd_solve(H, g):
     return step, ok
 
 
-def _newton_step(stage, U, need_gn=None):
+def _newton_step(stage, U):
     """cost, gradient, Newton (or Gauss–Newton where needed) step and the mask of failed rows."""
     b = len(U)
     cost, g, H = stage.derivatives(U)

@@ -167,3 +167,17 @@ def test_bad_certificate_options(opts, match):
     with pytest.raises(armtraj.InputError, match=match):
         armtraj.solve("tc", start_angles=[0.3, 1.2], end_angles=[0.6, 1.0], duration=0.5,
                       options=armtraj.SolverOptions(**opts))
+
+
+def test_warm_started_solves_do_not_climb_in_basis_size():
+    # the via-time optimization re-solves warm-started from each previous (enriched) solution
+    kw = dict(start_angles=np.radians([20, 100]), end_angles=np.radians([80, 40]), duration=1.0,
+              via_angles=np.radians([[50, 60], [70, 70]]), viscosity="table", times="optimal", samples=11)
+    ref = armtraj.solve_via("ctc", **kw)
+    fast = armtraj.solve_via("ctc", **kw, options=COST)
+    assert fast.converged and fast.time_iterations >= 3
+    assert fast.basis_size <= 20
+    assert fast.cost == pytest.approx(ref.cost, rel=1e-9)
+    np.testing.assert_allclose(fast.via_times, ref.via_times, atol=1e-6)
+    again = armtraj.replan(fast, 0.3)
+    assert again.converged and again.basis_size <= 20
