@@ -87,7 +87,7 @@ def _jobs(criterion, starts, ends, durations, start_angles, end_angles):
 def stacked_eligible(crit, kind, opts) -> bool:
     """True when movements of this criterion, viscosity kind and options are solved stacked."""
     return (crit in ("torque-change", "commanded-torque-change") and kind == "constant"
-            and opts.certificate == "cost" and opts.method == "galerkin")
+            and opts.certificate == "cost" and opts.method == "galerkin" and opts.certify)
 
 
 def solve_stacked_results(crit, plane, arm, T, ths, thf, ps, pf, s0, s1, B, opts, samples) -> list:

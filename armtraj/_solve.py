@@ -359,9 +359,12 @@ def outcome_fields(o, opts) -> dict:
             f"Gomi-Osu viscosity did not reach a fixed point in {o.viscosity_iterations} updates "
             f"(last change {o.viscosity_change:.3g} N*m*s/rad)")
     elif cost_cert and not o.cost_change <= opts.cost_tol:
-        status, msg = "cost-not-certified", (
-            f"cost changes by {o.cost_change:.3g} (relative) on enriching the basis at K = {o.K}, "
-            f"more than cost_tol {opts.cost_tol:.3g} ({o.message})")
+        status = "cost-not-certified"
+        if np.isnan(o.cost_change):
+            msg = f"the cost was not certified at K = {o.K}: {o.message}"
+        else:
+            msg = (f"cost changes by {o.cost_change:.3g} (relative) on enriching the basis at K = {o.K}, "
+                   f"more than cost_tol {opts.cost_tol:.3g} ({o.message})")
     elif not cost_cert and not o.ep_rel <= opts.ep_tol:
         status, msg = "residual-too-large", (
             f"Euler-Poisson residual {o.ep_rel:.3g} (relative) exceeds ep_tol {opts.ep_tol:.3g} "

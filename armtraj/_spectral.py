@@ -973,6 +973,8 @@ def _solve_cost_certified(prob: Problem, gomi_osu_rule: bool, opts: SolverOption
             sol, failure = galerkin_at(K, sol)
             if failure is not None:
                 return failure
+        if not opts.certify:
+            return out(sol, True, "not certified (certify=False)", True)
         enriched, change, ok = enrich(prob.replace(B=B), sol, K2)
         its += 1
         if ok and change <= opts.cost_tol or level == len(levels) - 2:

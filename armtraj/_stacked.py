@@ -124,17 +124,6 @@ class StackedProblems:
     start_state: np.ndarray
     end_state: np.ndarray
 
-    @classmethod
-    def from_problems(cls, problems) -> "StackedProblems":
-        """Stack :class:`armtraj._spectral.Problem` s (one segment each, same arm and plane)."""
-        p0 = problems[0]
-        if any(p.n_seg != 1 or p.arm != p0.arm or p.plane != p0.plane for p in problems):
-            raise ValueError("stacked problems must be point-to-point with the same arm and plane")
-        return cls(p0.arm, p0.plane, np.array([p.T for p in problems]),
-                   np.array([p.positions[0] for p in problems]), np.array([p.positions[1] for p in problems]),
-                   np.array([p.B for p in problems], float), np.array([p.start_state for p in problems]),
-                   np.array([p.end_state for p in problems]))
-
     def __len__(self) -> int:
         return len(self.T)
 

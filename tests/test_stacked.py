@@ -128,6 +128,14 @@ def test_cost_certificate_can_fail():
         armtraj.solve("ctc", **dict(kw, throw=True), options=few)
 
 
+def test_certify_false_is_never_converged():
+    r = armtraj.solve("ctc", start_angles=np.radians([20, 100]), end_angles=np.radians([80, 40]), duration=0.8,
+                      viscosity="table", throw=False,
+                      options=armtraj.SolverOptions(certificate="cost", certify=False, basis_size=16))
+    assert not r.converged and r.status == "cost-not-certified" and r.basis_size == 16
+    assert "certify=False" in r.message
+
+
 def test_fixed_basis_size_returns_that_size():
     kw = dict(start_angles=np.radians([20, 100]), end_angles=np.radians([80, 40]), duration=0.8,
               viscosity="table")
