@@ -55,7 +55,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-import scipy.linalg as sla
 
 from ._generated import euler_poisson as gen
 from ._jacobi import basis, gauss_legendre, hermite_basis
@@ -232,15 +231,16 @@ class _Stage:
         return cost, grad, H.transpose(0, 1, 3, 2, 4).reshape(b, 2 * K1, 2 * K1)
 
 
-def _cho_solve(L, r):
-    """Solve L L^T x = r for lower-triangular L (b, N, N), r (b, N).
+def _cho_solve(L, r, A):
+    """Solve A x = r, A = L L^T (b, N, N) SPD with its Cholesky factor L, r (b, N).
 
-    Few systems: LAPACK one by one; many: substitution over N, batched over b
-    (2N vector operations instead of b LAPACK calls).
+    Few systems: one batched LAPACK call on A (its overhead is fixed); many:
+    substitution with L over N, batched over b (2N vector operations instead
+    of b LAPACK calls).
     """
     N = L.shape[-1]
     if len(L) < N:
-        return np.stack([sla.cho_solve((L[k], True), r[k], check_finite=False) for k in range(len(L))])
+        return np.linalg.solve(A, r[..., None])[..., 0]
     y = np.empty_like(r)
     for i in range(N):
         y[:, i] = (r[:, i] - np.einsum("bj,bj->b", L[:, i, :i], y[:, :i])) / L[:, i, i]
@@ -257,7 +257,7 @@ def _spd_solve(H, g):
     ok = np.ones(len(H), bool)
     try:
         L = np.linalg.cholesky(Hs)
-        return -_cho_solve(L, g / d) / d, ok
+        return -_cho_solve(L, g / d, Hs) / d, ok
     except np.linalg.LinAlgError:
         for k in range(len(H)):
             try:
@@ -266,7 +266,7 @@ def _spd_solve(H, g):
                 ok[k] = False
     step = np.zeros_like(g)
     if ok.any():
-        step[ok] = -_cho_solve(np.linalg.cholesky(Hs[ok]), g[ok] / d[ok]) / d[ok]
+        step[ok] = -_cho_solve(np.linalg.cholesky(Hs[ok]), g[ok] / d[ok], Hs[ok]) / d[ok]
     return step, ok
 
 
