@@ -3,17 +3,19 @@
 Two ways to solve a batch, chosen by what the movements need:
 
 *stacked* (torque change, or commanded torque change with a constant
-    viscosity, with ``SolverOptions(certificate="cost")``): all movements of a
-    chunk go through one Newton iteration together (:mod:`armtraj._stacked`),
-    the generated expressions evaluated once on arrays of shape (movements,
-    quadrature points) and the Hessians assembled in one matrix product. This
-    is what makes workspace sweeps fast (1,200 movements in about 0.4 s here;
-    docs/benchmarks.md). :func:`armtraj.solve` runs the same code with one
-    movement, so batch and one-by-one results agree to rounding (the matrix
-    products may sum in another order; tested to 1e-12).
-*one by one* (everything else, e.g. the Gomi–Osu viscosity or the default
-    Euler–Poisson residual certificate): each movement is solved by
-    :func:`armtraj.solve`, so a batch gives exactly its results (tested).
+    viscosity or the Gomi–Osu rule, with ``SolverOptions(certificate="cost")``):
+    all movements of a chunk go through one Newton iteration together
+    (:mod:`armtraj._stacked`), the generated expressions evaluated once on
+    arrays of shape (movements, quadrature points) and the Hessians assembled
+    in one matrix product. This is what makes workspace sweeps fast (1,200
+    movements in about 0.3 s here with a constant B; docs/benchmarks.md).
+    :func:`armtraj.solve` runs the same code with one movement, so batch and
+    one-by-one results agree to rounding with a constant B (the matrix products
+    may sum in another order; tested to 1e-12), and within the fixed-point
+    tolerance with the Gomi–Osu rule (tested to 1e-10 in the cost).
+*one by one* (everything else, e.g. the default Euler–Poisson residual
+    certificate): each movement is solved by :func:`armtraj.solve`, so a batch
+    gives exactly its results (tested).
 
 Movements are sent to workers in chunks, so that task overhead stays small
 against the solves.
@@ -86,15 +88,15 @@ def _jobs(criterion, starts, ends, durations, start_angles, end_angles):
 
 def stacked_eligible(crit, kind, opts) -> bool:
     """True when movements of this criterion, viscosity kind and options are solved stacked."""
-    return (crit in ("torque-change", "commanded-torque-change") and kind == "constant"
+    return (crit in ("torque-change", "commanded-torque-change") and kind in ("constant", "gomi-osu")
             and opts.certificate == "cost" and opts.method == "galerkin" and opts.certify)
 
 
 def solve_stacked_results(crit, plane, arm, T, ths, thf, ps, pf, s0, s1, B, opts, samples) -> list:
-    """SolveResults of point-to-point tc/ctc movements with a constant B, solved together.
+    """SolveResults of point-to-point tc/ctc movements, solved together.
 
     ``T`` (n,), ``ths``/``thf`` (n, 2) rad, ``ps``/``pf`` (n, 2) m, ``s0``/``s1``
-    (n, 2, 2) end states, ``B`` (2, 2). The ``"cost"`` certificate's stacked
+    (n, 2, 2) end states, ``B`` (2, 2), or None for the Gomi–Osu rule. The ``"cost"`` certificate's stacked
     Newton (:mod:`armtraj._stacked`), then the samples of all movements at
     once. Each result's ``solve_time_s`` is the batch's wall time over n.
     """
@@ -109,10 +111,12 @@ def solve_stacked_results(crit, plane, arm, T, ths, thf, ps, pf, s0, s1, B, opts
 
     t0 = time.perf_counter()
     n = len(T)
+    gomi = B is None and crit == "commanded-torque-change"
     B = np.zeros((2, 2)) if B is None else np.asarray(B, float)
     probs = StackedProblems(arm, plane, np.asarray(T, float), ths, thf, np.broadcast_to(B, (n, 2, 2)), s0, s1)
-    out = solve_stacked(probs, opts.levels(1), opts.max_iter, opts.cost_tol,
-                        enrich=opts.basis_size == "auto")
+    out = solve_stacked(probs, opts.levels(1), opts.max_iter, opts.cost_tol, enrich=opts.basis_size == "auto",
+                        gomi_osu_rule=gomi, viscosity_tol=opts.viscosity_tol,
+                        viscosity_max_iter=opts.viscosity_max_iter)
     t_solve = time.perf_counter() - t0
     s = np.linspace(0.0, 1.0, int(samples))
     theta = np.empty((n, len(s), 2))
@@ -123,18 +127,23 @@ def solve_stacked_results(crit, plane, arm, T, ths, thf, ps, pf, s0, s1, B, opts
         theta[rows], dtheta[rows], ddtheta[rows] = sample(probs, rows, U, s, 2)
     hd = hand_derivatives(arm, theta, dtheta, plane=plane)
     speed = np.linalg.norm(hd[1], axis=-1)
-    torque = inverse_dynamics(arm, theta, dtheta, ddtheta, plane, B)
+    # Eq. (7) is linear in B: the link torque plus each movement's own B θ'
+    torque = (inverse_dynamics(arm, theta, dtheta, ddtheta, plane, np.zeros((2, 2)))
+              + np.einsum("bij,bsj->bsi", out.B, dtheta))
     elapsed = time.perf_counter() - t0
     results = []
     for r in range(n):
         o = SimpleNamespace(inner_converged=bool(out.newton_converged[r]),
-                            viscosity_converged=True, viscosity_iterations=0, viscosity_change=0.0,
+                            viscosity_converged=bool(out.viscosity_converged[r]),
+                            viscosity_iterations=int(out.viscosity_iterations[r]),
+                            viscosity_change=float(out.viscosity_change[r]),
                             cost_change=float(out.cost_change[r]), K=int(out.K[r]), message=out.message[r],
                             iterations=int(out.iterations[r]), history=[], certificate="cost", ep_max=None,
                             ep_rel=None)
-        traj = SpectralTrajectory(arm, plane, float(T[r]), ths[r], thf[r], out.U[r], B, s0[r], s1[r])
+        Br = out.B[r].copy()
+        traj = SpectralTrajectory(arm, plane, float(T[r]), ths[r], thf[r], out.U[r], Br, s0[r], s1[r])
         results.append(SolveResult(
-            criterion=crit, plane=plane, duration=float(T[r]), cost=float(out.cost[r]), arm=arm, viscosity=B.copy(),
+            criterion=crit, plane=plane, duration=float(T[r]), cost=float(out.cost[r]), arm=arm, viscosity=Br,
             t=s * T[r], theta=theta[r], hand=hd[0][r], speed=speed[r], torque=torque[r], trajectory=traj,
             solve_time_s=elapsed / n, timings={"solve": t_solve / n, "total": elapsed / n},
             **outcome_fields(o, opts)))

@@ -81,8 +81,14 @@ def inverse_dynamics(arm, theta, dtheta, ddtheta, plane: str = "horizontal", B=N
     dtheta = np.asarray(dtheta, dtype=float)
     ddtheta = np.asarray(ddtheta, dtype=float)
     g = GRAVITY[check_plane(plane)]
-    M = mass_matrix(arm, theta)
-    return np.einsum("...ij,...j->...i", M, ddtheta) + _bias(arm, theta, dtheta, _B(arm, B), g)
+    # M(θ) θ'' written out (M is symmetric, m22 constant): cheaper than forming M and an
+    # einsum on the large arrays of the stacked Gomi-Osu iteration
+    a, b, d = _consts(arm)
+    c2 = np.cos(theta[..., 1])
+    dd1, dd2 = ddtheta[..., 0], ddtheta[..., 1]
+    m12 = d + b * c2
+    inertial = np.stack([(a + 2 * b * c2) * dd1 + m12 * dd2, m12 * dd1 + d * dd2], -1)
+    return inertial + _bias(arm, theta, dtheta, _B(arm, B), g)
 
 
 def torque_rate(arm, theta, dtheta, ddtheta, dddtheta, plane: str = "horizontal", B=None) -> np.ndarray:

@@ -60,7 +60,7 @@ from ._generated import euler_poisson as gen
 from ._jacobi import basis, gauss_legendre, hermite_basis
 from ._kinematics import GRAVITY
 
-__all__ = ["StackedProblems", "StackedOutcome", "solve_stacked", "n_nodes"]
+__all__ = ["StackedProblems", "StackedOutcome", "solve_stacked", "stacked_mean_abs_torque", "n_nodes"]
 
 
 def n_nodes(K: int) -> int:
@@ -152,9 +152,13 @@ def sample(probs: StackedProblems, idx, U, s, order: int = 2) -> np.ndarray:
     """
     idx = np.asarray(idx)
     s = np.asarray(s, float)
-    Q = basis(s, U.shape[-1] - 1, order)                         # (n, m, K+1)
-    Hb = hermite_basis(s, order)                                 # (n, m, 6)
-    x = np.einsum("nmr,bri->nbmi", Hb, _hermite_weights(probs, idx)) + np.einsum("nmk,bik->nbmi", Q, U)
+    b, K1, m, n_ord = len(idx), U.shape[-1], len(s), order + 1
+    Q = basis(s, K1 - 1, order).reshape(n_ord * m, K1)          # rows (n, m)
+    Hb = hermite_basis(s, order).reshape(n_ord * m, 6)
+    E = _hermite_weights(probs, idx)                             # (b, 6, 2)
+    # matrix products (BLAS), not einsum: these are the large arrays of the Gomi-Osu iteration
+    x = U.reshape(2 * b, K1) @ Q.T + E.transpose(0, 2, 1).reshape(2 * b, 6) @ Hb.T   # (2b, n m)
+    x = x.reshape(b, 2, n_ord, m).transpose(2, 0, 3, 1)          # (n, b, m, 2)
     return x * (probs.T[idx][None, :] ** -np.arange(order + 1.0)[:, None])[:, :, None, None]
 
 
@@ -302,6 +306,10 @@ class StackedOutcome:
     newton_converged: np.ndarray  # bool: the Newton iteration of the last level met its tolerance
     converged: np.ndarray        # bool: certified
     message: list
+    B: np.ndarray                # (n, 2, 2) viscosity used, N·m·s/rad
+    viscosity_iterations: np.ndarray   # Gomi–Osu updates (0 for a constant B)
+    viscosity_converged: np.ndarray    # bool
+    viscosity_change: np.ndarray       # last change of B, N·m·s/rad
 
 
 def _galerkin(stage: _Stage, U, tol, max_iter):
@@ -366,8 +374,29 @@ def _galerkin(stage: _Stage, U, tol, max_iter):
     return U, its, done, msg
 
 
+def stacked_mean_abs_torque(probs: StackedProblems, idx, U) -> np.ndarray:
+    """Mean |τᵢ| (N·m, B = 0) of movements idx with coefficients U (b, 2, K+1): (b, 2).
+
+    The same panels, nodes and exact treatment of sign changes as
+    :func:`armtraj._viscosity.mean_abs_torque`, for all movements at once.
+    """
+    from ._dynamics import inverse_dynamics
+    from ._viscosity import abs_integrals, panel_times
+
+    idx = np.asarray(idx)
+    s, half = panel_times([0.0, 1.0])                                # normalized time, (P, N), (P,)
+    th, dth, ddth = sample(probs, idx, U, s.ravel(), 2)              # (b, P N, 2) each
+    tau = inverse_dynamics(probs.arm, th, dth, ddth, probs.plane, np.zeros((2, 2)))
+    f = np.moveaxis(tau.reshape((len(idx),) + s.shape + (2,)), -1, 1)   # (b, 2, P, N)
+    T = probs.T[idx]
+    halves = np.broadcast_to(half * T[:, None, None], f.shape[:3])    # the panels in seconds
+    ints = abs_integrals(f.reshape(-1, *s.shape), halves.reshape(-1, s.shape[0]))
+    return ints.reshape(len(idx), 2) / T[:, None]
+
+
 def solve_stacked(probs: StackedProblems, sizes, max_iter: int = 200, cost_tol: float = 1e-9,
-                  enrich: bool = True) -> StackedOutcome:
+                  enrich: bool = True, gomi_osu_rule: bool = False, viscosity_tol: float = 1e-12,
+                  viscosity_max_iter: int = 50) -> StackedOutcome:
     """Galerkin optimum of every problem, certified by basis enrichment (see the module notes).
 
     ``sizes``: the basis sizes K in order. Newton's method converges at
@@ -378,72 +407,140 @@ def solve_stacked(probs: StackedProblems, sizes, max_iter: int = 200, cost_tol: 
     are not certified at the last size keep their last solution with
     ``converged = False``. ``enrich=False`` (a fixed basis size, ``sizes =
     [K, K']``) returns the solution at K and uses the step only for the certificate.
+
+    With ``gomi_osu_rule`` (``probs.B`` is then ignored), B of every movement
+    is iterated to its fixed point B ← B(τᵐᵃ) at each size, as in
+    :func:`armtraj._spectral.solve_problem`: the enriched solution is brought to
+    its own fixed point and the change of the cost this brings counts too, against
+    a tenth of ``cost_tol``.
     """
+    import dataclasses
+
+    from ._viscosity import gomi_osu
+
     n = len(probs)
     sizes = [int(k) for k in sizes]
     if len(sizes) < 2:
         raise ValueError("the cost certificate needs at least two basis sizes")
     newton_tol = 1e-2 * cost_tol
-    U_out: list = [None] * n
-    K_out = np.zeros(n, int)
-    cost_out = np.full(n, np.nan)
-    change_out = np.full(n, np.nan)
-    its_out = np.zeros(n, int)
-    conv_out = np.zeros(n, bool)
-    newton_out = np.zeros(n, bool)
-    msg_out = [""] * n
+    B = np.array(probs.B, dtype=float)                   # updated in place by the fixed point
+    work = dataclasses.replace(probs, B=B)
+    out = StackedOutcome(U=[None] * n, K=np.zeros(n, int), cost=np.full(n, np.nan),
+                         cost_change=np.full(n, np.nan), iterations=np.zeros(n, int),
+                         newton_converged=np.zeros(n, bool), converged=np.zeros(n, bool), message=[""] * n,
+                         B=B, viscosity_iterations=np.zeros(n, int), viscosity_converged=np.ones(n, bool),
+                         viscosity_change=np.zeros(n))
+
+    def record(r, U, K, cost, message, newton_ok=True, change=np.nan, certified=False):
+        out.U[r], out.K[r], out.cost[r], out.message[r] = U.T.copy(), K, cost, message
+        out.newton_converged[r], out.cost_change[r], out.converged[r] = newton_ok, change, certified
 
     def newton(idx, U, K):
-        """Converge rows idx at K; record the failures; return the rows (positions) that converged."""
-        stage = _Stage(probs, idx, K)
+        """Converge rows idx at K; record the failures; return (U, mask of the converged)."""
+        stage = _Stage(work, idx, K)
         U, its, ok, msg = _galerkin(stage, U, newton_tol, max_iter)
-        its_out[idx] += its
+        out.iterations[idx] += its
         for j in np.nonzero(~ok)[0]:
-            r = idx[j]
-            msg_out[r], K_out[r], U_out[r] = msg[j], K, U[j].T.copy()
-            cost_out[r] = stage.sub([j]).cost(U[j:j + 1])[0]
+            record(idx[j], U[j], K, stage.sub([j]).cost(U[j:j + 1])[0], msg[j], newton_ok=False)
         return U, ok
 
-    idx = np.arange(n)
+    def converge(idx, U, K):
+        """Newton at K and, with the Gomi–Osu rule, B updates to the fixed point: (idx, U) that made it."""
+        if not gomi_osu_rule:
+            U, ok = newton(idx, U, K)
+            return idx[ok], U[ok]
+        done_idx, done_U = [idx[:0]], [U[:0]]
+        while len(idx):
+            U, ok = newton(idx, U, K)
+            idx, U = idx[ok], U[ok]
+            if not len(idx):
+                break
+            B_new = gomi_osu(stacked_mean_abs_torque(work, idx, U))
+            change = np.max(np.abs(B_new - B[idx]), axis=(1, 2))
+            B[idx] = B_new
+            out.viscosity_change[idx] = change
+            fin = change <= viscosity_tol
+            done_idx.append(idx[fin])
+            done_U.append(U[fin])
+            out.viscosity_iterations[idx[~fin]] += 1
+            over = ~fin & (out.viscosity_iterations[idx] >= viscosity_max_iter)
+            for j in np.nonzero(over)[0]:
+                out.viscosity_converged[idx[j]] = False
+                record(idx[j], U[j], K, _Stage(work, idx[j:j + 1], K).cost(U[j:j + 1])[0],
+                       "viscosity fixed point not reached")
+            keep = ~fin & ~over
+            idx, U = idx[keep], U[keep]
+        return np.concatenate(done_idx), np.concatenate(done_U)
+
+    tol = 0.1 * cost_tol if gomi_osu_rule else cost_tol
     with np.errstate(over="ignore", invalid="ignore"):
-        U, ok = newton(idx, np.zeros((n, 2, sizes[0] + 1)), sizes[0])
-        idx, U = idx[ok], U[ok]
+        idx, U = np.arange(n), np.zeros((n, 2, sizes[0] + 1))
+        if gomi_osu_rule:
+            B[:] = gomi_osu(stacked_mean_abs_torque(work, idx, U))   # of the minimum angle-jerk start
+        idx, U = converge(idx, U, sizes[0])
         for level in range(len(sizes) - 1):
             if not len(idx):
                 break
             K, K2 = sizes[level], sizes[level + 1]
-            stage2 = _Stage(probs, idx, K2)
+            if gomi_osu_rule and level > 0:
+                idx, U = converge(idx, U, K)
+                if not len(idx):
+                    break
+            stage2 = _Stage(work, idx, K2)
             U2 = np.zeros((len(idx), 2, K2 + 1))
             U2[:, :, :K + 1] = U
             c0, g, step, failed = _newton_step(stage2, U2)
             Un = U2 + step.reshape(U2.shape)
             c1 = stage2.cost(Un)
-            its_out[idx] += 1
+            out.iterations[idx] += 1
             predicted = -0.5 * np.einsum("bi,bi->b", g, step)
             change = np.maximum(predicted, c0 - c1) / np.maximum(c1, 1e-300)
             # a step that changes the cost only at rounding level counts as descending
             good = ~failed & (c1 <= c0 * (1 + 1e-13)) & np.isfinite(c1)
-            cert = good & (change <= cost_tol)
             last = level == len(sizes) - 2
-            for j in np.nonzero(cert | last)[0]:
-                r = idx[j]
-                if enrich and good[j]:
-                    U_out[r], K_out[r], cost_out[r] = Un[j].T.copy(), K2, c1[j]
-                else:
-                    U_out[r], K_out[r], cost_out[r] = U[j].T.copy(), K, c0[j]
-                change_out[r] = change[j] if good[j] else np.nan
-                conv_out[r] = bool(cert[j])
-                newton_out[r] = True
-                msg_out[r] = (f"cost certified by enriching the basis from K = {K} to {K2}" if cert[j] else
-                              f"enriching the basis from K = {K} to {K2} at the largest size")
-            rest = ~(cert | last)
-            U = Un[rest]
-            idx = idx[rest]
+            cert = good & (change <= cost_tol)
+            message = f"cost certified by enriching the basis from K = {K} to {K2}"
+            ends = cert | last
+            if not enrich or not gomi_osu_rule:
+                for j in np.nonzero(ends)[0]:
+                    if enrich and good[j]:
+                        record(idx[j], Un[j], K2, c1[j], message, change=change[j], certified=bool(cert[j]))
+                    else:
+                        record(idx[j], U[j], K, c0[j], message if cert[j] else
+                               f"enriching the basis from K = {K} to {K2} at the largest size",
+                               change=change[j] if good[j] else np.nan, certified=bool(cert[j]))
+                rest = ~ends
+            else:
+                # B moves with K: bring the enriched solutions to their own fixed point; the
+                # cost change counts that move too
+                for j in np.nonzero(ends & ~good)[0]:
+                    record(idx[j], U[j], K, c0[j], f"enriching the basis from K = {K} to {K2} at the largest size")
+                cand = ends & good
+                c_K = dict(zip(idx[cand], c0[cand]))
+                ch = dict(zip(idx[cand], change[cand]))
+                f_idx, f_U = converge(idx[cand], Un[cand], K2)
+                f_cost = _Stage(work, f_idx, K2).cost(f_U) if len(f_idx) else np.zeros(0)
+                total = np.array([max(ch[r], abs(c - c_K[r]) / max(c, 1e-300)) for r, c in zip(f_idx, f_cost)])
+                ok = (total <= tol) | last
+                for j in np.nonzero(ok)[0]:
+                    record(f_idx[j], f_U[j], K2, f_cost[j], message if total[j] <= cost_tol else
+                           f"enriching the basis from K = {K} to {K2} at the largest size",
+                           change=total[j], certified=bool(total[j] <= cost_tol))
+                carry_idx, carry_U = f_idx[~ok], f_U[~ok]
+                rest = ~ends
+            nxt_idx, nxt_U = idx[rest], np.where(good[rest, None, None], Un[rest], U2[rest])
+            if gomi_osu_rule:
+                if enrich:
+                    nxt_idx = np.concatenate([nxt_idx, carry_idx])
+                    nxt_U = np.concatenate([nxt_U, carry_U])
+                idx, U = nxt_idx, nxt_U          # the next level re-converges them (with B) at K2
+                continue
+            idx, U = nxt_idx, nxt_U
             redo = ~good[rest]
             if redo.any():
-                Ur, ok = newton(idx[redo], U2[rest][redo], K2)
+                Ur, ok = newton(idx[redo], U[redo], K2)
                 U[redo] = Ur
                 keep = np.ones(len(idx), bool)
                 keep[np.nonzero(redo)[0][~ok]] = False
                 idx, U = idx[keep], U[keep]
-    return StackedOutcome(U_out, K_out, cost_out, change_out, its_out, newton_out, conv_out, msg_out)
+    return out

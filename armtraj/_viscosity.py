@@ -50,10 +50,15 @@ def resolve_viscosity(spec, arm):
 
 
 def gomi_osu(tau_ma) -> np.ndarray:
-    """Viscosity matrix (N·m·s/rad) of Eq. (9) from the mean absolute torques (N·m)."""
-    t1, t2 = float(tau_ma[0]), float(tau_ma[1])
+    """Viscosity matrix (N·m·s/rad) of Eq. (9) from the mean absolute torques (N·m).
+
+    ``tau_ma`` (2,) gives (2, 2); (n, 2) gives (n, 2, 2), one matrix per row.
+    """
+    t = np.asarray(tau_ma, dtype=float)
+    t1, t2 = t[..., 0], t[..., 1]
     b12 = 0.175 + 0.0375 * t2
-    return np.array([[0.63 + 0.095 * t1, b12], [b12, 0.76 + 0.185 * t2]])
+    out = np.stack([np.stack([0.63 + 0.095 * t1, b12], -1), np.stack([b12, 0.76 + 0.185 * t2], -1)], -2)
+    return out
 
 
 _PANELS = 64
@@ -71,8 +76,111 @@ def _lobatto(n):
     return x, w
 
 
-_XL, _WL = _lobatto(_NODES)
-_VANDER_INV = np.linalg.inv(np.polynomial.legendre.legvander(_XL, _NODES - 1))
+def _tables():
+    from numpy.polynomial import legendre as L
+
+    x, w = _lobatto(_NODES)
+    vinv = np.linalg.inv(L.legvander(x, _NODES - 1))
+    def padded(c, n):
+        out = np.zeros(n)
+        out[:len(c)] = c
+        return out
+
+    unit = np.eye(_NODES)
+    integ = np.stack([padded(L.legint(unit[k]), _NODES + 1) for k in range(_NODES)], 1)   # (N + 1, N)
+    return x, w, vinv, integ
+
+
+_XL, _WL, _VANDER_INV, _INTEG = _tables()
+
+
+def _legendre_and_derivative(c, x):
+    """Values and derivatives at x (S,) of the Legendre series c (S, N), by the three-term recurrence."""
+    p_prev, p = np.ones_like(x), x
+    d_prev, d = np.zeros_like(x), np.ones_like(x)
+    val = c[:, 0] + c[:, 1] * x
+    der = c[:, 1].copy()
+    for k in range(1, c.shape[1] - 1):
+        p_next = ((2 * k + 1) * x * p - k * p_prev) / (k + 1)
+        d_next = d_prev + (2 * k + 1) * p
+        val += c[:, k + 1] * p_next
+        der += c[:, k + 1] * d_next
+        p_prev, p, d_prev, d = p, p_next, d, d_next
+    return val, der
+
+
+def _real_roots(F, c) -> np.ndarray:
+    """Roots in (-1, 1) of the interpolants c (S, N) of node values F (S, N), sorted, padded with 1.0.
+
+    A panel whose node values change sign once has one root between those two
+    nodes: safeguarded Newton (bisection when a step leaves the bracket), for all
+    such panels at once. Panels with more sign changes use ``legroots``.
+    """
+    from numpy.polynomial import legendre as L
+
+    sign = np.where(F >= 0, 1.0, -1.0)
+    flips = sign[:, :-1] * sign[:, 1:] < 0
+    single = flips.sum(axis=1) == 1
+    out = np.full((len(F), _NODES - 1), 1.0)
+    if single.any():
+        cs = c[single]
+        j = np.argmax(flips[single], axis=1)
+        lo, hi = _XL[j], _XL[j + 1]
+        f_lo = F[single, j]
+        x = lo - f_lo * (hi - lo) / (F[single, j + 1] - f_lo)            # secant start
+        for _ in range(60):
+            v, dv = _legendre_and_derivative(cs, x)
+            same = np.sign(v) == np.sign(f_lo)
+            lo, hi = np.where(same, x, lo), np.where(same, hi, x)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                xn = x - v / dv
+            bad = ~np.isfinite(xn) | (xn < lo) | (xn > hi)
+            xn = np.where(bad, 0.5 * (lo + hi), xn)
+            # converged: the Newton step is at rounding level, or the bracket has closed
+            done = (np.abs(xn - x) <= 1e-15) | (hi - lo <= 1e-15) | (v == 0)
+            x = xn
+            if done.all():
+                break
+        out[single, 0] = x
+    for k in np.nonzero(~single)[0]:
+        r = L.legroots(c[k])
+        r = np.sort(r.real[(np.abs(r.imag) < 1e-9) & (np.abs(r.real) < 1.0)])
+        out[k, :len(r)] = r
+    return out
+
+
+def abs_integrals(f, half) -> np.ndarray:
+    r"""Integrals of :math:`|f|` from samples of a smooth f at the Gauss–Lobatto nodes of panels.
+
+    ``f`` (R, P, 12): each of R functions sampled on P panels; ``half`` (R, P):
+    half the panel widths. A panel without a sign change uses the Lobatto rule
+    on :math:`|f|`; on one with a sign change the degree-11 interpolant is split
+    at its roots and integrated exactly piece by piece. Returns (R,).
+    """
+    f = np.asarray(f, dtype=float)
+    half = np.asarray(half, dtype=float)
+    total = np.sum(np.sum(np.abs(f) * _WL, axis=-1) * half, axis=-1)
+    rows, panels = np.nonzero(np.any(f > 0, axis=-1) & np.any(f < 0, axis=-1))
+    if len(rows):
+        F = f[rows, panels]                                         # (S, N)
+        c = F @ _VANDER_INV.T                                       # Legendre coefficients
+        cuts = np.concatenate([np.full((len(F), 1), -1.0), _real_roots(F, c), np.ones((len(F), 1))], axis=1)
+        from numpy.polynomial import legendre as L
+
+        ci = c @ _INTEG.T                                           # antiderivative, (S, N + 1)
+        vals = np.einsum("sjk,sk->sj", L.legvander(cuts, _NODES), ci)
+        exact = np.sum(np.abs(np.diff(vals, axis=1)), axis=1)
+        np.add.at(total, rows, (exact - np.sum(np.abs(F) * _WL, axis=1)) * half[rows, panels])
+    return total
+
+
+def panel_times(breakpoints):
+    """Times (s) of the Lobatto nodes of 64 panels per smooth piece, (P, 12), and half widths (P,)."""
+    bp = np.asarray(breakpoints, dtype=float)
+    edges = np.concatenate([np.linspace(a, b, _PANELS + 1)[:-1] for a, b in zip(bp[:-1], bp[1:])] + [bp[-1:]])
+    a, b = edges[:-1, None], edges[1:, None]
+    half = 0.5 * (b - a)
+    return half * _XL + 0.5 * (a + b), half[:, 0]
 
 
 def mean_abs_torque(traj) -> np.ndarray:
@@ -80,31 +188,11 @@ def mean_abs_torque(traj) -> np.ndarray:
 
     :math:`|\tau_i|` has kinks where :math:`\tau_i` changes sign, which
     would limit a plain quadrature to low order. The torque is sampled at
-    Gauss–Lobatto nodes of 64 panels per smooth piece; panels without a sign
-    change use the Lobatto rule on :math:`|\tau_i|`; on a panel with a sign
-    change the degree-11 interpolant is split at its roots and integrated
-    exactly piece by piece. Accurate to about 1e-12 relative for the smooth
-    torques of planned movements.
+    Gauss–Lobatto nodes of 64 panels per smooth piece and integrated by
+    :func:`abs_integrals` (exact across sign changes). Accurate to about
+    1e-12 relative for the smooth torques of planned movements.
     """
-    from numpy.polynomial import legendre as L
-
-    bp = np.asarray(traj.breakpoints, dtype=float)
-    edges = np.concatenate([np.linspace(a, b, _PANELS + 1)[:-1] for a, b in zip(bp[:-1], bp[1:])] + [bp[-1:]])
-    a, b = edges[:-1, None], edges[1:, None]
-    half = 0.5 * (b - a)
-    t = (half * _XL + 0.5 * (a + b)).ravel()
-    tau = traj.torque(t, B=np.zeros((2, 2))).reshape(len(edges) - 1, _NODES, 2)
-    out = np.empty(2)
-    for i in range(2):
-        f = tau[:, :, i]
-        total = np.sum(np.abs(f) * _WL * half)
-        for k in np.nonzero(np.any(f > 0, axis=1) & np.any(f < 0, axis=1))[0]:
-            c = _VANDER_INV @ f[k]
-            r = L.legroots(c)
-            r = np.sort(r.real[(np.abs(r.imag) < 1e-9) & (np.abs(r.real) < 1.0)])
-            cuts = np.concatenate([[-1.0], r, [1.0]])
-            ci = L.legint(c)
-            exact = np.sum(np.abs(np.diff(L.legval(cuts, ci))))
-            total += (exact - np.sum(np.abs(f[k]) * _WL)) * half[k, 0]
-        out[i] = total / traj.duration
-    return out
+    t, half = panel_times(traj.breakpoints)
+    tau = traj.torque(t.ravel(), B=np.zeros((2, 2))).reshape(t.shape + (2,))
+    f = np.moveaxis(tau, -1, 0)                                     # (2, P, N)
+    return abs_integrals(f, np.broadcast_to(half, f.shape[:2])) / traj.duration

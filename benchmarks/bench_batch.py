@@ -2,7 +2,7 @@
 
 Movements between random pairs of points in front of the body (horizontal
 plane, 0.25-0.55 m from the shoulder), durations 0.4-1.2 s, constant (Table 1)
-viscosity. Two ways:
+viscosity (and, with the cost certificate, the Gomi–Osu rule). Two ways:
 
 * the cost certificate (``SolverOptions(certificate="cost")``): stacked, all
   movements through one Newton iteration together, in this process (and, for
@@ -36,22 +36,22 @@ def workspace(n, seed=0):
     return pts[:, 0], pts[:, 1], rng.uniform(0.4, 1.2, n)
 
 
-def run(n, certificate, backend, repeat):
+def run(n, certificate, backend, repeat, viscosity="table"):
     starts, ends, T = workspace(n)
     opts = armtraj.SolverOptions(certificate=certificate)
     walls = []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        res = armtraj.solve_many("ctc", starts, ends, T, viscosity="table", backend=backend, samples=2,
+        res = armtraj.solve_many("ctc", starts, ends, T, viscosity=viscosity, backend=backend, samples=2,
                                  options=opts)
         walls.append(time.perf_counter() - t0)
     wall = float(np.median(walls))
     conv = sum(r.converged for r in res)
     K = np.bincount([r.basis_size for r in res])
-    row = dict(certificate=certificate, backend=backend, n=n, wall_s=wall, min_wall_s=float(min(walls)),
+    row = dict(certificate=certificate, viscosity=viscosity, backend=backend, n=n, wall_s=wall, min_wall_s=float(min(walls)),
                per_movement_ms=1e3 * wall / n, converged=conv, cores=os.cpu_count(),
                basis_sizes={int(k): int(c) for k, c in enumerate(K) if c})
-    print(f"{certificate:8s} {backend:8s} {n:5d} movements in {wall:7.3f} s (median of {repeat}; "
+    print(f"{certificate:8s} {viscosity:8s} {backend:8s} {n:5d} movements in {wall:7.3f} s (median of {repeat}; "
           f"{1e3 * wall / n:6.3f} ms each), {conv} converged, K used {row['basis_sizes']}")
     return row
 
@@ -68,6 +68,8 @@ def main(argv=None) -> int:
     for backend in a.backends:
         if backend != "dask":
             rows.append(run(a.n, "cost", backend, a.repeat))
+    if "serial" in a.backends:
+        rows.append(run(a.n, "cost", "serial", 1, viscosity="gomi-osu"))
     for backend in a.backends:
         rows.append(run(a.n_residual, "residual", backend, 1))
     if a.json:

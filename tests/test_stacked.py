@@ -152,7 +152,7 @@ def test_start_and_end_states_and_torque_change():
     np.testing.assert_allclose(fast.trajectory.derivatives(np.array([0.7]), 2)[1:, 0], s1, atol=1e-12)
 
 
-def test_via_points_and_gomi_osu_use_the_layout_path():
+def test_via_points_and_gomi_osu():
     kw = dict(start_angles=np.radians([20, 100]), end_angles=np.radians([80, 40]), duration=1.0,
               via_angles=np.radians([[50, 60], [70, 70]]), via_times=[0.35, 0.7], samples=11)
     for visc in ("table", "gomi-osu"):
@@ -189,3 +189,41 @@ def test_warm_started_solves_do_not_climb_in_basis_size():
     np.testing.assert_allclose(fast.via_times, ref.via_times, atol=1e-6)
     again = armtraj.replan(fast, 0.3)
     assert again.converged and again.basis_size <= 20
+
+
+def test_stacked_mean_abs_torque_is_that_of_the_trajectory():
+    probs = _problems(5, "sagittal", seed=8, moving=True)
+    rng = np.random.default_rng(8)
+    U = rng.normal(0, 0.05, (5, 2, 13))
+    got = st.stacked_mean_abs_torque(probs, np.arange(5), U)
+    from armtraj._trajectory import SpectralTrajectory
+    from armtraj._viscosity import mean_abs_torque
+
+    for b in range(5):
+        traj = SpectralTrajectory(ARM, "sagittal", probs.T[b], probs.theta_start[b], probs.theta_end[b], U[b].T,
+                                  None, probs.start_state[b], probs.end_state[b])
+        np.testing.assert_allclose(got[b], mean_abs_torque(traj), rtol=1e-13)
+
+
+def test_stacked_gomi_osu_batch():
+    rng = np.random.default_rng(5)
+    a = np.radians(np.stack([rng.uniform(0, 90, 6), rng.uniform(30, 140, 6)], -1))
+    b = np.radians(np.stack([rng.uniform(0, 90, 6), rng.uniform(30, 140, 6)], -1))
+    T = rng.uniform(0.3, 1.2, 6)
+    res = armtraj.solve_many("ctc", start_angles=a, end_angles=b, durations=T, options=COST, samples=11)
+    for k, r in enumerate(res):
+        ref = armtraj.solve("ctc", start_angles=a[k], end_angles=b[k], duration=T[k], samples=11)
+        one = armtraj.solve("ctc", start_angles=a[k], end_angles=b[k], duration=T[k], samples=11, options=COST)
+        assert r.converged and r.viscosity_iterations > 0
+        assert r.cost == pytest.approx(ref.cost, rel=1e-9)
+        np.testing.assert_allclose(r.viscosity, ref.viscosity, rtol=1e-8)
+        # each movement has its own fixed point; the batch finds the one-by-one one (the fixed
+        # point iteration stops within viscosity_tol, so not always at the same iterate)
+        assert r.cost == pytest.approx(one.cost, rel=1e-10)
+        np.testing.assert_allclose(r.torque, one.torque, rtol=1e-8, atol=1e-8)
+        assert r.trajectory.torque(np.array([0.2 * T[k]]))[0] == pytest.approx(
+            armtraj.inverse_dynamics(ARM, *r.trajectory.derivatives(np.array([0.2 * T[k]]), 2)[:, 0], "horizontal",
+                                     r.viscosity), rel=1e-12)
+    few = armtraj.SolverOptions(certificate="cost", viscosity_max_iter=2)
+    bad = armtraj.solve_many("ctc", start_angles=a[:2], end_angles=b[:2], durations=T[:2], options=few)
+    assert [x.status for x in bad] == ["viscosity-not-converged"] * 2
