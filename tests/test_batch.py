@@ -82,8 +82,10 @@ def stacked_one_by_one():
             for s, e, d in zip(STARTS, ENDS, DUR)]
 
 
-@pytest.mark.parametrize("backend,chunk", [("serial", None), ("serial", 2), ("process", 2)])
+@pytest.mark.parametrize("backend,chunk", [("serial", None), ("serial", 2), ("process", 2), ("dask", 2)])
 def test_stacked_batch_equals_one_by_one(stacked_one_by_one, backend, chunk):
+    if backend == "dask":
+        pytest.importorskip("distributed")
     res = armtraj.solve_many("ctc", STARTS, ENDS, DUR, viscosity="table", options=COST, samples=21,
                              backend=backend, workers=2, chunk_size=chunk)
     assert all(r.converged for r in res)
