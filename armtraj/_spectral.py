@@ -424,7 +424,10 @@ def _spd_solve(H, g, layout: Layout | None = None, knot_rows: bool = False):
     return -sla.cho_solve(c, rhs, check_finite=False) / d
 
 
-def _galerkin(layout: Layout, u, tol, max_iter):
+def _galerkin(layout: Layout, u, tol, max_iter, final_step: bool = False):
+    """Newton's method on the quadrature cost. ``final_step``: also take the step whose decrement
+    is below tolerance (when it does not raise the cost), as the stacked solver does; without it
+    a re-solve after a small change of the problem (a Gomi–Osu update of B) may not move at all."""
     hist = []
     cost, grad, Hgn, H = _cost_grad_hess(layout, u)
     for it in range(1, max_iter + 1):
@@ -435,8 +438,12 @@ def _galerkin(layout: Layout, u, tol, max_iter):
             return SpectralSolution(u, layout, it, False, "singular Gauss-Newton matrix", hist)
         decrement = -float(grad @ step)
         if decrement <= tol * max(cost, 1e-300):
+            if final_step:
+                c_new = _cost_grad_hess(layout, u + step, need_hess=False)[0]
+                if c_new <= cost * (1 + 1e-13):
+                    u, cost = u + step, c_new
             hist.append(cost)
-            return SpectralSolution(u, layout, it - 1, True, "Newton decrement below tolerance", hist)
+            return SpectralSolution(u, layout, it - 1 + final_step, True, "Newton decrement below tolerance", hist)
         lam = 1.0
         while True:
             trial = u + lam * step
@@ -623,7 +630,8 @@ class SolverOptions:
     viscosity_tol : float
         Gomi–Osu fixed point: stop when B changes by less than this (N·m·s/rad).
     viscosity_max_iter : int
-        Gomi–Osu fixed point iteration limit.
+        Gomi–Osu fixed point iteration limit (with the ``"cost"`` certificate:
+        per basis size).
     auto_sizes, auto_sizes_via : tuple of int
         The K tried by ``"auto"`` for point-to-point and via-point problems
         (segments between via points are shorter and need fewer functions).
@@ -709,7 +717,7 @@ def solve_fixed_B(prob: Problem, K: int, method: str = "galerkin", start=None,
     with np.errstate(over="ignore", invalid="ignore"):
         M = collocation_points if collocation_points is not None else 4 * (K + 1)
         if method == "galerkin":
-            g = _galerkin(layout, u, tol, max_iter)
+            g = _galerkin(layout, u, tol, max_iter, final_step=lean)
             if not (g.converged and polish):
                 return g
             p = _newton_colloc(layout, g.u, 1e-10, 10, M)
@@ -940,9 +948,16 @@ def _solve_cost_certified(prob: Problem, gomi_osu_rule: bool, opts: SolverOption
     def out(sol, ok, message, v_ok, change=np.nan):
         return Outcome(sol, B, its, hist, ok, message, np.nan, np.nan, [], v_it, v_ok, v_change, change, "cost")
 
+    from ._viscosity import tau_of
+
     def galerkin_at(K, sol):
-        """The Galerkin optimum at K; with the Gomi–Osu rule at its viscosity fixed point. (sol, failure)."""
+        """The Galerkin optimum at K; with the Gomi–Osu rule at its viscosity fixed point. (sol, failure).
+
+        ``viscosity_max_iter`` bounds the updates of one fixed point (one size); the total is reported."""
         nonlocal B, its, hist, v_it, v_change
+        from ._stacked import anderson
+
+        updates, history = 0, {}
         while True:
             trial = solve_fixed_B(prob.replace(B=B), K, "galerkin", sol, newton_tol, opts.max_iter, polish=False,
                                   lean=True)
@@ -953,13 +968,16 @@ def _solve_cost_certified(prob: Problem, gomi_osu_rule: bool, opts: SolverOption
             sol = trial
             if not gomi_osu_rule:
                 return sol, None
-            B_new = gomi_osu(mean_abs_torque(sol.layout.trajectory(sol.u)))
-            v_change = float(np.max(np.abs(B_new - B)))
-            B = B_new
+            G = mean_abs_torque(sol.layout.trajectory(sol.u))
+            v_change = float(np.max(np.abs(gomi_osu(G) - B)))
             if v_change <= opts.viscosity_tol:
+                B = gomi_osu(G)
                 return sol, None
+            # the same Anderson-mixed update as the stacked solver's
+            B = gomi_osu(anderson(G[None], tau_of(B)[None], history, [0], [False])[0])
             v_it += 1
-            if v_it >= opts.viscosity_max_iter:
+            updates += 1
+            if updates >= opts.viscosity_max_iter:
                 return sol, out(sol, True, "viscosity fixed point not reached", False)
 
     # What the enrichment step measures includes what is left of the Newton decrement at K, so

@@ -338,7 +338,7 @@ def _galerkin(stage: _Stage, U, tol, max_iter):
             msg[active[k]] = "singular Gauss-Newton matrix"
             its[active[k]] = it
         # backtracking line search on the rows that have a step; a final step (decrement below
-        # tolerance) is tried once, in full, and not taken if rounding makes the cost rise
+        # tolerance) is tried once, in full
         rows = np.nonzero(~failed)[0]
         lam = np.ones(len(rows))
         base, d0, s0 = cost[rows], dec[rows], step[rows]
@@ -349,6 +349,10 @@ def _galerkin(stage: _Stage, U, tol, max_iter):
             cand = Ua[rows[pending]] + lam[pending, None] * s0[pending]
             c_new = st.sub(rows[pending]).cost(cand.reshape((len(pending),) + U.shape[1:]))
             acc = (c_new <= base[pending] - 1e-4 * lam[pending] * d0[pending]) | (lam[pending] < 1e-10)
+            # a final step is taken unless it raises the cost beyond rounding: its decrement is
+            # tiny, so the Armijo test is at the mercy of rounding, and not taking it would leave
+            # the solution where it was after a small change of the problem (a Gomi-Osu update)
+            acc |= fin_row[pending] & (c_new <= base[pending] * (1 + 1e-13))
             give_up = fin_row[pending] & ~acc
             trial[pending[acc]] = cand[acc]
             lam[pending[give_up]] = 0.0
@@ -394,6 +398,32 @@ def stacked_mean_abs_torque(probs: StackedProblems, idx, U) -> np.ndarray:
     return ints.reshape(len(idx), 2) / T[:, None]
 
 
+def anderson(G, tau, history: dict, idx, fin) -> np.ndarray:
+    r"""The next mean absolute torques of the Gomi–Osu fixed point, Anderson-mixed (depth 1).
+
+    The plain update :math:`\tau \leftarrow G(\tau)` (the mean |τᵢ| of the optimum for
+    B(τ)) converges linearly, by a factor of 0.05-0.3 per update. With the residuals
+    :math:`r = G(\tau) - \tau` of this and the previous update, the mixed update
+    :math:`G_k - \gamma (G_k - G_{k-1})`, :math:`\gamma = \Delta r \cdot r_k / |\Delta r|^2`,
+    is the secant step on the residual; it has the same fixed point. Rows that have
+    converged (``fin``) or have no history take the plain update; ``history`` (row -> (G, r))
+    is updated in place.
+    """
+    r = G - tau
+    new = G.copy()
+    for j, row in enumerate(idx):
+        if row in history and not fin[j]:
+            G0, r0 = history[row]
+            dr = r[j] - r0
+            den = float(dr @ dr)
+            if den > 0:
+                cand = G[j] - (float(dr @ r[j]) / den) * (G[j] - G0)
+                if np.all(np.isfinite(cand)) and np.all(cand >= 0):
+                    new[j] = cand
+        history[row] = (G[j], r[j])
+    return new
+
+
 def solve_stacked(probs: StackedProblems, sizes, max_iter: int = 200, cost_tol: float = 1e-9,
                   enrich: bool = True, gomi_osu_rule: bool = False, viscosity_tol: float = 1e-12,
                   viscosity_max_iter: int = 50) -> StackedOutcome:
@@ -412,7 +442,8 @@ def solve_stacked(probs: StackedProblems, sizes, max_iter: int = 200, cost_tol: 
     is iterated to its fixed point B ← B(τᵐᵃ) at each size, as in
     :func:`armtraj._spectral.solve_problem`: the enriched solution is brought to
     its own fixed point and the change of the cost this brings counts too, against
-    a tenth of ``cost_tol``.
+    a tenth of ``cost_tol``. The updates are Anderson-mixed (:func:`anderson`), at
+    most ``viscosity_max_iter`` of them per size.
     """
     import dataclasses
 
@@ -424,6 +455,7 @@ def solve_stacked(probs: StackedProblems, sizes, max_iter: int = 200, cost_tol: 
         raise ValueError("the cost certificate needs at least two basis sizes")
     newton_tol = 1e-2 * cost_tol
     B = np.array(probs.B, dtype=float)                   # updated in place by the fixed point
+    tau = np.zeros((n, 2))                               # Gomi-Osu: the mean |tau_i| B is made of
     work = dataclasses.replace(probs, B=B)
     out = StackedOutcome(U=[None] * n, K=np.zeros(n, int), cost=np.full(n, np.nan),
                          cost_change=np.full(n, np.nan), iterations=np.zeros(n, int),
@@ -450,20 +482,24 @@ def solve_stacked(probs: StackedProblems, sizes, max_iter: int = 200, cost_tol: 
             U, ok = newton(idx, U, K)
             return idx[ok], U[ok]
         done_idx, done_U = [idx[:0]], [U[:0]]
+        updates = np.zeros(n, int)                       # viscosity_max_iter bounds one fixed point
+        history: dict = {}
         while len(idx):
             U, ok = newton(idx, U, K)
             idx, U = idx[ok], U[ok]
             if not len(idx):
                 break
-            B_new = gomi_osu(stacked_mean_abs_torque(work, idx, U))
-            change = np.max(np.abs(B_new - B[idx]), axis=(1, 2))
-            B[idx] = B_new
+            G = stacked_mean_abs_torque(work, idx, U)
+            change = np.max(np.abs(gomi_osu(G) - B[idx]), axis=(1, 2))
             out.viscosity_change[idx] = change
             fin = change <= viscosity_tol
+            tau[idx] = anderson(G, tau[idx], history, idx, fin)
+            B[idx] = gomi_osu(tau[idx])
             done_idx.append(idx[fin])
             done_U.append(U[fin])
             out.viscosity_iterations[idx[~fin]] += 1
-            over = ~fin & (out.viscosity_iterations[idx] >= viscosity_max_iter)
+            updates[idx[~fin]] += 1
+            over = ~fin & (updates[idx] >= viscosity_max_iter)
             for j in np.nonzero(over)[0]:
                 out.viscosity_converged[idx[j]] = False
                 record(idx[j], U[j], K, _Stage(work, idx[j:j + 1], K).cost(U[j:j + 1])[0],
@@ -476,7 +512,8 @@ def solve_stacked(probs: StackedProblems, sizes, max_iter: int = 200, cost_tol: 
     with np.errstate(over="ignore", invalid="ignore"):
         idx, U = np.arange(n), np.zeros((n, 2, sizes[0] + 1))
         if gomi_osu_rule:
-            B[:] = gomi_osu(stacked_mean_abs_torque(work, idx, U))   # of the minimum angle-jerk start
+            tau[:] = stacked_mean_abs_torque(work, idx, U)            # of the minimum angle-jerk start
+            B[:] = gomi_osu(tau)
         idx, U = converge(idx, U, sizes[0])
         for level in range(len(sizes) - 1):
             if not len(idx):

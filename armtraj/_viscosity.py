@@ -61,6 +61,12 @@ def gomi_osu(tau_ma) -> np.ndarray:
     return out
 
 
+def tau_of(B) -> np.ndarray:
+    """The mean absolute torques (N·m) whose Eq. (9) viscosity is B (the inverse of :func:`gomi_osu`)."""
+    B = np.asarray(B, dtype=float)
+    return np.stack([(B[..., 0, 0] - 0.63) / 0.095, (B[..., 1, 1] - 0.76) / 0.185], -1)
+
+
 _PANELS = 64
 _NODES = 12
 

@@ -227,3 +227,21 @@ def test_stacked_gomi_osu_batch():
     few = armtraj.SolverOptions(certificate="cost", viscosity_max_iter=2)
     bad = armtraj.solve_many("ctc", start_angles=a[:2], end_angles=b[:2], durations=T[:2], options=few)
     assert [x.status for x in bad] == ["viscosity-not-converged"] * 2
+
+
+@pytest.mark.parametrize("via", [False, True])
+def test_gomi_osu_fixed_point_is_a_true_fixed_point(via):
+    # B is the Gomi-Osu matrix of the trajectory AND the trajectory is optimal for that B: a
+    # re-solve with B held constant at the reported value gives the same trajectory. (A Newton
+    # re-solve that did not move after a small update of B would pass the first test trivially.)
+    kw = dict(start_angles=np.radians([45, 30]), end_angles=np.radians([100, 150]), duration=0.3, samples=21)
+    if via:
+        kw.update(via_angles=np.radians([[70, 90]]), via_times=[0.14])
+    run = armtraj.solve_via if via else armtraj.solve
+    r = run("ctc", **kw, options=COST)
+    from armtraj._viscosity import gomi_osu, mean_abs_torque
+
+    np.testing.assert_allclose(gomi_osu(mean_abs_torque(r.trajectory)), r.viscosity, rtol=0, atol=1e-11)
+    fixed = run("ctc", **kw, viscosity=r.viscosity, options=COST)
+    assert fixed.cost == pytest.approx(r.cost, rel=1e-11)
+    np.testing.assert_allclose(fixed.theta, r.theta, atol=1e-9)
