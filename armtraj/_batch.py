@@ -180,7 +180,7 @@ def _stacked_setup(criterion, options: dict):
 def _stacked_chunk(setup, jobs, throw):
     """Solve a chunk of movements stacked (see :func:`solve_stacked_results`); validates the rows."""
     from ._errors import ConvergenceError
-    from ._kinematics import forward_kinematics, inverse_kinematics
+    from ._kinematics import check_elbows, forward_kinematics, inverse_kinematics
 
     arm, plane = setup["arm"], setup["plane"]
     n = len(jobs)
@@ -190,14 +190,9 @@ def _stacked_chunk(setup, jobs, throw):
         raise InputError(f"durations: expected positive finite times (s), got {T[bad[0]]!r} for movement "
                          f"{jobs[bad[0]]['index']}")
     if "start_angles" in jobs[0]:
-        ths = np.array([j["start_angles"] for j in jobs])
-        thf = np.array([j["end_angles"] for j in jobs])
-        for name, th in (("start_angles", ths), ("end_angles", thf)):
-            wrong = np.nonzero(~((th[:, 1] > 0) & (th[:, 1] < np.pi)))[0]
-            if len(wrong):
-                k = wrong[0]
-                raise InputError(f"{name}: elbow angle {th[k, 1]:.6g} rad of movement {jobs[k]['index']} is "
-                                 "outside (0, pi); a human elbow is flexed between 0 and 180 deg")
+        labels = [j["index"] for j in jobs]
+        ths = check_elbows([j["start_angles"] for j in jobs], "start_angles", labels)
+        thf = check_elbows([j["end_angles"] for j in jobs], "end_angles", labels)
         ps, pf = forward_kinematics(arm, ths, plane), forward_kinematics(arm, thf, plane)
     else:
         ps = np.array([j["start"] for j in jobs])

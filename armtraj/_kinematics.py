@@ -199,12 +199,27 @@ def inverse_kinematics(arm, hand, plane: str = "horizontal", name: str = "hand p
     return np.stack([th1, th2], axis=-1)
 
 
+def _elbow_error(name: str, elbow: float, where: str = "") -> InputError:
+    return InputError(f"{name}: elbow angle {elbow:.6g} rad ({np.degrees(elbow):.4g} deg){where} is outside "
+                      "(0, pi); a human elbow is flexed between 0 and 180 deg")
+
+
 def check_elbow(theta, name: str = "angles") -> np.ndarray:
     """Validate joint angles: finite, shape (2,), elbow strictly inside (0, π)."""
     from ._validate import vector2
 
     th = vector2(name, theta, " (rad)")
     if not 0.0 < th[1] < np.pi:
-        raise InputError(f"{name}: elbow angle {th[1]:.6g} rad ({np.degrees(th[1]):.4g} deg) is outside "
-                         "(0, pi); a human elbow is flexed between 0 and 180 deg")
+        raise _elbow_error(name, th[1])
+    return th
+
+
+def check_elbows(theta, name: str, labels=None) -> np.ndarray:
+    """Validate finite (n, 2) joint angles row by row, elbow inside (0, π); the message names the
+    first bad row as ``movement labels[k]`` (default k)."""
+    th = np.asarray(theta, dtype=float)
+    bad = np.nonzero(~((th[:, 1] > 0.0) & (th[:, 1] < np.pi)))[0]
+    if len(bad):
+        k = bad[0]
+        raise _elbow_error(name, th[k, 1], f" of movement {k if labels is None else labels[k]}")
     return th
