@@ -127,9 +127,7 @@ def solve_stacked_results(crit, plane, arm, T, ths, thf, ps, pf, s0, s1, B, opts
         theta[rows], dtheta[rows], ddtheta[rows] = sample(probs, rows, U, s, 2)
     hd = hand_derivatives(arm, theta, dtheta, plane=plane)
     speed = np.linalg.norm(hd[1], axis=-1)
-    # Eq. (7) is linear in B: the link torque plus each movement's own B θ'
-    torque = (inverse_dynamics(arm, theta, dtheta, ddtheta, plane, np.zeros((2, 2)))
-              + np.einsum("bij,bsj->bsi", out.B, dtheta))
+    torque = inverse_dynamics(arm, theta, dtheta, ddtheta, plane, out.B[:, None])   # each its own B
     elapsed = time.perf_counter() - t0
     results = []
     for r in range(n):

@@ -58,8 +58,8 @@ def _bias(arm, theta, dtheta, B, g):
     s1, s12 = np.sin(th1), np.sin(th1 + th2)
     k1 = arm.M1 * arm.S1 + arm.M2 * arm.L1
     k2 = arm.M2 * arm.S2
-    t1 = -b * s2 * (2 * w1 + w2) * w2 + B[0, 0] * w1 + B[0, 1] * w2 + g * (k1 * s1 + k2 * s12)
-    t2 = b * s2 * w1**2 + B[1, 0] * w1 + B[1, 1] * w2 + g * k2 * s12
+    t1 = -b * s2 * (2 * w1 + w2) * w2 + B[..., 0, 0] * w1 + B[..., 0, 1] * w2 + g * (k1 * s1 + k2 * s12)
+    t2 = b * s2 * w1**2 + B[..., 1, 0] * w1 + B[..., 1, 1] * w2 + g * k2 * s12
     return np.stack([t1, t2], -1)
 
 
@@ -73,9 +73,11 @@ def inverse_dynamics(arm, theta, dtheta, ddtheta, plane: str = "horizontal", B=N
         Angles (rad), angular velocities (rad/s), accelerations (rad/s²).
     plane : {"horizontal", "sagittal"}
         Sets gravity (0 or 9.8 m/s²).
-    B : array_like (2, 2), optional
+    B : array_like (2, 2) or (..., 2, 2), optional
         Viscosity (N·m·s/rad); default the arm's constant ``arm.B``. Pass
-        zeros for the link torque without viscosity.
+        zeros for the link torque without viscosity. Leading axes broadcast
+        against those of the angles (one B per movement: shape (n, 1, 2, 2)
+        for angles (n, m, 2)).
     """
     theta = np.asarray(theta, dtype=float)
     dtheta = np.asarray(dtheta, dtype=float)

@@ -60,3 +60,14 @@ def test_mass_matrix_symmetric_positive_definite(arm, rng):
     M = armtraj.mass_matrix(arm, random_angles(rng, 100, elbow_deg=(0, 180)))
     np.testing.assert_array_equal(M, np.swapaxes(M, -1, -2))
     assert np.all(np.linalg.eigvalsh(M) > 0)
+
+
+def test_inverse_dynamics_with_one_viscosity_per_movement(arm, rng):
+    th = rng.uniform(0.2, 2.0, (3, 5, 2))
+    dth, ddth = rng.normal(0, 2, (3, 5, 2)), rng.normal(0, 5, (3, 5, 2))
+    B = rng.uniform(0, 2, (3, 2, 2))
+    both = armtraj.inverse_dynamics(arm, th, dth, ddth, "sagittal", B[:, None])
+    for k in range(3):
+        np.testing.assert_allclose(both[k], armtraj.inverse_dynamics(arm, th[k], dth[k], ddth[k], "sagittal", B[k]),
+                                   rtol=1e-14, atol=1e-14)
+    assert not np.allclose(both[0], armtraj.inverse_dynamics(arm, th[0], dth[0], ddth[0], "sagittal", B[1]))
