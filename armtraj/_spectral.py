@@ -118,6 +118,15 @@ class Problem:
                 B[0, 0], B[0, 1], B[1, 0], B[1, 1], GRAVITY[self.plane])
 
 
+def lean_nodes(K: int) -> int:
+    """Gauss–Legendre nodes of the cost certificate's quadrature at basis size K (per segment).
+
+    K + 10 resolve the cost to rounding for the K it uses (measured against
+    2K + 32: equal to 1e-13), though not the highest coefficients to 1e-12.
+    """
+    return int(K) + 10
+
+
 class Layout:
     r"""The affine map from the unknown vector u to the joint derivatives on each segment.
 
@@ -135,7 +144,7 @@ class Layout:
         # coefficients to rounding (the residual certificate's tail test needs that); K + 10
         # resolve the cost to rounding, which is all the cost certificate needs.
         self.lean = bool(lean)
-        self.n_quad = self.K + 10 if lean else 2 * self.K + 32
+        self.n_quad = lean_nodes(self.K) if lean else 2 * self.K + 32
         self.n_seg = prob.n_seg
         self.nc = 2 * (self.K + 1)
         self.n_coef = self.n_seg * self.nc

@@ -59,13 +59,9 @@ import numpy as np
 from ._generated import euler_poisson as gen
 from ._jacobi import basis, gauss_legendre, hermite_basis
 from ._kinematics import GRAVITY
+from ._spectral import lean_nodes
 
-__all__ = ["StackedProblems", "StackedOutcome", "solve_stacked", "stacked_mean_abs_torque", "n_nodes"]
-
-
-def n_nodes(K: int) -> int:
-    """Quadrature nodes M of basis size K (see the module notes)."""
-    return int(K) + 10
+__all__ = ["StackedProblems", "StackedOutcome", "solve_stacked", "stacked_mean_abs_torque"]
 
 
 @lru_cache(maxsize=32)
@@ -77,7 +73,7 @@ def _tables(K: int):
     matrices are symmetric in (n, n'); ``Zo`` (16 M, (K+1)^2), rows (n, n', m): all 16 products, for
     the block that couples the joints.
     """
-    M = n_nodes(K)
+    M = lean_nodes(K)
     x, w = gauss_legendre(M)
     s, w = (x + 1) / 2, w / 2
     Q = basis(s, K, 3)                              # (4, M, K+1)
