@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-__all__ = ["ArmtrajError", "InputError", "ConvergenceError"]
+import importlib
+import importlib.util
+
+__all__ = ["ArmtrajError", "ConvergenceError", "InputError", "MissingDependencyError", "require"]
 
 
 class ArmtrajError(Exception):
@@ -31,3 +34,30 @@ class ConvergenceError(ArmtrajError, RuntimeError):
     def __init__(self, message: str, result=None):
         super().__init__(message)
         self.result = result
+
+
+class MissingDependencyError(InputError, ImportError):
+    """An optional dependency is not installed; the message says what to install.
+
+    An :class:`ImportError` (what Python code catches for a missing module) and an
+    :class:`InputError` (the command line's exit code 2 and one-line message).
+    """
+
+
+def require(module: str, extra: str, purpose: str):
+    """Import and return the optional *module*, or raise :class:`MissingDependencyError`.
+
+    Parameters
+    ----------
+    module : str
+        Importable name, e.g. ``"matplotlib"`` or ``"ezc3d"``.
+    extra : str
+        The armtraj extra that installs it (``pip install 'armtraj[extra]'``).
+    purpose : str
+        What needs it, for the message ("plotting", "reading .c3d files").
+    """
+    if importlib.util.find_spec(module.split(".")[0]) is None:
+        raise MissingDependencyError(
+            f"{purpose} needs {module.split('.')[0]}, which is not installed: pip install 'armtraj[{extra}]'"
+        )
+    return importlib.import_module(module)

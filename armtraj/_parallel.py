@@ -48,22 +48,14 @@ from typing import Any, Callable, Iterable, Iterator, Sequence
 from threadpoolctl import ThreadpoolController
 from tqdm import tqdm
 
-from armtraj._errors import InputError
+from armtraj._errors import InputError, MissingDependencyError
 
-__all__ = ["map_chunks", "single_thread_blas", "BACKENDS", "MissingDependencyError", "resolve_workers"]
+__all__ = ["BACKENDS", "MissingDependencyError", "map_chunks", "resolve_workers", "single_thread_blas"]
 
 #: The backends of :func:`map_chunks`.
 BACKENDS = ("serial", "process", "dask")
 
 DASK_INSTALL = "pip install 'armtraj[distributed]'"
-
-
-class MissingDependencyError(InputError, ImportError):
-    """An optional dependency is not installed; the message says what to install.
-
-    An :class:`ImportError` (for code that tests for a missing module) and an
-    :class:`armtraj.InputError` (the command line's exit code 2).
-    """
 
 
 # -- BLAS threads ---------------------------------------------------------------------------
