@@ -3,9 +3,12 @@
 ``tests/golden/record.py`` recorded the outputs of a fixed set of calls (every criterion, both
 planes, constant and Gomi–Osu viscosity, both certificates, batches, via points with the three
 time methods, an extraction of a LASA shape, a synthetic comparison) before the solver core was
-restructured. Floats agree to 1e-12 relative to the largest magnitude of their array (so that
+restructured. Floats agree to 1e-10 relative to the largest magnitude of their array (so that
 samples near zero, e.g. torques at rest, are compared on the array's scale); integers (basis sizes,
-iteration counts) and strings (statuses) exactly. Quantities that are themselves relative changes
+iteration counts) and strings (statuses) exactly. The restructuring itself was held to 1e-12; the
+compiled kernels sum in another order, which moves derived quantities (a spline's second
+derivative of a trajectory that moved by 1e-15) by up to a few 1e-12, so 1e-10 is the bar since
+then. Quantities that are themselves relative changes
 of the cost (``cost_change``, the certificate's relative cost change on enriching the basis, a
 difference of two costs) or relative residuals (``ep_residual_rel``) are compared absolutely to
 1e-12: a rounding change of 1e-14 in either cost moves them by that much, which is a 1e-14
@@ -25,7 +28,7 @@ import record  # noqa: E402
 
 from armtraj.analysis import datasets  # noqa: E402
 
-RTOL = 1e-12
+RTOL = 1e-10
 TIME_OPTIMIZED_RTOL = {"cost": 1e-10, "": 1e-7}     # by key; "" for every other float
 GOLDEN = json.load(open(record.GOLDEN))
 CALLS = record.calls()

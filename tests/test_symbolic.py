@@ -130,6 +130,11 @@ r = armtraj.solve("ctc", (-0.15, 0.30), (0.20, 0.45), 0.6, viscosity="table", ba
                   options=armtraj.SolverOptions(certificate="cost"), throw=False)
 out["cost"] = r.cost
 out["iterations"] = r.iterations
+# the stacked kernel's loops and the compiled mean |tau| of the Gomi-Osu rule
+g = armtraj.solve("ctc", (-0.15, 0.30), (0.20, 0.45), 0.6, basis_size=8,
+                  options=armtraj.SolverOptions(certificate="cost", viscosity_max_iter=3), throw=False)
+out["cost_gomi"] = g.cost
+out["viscosity"] = np.asarray(g.viscosity).tolist()
 out["compiled"] = hasattr(gen.taudot_loop, "signatures")
 json.dump(out, sys.stdout)
 """
@@ -148,8 +153,9 @@ def _run_kernels(env_extra):
 
 
 def test_compiled_kernels_equal_their_uncompiled_python_source():
-    """One source: the generated loops run as plain Python under NUMBA_DISABLE_JIT=1 (so that coverage
-    sees them) and give what the compiled ones give, to the last bits."""
+    """One source: the generated loops, the stacked kernel's loops and the mean |tau| of the Gomi-Osu
+    rule run as plain Python under NUMBA_DISABLE_JIT=1 (so that coverage sees them) and give what the
+    compiled ones give, to the last bits."""
     plain = _run_kernels({"NUMBA_DISABLE_JIT": "1"})
     fast = _run_kernels({"NUMBA_DISABLE_JIT": "0"})
     assert not plain["compiled"] and fast["compiled"]
@@ -158,6 +164,8 @@ def test_compiled_kernels_equal_their_uncompiled_python_source():
         np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-14 * np.abs(a).max(), err_msg=name)
     assert plain["cost"] == pytest.approx(fast["cost"], rel=1e-13)
     assert plain["iterations"] == fast["iterations"]
+    assert plain["cost_gomi"] == pytest.approx(fast["cost_gomi"], rel=1e-13)
+    np.testing.assert_allclose(plain["viscosity"], fast["viscosity"], rtol=1e-13)
 
 
 def test_compile_all_leaves_every_kernel_ready():

@@ -38,7 +38,8 @@ def gammaln(x) -> np.ndarray:
     return np.asarray(_lgamma(np.asarray(x, dtype=float)), dtype=float)
 
 
-__all__ = ["jacobi", "basis", "angle_jerk_profile", "gauss_legendre", "hermite_basis", "series_derivatives"]
+__all__ = ["jacobi", "basis", "angle_jerk_profile", "gauss_legendre", "hermite_basis", "series_derivatives",
+           "series_tables"]
 
 ALPHA = 6
 
@@ -188,7 +189,17 @@ def _hermite_cached(s_bytes, shape, n_deriv):
     return out
 
 
-def series_derivatives(s, order: int, start, end, coeffs, h) -> np.ndarray:
+def series_tables(s, order: int, K: int):
+    """The Hermite functions (order+1) m x 6 and the Jacobi functions (order+1) m x (K+1) of
+    :func:`series_derivatives` at normalized times s (m,), rows (n, m); K = -1: no Jacobi part."""
+    s = np.asarray(s, float)
+    n = (int(order) + 1) * len(s)
+    Hb = hermite_basis(s, order).reshape(n, 6)
+    Q = basis(s, K, order).reshape(n, K + 1) if K >= 0 else np.zeros((n, 0))
+    return Hb, Q
+
+
+def series_derivatives(s, order: int, start, end, coeffs, h, tables=None) -> np.ndarray:
     r"""Time derivatives of segments represented as a quintic Hermite interpolant plus a Jacobi series.
 
     The one evaluator of the representation, used by the trajectory objects
@@ -214,6 +225,9 @@ def series_derivatives(s, order: int, start, end, coeffs, h) -> np.ndarray:
         Jacobi coefficients (rad); K + 1 = 0 for none.
     h : array_like (b,)
         Segment durations, s.
+    tables : (ndarray, ndarray), optional
+        :func:`series_tables` of the same s, order and K, for a caller that evaluates at the
+        same times again and again (the Gomi–Osu rule's mean torques).
 
     Returns
     -------
@@ -226,11 +240,10 @@ def series_derivatives(s, order: int, start, end, coeffs, h) -> np.ndarray:
     n_seg, n_ord, m = len(h), int(order) + 1, len(s)
     hp = h[:, None] ** np.arange(3.0)                                    # (b, 3): h^m
     w = np.concatenate([a * hp[:, :, None], b_ * hp[:, :, None]], axis=1)   # (b, 6, 2)
-    Hb = hermite_basis(s, order).reshape(n_ord * m, 6)                 # rows (n, m)
+    Hb, Q = tables if tables is not None else series_tables(s, order, c.shape[1] - 1)
     # matrix products (BLAS) over all segments and joints at once: (2b, 6) @ (6, n m)
     x = w.transpose(0, 2, 1).reshape(2 * n_seg, 6) @ Hb.T
     if c.shape[1]:
-        Q = basis(s, c.shape[1] - 1, order).reshape(n_ord * m, c.shape[1])
         x = c.transpose(0, 2, 1).reshape(2 * n_seg, -1) @ Q.T + x
     x = x.reshape(n_seg, 2, n_ord, m).transpose(2, 0, 3, 1)          # (n, b, m, 2)
     return x * (h[None, :] ** -np.arange(float(n_ord))[:, None])[:, :, None, None]

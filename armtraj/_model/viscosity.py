@@ -17,6 +17,7 @@ r"""Viscosity choices for the torque-change criteria (docs/conventions.md).
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from armtraj._errors import InputError
@@ -107,59 +108,97 @@ def _tables():
 _XL, _WL, _VANDER_INV, _INTEG = _tables()
 
 
+@numba.njit(cache=True, nogil=True)
 def _legendre_and_derivative(c, x):
-    """Values and derivatives at x (S,) of the Legendre series c (S, N), by the three-term recurrence."""
-    p_prev, p = np.ones_like(x), x
-    d_prev, d = np.zeros_like(x), np.ones_like(x)
-    val = c[:, 0] + c[:, 1] * x
-    der = c[:, 1].copy()
-    for k in range(1, c.shape[1] - 1):
+    """Value and derivative at x of the Legendre series c (N,), by the three-term recurrence."""
+    p_prev, p = 1.0, x
+    d_prev, d = 0.0, 1.0
+    val = c[0] + c[1] * x
+    der = c[1]
+    for k in range(1, c.shape[0] - 1):
         p_next = ((2 * k + 1) * x * p - k * p_prev) / (k + 1)
         d_next = d_prev + (2 * k + 1) * p
-        val += c[:, k + 1] * p_next
-        der += c[:, k + 1] * d_next
+        val += c[k + 1] * p_next
+        der += c[k + 1] * d_next
         p_prev, p, d_prev, d = p, p_next, d, d_next
     return val, der
 
 
-def _real_roots(F, c) -> np.ndarray:
-    """Roots in (-1, 1) of the interpolants c (S, N) of node values F (S, N), sorted, padded with 1.0.
+@numba.njit(cache=True, nogil=True)
+def _root(c, lo, hi, f_lo, f_hi):
+    """The root of the Legendre series c in [lo, hi], where its node values f_lo, f_hi differ in sign.
 
-    A panel whose node values change sign once has one root between those two
-    nodes: safeguarded Newton (bisection when a step leaves the bracket), for all
-    such panels at once. Panels with more sign changes use ``legroots``.
+    Safeguarded Newton from the secant point: a step that leaves the bracket is
+    replaced by bisection; stops when the step or the bracket is at rounding level.
     """
-    from numpy.polynomial import legendre as L
+    x = lo - f_lo * (hi - lo) / (f_hi - f_lo)
+    s_lo = f_lo > 0
+    for _ in range(60):
+        v, dv = _legendre_and_derivative(c, x)
+        if v == 0.0:
+            return x
+        if (v > 0) == s_lo:
+            lo = x
+        else:
+            hi = x
+        xn = x - v / dv if dv != 0.0 else 0.5 * (lo + hi)
+        if not (lo <= xn <= hi):
+            xn = 0.5 * (lo + hi)
+        if abs(xn - x) <= 1e-15 or hi - lo <= 1e-15:
+            return xn
+        x = xn
+    return x
 
-    sign = np.where(F >= 0, 1.0, -1.0)
-    flips = sign[:, :-1] * sign[:, 1:] < 0
-    single = flips.sum(axis=1) == 1
-    out = np.full((len(F), _NODES - 1), 1.0)
-    if single.any():
-        cs = c[single]
-        j = np.argmax(flips[single], axis=1)
-        lo, hi = _XL[j], _XL[j + 1]
-        f_lo = F[single, j]
-        x = lo - f_lo * (hi - lo) / (F[single, j + 1] - f_lo)            # secant start
-        for _ in range(60):
-            v, dv = _legendre_and_derivative(cs, x)
-            same = np.sign(v) == np.sign(f_lo)
-            lo, hi = np.where(same, x, lo), np.where(same, hi, x)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                xn = x - v / dv
-            bad = ~np.isfinite(xn) | (xn < lo) | (xn > hi)
-            xn = np.where(bad, 0.5 * (lo + hi), xn)
-            # converged: the Newton step is at rounding level, or the bracket has closed
-            done = (np.abs(xn - x) <= 1e-15) | (hi - lo <= 1e-15) | (v == 0)
-            x = xn
-            if done.all():
-                break
-        out[single, 0] = x
-    for k in np.nonzero(~single)[0]:
-        r = L.legroots(c[k])
-        r = np.sort(r.real[(np.abs(r.imag) < 1e-9) & (np.abs(r.real) < 1.0)])
-        out[k, :len(r)] = r
-    return out
+
+@numba.njit(cache=True, nogil=True)
+def _abs_integrals(f, half, xl, wl, vinv, integ, total):
+    R, P, N = f.shape
+    c = np.empty(N)
+    ci = np.empty(N + 1)
+    cuts = np.empty(N + 1)
+    for r in range(R):
+        acc = 0.0
+        for p in range(P):
+            lob = 0.0
+            pos = False
+            neg = False
+            for j in range(N):
+                v = f[r, p, j]
+                lob += abs(v) * wl[j]
+                pos |= v > 0
+                neg |= v < 0
+            if not (pos and neg):
+                acc += lob * half[r, p]
+                continue
+            # a sign change: split the degree N-1 interpolant at its roots and integrate each
+            # piece exactly with its antiderivative
+            for a in range(N):
+                t = 0.0
+                for j in range(N):
+                    t += vinv[a, j] * f[r, p, j]
+                c[a] = t
+            for a in range(N + 1):
+                t = 0.0
+                for j in range(N):
+                    t += integ[a, j] * c[j]
+                ci[a] = t
+            n_cut = 1
+            cuts[0] = -1.0
+            for j in range(N - 1):
+                f0, f1 = f[r, p, j], f[r, p, j + 1]
+                if (f0 > 0 and f1 < 0) or (f0 < 0 and f1 > 0):
+                    cuts[n_cut] = _root(c, xl[j], xl[j + 1], f0, f1)
+                    n_cut += 1
+            cuts[n_cut] = 1.0
+            n_cut += 1
+            exact = 0.0
+            prev = _legendre_and_derivative(ci, cuts[0])[0]
+            for k in range(1, n_cut):
+                val = _legendre_and_derivative(ci, cuts[k])[0]
+                exact += abs(val - prev)
+                prev = val
+            acc += exact * half[r, p]
+        total[r] = acc
 
 
 def abs_integrals(f, half) -> np.ndarray:
@@ -168,22 +207,14 @@ def abs_integrals(f, half) -> np.ndarray:
     ``f`` (R, P, 12): each of R functions sampled on P panels; ``half`` (R, P):
     half the panel widths. A panel without a sign change uses the Lobatto rule
     on :math:`|f|`; on one with a sign change the degree-11 interpolant is split
-    at its roots and integrated exactly piece by piece. Returns (R,).
+    at its roots (one between each pair of neighbouring nodes of opposite sign,
+    by safeguarded Newton) and integrated exactly piece by piece. Returns (R,).
+    Compiled (one loop over the functions and panels).
     """
-    f = np.asarray(f, dtype=float)
-    half = np.asarray(half, dtype=float)
-    total = np.sum(np.sum(np.abs(f) * _WL, axis=-1) * half, axis=-1)
-    rows, panels = np.nonzero(np.any(f > 0, axis=-1) & np.any(f < 0, axis=-1))
-    if len(rows):
-        F = f[rows, panels]                                         # (S, N)
-        c = F @ _VANDER_INV.T                                       # Legendre coefficients
-        cuts = np.concatenate([np.full((len(F), 1), -1.0), _real_roots(F, c), np.ones((len(F), 1))], axis=1)
-        from numpy.polynomial import legendre as L
-
-        ci = c @ _INTEG.T                                           # antiderivative, (S, N + 1)
-        vals = np.einsum("sjk,sk->sj", L.legvander(cuts, _NODES), ci)
-        exact = np.sum(np.abs(np.diff(vals, axis=1)), axis=1)
-        np.add.at(total, rows, (exact - np.sum(np.abs(F) * _WL, axis=1)) * half[rows, panels])
+    f = np.ascontiguousarray(f, dtype=float)
+    half = np.ascontiguousarray(np.broadcast_to(half, f.shape[:2]), dtype=float)
+    total = np.empty(f.shape[0])
+    _abs_integrals(f, half, _XL, _WL, _VANDER_INV, _INTEG, total)
     return total
 
 

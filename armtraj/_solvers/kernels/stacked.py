@@ -2,11 +2,8 @@ r"""Many point-to-point torque-change problems solved together (stacked Galerkin
 
 The problems share the arm, the plane and the basis size K; durations,
 postures, end states and (constant) viscosities differ. Each Newton iteration
-evaluates the generated expressions once for all movements at once, as arrays
-of shape (movements, quadrature points): the expressions are long chains of
-elementwise operations, so the cost per movement falls with the batch until
-the arithmetic, not the interpreter, dominates. The Hessians are assembled for
-all movements in one matrix product and factorized in one batched call.
+makes one compiled call for all movements (spread over the cores for a large
+batch), so the interpreter's cost per iteration does not grow with the batch.
 
 Discretization
 --------------
@@ -33,9 +30,9 @@ the n-th time derivative of joint i,
     P = \sum_l \left(\nabla\dot\tau_l \nabla\dot\tau_l^\top + \dot\tau_l \nabla^2\dot\tau_l\right),
 
 P the symmetric 8 x 8 point matrix (``galerkin_point`` of the generated
-code). For all movements at once, each block (i, i') of H (per pair of joints) is one matrix
-product of the (movements, entries x nodes) array of P with the precomputed
-products :math:`Q^{(n)}_k Q^{(n')}_{k'}` (``_tables``).
+code). The cost, gradient, Hessian and the Cholesky solve are compiled loops over
+the movements and the nodes (:mod:`armtraj._solvers.kernels._dense_loops`): one
+call per task per Newton iteration for the whole batch, whatever its size.
 """
 
 from __future__ import annotations
@@ -44,11 +41,11 @@ from functools import lru_cache
 
 import numpy as np
 
-from armtraj._basis._generated import euler_poisson as gen
-from armtraj._basis.jacobi import basis, gauss_legendre, hermite_basis, series_derivatives
+from armtraj._basis.jacobi import basis, gauss_legendre, hermite_basis, series_derivatives, series_tables
 from armtraj._model.dynamics import inverse_dynamics
 from armtraj._model.viscosity import abs_integrals, panel_times
-from armtraj._solvers.problem import StackedProblems, lean_nodes
+from armtraj._solvers.kernels import _dense_loops as loops
+from armtraj._solvers.problem import StackedProblems, generated_params, lean_nodes
 from armtraj._trajectory import SpectralTrajectory
 
 __all__ = ["StackedStage", "StackedKernel", "sample", "stacked_mean_abs_torque"]
@@ -56,30 +53,16 @@ __all__ = ["StackedStage", "StackedKernel", "sample", "stacked_mean_abs_torque"]
 
 @lru_cache(maxsize=32)
 def _tables(K: int):
-    """Nodes, weights and the basis products the Hessian assembly contracts with.
-
-    ``Zd`` (10 M, (K+1)^2), rows (pair, m): for n <= n', Q_n(k) Q_n'(k') + Q_n'(k) Q_n(k') (n < n')
-    or Q_n(k) Q_n(k'), for the diagonal (same joint) blocks whose 4 x 4 point
-    matrices are symmetric in (n, n'); ``Zo`` (16 M, (K+1)^2), rows (n, n', m): all 16 products, for
-    the block that couples the joints.
-    """
+    """Nodes s (M,), weights w (M,) on [0, 1], the Jacobi functions' derivatives Q (4, M, K+1)
+    and the Hermite functions' Hb (4, M, 6)."""
     M = lean_nodes(K)
     x, w = gauss_legendre(M)
     s, w = (x + 1) / 2, w / 2
-    Q = basis(s, K, 3)                              # (4, M, K+1)
+    Q = np.ascontiguousarray(basis(s, K, 3))        # (4, M, K+1)
     Hb = hermite_basis(s, 3)                        # (4, M, 6)
-    outer = np.einsum("amk,bml->mabkl", Q, Q)       # (M, 4, 4, K+1, K+1)
-    pairs = [(n, p) for n in range(4) for p in range(n, 4)]
-    Zd = np.stack([outer[:, n, p] + (outer[:, p, n] if n != p else 0) for n, p in pairs], 0)
-    Zd = np.ascontiguousarray(Zd.reshape(len(pairs) * M, -1))       # [(pair, m), (k, k')]
-    Zo = np.ascontiguousarray(outer.transpose(1, 2, 0, 3, 4).reshape(16 * M, -1))   # [(n, n', m), (k, k')]
-    Qflat = np.ascontiguousarray(np.moveaxis(Q, 2, 0).reshape(K + 1, 4 * M))   # [k, (n, m)]
-    for a in (s, w, Q, Hb, Zd, Zo, Qflat):
-        a.setflags(write=False)
-    return s, w, Q, Hb, Zd, Zo, Qflat, np.array(pairs)
-
-
-_ENTRIES = tuple(np.array(v) for v in zip(*gen.GALERKIN_POINT_XY))   # (x, y) of the point matrix
+    for arr in (s, w, Q, Hb):
+        arr.setflags(write=False)
+    return s, w, Q, Hb
 
 
 def _hermite_weights(probs: StackedProblems, idx) -> np.ndarray:
@@ -89,133 +72,97 @@ def _hermite_weights(probs: StackedProblems, idx) -> np.ndarray:
                      probs.theta_end[idx], T * probs.end_state[idx, 0], T ** 2 * probs.end_state[idx, 1]], 1)
 
 
-def sample(probs: StackedProblems, idx, U, s, order: int = 2) -> np.ndarray:
+def sample(probs: StackedProblems, idx, U, s, order: int = 2, tables=None) -> np.ndarray:
     """Joint-angle derivatives of movements idx at normalized times s, physical units.
 
     ``U`` (b, 2, K+1) Jacobi coefficients; returns (order + 1, b, len(s), 2):
-    angles (rad), velocities (rad/s), ...
+    angles (rad), velocities (rad/s), ... ``tables``: :func:`series_tables` of s.
     """
     idx = np.asarray(idx)
     T = probs.T[idx]
     start = np.concatenate([probs.theta_start[idx][:, None], probs.start_state[idx]], axis=1)   # (b, 3, 2)
     end = np.concatenate([probs.theta_end[idx][:, None], probs.end_state[idx]], axis=1)
-    return series_derivatives(s, order, start, end, np.asarray(U).transpose(0, 2, 1), T)
+    return series_derivatives(s, order, start, end, np.asarray(U).transpose(0, 2, 1), T, tables)
+
+
+#: The panels of the mean absolute torque on [0, 1]: node times (P, N) and half widths (P,).
+_PANEL_S, _PANEL_HALF = panel_times([0.0, 1.0])
+
+
+@lru_cache(maxsize=32)
+def _panel_tables(K: int):
+    """:func:`series_tables` at the panel nodes for basis size K (fixed for a whole solve)."""
+    return series_tables(_PANEL_S.ravel(), 2, K)
 
 
 class StackedStage:
-    """Problems idx at basis size K: fixed (Hermite) part of the states and the time scales."""
+    """Problems idx at basis size K, viscosities B: what the compiled loops take (see
+    :mod:`armtraj._solvers.kernels._dense_loops` for the shapes)."""
 
-    def __init__(self, probs: StackedProblems, idx, K: int, B=None):
+    def __init__(self, probs: StackedProblems, idx, K: int, B=None, fixed=None):
         self.K, self.idx = int(K), np.asarray(idx)
-        self.s, self.w, self.Q, Hb, self.Zd, self.Zo, self.Qflat, self.pairs = _tables(self.K)
+        self.s, self.w, self.Q, _ = _tables(self.K)
         self.M = len(self.s)
-        self.entries = xs, ys = _ENTRIES
-        T = probs.T[self.idx]
-        self.T = T
-        self.p = probs.params(self.idx, B)
-        self.Tn = T[:, None] ** -np.arange(4.0)                              # (b, 4): T^-n
-        E = _hermite_weights(probs, self.idx)
-        self.c = np.einsum("nmr,bri->bnim", Hb, E) * self.Tn[:, :, None, None]  # (b, 4, 2, M)
-        self.tw = T[:, None] * self.w                                         # (b, M)
-        self.gscale = self.tw[None] * np.repeat(self.Tn.T, 2, axis=0)[:, :, None]          # (8, b, M)
-        self.pscale = self.tw[None] * (self.Tn.T[xs // 2] * self.Tn.T[ys // 2])[:, :, None]  # (36, b, M)
+        Tn, c, tw = fixed if fixed is not None else _fixed_part(probs, self.K)
+        self.T = probs.T[self.idx]
+        self.Tn, self.c, self.tw = Tn[self.idx], c[self.idx], tw[self.idx]
+        self.P = _param_rows(probs, self.idx, B)
 
-    def sub(self, keep) -> "StackedStage":
+    def sub(self, keep) -> StackedStage:
         """The same stage restricted to the rows ``keep`` (positions within idx)."""
+        keep = np.asarray(keep)
+        if keep.dtype != bool and len(keep) == len(self.idx) and np.array_equal(keep, np.arange(len(keep))):
+            return self
         new = object.__new__(StackedStage)
         new.__dict__.update(self.__dict__)
-        new.idx, new.T, new.Tn, new.c, new.tw = (self.idx[keep], self.T[keep], self.Tn[keep], self.c[keep],
-                                                  self.tw[keep])
-        new.gscale, new.pscale = self.gscale[:, keep], self.pscale[:, keep]
-        new.p = tuple(v[keep] if isinstance(v, np.ndarray) else v for v in self.p)
+        new.idx, new.T, new.Tn, new.c, new.tw, new.P = (self.idx[keep], self.T[keep], self.Tn[keep],
+                                                         self.c[keep], self.tw[keep], self.P[keep])
         return new
 
     def spd_solve(self, H, g):
-        """Steps -H⁻¹g (b, N) and the mask of the rows where H is positive definite (:func:`_spd_solve`)."""
-        return _spd_solve(H, g)
-
-    def states(self, U):
-        """q (4, 2, b, M): time derivatives of the joint angles at the nodes, for U (b, 2, K+1)."""
-        b = len(U)
-        z = (U.reshape(2 * b, -1) @ self.Qflat).reshape(b, 2, 4, self.M).transpose(0, 2, 1, 3)
-        x = self.c + z * self.Tn[:, :, None, None]
-        return x.transpose(1, 2, 0, 3)
+        """Steps -H⁻¹g (b, N) and the mask of the rows where H is positive definite (diagonally scaled Cholesky)."""
+        H = np.ascontiguousarray(H, dtype=float)
+        g = np.ascontiguousarray(g, dtype=float)
+        step = np.empty_like(g)
+        ok = np.empty(len(g), bool)
+        loops.spd_solve_rows(H, g, step, ok)
+        return step, ok
 
     def cost(self, U):
-        td = gen.taudot(self.p, self.states(U))                              # (2, b, M)
-        return 0.5 * np.sum(self.tw * (td[0] ** 2 + td[1] ** 2), axis=1)
+        """Quadrature cost (b,) at U (b, 2, K+1)."""
+        U = np.ascontiguousarray(U, dtype=float)
+        cost = np.empty(len(U))
+        loops.cost_rows(self.P, self.c, self.Tn, self.tw, self.Q, U, cost)
+        return cost
 
     def derivatives(self, U, hessian=True, gauss_newton=False):
         """cost (b,), gradient (b, N) and Hessian (b, N, N) (exact, or Gauss–Newton), N = 2(K+1)."""
-        b, K1, M = len(U), self.K + 1, self.M
-        q = self.states(U)
-        if hessian and not gauss_newton:
-            out = gen.galerkin_point(self.p, q)                              # (54, b, M)
-            td, G, P = out[:2], out[2:18].reshape(2, 8, b, M), out[18:]
-        else:
-            td = gen.taudot(self.p, q)                                       # (2, b, M)
-            G = gen.taudot_grad(self.p, q)                                   # (2, 8, b, M)
-            P = None
-        cost = 0.5 * np.sum(self.tw * (td[0] ** 2 + td[1] ** 2), axis=1)
-        # d x_(n,i) / d U[i, k] = T^-n Q_n(s_m)[k]: T^-n and the weights go into the point terms
-        y = (G[0] * td[0] + G[1] * td[1]) * self.gscale                     # (8, b, M)
-        grad = (y.reshape(4, 2, b, M).transpose(2, 1, 0, 3).reshape(2 * b, 4 * M)
-                @ self.Qflat.T).reshape(b, 2 * K1)
-        if not hessian:
-            return cost, grad, None
-        if P is None:   # Gauss-Newton: the first-order part of the point matrix only
-            xs, ys = self.entries
-            P = G[0, xs] * G[0, ys] + G[1, xs] * G[1, ys]
-        # the 36 distinct entries of the symmetric 8 x 8 point matrix, in the order of Zd (per
-        # joint) and Zo (coupling): one matrix product per block for all movements
-        P = (P * self.pscale).transpose(1, 0, 2)                             # (b, 36, M)
-        nd = len(self.pairs)
-        H = np.empty((b, 2, 2, K1 * K1))
-        H[:, 0, 0] = P[:, :nd].reshape(b, -1) @ self.Zd
-        H[:, 1, 1] = P[:, nd:2 * nd].reshape(b, -1) @ self.Zd
-        H[:, 0, 1] = P[:, 2 * nd:].reshape(b, -1) @ self.Zo
-        H = H.reshape(b, 2, 2, K1, K1)
-        H[:, 1, 0] = H[:, 0, 1].transpose(0, 2, 1)
-        return cost, grad, H.transpose(0, 1, 3, 2, 4).reshape(b, 2 * K1, 2 * K1)
+        U = np.ascontiguousarray(U, dtype=float)
+        b, N = len(U), 2 * (self.K + 1)
+        cost, grad = np.empty(b), np.empty((b, N))
+        H = np.empty((b, N, N)) if hessian else np.empty((b, 0, 0))
+        mode = loops.GRADIENT if not hessian else loops.GAUSS_NEWTON if gauss_newton else loops.EXACT
+        loops.derivative_rows(self.P, self.c, self.Tn, self.tw, self.Q, U, mode, cost, grad, H)
+        return cost, grad, (H if hessian else None)
 
 
-def _cho_solve(L, r, A):
-    """Solve A x = r, A = L L^T (b, N, N) SPD with its Cholesky factor L, r (b, N).
-
-    Few systems: one batched LAPACK call on A (its overhead is fixed); many:
-    substitution with L over N, batched over b (2N vector operations instead
-    of b LAPACK calls).
-    """
-    N = L.shape[-1]
-    if len(L) < N:
-        return np.linalg.solve(A, r[..., None])[..., 0]
-    y = np.empty_like(r)
-    for i in range(N):
-        y[:, i] = (r[:, i] - np.einsum("bj,bj->b", L[:, i, :i], y[:, :i])) / L[:, i, i]
-    x = np.empty_like(r)
-    for i in range(N - 1, -1, -1):
-        x[:, i] = (y[:, i] - np.einsum("bj,bj->b", L[:, i + 1:, i], x[:, i + 1:])) / L[:, i, i]
-    return x
+def _param_rows(probs: StackedProblems, idx, B=None) -> np.ndarray:
+    """(b, 13) parameters of the generated code for movements idx: the arm's, viscosities ``B``
+    (b, 2, 2) (default the movements' own) and gravity, in the order of :func:`generated_params`."""
+    B = probs.B[idx] if B is None else np.asarray(B, dtype=float)
+    P = np.empty((len(idx), 13))
+    P[:] = generated_params(probs.arm, probs.plane, np.zeros((2, 2)))
+    P[:, 8:12] = B.reshape(len(idx), 4)
+    return P
 
 
-def _spd_solve(H, g):
-    """Steps -H⁻¹g (b, N) for SPD H (diagonally scaled), and a mask of the rows where H is SPD."""
-    d = np.sqrt(np.maximum(np.einsum("bii->bi", H), 1e-300))
-    Hs = H / d[:, :, None] / d[:, None, :]
-    ok = np.ones(len(H), bool)
-    try:
-        L = np.linalg.cholesky(Hs)
-        return -_cho_solve(L, g / d, Hs) / d, ok
-    except np.linalg.LinAlgError:
-        for k in range(len(H)):
-            try:
-                np.linalg.cholesky(Hs[k])
-            except np.linalg.LinAlgError:
-                ok[k] = False
-    step = np.zeros_like(g)
-    if ok.any():
-        step[ok] = -_cho_solve(np.linalg.cholesky(Hs[ok]), g[ok] / d[ok], Hs[ok]) / d[ok]
-    return step, ok
+def _fixed_part(probs: StackedProblems, K: int):
+    """Tn (n, 4), c (n, 4, 2, M), tw (n, M) of every movement at basis size K (see :class:`StackedStage`)."""
+    s, w, _, Hb = _tables(K)
+    idx = np.arange(len(probs))
+    Tn = probs.T[:, None] ** -np.arange(4.0)                                   # T^-n
+    c = np.ascontiguousarray(np.einsum("nmr,bri->bnim", Hb, _hermite_weights(probs, idx)) * Tn[:, :, None, None])
+    return Tn, c, probs.T[:, None] * w
 
 
 def stacked_mean_abs_torque(probs: StackedProblems, idx, U) -> np.ndarray:
@@ -225,8 +172,8 @@ def stacked_mean_abs_torque(probs: StackedProblems, idx, U) -> np.ndarray:
     :func:`armtraj._viscosity.mean_abs_torque`, for all movements at once.
     """
     idx = np.asarray(idx)
-    s, half = panel_times([0.0, 1.0])                                # normalized time, (P, N), (P,)
-    th, dth, ddth = sample(probs, idx, U, s.ravel(), 2)              # (b, P N, 2) each
+    s, half = _PANEL_S, _PANEL_HALF                                  # normalized time, (P, N), (P,)
+    th, dth, ddth = sample(probs, idx, U, s.ravel(), 2, _panel_tables(np.shape(U)[-1] - 1))   # (b, P N, 2) each
     tau = inverse_dynamics(probs.arm, th, dth, ddth, probs.plane, np.zeros((2, 2)))
     f = np.moveaxis(tau.reshape((len(idx),) + s.shape + (2,)), -1, 1)   # (b, 2, P, N)
     T = probs.T[idx]
@@ -249,6 +196,7 @@ class StackedKernel:
         self.n = len(probs)
         self.B = np.asarray(probs.B, float)
         self.start = start
+        self._fixed: dict = {}     # K -> the B-independent part of every movement's stage
 
     def initial(self, K: int, need_torque: bool = True):
         """(U (n, 2, K+1), mean |τ| (n, 2) of the start trajectories, or None)."""
@@ -262,7 +210,9 @@ class StackedKernel:
         return U, G
 
     def stage(self, idx, K: int, B) -> StackedStage:
-        return StackedStage(self.probs, idx, K, B)
+        if K not in self._fixed:
+            self._fixed[K] = _fixed_part(self.probs, K)
+        return StackedStage(self.probs, idx, K, B, self._fixed[K])
 
     def pad(self, U, K: int, K2: int) -> np.ndarray:
         U2 = np.zeros(U.shape[:-1] + (K2 + 1,))
