@@ -5,33 +5,35 @@ from __future__ import annotations
 import argparse
 import time
 
-from armtraj._basis._generated import euler_poisson as generated
+from armtraj._solvers.kernels import _dense_loops as kernels
 
 __all__ = ["add", "run", "ensure_compiled"]
 
 
-def add(sub) -> None:
+def add(sub) -> argparse.ArgumentParser:
+    """Add the ``warmup`` subparser to an ``add_subparsers()`` object."""
     p = sub.add_parser(
         "warmup", help="compile the solver kernels now (once per installation)",
         description="Compile the solver's compiled kernels (Numba) for this installation, or load them "
                     "from the cache if they are compiled already; prints which and how long it took. "
                     "Every other command does this itself on its first run.")
     p.set_defaults(func=run, compiles=False)
+    return p
 
 
 def ensure_compiled(err) -> None:
     """Compile (or load) the kernels before a command runs, saying so on ``err`` when it will take a while."""
-    if generated.kernels_cached() is False:
+    if kernels.kernels_cached() is False:
         print("armtraj: compiling the solver kernels for this installation (once; about 10-30 s) ...",
               file=err, flush=True)
-    generated.compile_all()
+    kernels.compile_all()
 
 
 def run(args: argparse.Namespace) -> int:
-    cached = generated.kernels_cached()
+    cached = kernels.kernels_cached()
     t0 = time.perf_counter()
-    generated.compile_all()
+    kernels.compile_all()
     dt = time.perf_counter() - t0
     how = {True: "loaded from the cache", False: "compiled", None: "ready"}[cached]
-    print(f"solver kernels {how} in {dt:.1f} s ({len(generated.LOOPS)} kernels)")
+    print(f"solver kernels {how} in {dt:.1f} s ({len(kernels._compiled_functions())} kernels)")
     return 0

@@ -1,8 +1,7 @@
 r"""Compiled loops of the stacked kernel: cost, gradient, Hessian and the SPD solve, row by row.
 
 One Numba function per task, each a loop over the rows (movements) of a batch
-(``prange``: the rows are independent) around a loop over the quadrature
-nodes; the expressions at a node are the generated ``*_loop`` functions of
+around a loop over the quadrature nodes; the expressions at a node are the generated ``*_loop`` functions of
 :mod:`armtraj._basis._generated.euler_poisson`. The same functions run as
 plain Python under ``NUMBA_DISABLE_JIT=1`` (what the coverage run sees).
 
@@ -38,14 +37,16 @@ import math
 import numba
 import numpy as np
 
+from armtraj._basis._generated import euler_poisson as gen
 from armtraj._basis._generated.euler_poisson import (
     GALERKIN_POINT_XY,
     galerkin_point_loop,
     taudot_grad_loop,
     taudot_loop,
 )
+from armtraj._model.viscosity import _abs_integrals, abs_integrals
 
-__all__ = ["cost_rows", "derivative_rows", "spd_solve_rows", "LOOPS"]
+__all__ = ["cost_rows", "derivative_rows", "spd_solve_rows", "LOOPS", "compile_all", "kernels_cached"]
 
 #: (36, 2): the (row, column) in the 8 x 8 point matrix of each entry ``galerkin_point`` returns.
 _XY = np.array(GALERKIN_POINT_XY, dtype=np.int64)
@@ -226,23 +227,16 @@ def _spd_solve_row(H, g, r, step, ok):
         step[r, a] = -y[a] / d[a]
 
 
-# Each task has a serial driver (a movement or a few: no thread start-up) and a parallel one (a
-# batch: the rows spread over the cores). Two functions, not one compiled twice: Numba's cache
-# does not tell compilations of one function with different options apart.
-
-#: Rows from which the parallel drivers are used.
-PARALLEL_ROWS = 8
+# One driver per task, a plain loop over the rows. No prange: a parallel twin of each driver
+# (Numba's cache cannot hold one function compiled both ways, so it would be a second function)
+# doubled the first compile (+15 s for the Hessian alone, which inlines the generated
+# expressions), and for the one or few rows of a solve its thread start-up cost more than the
+# work. Batches use the cores through processes (armtraj._parallel.map_chunks).
 
 
 @numba.njit(cache=True, nogil=True)
 def _cost_serial(P, c, Tn, tw, Q, U, cost):
     for r in range(U.shape[0]):
-        _cost_row(P, c, Tn, tw, Q, U, r, cost)
-
-
-@numba.njit(cache=True, nogil=True, parallel=True)
-def _cost_parallel(P, c, Tn, tw, Q, U, cost):
-    for r in numba.prange(U.shape[0]):
         _cost_row(P, c, Tn, tw, Q, U, r, cost)
 
 
@@ -252,34 +246,21 @@ def _derivative_serial(P, c, Tn, tw, Q, U, mode, XY, cost, grad, H):
         _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H)
 
 
-@numba.njit(cache=True, nogil=True, parallel=True)
-def _derivative_parallel(P, c, Tn, tw, Q, U, mode, XY, cost, grad, H):
-    for r in numba.prange(U.shape[0]):
-        _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H)
-
-
 @numba.njit(cache=True, nogil=True)
 def _spd_serial(H, g, step, ok):
     for r in range(H.shape[0]):
         _spd_solve_row(H, g, r, step, ok)
 
 
-@numba.njit(cache=True, nogil=True, parallel=True)
-def _spd_parallel(H, g, step, ok):
-    for r in numba.prange(H.shape[0]):
-        _spd_solve_row(H, g, r, step, ok)
-
-
 def cost_rows(P, c, Tn, tw, Q, U, cost):
     """cost (b,) of every row, in place."""
-    (_cost_parallel if len(U) >= PARALLEL_ROWS else _cost_serial)(P, c, Tn, tw, Q, U, cost)
+    _cost_serial(P, c, Tn, tw, Q, U, cost)
 
 
 def derivative_rows(P, c, Tn, tw, Q, U, mode, cost, grad, H):
     """cost (b,), gradient (b, N) and, unless ``mode`` is GRADIENT, the Hessian (b, N, N)
     (EXACT or GAUSS_NEWTON) of every row, in place."""
-    (_derivative_parallel if len(U) >= PARALLEL_ROWS else _derivative_serial)(
-        P, c, Tn, tw, Q, U, mode, _XY, cost, grad, H)
+    _derivative_serial(P, c, Tn, tw, Q, U, mode, _XY, cost, grad, H)
 
 
 def spd_solve_rows(H, g, step, ok):
@@ -288,8 +269,40 @@ def spd_solve_rows(H, g, step, ok):
     The matrix is scaled to unit diagonal first (the Jacobi functions of different orders have
     very different norms), so that the factorization's test of definiteness does not depend on it.
     """
-    (_spd_parallel if len(H) >= PARALLEL_ROWS else _spd_serial)(H, g, step, ok)
+    _spd_serial(H, g, step, ok)
 
 
-#: Every compiled driver (what ``armtraj warmup`` compiles).
-LOOPS = (_cost_serial, _cost_parallel, _derivative_serial, _derivative_parallel, _spd_serial, _spd_parallel)
+#: Every compiled driver.
+LOOPS = (_cost_serial, _derivative_serial, _spd_serial)
+
+
+def _compiled_functions() -> tuple:
+    """Every compiled function a solve can call: the generated loops, these drivers and the mean |τ|."""
+    return tuple(gen.LOOPS) + LOOPS + (_abs_integrals,)
+
+
+def compile_all() -> None:
+    """Compile every kernel now (or load it from Numba's cache), by calling each on a tiny input.
+
+    Calling, not ``compile(signature)``: the drivers are specialized on the argument types the
+    solvers pass, which a call reproduces exactly. A no-op cost under ``NUMBA_DISABLE_JIT=1``.
+    """
+    gen.compile_all()
+    b, K1, M = 1, 2, 3
+    P, c, Tn = np.ones((b, 13)), np.zeros((b, 4, 2, M)), np.ones((b, 4))
+    tw, Q, U = np.ones((b, M)), np.zeros((4, M, K1)), np.zeros((b, 2, K1))
+    cost, grad, H = np.empty(b), np.empty((b, 2 * K1)), np.empty((b, 2 * K1, 2 * K1))
+    step, ok = np.empty((b, 2 * K1)), np.empty(b, bool)
+    cost_rows(P, c, Tn, tw, Q, U, cost)
+    derivative_rows(P, c, Tn, tw, Q, U, EXACT, cost, grad, H)
+    spd_solve_rows(np.eye(2 * K1)[None].copy(), grad, step, ok)
+    abs_integrals(np.ones((1, 1, 12)), np.ones((1, 1)))
+
+
+def kernels_cached() -> bool | None:
+    """True when every kernel is compiled in this process or has an entry in Numba's cache (loading
+    is then quick), False when some must be compiled; None if Numba does not say."""
+    try:
+        return all(f.signatures or bool(f._cache._cache_file._load_index()) for f in _compiled_functions())
+    except AttributeError:   # a Numba without these internals, or NUMBA_DISABLE_JIT=1
+        return None

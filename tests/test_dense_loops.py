@@ -1,0 +1,73 @@
+"""The stacked kernel's compiled loops (armtraj/_solvers/kernels/_dense_loops.py)."""
+
+import numpy as np
+import pytest
+
+from armtraj._model.arm import get_arm
+from armtraj._solvers.kernels import _dense_loops as loops
+from armtraj._solvers.kernels import stacked as st
+from armtraj._solvers.problem import StackedProblems
+
+
+def _stage(rng, n=3, K=8):
+    ths = np.column_stack([rng.uniform(-0.5, 1.5, n), rng.uniform(0.3, 2.5, n)])
+    thf = np.column_stack([rng.uniform(-0.5, 1.5, n), rng.uniform(0.3, 2.5, n)])
+    B = np.broadcast_to(np.array([[0.8, 0.2], [0.2, 0.9]]), (n, 2, 2)).copy()
+    B[1] *= 1.3
+    s0 = np.zeros((n, 2, 2))
+    s0[0, 0] = [0.3, -0.2]
+    probs = StackedProblems(get_arm(None), "horizontal", rng.uniform(0.3, 1.0, n), ths, thf, B, s0,
+                            np.zeros((n, 2, 2)))
+    return st.StackedStage(probs, np.arange(n), K)
+
+
+def test_gradient_and_hessian_are_the_derivatives_of_the_cost(rng):
+    """Central differences of the compiled cost against the compiled gradient, and of the gradient
+    against the exact Hessian; the Gauss-Newton matrix is positive semi-definite."""
+    stage = _stage(rng)
+    U = rng.normal(0, 0.05, (3, 2, 9))
+    cost, g, H = stage.derivatives(U)
+    h = 1e-6
+    for j in (0, 5, 13):
+        E = np.zeros(18)
+        E[j] = h
+        E = E.reshape(2, 9)
+        fd = (stage.cost(U + E) - stage.cost(U - E)) / (2 * h)
+        np.testing.assert_allclose(fd, g[:, j], rtol=1e-6, atol=1e-9 * np.abs(g).max())
+        gp = stage.derivatives(U + E, hessian=False)[1]
+        gm = stage.derivatives(U - E, hessian=False)[1]
+        np.testing.assert_allclose((gp - gm) / (2 * h), H[:, :, j], rtol=1e-5, atol=1e-7 * np.abs(H).max())
+    np.testing.assert_array_equal(stage.cost(U), cost)
+    assert np.allclose(H, H.transpose(0, 2, 1), rtol=0, atol=0)
+    _, _, Hgn = stage.derivatives(U, gauss_newton=True)
+    assert np.linalg.eigvalsh(Hgn).min() >= -1e-10 * np.abs(Hgn).max()
+
+
+def test_spd_solve_solves_and_detects_indefinite_rows(rng):
+    A = rng.normal(size=(3, 6, 6))
+    H = A @ A.transpose(0, 2, 1) + 0.1 * np.eye(6)
+    H[1] -= 5 * np.eye(6)                     # indefinite
+    g = rng.normal(size=(3, 6))
+    step, ok = _stage(rng).spd_solve(H, g)
+    assert ok.tolist() == [True, False, True]
+    for r in (0, 2):
+        np.testing.assert_allclose(H[r] @ step[r], -g[r], rtol=1e-10, atol=1e-12)
+    assert np.all(step[1] == 0)
+
+
+def test_compile_all_leaves_every_kernel_ready():
+    loops.compile_all()
+    assert loops.kernels_cached() is True
+    assert all(f.signatures for f in loops._compiled_functions())
+
+
+@pytest.mark.parametrize("K", [4, 12])
+def test_one_row_equals_the_same_row_in_a_batch(rng, K):
+    """Rows are independent: a movement solved alone or inside a batch gets the same numbers."""
+    stage = _stage(rng, K=K)
+    U = rng.normal(0, 0.05, (3, 2, K + 1))
+    c, g, H = stage.derivatives(U)
+    c1, g1, H1 = stage.sub([1]).derivatives(U[1:2])
+    np.testing.assert_array_equal(c1, c[1:2])
+    np.testing.assert_array_equal(g1, g[1:2])
+    np.testing.assert_array_equal(H1, H[1:2])
