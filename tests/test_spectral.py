@@ -30,7 +30,7 @@ def test_all_methods_reach_the_same_optimum(crit, move):
 def test_constant_inertia_limit_is_the_angle_jerk_quintic(arm):
     """With massless links (inertias only) and no gravity, tau = M theta'' with M constant:
     the minimum torque change trajectory is the quintic, with cost 360/T^5 * d^T M^2 d."""
-    light = arm.replace(M1=1e-12, M2=1e-12)
+    light = armtraj.Arm.idealized(arm, M1=1e-12, M2=1e-12)     # outside the human range on purpose
     ths, thf, T = np.array([0.3, 1.9]), np.array([1.2, 0.9]), 0.45
     r = armtraj.solve("tc", start_angles=ths, end_angles=thf, duration=T, arm=light)
     M = np.array([[light.I1 + light.I2, light.I2], [light.I2, light.I2]])

@@ -107,7 +107,7 @@ def test_E_is_the_variational_derivative_of_the_cost(arm, plane):
 
 def test_constant_inertia_limit(arm):
     """With vanishing masses and gravity off, E = -2 d^3/dt^3 (M^T M theta''') with M constant."""
-    light = arm.replace(M1=1e-300, M2=1e-300)
+    light = armtraj.Arm.idealized(arm, M1=1e-300, M2=1e-300)   # outside the human range on purpose
     p = _params(light, np.zeros((2, 2)), 0.0)
     q = np.random.default_rng(1).normal(size=(7, 2, 5))
     t = gen.ep_terms(p, q)
