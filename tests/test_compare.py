@@ -114,7 +114,7 @@ def test_tables_group_by_subject_and_pairs(rng):
         for _ in range(8):
             base = rng.uniform(1, 2)
             mses = {c: {m: base * k + rng.normal(0, 0.01) for m in C.MEASURES}
-                    for k, c in zip((1.0, 2.0, 3.0), ("HJ", "AJ", "CTC"))}
+                    for k, c in zip((1.0, 2.0, 3.0), ("HJ", "AJ", "CTC"), strict=True)}
             w = rng.normal()
             ms.append(_fake(s, mses, w, {"HJ": 0.0, "AJ": 2 * w, "CTC": w}))
     t3 = C.table3(ms)
@@ -195,8 +195,8 @@ def test_bad_movements_are_skipped_with_reasons(tmp_path, capsys):
     extra = ("S1,bad-t,0.0,0.1,0.1\nS1,bad-t,0.01,0.1,0.1\nS1,bad-t,0.01,0.1,0.1\n"
              "S1,nan,0.0,0.1,0.1\nS1,nan,0.01,nan,0.1\n"
              "S1,short,0.0,0.1,0.1\nS1,short,0.01,0.1,0.1\n"
-             + "".join(f"S1,moving,{tk!r},{x!r},{y!r}\n" for tk, (x, y) in zip(t, moving))
-             + "".join(f"S1,still,{tk!r},{x!r},{y!r}\n" for tk, (x, y) in zip(t, still)))
+             + "".join(f"S1,moving,{tk!r},{x!r},{y!r}\n" for tk, (x, y) in zip(t, moving, strict=True))
+             + "".join(f"S1,still,{tk!r},{x!r},{y!r}\n" for tk, (x, y) in zip(t, still, strict=True)))
     recs, _ = C.synthetic_movements("HJ", 1, seed=9)
     nobody = R.movements_csv_text([R.Recording("NOARM", "1", recs[0].t, recs[0].xy)]).split("\n", 1)[1]
     mov, arm_file = _write_dataset(tmp_path, 4, extra_csv=extra + nobody)
@@ -208,9 +208,18 @@ def test_bad_movements_are_skipped_with_reasons(tmp_path, capsys):
     s = json.loads((out / "summary.json").read_text())
     assert s["n_movements"] == 10 and s["n_analysed"] == 5 and s["n_skipped"] == 5
     reasons = {p["trial"] if p["subject"] == "S1" else p["subject"]: p["reason"] for p in s["skipped"]}
-    assert reasons["bad-t"].startswith("column t not increasing at sample 3 (line")
-    assert "column x is nan" in reasons["nan"]
+    # a repeated stamp or a NaN is repaired, not a reason; these two are too short for any repair
+    assert reasons["bad-t"].startswith("too short: 3 samples")
+    assert reasons["nan"].startswith("too short: 2 samples")
     assert reasons["short"].startswith("too short: 2 samples")
+    cats = {p["trial"] if p["subject"] == "S1" else p["subject"]: p["category"] for p in s["skipped"]}
+    assert cats == {"bad-t": "too-short", "nan": "too-short", "short": "too-short", "moving": "not-at-rest",
+                    "still": "no-movement"}
+    assert s["skipped_by_reason"] == {"too-short": 3, "not-at-rest": 1, "no-movement": 1}
+    # the default arm with the shoulder at the data's origin: the postures are implausible, and
+    # the command says so on one line naming the subject
+    warn = [ln for ln in err.splitlines() if "NOARM" in ln]
+    assert len(warn) == 1 and warn[0].startswith("armtraj: warning: ") and "implausible postures" in warn[0]
     assert "ends while moving" in reasons["moving"] or "starts while moving" in reasons["moving"]
     assert "no movement" in reasons["still"]
     assert "NOARM" not in reasons

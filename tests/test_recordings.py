@@ -10,7 +10,7 @@ HEADER = "subject,trial,t,x,y\n"
 
 
 def _rows(subject, trial, t, xy):
-    return "".join(f"{subject},{trial},{tk!r},{x!r},{y!r}\n" for tk, (x, y) in zip(t, xy))
+    return "".join(f"{subject},{trial},{tk!r},{x!r},{y!r}\n" for tk, (x, y) in zip(t, xy, strict=True))
 
 
 def test_csv_round_trip_and_order():
@@ -20,7 +20,7 @@ def test_csv_round_trip_and_order():
     back, problems = R.parse_movements(R.movements_csv_text(recs))
     assert problems == []
     assert [(r.subject, r.trial) for r in back] == [("A", "1"), ("B 2", "x")]
-    for a, b in zip(recs, back):
+    for a, b in zip(recs, back, strict=True):
         np.testing.assert_array_equal(a.t, b.t)
         np.testing.assert_array_equal(a.xy, b.xy)
 
@@ -41,19 +41,41 @@ def test_csv_missing_header_column_is_an_error():
 
 @pytest.mark.parametrize("bad_row, reason", [
     ("S,2,0.02,abc,0.1", r"sample 3 \(line 7\): column x is not a number \('abc'\)"),
-    ("S,2,0.02,nan,0.1", r"sample 3 \(line 7\): column x is nan"),
+    ("S,2,0.02,inf,0.1", r"sample 3 \(line 7\): column x is inf \(expected a finite number\)"),
     ("S,2,0.02,0.1", r"sample 3 \(line 7\): 4 fields, expected 5"),
-    ("S,2,0.02,0.1,", r"sample 3 \(line 7\): column y is empty"),
-    ("S,2,0.005,0.1,0.1", r"column t not increasing at sample 3 \(line 7\): t = 0.005 s after 0.01 s"),
-    ("S,2,0.01,0.1,0.1", r"column t not increasing at sample 3 \(line 7\)"),
+    ("S,2,0.02,0.1,0.1,7", r"sample 3 \(line 7\): 6 fields, expected 5"),
 ])
-def test_csv_bad_rows_are_reported_per_movement(bad_row, reason):
+def test_csv_unreadable_rows_are_reported_per_movement(bad_row, reason):
     good = _rows("S", "1", [0.0, 0.01, 0.02], [(0, 0)] * 3)
     text = HEADER + good + "S,2,0.0,0,0\nS,2,0.01,0,0\n" + bad_row + "\nS,2,0.03,0,0\n"
     recs, problems = R.parse_movements(text)
     assert [(r.subject, r.trial) for r in recs] == [("S", "1")]
-    assert len(problems) == 1 and problems[0].trial == "2"
+    assert len(problems) == 1 and problems[0].trial == "2" and problems[0].category == "bad-row"
     assert __import__("re").search(reason, problems[0].reason), problems[0].reason
+
+
+@pytest.mark.parametrize("row, x, t", [("S,2,0.02,nan,0.1", np.nan, 0.02), ("S,2,0.02,,0.1", np.nan, 0.02),
+                                       ("S,2,0.01,0.1,0.1", 0.1, 0.01)])
+def test_csv_missing_values_and_repeated_stamps_are_read_as_they_are(row, x, t):
+    # NaN/empty cells are missing samples and a repeated stamp is a receipt artefact: both are
+    # repaired later (repair_recording), by the stated policy, never rejected while reading
+    recs, problems = R.parse_movements(HEADER + "S,2,0.0,0,0\nS,2,0.01,0,0\n" + row + "\nS,2,0.03,0,0\n")
+    assert problems == [] and recs[0].n == 4
+    np.testing.assert_array_equal(recs[0].t, [0.0, 0.01, t, 0.03])
+    np.testing.assert_array_equal(recs[0].xy[2, 0], x)
+
+
+def test_csv_delimiters_bom_comments_and_aliases():
+    want = np.array([[0.1, 0.4], [0.11, 0.41]])
+    for text in ("\ufeff# armtraj 1.0 compare\nsubject,trial,t_s,x_m,y_m\nS,1,0,0.1,0.4\n\nS,1,0.01,0.11,0.41\n",
+                 "subject\ttrial\ttime\tx\tz_m\nS\t1\t0\t0.1\t0.4\nS\t1\t0.01\t0.11\t0.41\n",
+                 "subject;trial;t;x;y\nS;1;0;0,1;0,4\nS;1;0,01;0,11;0,41\n"):
+        recs, problems = R.parse_movements(text)
+        assert problems == [] and len(recs) == 1, text
+        np.testing.assert_array_equal(recs[0].xy, want)
+        np.testing.assert_array_equal(recs[0].t, [0.0, 0.01])
+    with pytest.raises(armtraj.InputError, match="columns x and x_m both give x"):
+        R.parse_movements("subject,trial,t,x,x_m,y\nS,1,0,1,1,1\n")
 
 
 def test_read_movements_missing_file(tmp_path):
@@ -191,3 +213,54 @@ def test_segment_min_jerk_reach():
     assert seg.onset_s == pytest.approx(rest + s5 * T, abs=1.5 / fs)
     assert seg.offset_s == pytest.approx(rest + (1 - s5) * T, abs=1.5 / fs)
     assert seg.peak_speed == pytest.approx(0.2 * 1.875 / T, rel=2e-3)
+
+
+def _reach_from(fraction, noise=0.0, seed=0, fs=100.0, T=0.6):
+    """A minimum-jerk reach recorded from the instant its speed is `fraction` of the peak (rising), resting after."""
+    s0 = 0.0 if fraction == 0 else float(np.roots([16, -32, 16, 0, -fraction])[-1].real)   # 16 s^2 (1-s)^2 = f
+    for r in np.roots([16, -32, 16, 0, -fraction]):
+        if abs(r.imag) < 1e-12 and 0 <= r.real <= 0.5:
+            s0 = float(r.real)
+    t = np.arange(s0 * T - (0.3 if fraction == 0 else 0.0), T + 0.3, 1 / fs)
+    s = np.clip(t / T, 0, 1)
+    prof = 10 * s**3 - 15 * s**4 + 6 * s**5
+    p = np.column_stack([0.25 * prof, 0.4 + 0.05 * prof]) + np.random.default_rng(seed).normal(0, noise, (len(t), 2))
+    return R.Recording("S", f"{fraction}", t + 10.0, p)
+
+
+def test_rest_is_judged_on_the_recording_not_on_the_filter_edges():
+    # 40 % of the peak at the first sample: the zero-lag filter pulls the edge down below 5 %,
+    # the raw speed over the first 50 ms does not
+    rec = _reach_from(0.40)
+    kin = R.hand_kinematics(rec.t, rec.xy)
+    assert kin.speed[0] < 0.1 * kin.speed.max()                 # what the filter shows at the edge
+    assert R.rest_speeds(rec.t, rec.xy)[0] > 0.4 * kin.speed.max()
+    with pytest.raises(R.MovementError, match="starts while moving") as info:
+        R.segment(rec)
+    assert info.value.category == "not-at-rest"
+    # 5.1 %, noise-free and with 0.2 mm of noise: also not at rest (the mean speed over the first
+    # 50 ms of a rising profile is above its first sample's), whatever the noise
+    for seed in range(3):
+        with pytest.raises(R.MovementError, match="starts while moving") as info:
+            R.segment(_reach_from(0.051, noise=2e-4, seed=seed))
+        assert info.value.category == "not-at-rest"
+        pct = float(__import__("re").search(r"([0-9.]+) % of the peak", str(info.value)).group(1))
+        assert 5.0 < pct < 15, str(info.value)
+    # at rest before the onset, with the same noise: analysed, and the rest speeds are small
+    for seed in range(3):
+        seg = R.segment(_reach_from(0.0, noise=2e-4, seed=seed))
+        assert max(seg.rest_speeds) < 0.03 * seg.peak_speed      # noise: about 5 mm/s, 2 sd 1 cm/s
+        assert 10.0 < seg.onset_s < 10.1                       # in the file's time base
+
+
+def test_repeated_stamps_are_retimed_and_the_peak_speed_kept():
+    rec = _reach_from(0.0)
+    clean = R.segment(rec)
+    t = rec.t.copy()
+    t[[30, 31]] = t[31]            # a pair handed over together: the first stamp repeats the second
+    t[50] = t[50] + 0.004          # receipt jitter
+    seg = R.segment(R.Recording("S", "j", np.round(t, 3), rec.xy))
+    assert seg.repair.clock == "retimed" and seg.repair.n_repeated_stamps == 1
+    assert seg.repair.max_time_correction_ms == pytest.approx(10.0, abs=0.6)
+    assert seg.peak_speed == pytest.approx(clean.peak_speed, rel=2e-3)
+    assert seg.onset_s == pytest.approx(clean.onset_s, abs=1e-3)      # the recording's own time base

@@ -33,6 +33,7 @@ import io as _stdio
 import itertools
 import math
 import os
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
@@ -44,9 +45,13 @@ from armtraj._model.arm import Arm
 from armtraj._model.dynamics import inverse_dynamics
 from armtraj._model.kinematics import check_plane, joint_derivatives
 from armtraj._parallel import map_chunks
+from armtraj._solvers import frames
 from armtraj._solvers.point_to_point import solve
 from armtraj._model.criteria import canonical_criterion
-from armtraj.analysis.recordings import (MovementError, Skipped, Recording, SubjectArm, Segment, segment, subject_arm)
+from armtraj.analysis.recordings import (REASON_CATEGORIES, MovementError, PostureWarning, Recording, Repair,
+                                         RepairPolicy, Segment, Skipped, SubjectArm, check_postures, segment,
+                                         subject_arm)
+from armtraj._validate import shown
 
 __all__ = [
     "CRITERIA", "MEASURES", "MSE_UNITS", "CompareOptions", "MovementResult", "Analysis",
@@ -102,6 +107,9 @@ class CompareOptions:
         and offset (``start_state``/``end_state`` of :func:`armtraj.solve`),
         which removes the error the 5 % truncation puts into the velocity,
         acceleration and torque MSEs of every criterion.
+    repair : RepairPolicy
+        Limits of the timestamp and missing-sample repair (docs/conventions.md,
+        "Input formats and repair policy").
     """
 
     plane: str = "horizontal"
@@ -114,6 +122,7 @@ class CompareOptions:
     alpha: float = 0.05
     missing_arm: str = "default"
     boundary: str = "rest"
+    repair: RepairPolicy = field(default_factory=RepairPolicy)
 
     def __post_init__(self):
         object.__setattr__(self, "plane", check_plane(self.plane))
@@ -125,24 +134,26 @@ class CompareOptions:
         for name in ("cutoff_hz", "onset_fraction", "alpha"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise InputError(f"{name}: expected a positive number, got {v!r}")
+                raise InputError(f"{name}: expected a positive number, got {shown(v)}")
         for name in ("onset_fraction", "alpha"):
             if not getattr(self, name) < 1:
-                raise InputError(f"{name}: expected a number in (0, 1), got {getattr(self, name)!r}")
+                raise InputError(f"{name}: expected a number in (0, 1), got {shown(getattr(self, name))}")
         if int(self.grid_points) != self.grid_points or self.grid_points < 3:
-            raise InputError(f"grid_points: expected an integer >= 3, got {self.grid_points!r}")
+            raise InputError(f"grid_points: expected an integer >= 3, got {shown(self.grid_points)}")
         if int(self.filter_order) != self.filter_order or not 1 <= self.filter_order <= 10:
-            raise InputError(f"filter_order: expected an integer from 1 to 10, got {self.filter_order!r}")
+            raise InputError(f"filter_order: expected an integer from 1 to 10, got {shown(self.filter_order)}")
         if self.missing_arm not in ("default", "skip"):
             raise InputError(f"missing_arm: expected default or skip, got {self.missing_arm!r}")
         if self.boundary not in ("rest", "measured"):
             raise InputError(f"boundary: expected rest or measured, got {self.boundary!r}")
+        if not isinstance(self.repair, RepairPolicy):
+            raise InputError(f"repair: expected a RepairPolicy, got {type(self.repair).__name__}")
 
     def to_dict(self) -> dict:
         return {"plane": self.plane, "criteria": list(self.criteria), "cutoff_hz": self.cutoff_hz,
                 "filter_order": self.filter_order, "onset_fraction": self.onset_fraction,
                 "grid_points": self.grid_points, "min_samples": self.min_samples, "alpha": self.alpha,
-                "missing_arm": self.missing_arm, "boundary": self.boundary}
+                "missing_arm": self.missing_arm, "boundary": self.boundary, "repair_policy": self.repair.to_dict()}
 
 
 # -- whole deviation ------------------------------------------------------------------------
@@ -219,6 +230,8 @@ class MovementResult:
         Measured hand on the grid, m.
     hand_predicted : dict
         Label -> (N, 2) predicted hand on the grid, m.
+    repair : Repair
+        What was repaired in the recording before it was analysed.
     """
 
     subject: str
@@ -240,6 +253,22 @@ class MovementResult:
     s: np.ndarray = field(repr=False)
     hand_measured: np.ndarray = field(repr=False)
     hand_predicted: dict = field(repr=False)
+    repair: Repair | None = field(default=None, repr=False)
+
+    def to_dataframe(self):
+        """One row per criterion: the columns of ``movements.csv`` (:func:`movement_columns`;
+        ``start_z_m``, ``end_z_m`` in the sagittal plane), units in the names and in
+        ``df.attrs["units"]``.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Shape (n_criteria, len(movement_columns(plane))).
+        """
+        return frames.movements_frame(movement_rows([self]), movement_columns(self.plane), self.plane, MSE_UNITS)
+
+    def __repr__(self) -> str:
+        return frames.movement_repr(self)
 
 
 def _check_reach(seg: Segment, arm: Arm, subject: str):
@@ -251,7 +280,8 @@ def _check_reach(seg: Segment, arm: Arm, subject: str):
         raise MovementError(
             f"hand at {np.round(seg.p[k], 4).tolist()} m (arm frame) at t = {seg.t[k]:.4g} s after onset is "
             f"{r[k]:.4g} m from the shoulder, outside the reach {rmin:.4g} m < r < {rmax:.4g} m of "
-            f"subject {subject}'s arm (L1 = {arm.L1:g} m, L2 = {arm.L2:g} m); check L1, L2, shoulder, facing")
+            f"subject {subject}'s arm (L1 = {arm.L1:g} m, L2 = {arm.L2:g} m); check L1, L2, shoulder, facing",
+            "out-of-reach")
 
 
 def _mse(a, b) -> float:
@@ -271,7 +301,7 @@ def analyse_movement(rec: Recording, frame: SubjectArm, options: CompareOptions)
     plane = options.plane
     arm = frame.arm
     seg = segment(rec, frame, plane, options.cutoff_hz, options.filter_order, options.onset_fraction,
-                  options.min_samples)
+                  options.min_samples, options.repair)
     _check_reach(seg, arm, rec.subject)
     T = seg.duration
     s = np.linspace(0.0, 1.0, int(options.grid_points))
@@ -293,9 +323,9 @@ def analyse_movement(rec: Recording, frame: SubjectArm, options: CompareOptions)
             r = solve(label, start=seg.p[0], end=seg.p[-1], duration=T, plane=plane, arm=arm,
                               samples=2, throw=False, **states)
         except InputError as exc:
-            raise MovementError(f"{label} prediction: {exc}") from None
+            raise MovementError(f"{label} prediction: {exc}", "prediction-failed") from None
         if not r.converged:
-            raise MovementError(f"{label} prediction did not converge ({r.status}): {r.message}")
+            raise MovementError(f"{label} prediction did not converge ({r.status}): {r.message}", "prediction-failed")
         traj = r.trajectory
         hp = traj.hand_derivatives(tg, 2)
         tau_p = traj.torque(tg, B=zero)
@@ -314,7 +344,7 @@ def analyse_movement(rec: Recording, frame: SubjectArm, options: CompareOptions)
         subject=rec.subject, trial=rec.trial, plane=plane, default_arm=frame.default_arm, arm=arm,
         n_samples=rec.n, rate_hz=seg.rate, onset_s=seg.onset_s, offset_s=seg.offset_s, duration_s=T,
         start=seg.p[0].copy(), end=seg.p[-1].copy(), wd_measured=wd_m, peak_speed=float(speed[k]),
-        t_peak=float(seg.t[k]), predictions=preds, s=s, hand_measured=P, hand_predicted=hands)
+        t_peak=float(seg.t[k]), predictions=preds, s=s, hand_measured=P, hand_predicted=hands, repair=seg.repair)
 
 
 def _run_task(task):
@@ -322,7 +352,7 @@ def _run_task(task):
     try:
         return analyse_movement(rec, frame, options)
     except ArmtrajError as exc:
-        return Skipped(rec.subject, rec.trial, " ".join(str(exc).split()))
+        return Skipped(rec.subject, rec.trial, " ".join(str(exc).split()), getattr(exc, "category", "unusable"))
     except Exception as exc:  # noqa: BLE001 - reported per movement, never dropped
         return Skipped(rec.subject, rec.trial, f"internal error ({type(exc).__name__}): {exc}")
 
@@ -353,11 +383,27 @@ class Analysis:
     default_arm_subjects: list
     arms: dict
 
+    def to_dataframe(self):
+        """One row per analysed movement and criterion: ``movements.csv`` as a
+        :class:`pandas.DataFrame` (:func:`movement_columns` of the run's plane).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Shape (n_analysed × n_criteria, len(movement_columns(plane))).
+        """
+        return frames.movements_frame(movement_rows(self.movements), movement_columns(self.options.plane),
+                                      self.options.plane, MSE_UNITS)
+
+    def __repr__(self) -> str:
+        return frames.analysis_repr(self)
+
 
 def analyse(recordings: Sequence[Recording], arms: Mapping[str, SubjectArm] | None = None,
             options: CompareOptions | None = None, *, problems: Iterable[Skipped] = (),
             workers: int | None = None, progress: bool | Callable[[int, int], Any] = False,
-            default_arm: Arm | None = None, backend: str | None = None, scheduler: Any = None) -> Analysis:
+            default_arm: Arm | None = None, backend: str | None = None, scheduler: Any = None,
+            arms_source: str = "arms") -> Analysis:
     """Analyse every recording, in parallel over movements (:func:`armtraj._parallel.map_chunks`).
 
     Parameters
@@ -383,6 +429,15 @@ def analyse(recordings: Sequence[Recording], arms: Mapping[str, SubjectArm] | No
         ``"serial"``.
     scheduler : str or distributed.Client, optional
         ``backend="dask"`` only: an existing scheduler (default a local cluster).
+    arms_source : str
+        How the posture warnings name the arms (e.g. ``"arms.toml"``).
+
+    Warns
+    -----
+    PostureWarning
+        Once per subject whose recorded paths give implausible postures on its arm
+        (:func:`armtraj.analysis.recordings.check_postures`): usually a wrong shoulder,
+        facing or side in the arms file.
 
     Returns
     -------
@@ -393,13 +448,17 @@ def analyse(recordings: Sequence[Recording], arms: Mapping[str, SubjectArm] | No
     skipped = list(problems)
     n_read_problems = len(skipped)
     tasks, frames_used = [], {}
+    # every subject of the input is listed in the summary, also one whose movements were all
+    # skipped while reading or for a missing arm
+    for p in skipped:
+        frames_used.setdefault(p.subject, subject_arm(arms, p.subject, default_arm))
     for rec in recordings:
         frame = subject_arm(arms, rec.subject, default_arm)
+        frames_used.setdefault(rec.subject, frame)
         if frame.default_arm and options.missing_arm == "skip":
             skipped.append(Skipped(rec.subject, rec.trial, f"subject {rec.subject!r} has no arm lengths "
-                                   "(L1, L2) in the arms file (--missing-arm skip)"))
+                                   "(L1, L2) in the arms file (--missing-arm skip)", "no-arm"))
             continue
-        frames_used[rec.subject] = frame
         tasks.append((rec, frame, options))
     workers = max(1, (os.cpu_count() or 1) if workers is None else int(workers))
     # small chunks (at most 8 movements) so that the progress moves smoothly
@@ -410,6 +469,11 @@ def analyse(recordings: Sequence[Recording], arms: Mapping[str, SubjectArm] | No
     movements = [r for r in results if isinstance(r, MovementResult)]
     skipped += [r for r in results if isinstance(r, Skipped)]
     default_subjects = sorted(s for s, f in frames_used.items() if f.default_arm)
+    for subj, frame in frames_used.items():
+        why = check_postures(subj, [m.hand_measured for m in movements if m.subject == subj], frame,
+                             options.plane, source=arms_source)
+        if why:
+            warnings.warn(why, PostureWarning, stacklevel=2)
     return Analysis(options, movements, skipped, len(recordings) + n_read_problems,
                     default_subjects, frames_used)
 
@@ -561,19 +625,33 @@ def summary(analysis: Analysis, t3: list | None = None, t4: list | None = None, 
     t4 = table4(analysis.movements, o.criteria, o.alpha, o.plane) if t4 is None else t4
     reasons: dict[str, int] = {}
     for p in analysis.skipped:
-        key = p.reason.split(":")[0] if ":" in p.reason else p.reason
-        reasons[key] = reasons.get(key, 0) + 1
+        reasons[p.category] = reasons.get(p.category, 0) + 1
     second = "z" if o.plane == "sagittal" else "y"
+    repairs = [m.repair for m in analysis.movements if m.repair is not None]
+    repaired = {
+        "n_repaired": sum(1 for r in repairs if r.changed),
+        "n_retimed": sum(1 for r in repairs if r.clock == "retimed"),
+        "n_resampled": sum(1 for r in repairs if r.clock == "resampled"),
+        "n_samples_interpolated": sum(r.n_interpolated for r in repairs),
+        "n_dropped_samples": sum(r.n_dropped for r in repairs),
+        "max_time_correction_ms": max([r.max_time_correction_ms for r in repairs], default=0.0),
+        "movements": [{"subject": m.subject, "trial": m.trial, **m.repair.to_dict()}
+                      for m in analysis.movements if m.repair is not None and m.repair.changed],
+        "policy": o.repair.to_dict(),
+    }
     d = {
         "n_movements": analysis.n_movements,
         "n_analysed": len(analysis.movements),
         "n_skipped": len(analysis.skipped),
         "skipped": [p.to_dict() for p in analysis.skipped],
         "skipped_by_reason": reasons,
+        "reason_categories": {c: REASON_CATEGORIES[c] for c in reasons},
+        "repairs": repaired,
         "default_arm_subjects": list(analysis.default_arm_subjects),
         "subjects": {s: {"L1": f.arm.L1, "L2": f.arm.L2, "default_arm": f.default_arm,
                          "shoulder": f.shoulder.tolist(), "facing": f.facing.tolist(), "side": f.side,
-                         "n_analysed": sum(1 for m in analysis.movements if m.subject == s)}
+                         "n_analysed": sum(1 for m in analysis.movements if m.subject == s),
+                         "n_skipped": sum(1 for m in analysis.skipped if m.subject == s)}
                      for s, f in analysis.arms.items()},
         "options": o.to_dict(),
         "table3": t3,
@@ -596,7 +674,11 @@ MOVEMENT_COLUMNS_H = (
     "start_x_m", "start_y_m", "end_x_m", "end_y_m", "wd_measured_m2", "wd_predicted_m2",
     "mse_position_m2", "mse_velocity_m2_per_s2", "mse_acceleration_m2_per_s4", "mse_torque_N2m2",
     "peak_speed_measured_m_per_s", "t_peak_measured_s", "peak_speed_predicted_m_per_s", "t_peak_predicted_s",
-    "cost", "status")
+    "cost", "status", "repair_clock", "repair_max_time_correction_ms", "repair_n_interpolated",
+    "repair_n_dropped", "repair")
+
+#: The repair columns of ``movements.csv`` (:class:`armtraj.analysis.recordings.Repair`).
+REPAIR_COLUMNS = MOVEMENT_COLUMNS_H[-5:]
 
 
 def movement_columns(plane: str) -> tuple[str, ...]:
@@ -625,10 +707,20 @@ def _csv(columns, rows) -> str:
     return out.getvalue()
 
 
-def movement_rows(movements: Sequence[MovementResult]) -> list[dict]:
-    """One dict per movement and criterion with the keys of :func:`movement_columns` (horizontal names)."""
+def movement_rows(movements: Sequence[MovementResult], repairs: bool = False) -> list[dict]:
+    """One dict per movement and criterion with the keys of :func:`movement_columns` (horizontal names).
+
+    Without ``repairs`` the :data:`REPAIR_COLUMNS` are left out.
+    """
     rows = []
     for m in movements:
+        rep = m.repair
+        extra = {} if not repairs else {
+            "repair_clock": rep.clock if rep else None,
+            "repair_max_time_correction_ms": rep.max_time_correction_ms if rep else None,
+            "repair_n_interpolated": rep.n_interpolated if rep else None,
+            "repair_n_dropped": rep.n_dropped if rep else None,
+            "repair": rep.text() if rep else None}
         for c, p in m.predictions.items():
             rows.append({
                 "subject": m.subject, "trial": m.trial, "criterion": c, "plane": m.plane,
@@ -640,14 +732,14 @@ def movement_rows(movements: Sequence[MovementResult]) -> list[dict]:
                 "mse_acceleration_m2_per_s4": p["mse_acceleration"], "mse_torque_N2m2": p["mse_torque"],
                 "peak_speed_measured_m_per_s": m.peak_speed, "t_peak_measured_s": m.t_peak,
                 "peak_speed_predicted_m_per_s": p["peak_speed"], "t_peak_predicted_s": p["t_peak"],
-                "cost": p["cost"], "status": p["status"]})
+                "cost": p["cost"], "status": p["status"], **extra})
     return rows
 
 
 def movements_csv_text(movements: Sequence[MovementResult], plane: str = "horizontal") -> str:
     """``movements.csv``: one row per movement and criterion (columns :func:`movement_columns`)."""
     cols = movement_columns(plane)
-    rows = movement_rows(movements)
+    rows = movement_rows(movements, repairs=True)
     if check_plane(plane) == "sagittal":
         rows = [{k.replace("_y_m", "_z_m"): v for k, v in r.items()} for r in rows]
     return _csv(cols, rows)

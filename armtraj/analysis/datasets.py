@@ -21,6 +21,7 @@ from scipy.io import loadmat
 
 from armtraj._errors import InputError
 from armtraj.analysis.recordings import Recording
+from armtraj._validate import shown
 
 __all__ = ["lasa_available", "lasa_shapes", "load_lasa"]
 
@@ -84,7 +85,7 @@ def load_lasa(shape: str, demo: int = 0):
     """
     demos = _demos(str(shape))
     if not (isinstance(demo, (int, np.integer)) and 0 <= demo < len(demos)):
-        raise InputError(f"demo: expected an integer from 0 to {len(demos) - 1}, got {demo!r}")
+        raise InputError(f"demo: expected an integer from 0 to {len(demos) - 1}, got {shown(demo)}")
     t, xy = demos[int(demo)]
     canonical = next(s for s in lasa_shapes() if s.lower() == str(shape).lower())
     return Recording(subject="LASA", trial=f"{canonical}/{int(demo)}", t=t - t[0], xy=xy)

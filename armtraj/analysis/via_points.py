@@ -1,4 +1,4 @@
-"""Reading via points from a CSV file.
+"""Reading via points from a table file.
 
 Format
 ------
@@ -16,29 +16,31 @@ units: ``x_m, y_m, z_m, t_s``. Blank lines are ignored.
 
 from __future__ import annotations
 
-import csv
-import io as _stdio
 import math
 import os
-from pathlib import Path
 
 import numpy as np
 
 from armtraj._errors import InputError
+from armtraj.analysis._formats import read_table
 
-__all__ = ["read_via_points", "VIA_COLUMNS"]
+__all__ = ["read_via_points", "via_points_from_table", "VIA_COLUMNS"]
 
 #: Accepted column names and the column each one means.
 VIA_COLUMNS = {"x": "x", "x_m": "x", "y": "y", "y_m": "y", "z": "y", "z_m": "y", "t": "t", "t_s": "t"}
 
 
 def read_via_points(path: str | os.PathLike, name: str = "via file") -> tuple[np.ndarray, np.ndarray]:
-    """Read the via points of a CSV file (header line, columns ``x,y[,t]``).
+    """Read the via points of a table file (header line, columns ``x,y[,t]``).
+
+    The file is read by the one reader of recordings
+    (:func:`armtraj.analysis._formats.read_table`: UTF-8 with or without BOM, ``#``
+    comments, comma, tab or ``;``, one-line errors for bytes that are not text).
 
     Parameters
     ----------
     path : str or path-like
-        The CSV file (UTF-8).
+        The file.
     name : str
         How the file is called in error messages (e.g. the CLI flag ``--via-file``).
 
@@ -61,50 +63,67 @@ def read_via_points(path: str | os.PathLike, name: str = "via file") -> tuple[np
         is not a finite number (an empty ``t`` is allowed). The message names
         the file and the line.
     """
-    src = os.fspath(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        why = getattr(exc, "strerror", None) or str(exc)
-        raise InputError(f"{name}: cannot read {src!r} ({why})") from None
-    rows = [(n, r) for n, r in enumerate(csv.reader(_stdio.StringIO(text)), start=1)
-            if r and any(c.strip() for c in r)]
-    if not rows:
-        raise InputError(f"{name}: {src!r} is empty; expected a header line x,y[,t] and one row per via point")
-    header = [c.strip().lower() for c in rows[0][1]]
-    cols: dict[str, int] = {}
-    for j, col in enumerate(header):
+    return via_points_from_table(read_table(path, f"{name}: {os.fspath(path)!r}"), name=name)
+
+
+def via_points_from_table(table, name: str = "via file") -> tuple[np.ndarray, np.ndarray]:
+    """The via points of a table already read by the recordings reader.
+
+    :func:`read_via_points` reads the file with :func:`armtraj.analysis._formats.read_table`
+    and hands the table here.
+
+    Parameters
+    ----------
+    table : object
+        With ``source`` (str), ``names`` (header names), ``cells`` (lower-case name ->
+        list of str), ``lines`` (file line of each row) and ``widths`` (fields of each row).
+    name : str
+        How the file is called in error messages (the CLI flag).
+
+    Returns
+    -------
+    points (n, 2) m, times (n,) s (NaN where a row gives no time)
+
+    Raises
+    ------
+    InputError
+        The rules of :func:`read_via_points`; messages start with ``name: source``.
+    """
+    # the reader names the file as "NAME: 'path'" already, or just by its path
+    src = table.source if table.source.startswith(f"{name}:") else f"{name}: {table.source}"
+    names = list(table.names)
+    header = [c.lower() for c in names]
+    cols: dict[str, str] = {}
+    for raw, col in zip(names, header, strict=True):
         key = VIA_COLUMNS.get(col)
         if key is None:
-            raise InputError(f"{name}: {src!r}: unknown column {rows[0][1][j].strip()!r}; expected x,y[,t] "
-                             "(or x_m,y_m[,t_s]; z for y in the sagittal plane)")
+            raise InputError(f"{src}: unknown column {raw!r}; expected x,y[,t] (or x_m,y_m[,t_s]; z for y in the "
+                             "sagittal plane)")
         if key in cols:
-            raise InputError(f"{name}: {src!r}: column {key!r} appears twice in the header")
-        cols[key] = j
+            raise InputError(f"{src}: column {key!r} appears twice in the header")
+        cols[key] = col
     missing = [c for c in ("x", "y") if c not in cols]
     if missing:
-        raise InputError(f"{name}: {src!r}: missing column(s) {', '.join(missing)} in the header "
-                         f"{','.join(header)!r}; expected x,y[,t]")
-    if len(rows) < 2:
-        raise InputError(f"{name}: {src!r} has a header but no via point")
+        raise InputError(f"{src}: missing column(s) {', '.join(missing)} in the header {','.join(header)!r}; "
+                         "expected x,y[,t]")
+    if len(table.lines) == 0:
+        raise InputError(f"{src} has a header but no via point")
     points, times = [], []
-    for lineno, row in rows[1:]:
-        if len(row) != len(header):
-            raise InputError(f"{name}: {src!r}, line {lineno}: {len(row)} fields, expected {len(header)} "
+    for i, lineno in enumerate(table.lines):
+        if int(table.widths[i]) != len(header):
+            raise InputError(f"{src}, line {int(lineno)}: {int(table.widths[i])} fields, expected {len(header)} "
                              f"({','.join(header)})")
         values = {"t": math.nan}
-        for key, j in cols.items():
-            cell = row[j].strip()
+        for key, col in cols.items():
+            cell = table.cells[col][i].strip()
             if key == "t" and cell == "":
                 continue
             try:
                 v = float(cell)
             except ValueError:
-                raise InputError(f"{name}: {src!r}, line {lineno}: column {key}: expected a number, "
-                                 f"got {cell!r}") from None
+                raise InputError(f"{src}, line {int(lineno)}: column {key}: expected a number, got {cell!r}") from None
             if not math.isfinite(v):
-                raise InputError(f"{name}: {src!r}, line {lineno}: column {key}: expected a finite number, "
-                                 f"got {cell!r}")
+                raise InputError(f"{src}, line {int(lineno)}: column {key}: expected a finite number, got {cell!r}")
             values[key] = v
         points.append((values["x"], values["y"]))
         times.append(values["t"])

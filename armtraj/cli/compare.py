@@ -11,13 +11,16 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
+import warnings
 
 from armtraj._errors import InputError
 from armtraj.analysis.compare import (CompareOptions, analyse, movements_csv_text, summary, table3, table3_csv_text,
                                       table4, table4_csv_text)
-from armtraj.analysis.recordings import read_arms, read_movements
-from armtraj.cli._args import library_names_as_flags, parse_int, parse_positive
+from armtraj.analysis.recordings import PostureWarning, read_arms, read_movements
+from armtraj.cli._args import (MAX_SAMPLES, library_names_as_flags, no_empty_out_dir, parse_int, parse_positive,
+                              parse_range, parse_workers)
 from armtraj.cli._format import format_compare
 from armtraj.io.results import check_out_dir, json_text, make_out_dir, write_files
 from armtraj.plotting.compare import render_paths_png, render_whole_deviation_png
@@ -44,16 +47,18 @@ def add(sub) -> argparse.ArgumentParser:
                     "criteria, Bonferroni corrected). SI units; see docs/compare.md.",
         allow_abbrev=False)
     p.add_argument("movements", metavar="MOVEMENTS.csv",
-                   help="measured movements, CSV long form with a header: subject,trial,t,x,y (s, m; the data's "
-                        "frame), one row a sample")
+                   help="measured movements, long form with a header: subject,trial,t,x,y (s, m; the data's "
+                        "frame; also t_s, time, x_m, y_m), one row a sample; comma, tab or ';' separated, UTF-8. "
+                        "Repeated or jittered timestamps and short gaps are repaired and reported "
+                        "(docs/conventions.md, 'Input formats and repair policy')")
     p.add_argument("--arms", metavar="ARMS.toml", default=None,
                    help="subject arms: one table per subject, e.g. [MM] L1 = 0.30 L2 = 0.33 (m), optional "
                         "shoulder = [x, y] (m, data frame; default [0, 0]), facing = [fx, fy] (default [0, 1]), "
                         "side = \"left\" (mirrored). Subjects without arm lengths get the default arm")
     p.add_argument("--plane", default="horizontal", metavar="horizontal|sagittal",
                    help="plane of the movements (default: horizontal)")
-    p.add_argument("--out", metavar="DIR", default=None,
-                   help="output directory, required (created if missing; its parent must exist): "
+    p.add_argument("--out", metavar="DIR", required=True,
+                   help="output directory (created if missing; its parent must exist): "
                         + ", ".join(OUTPUT_FILES))
     p.add_argument("--criteria", default="hj,aj,tc,ctc", metavar="LIST",
                    help="comma-separated criteria to compare (default: hj,aj,tc,ctc)")
@@ -83,9 +88,10 @@ def _options(args: argparse.Namespace) -> CompareOptions:
     crits = tuple(c.strip() for c in str(args.criteria).split(",") if c.strip())
     with library_names_as_flags(_FLAGS):
         return CompareOptions(
-            plane=args.plane, criteria=crits, cutoff_hz=parse_positive("--cutoff-hz", args.cutoff_hz),
-            filter_order=parse_int("--filter-order", args.filter_order, 1),
-            grid_points=parse_int("--grid", args.grid, 3), alpha=parse_positive("--alpha", args.alpha),
+            plane=args.plane, criteria=crits, cutoff_hz=parse_positive("--cutoff-hz", args.cutoff_hz, "Hz"),
+            filter_order=parse_int("--filter-order", args.filter_order, 1, 10),
+            grid_points=parse_int("--grid", args.grid, 3, MAX_SAMPLES),
+            alpha=parse_range("--alpha", args.alpha, "", 0.0, 1.0, low_open=True),
             missing_arm=args.missing_arm, boundary=args.boundary)
 
 
@@ -93,11 +99,9 @@ def run(args: argparse.Namespace) -> int:
     """Run ``armtraj compare`` from parsed arguments; return the exit code (raise InputError for exit 2)."""
     t_start = time.perf_counter()
     options = _options(args)
-    if args.out is None:
-        raise InputError("--out DIR is required (the directory for summary.json, movements.csv, ...)")
     out_dir = check_out_dir(args.out, "--out")
-    workers = None if args.workers is None else parse_int("--workers", args.workers, 1)
-    max_paths = parse_int("--max-paths", args.max_paths, 1)
+    workers = parse_workers("--workers", args.workers)
+    max_paths = parse_int("--max-paths", args.max_paths, 1, 10_000)
     plots = not args.no_plots
     if plots:
         require_matplotlib()
@@ -105,8 +109,15 @@ def run(args: argparse.Namespace) -> int:
     recordings, problems = read_movements(args.movements)
     if not recordings and not problems:
         raise InputError(f"{args.movements!r}: no movement (a header but no sample rows)")
-    analysis = analyse(recordings, arms, options, problems=problems, workers=workers,
-                       progress=not args.no_progress)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", PostureWarning)
+        analysis = analyse(recordings, arms, options, problems=problems, workers=workers,
+                           progress=not args.no_progress, arms_source=args.arms or "default arm")
+    for w in caught:
+        if issubclass(w.category, PostureWarning):
+            print(f"armtraj: warning: {' '.join(str(w.message).split())}", file=sys.stderr)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if not analysis.movements:
         first = analysis.skipped[0] if analysis.skipped else None
         why = f" (first: subject {first.subject} trial {first.trial}: {first.reason})" if first else ""
@@ -126,9 +137,18 @@ def run(args: argparse.Namespace) -> int:
     if plots:
         files[str(out_dir / "paths.png")] = render_paths_png(analysis.movements, max_movements=max_paths)
         files[str(out_dir / "whole_deviation.png")] = render_whole_deviation_png(analysis.movements, t3)
-    make_out_dir(out_dir, "--out")
-    write_files(files, name="--out")
+    with no_empty_out_dir(out_dir):
+        make_out_dir(out_dir, "--out")
+        write_files(files, name="--out")
     print(format_compare(analysis, options, t3, t4, elapsed))
+    rep = doc["repairs"]
+    if rep["n_repaired"]:
+        print(f"repaired: {rep['n_repaired']} of {len(analysis.movements)} analysed movements ({rep['n_retimed']} "
+              f"re-timed to their sample clock, max correction {rep['max_time_correction_ms']:.3g} ms; "
+              f"{rep['n_resampled']} resampled; {rep['n_samples_interpolated']} missing samples interpolated); "
+              "details in summary.json and movements.csv")
+    if analysis.skipped:
+        print("skipped by reason: " + ", ".join(f"{k} {v}" for k, v in doc["skipped_by_reason"].items()))
     for path in files:
         print(f"wrote {path}")
     return 0
