@@ -39,12 +39,13 @@ def _synthetic(T=1.6, rate=100.0):
 
 def test_prepare_recording_cuts_at_the_5_percent_onset_and_offset():
     t, xy = _synthetic()
-    tt, p = hw.prepare_recording(Recording("s", "1", t, xy))
+    tt, p = hw.prepare_recording(Recording("s", "1", t + 7.0, xy))
     v = np.linalg.norm(np.gradient(xy, t, axis=0), axis=1)
     on = int(np.argmax(v >= 0.05 * v.max()))
-    assert tt[0] == 0 and p.shape == (len(tt), 2)
+    assert p.shape == (len(tt), 2)
+    assert tt[0] == pytest.approx(7.0 + t[on], abs=0.015)         # the onset, in the recording's clock
     np.testing.assert_allclose(p[0], xy[on], atol=2e-4)           # filtered, so close, not equal
-    assert 1.2 < tt[-1] < 1.6
+    assert 1.2 < tt[-1] - tt[0] < 1.6
 
 
 def test_experiment_errors_are_ordered_on_synthetic_data():
@@ -88,51 +89,7 @@ def test_lasa_shapes_regenerate_within_tolerance_and_in_the_papers_order(shape):
 
 # -- command line ---------------------------------------------------------------------------------
 
-def _write_txy(path, t, xy):
-    path.write_text("t,x,y\n" + "".join(f"{float(a)!r},{float(b)!r},{float(c)!r}\n" for a, (b, c) in zip(t, xy)))
-
-
-def test_cli_extract_outputs(tmp_path, capsys):
-    t, xy = _synthetic()
-    f = tmp_path / "rec.csv"
-    _write_txy(f, t, xy)
-    js, cs, png = tmp_path / "e.json", tmp_path / "e.csv", tmp_path / "e.png"
-    code = main(["extract", str(f), "--tolerance", "0.001", "--criterion", "aj", "--json", str(js), "--csv", str(cs),
-                 "--plot", str(png)])
-    assert code == 0
-    d = json.loads(js.read_text())
-    for key in ("count", "via", "max_error", "rms_error", "tolerance", "t", "hand"):
-        assert key in d
-    assert d["max_error"] <= 0.001 and d["tolerance"] == 0.001
-    rows = cs.read_text().splitlines()
-    assert rows[0] == "t_s,x_data_m,y_data_m,x_m,y_m,error_m" and len(rows) == len(d["t"]) + 1
-    assert png.read_bytes().startswith(b"\x89PNG")
-    assert "via points" in capsys.readouterr().out
-
-
-@pytest.mark.parametrize("content,match", [
-    ("time,x,y\n0,0.1,0.4\n", "missing column"),
-    ("t,x,y\n0,0.1,0.4\n0.1,0.1,0.4\n0.05,0.1,0.4\n", "not increasing"),
-    ("t,x,y\n0,0.1,0.4\n0.1,nan,0.4\n", "NaN"),
-    ("t,x,y\n0,0.1,0.4\n0.1,abc,0.4\n", "expected numbers"),
-    ("t,x,y\n" + "".join(f"{k / 100},0.1,0.4\n" for k in range(8)), "too short"),
-])
-def test_cli_extract_bad_input(tmp_path, capsys, content, match):
-    f = tmp_path / "bad.csv"
-    f.write_text(content)
-    out = tmp_path / "o.json"
-    assert main(["extract", str(f), "--tolerance", "0.001", "--json", str(out)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and match in err[0]
-    assert not out.exists()
-
-
-def test_cli_extract_out_of_reach(tmp_path, capsys):
-    t, xy = _synthetic()
-    f = tmp_path / "rec.csv"
-    _write_txy(f, t, xy)
-    assert main(["extract", str(f), "--tolerance", "0.001", "--scale", "10"]) == 2
-    assert "within reach" in capsys.readouterr().err
+# armtraj extract at the command line: tests/test_cli_extract.py
 
 
 @needs_lasa

@@ -25,7 +25,8 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -33,11 +34,12 @@ from armtraj._errors import ArmtrajError, InputError
 from armtraj._model.arm import get_arm
 from armtraj._model.kinematics import check_plane
 from armtraj._parallel import map_chunks
+from armtraj._solvers import frames
 from armtraj._solvers.options import TimeOptions
 from armtraj._solvers.via import random_via_times, rescale
 from armtraj._validate import positive_finite
-from armtraj.analysis.extract import extract_via_points, regenerate
-from armtraj.analysis.recordings import MovementError, check_recording, hand_kinematics, onset_offset
+from armtraj.analysis.extract import extract_via_points, regenerate, segment_recording
+from armtraj.analysis.recordings import check_recording
 
 __all__ = ["place_in_workspace", "prepare_recording", "handwriting_experiment", "HandwritingResult",
            "mean_distance"]
@@ -94,28 +96,20 @@ def place_in_workspace(xy, arm=None, plane: str = "horizontal", *, scale: float 
 def prepare_recording(rec, *, cutoff: float = 10.0, allow_moving_end: bool = True):
     """Filtered, segmented hand positions of a recording already in the arm's frame.
 
-    Onset (and offset) by the 5 % rule of docs/conventions.md; with
-    ``allow_moving_end`` a recording that ends (or starts) faster than that —
-    the LASA demonstrations stop at the target while still moving — is cut at
-    its last (first) sample instead of being rejected.
+    The segmentation of :func:`armtraj.analysis.extract.segment_recording`
+    (the one ``armtraj extract`` uses): onset (and offset) by the 5 % rule
+    of docs/conventions.md; with ``allow_moving_end`` a recording that ends
+    (or starts) faster than that — the LASA demonstrations stop at the
+    target while still moving — is cut at its last (first) sample instead of
+    being rejected.
 
     Returns
     -------
-    t (m,) s from onset, p (m, 2) m
+    t (m,) s in the recording's own clock (``t[0]`` is the onset), p (m, 2) m
     """
-    check_recording(rec)
-    kin = hand_kinematics(rec.t, rec.xy, cutoff)
-    v = kin.speed
-    try:
-        on, off = onset_offset(v)
-    except MovementError:
-        if not allow_moving_end:
-            raise
-        above = np.flatnonzero(v >= 0.05 * np.max(v))
-        if above.size < 5:
-            raise
-        on, off = int(above[0]), int(above[-1])
-    return kin.t[on:off + 1] - kin.t[on], kin.p[on:off + 1]
+    check_recording(rec)          # first: its messages name the file's lines
+    seg = segment_recording(rec.t, rec.xy, cutoff=cutoff, allow_moving_end=allow_moving_end)
+    return seg.t, seg.p
 
 
 def mean_distance(a, b) -> float:
@@ -125,7 +119,14 @@ def mean_distance(a, b) -> float:
 
 @dataclass(frozen=True)
 class HandwritingResult:
-    """The handwriting experiment (see the module docs); lengths in m, times in s."""
+    """The handwriting experiment (see the module docs); lengths in m, times in s.
+
+    Time base: the arrays (``t``, ``via_times_*``, ``random_times``,
+    ``optimized_times``) count from the movement's start, ``onset_s`` in the
+    recording's clock (the regenerated movements' own time); ``extraction``
+    and :meth:`to_dict` (``results.json``) give every time in the recording's
+    clock, with ``onset_s`` and ``offset_s``.
+    """
 
     name: str
     t: np.ndarray
@@ -154,34 +155,69 @@ class HandwritingResult:
     half_duration: float = 0.0
     settings: dict = field(default_factory=dict)
     time_s: float = 0.0
+    onset_s: float = 0.0
+    offset_s: float = 0.0
 
     def to_dict(self) -> dict:
         ex = self.extraction
+        t0 = self.onset_s
+
+        def clock(a):
+            # times from the movement's start -> the recording's clock
+            return (np.asarray(a, float) + t0).tolist()
+
         return {
             "name": self.name,
             "err_a": self.err_a, "err_b": self.err_b, "err_c": self.err_c,
             "via_count": self.via_count,
-            "via_times_mean": self.via_times_mean.tolist(), "via_times_sd": self.via_times_sd.tolist(),
-            "via_times_extracted": self.via_times_extracted.tolist(),
-            "random_times_mean": self.random_times_mean.tolist(), "random_times_sd": self.random_times_sd.tolist(),
-            "random_times": self.random_times.tolist(), "optimized_times": self.optimized_times.tolist(),
+            "onset_s": self.onset_s, "offset_s": self.offset_s,
+            "via_times_mean": clock(self.via_times_mean), "via_times_sd": self.via_times_sd.tolist(),
+            "via_times_extracted": clock(self.via_times_extracted),
+            "random_times_mean": clock(self.random_times_mean), "random_times_sd": self.random_times_sd.tolist(),
+            "random_times": clock(self.random_times), "optimized_times": clock(self.optimized_times),
             "errors_b": self.errors_b.tolist(), "errors_c": self.errors_c.tolist(),
             "converged_b": self.converged_b,
             "mean_abs_shift_random": float(np.mean(np.abs(self.random_times - self.via_times_extracted))),
             "mean_abs_shift_optimized": float(np.mean(np.abs(self.optimized_times - self.via_times_extracted))),
             "extraction": {"count": ex.count, "max_error": ex.max_error, "rms_error": ex.rms_error,
                            "tolerance": ex.tolerance, "metric": ex.metric, "solves": ex.solves,
+                           "onset_s": ex.onset_s, "offset_s": ex.offset_s,
                            "via": [{"t": float(t), "x": float(p[0]), "y": float(p[1])}
-                                   for t, p in zip(ex.via_times, ex.via)]},
-            "duration": float(self.t[-1]),
+                                   for t, p in zip(ex.via_times, ex.via, strict=True)]},
+            "duration": float(self.t[-1] - self.t[0]),
             "half_duration": self.half_duration,
             "half_cost": None if self.half is None else float(self.half.cost),
             "half_via_times": None if self.half is None else self.half.via_times.tolist(),
             "cost_histories": self.cost_histories, "dt_std_histories": self.dt_std_histories,
             "settings": self.settings, "time_s": self.time_s,
-            "units": {"err_a": "m", "err_b": "m", "err_c": "m", "via_times_mean": "s", "via_times_sd": "s",
-                      "duration": "s", "cost_histories": "N^2*m^2/s"},
+            "units": {"err_a": "m", "err_b": "m", "err_c": "m", "onset_s": "s, the recording's clock",
+                      "offset_s": "s, the recording's clock",
+                      "via_times_mean": "s, the recording's clock", "via_times_sd": "s",
+                      "via_times_extracted": "s, the recording's clock", "random_times": "s, the recording's clock",
+                      "optimized_times": "s, the recording's clock", "random_times_mean": "s, the recording's clock",
+                      "random_times_sd": "s", "extraction.via": "t in s (the recording's clock), x and y in m",
+                      "duration": "s", "half_duration": "s",
+                      "half_via_times": "s from the start of the half-duration movement",
+                      "cost_histories": "N^2*m^2/s"},
         }
+
+    def to_dataframe(self):
+        """One row per random via-time set: ``set``, the mean errors ``err_b_m`` (optimized
+        times) and ``err_c_m`` (the random times kept), ``converged_b``, the random initial
+        times ``random_t1_s``, ... and the optimized times ``optimized_t1_s``, ... (s from
+        the start), and ``final_cost`` (the last entry of the set's cost history, units of
+        the criterion's cost). ``df.attrs`` holds the name, criterion, ``err_a_m``,
+        ``err_b_m``, ``err_c_m``, the extracted via times and the units.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Shape (n_sets, 5 + 2 × via_count).
+        """
+        return frames.handwriting_frame(self)
+
+    def __repr__(self) -> str:
+        return frames.handwriting_repr(self)
 
 
 def _one_set(args):
@@ -213,8 +249,10 @@ def handwriting_experiment(t, p, *, name: str = "recording", tolerance: float = 
     Parameters
     ----------
     t, p : arrays (n,), (n, 2)
-        Times (s from onset) and hand positions (m, arm frame); see
-        :func:`prepare_recording` and :func:`place_in_workspace`.
+        Times (s, the recording's clock: ``t[0]`` is the onset) and hand
+        positions (m, arm frame) of a segmented recording; see
+        :func:`prepare_recording` and :func:`place_in_workspace`. They are
+        used as given (no further filtering or cut).
     tolerance, metric
         Extraction tolerance (m) and which error it bounds.
     criterion, viscosity
@@ -246,8 +284,9 @@ def handwriting_experiment(t, p, *, name: str = "recording", tolerance: float = 
     p = np.asarray(p, float)
     arm = get_arm(arm)
     time_options = time_options or TimeOptions(max_iter=35)
+    # segmented already (prepare_recording): the extraction takes the samples as they are
     ex = extract_via_points(t, p, tolerance, criterion=criterion, metric=metric, plane=plane, arm=arm,
-                            viscosity=viscosity, options=options)
+                            viscosity=viscosity, options=options, segment="none")
     if ex.count == 0:
         raise InputError("recording: the whole shape is regenerated without any via point; "
                          "lower --tolerance to extract some")
@@ -276,7 +315,7 @@ def handwriting_experiment(t, p, *, name: str = "recording", tolerance: float = 
             half_res = None
     return HandwritingResult(
         name=name, t=t - t[0], data=p, extraction=ex, err_a=err_a, err_b=float(np.mean(errors_b)),
-        err_c=float(np.mean(errors_c)), via_count=ex.count, via_times_extracted=ex.via_times,
+        err_c=float(np.mean(errors_c)), via_count=ex.count, via_times_extracted=ex.via_times - t[0],
         random_times=rand_times, optimized_times=opt_times, via_times_mean=opt_times.mean(axis=0),
         via_times_sd=opt_times.std(axis=0, ddof=1) if len(opt_times) > 1 else np.zeros(ex.count),
         random_times_mean=rand_times.mean(axis=0),
@@ -290,4 +329,4 @@ def handwriting_experiment(t, p, *, name: str = "recording", tolerance: float = 
                       else np.asarray(viscosity).tolist(),
                       plane=plane, n_sets=int(n_sets), seed=seed, times=times, beta=time_options.beta,
                       iterations=time_options.max_iter),
-        time_s=time.perf_counter() - t0)
+        time_s=time.perf_counter() - t0, onset_s=float(t[0]), offset_s=float(t[-1]))

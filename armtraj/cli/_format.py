@@ -113,27 +113,43 @@ def format_via_summary(result) -> str:
 # -- armtraj extract / handwriting ----------------------------------------------------------------
 
 def format_extraction(name: str, ex) -> str:
-    """The report of an :class:`~armtraj.ExtractionResult`: counts and errors (mm), then one line a via point."""
-    lines = [f"{name}: {ex.count} via points, max error {ex.max_error * 1e3:.4g} mm, rms {ex.rms_error * 1e3:.4g} mm "
-             f"(tolerance {ex.tolerance * 1e3:.4g} mm, {ex.metric}{'' if ex.within_tolerance else ', NOT met'}); "
-             f"{ex.solves} solves in {ex.time_s:.1f} s"]
-    for tv, pv in zip(ex.via_times, ex.via):
-        lines.append(f"  t = {tv:.4f} s   x, y = {pv[0]:.4f}, {pv[1]:.4f} m")
+    """The report of an :class:`~armtraj.ExtractionResult`: counts, onset/offset and errors (mm), one line a via point.
+
+    Times are in the recording's clock; the first line holds the answer
+    (count, onset, offset, the error the tolerance bounds).
+    """
+    mm = 1e3
+    rule = "5 % rule" if ex.segment == "onset" else "first and last samples"
+    filtered = f"filtered recording ({ex.cutoff:g} Hz low-pass; " if ex.cutoff is not None else "recording ("
+    second = "z" if getattr(ex, "plane", "horizontal") == "sagittal" else "y"
+    lines = [
+        f"{name}: {ex.count} via points; onset {ex.onset_s:.4f} s, offset {ex.offset_s:.4f} s ({rule}, the "
+        f"recording's clock); max error {ex.max_error * mm:.4g} mm, rms {ex.rms_error * mm:.4g} mm against the "
+        f"{filtered}tolerance {ex.tolerance * mm:.4g} mm, {ex.metric}{'' if ex.within_tolerance else ', NOT met'})",
+        f"  against the recording as given: max {ex.recorded_max_error * mm:.4g} mm, "
+        f"rms {ex.recorded_rms_error * mm:.4g} mm at its {len(ex.recorded_t)} samples from onset to offset",
+        f"  boundary {ex.boundary}; {ex.solves} solves in {ex.time_s:.1f} s",
+    ]
+    for tv, pv in zip(ex.via_times, ex.via, strict=True):
+        lines.append(f"  t = {tv:.4f} s   x, {second} = {pv[0]:.4f}, {pv[1]:.4f} m")
     return "\n".join(lines)
 
 
 def format_handwriting(name: str, res, tolerance: float, metric: str, times: str, duration: float) -> str:
     """The report of a handwriting experiment: Err_a, Err_b, Err_c (mm), the via times, the half-duration shape."""
     mm = 1e3
+    t0 = getattr(res, "onset_s", 0.0)     # the result's arrays count from the onset; print the file's clock
     lines = [
-        f"{name}: {res.via_count} via points (tolerance {tolerance * mm:g} mm, {metric}); duration {duration:.3f} s",
+        f"{name}: {res.via_count} via points (tolerance {tolerance * mm:g} mm, {metric}); duration {duration:.3f} s, "
+        f"onset {t0:.4f} s, offset {getattr(res, 'offset_s', t0 + duration):.4f} s (the recording's clock)",
         f"  Err_a = {res.err_a * mm:.4g} mm  (extracted via times)",
         f"  Err_b = {res.err_b * mm:.4g} mm  (times optimized from {len(res.errors_b)} random sets, {times})",
         f"  Err_c = {res.err_c * mm:.4g} mm  (the random times, not optimized)",
-        "  via times (s), extracted | optimized mean +- sd:",
+        "  via times (s, the recording's clock), extracted | optimized mean +- sd:",
     ]
     for k in range(res.via_count):
-        lines.append(f"    {res.via_times_extracted[k]:7.3f} | {res.via_times_mean[k]:7.3f} +- {res.via_times_sd[k]:.3f}")
+        lines.append(f"    {t0 + res.via_times_extracted[k]:7.3f} | {t0 + res.via_times_mean[k]:7.3f} "
+                     f"+- {res.via_times_sd[k]:.3f}")
     if res.half is not None:
         lines.append(f"  half duration {res.half_duration:.3f} s: cost {res.half.cost:.5g} N^2*m^2/s ({res.half.status})")
     return "\n".join(lines)

@@ -89,7 +89,7 @@ def calls():
         rec = datasets.load_lasa("GShape")
         t, xy = hw.prepare_recording(rec)
         xy = hw.place_in_workspace(xy)[0]
-        ex = armtraj.extract_via_points(t[::3], xy[::3], 0.006)
+        ex = armtraj.extract_via_points(t[::3], xy[::3], 0.006, segment="none")   # already segmented
         return {"count": ex.count, "via_times": ex.via_times, "max_error": ex.max_error,
                 "rms_error": ex.rms_error, "solves": ex.solves, "result": _solve_fields(ex.result)}
     out["extract/lasa/GShape"] = extract
