@@ -29,8 +29,8 @@ def wada():
 def test_via_figure_labels_and_title(given):
     fig = build_via_figure(given)
     ws, sp = fig.axes[:2]
-    assert (ws.get_xlabel(), ws.get_ylabel()) == ("x (m)", "y (m)")
-    assert (sp.get_xlabel(), sp.get_ylabel()) == ("time (s)", "speed (m/s)")
+    assert (ws.get_xlabel(), ws.get_ylabel()) == ("x (m), to the right", "y (m), forward")
+    assert sp.get_ylabel() == "speed (m/s)" and fig.axes[3].get_xlabel() == "time (s)"
     title = fig._suptitle.get_text()
     for word in ("angle-jerk", "0.77 s", "rad^2/s^5", f"{given.cost:.5g}", "given", "2 via points"):
         assert word in title, word
@@ -79,7 +79,7 @@ def test_convergence_figure_sagittal_tc():
     r = armtraj.solve_via("tc", (0.3, -0.3), (0.35, 0.1), 0.8, [(0.45, -0.15)], via_times=[0.4],
                           plane="sagittal")
     fig = build_via_figure(r)
-    assert fig.axes[0].get_ylabel() == "z (m)"
+    assert fig.axes[0].get_ylabel() == "z (m), up"
     assert "N^2" in fig._suptitle.get_text()
     fig = build_time_convergence_figure(r)      # given times: one point per history
     assert len(fig.axes[0].lines[0].get_ydata()) == 1

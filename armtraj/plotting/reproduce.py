@@ -2,19 +2,23 @@
 
 Like :mod:`armtraj.plotting`: matplotlib is imported inside the functions and
 every figure is drawn on its own Agg canvas (no display, the caller's pyplot
-state untouched; :mod:`armtraj.plotting._figure`). :func:`reproduce_figures`
-returns the figures by file stem; :func:`render_pngs` their PNG bytes, for
-:func:`armtraj.io.results.write_files`.
+state untouched; :mod:`armtraj.plotting._figure`). The two-panel figures
+(:func:`fig1`, :func:`fig3`, :func:`fig5_6`, :func:`fig7`) draw on a given
+``fig=`` (an empty Figure or SubFigure), the one-panel figures (:func:`fig2`,
+:func:`fig4`) on a given ``ax=``; each returns the Figure (or SubFigure) it
+drew on. Legends sit outside the data, log axes carry at least three labels.
+:func:`reproduce_figures` returns the figures by file stem; :func:`render_pngs`
+their PNG bytes, for :func:`armtraj.io.results.write_files`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from armtraj.plotting._figure import new_figure, png_bytes
+from armtraj.plotting._figure import log_ticks, new_figure, png_bytes, target_axes, wrap_title
 from armtraj.plotting.handwriting import build_extraction_figure, handwriting_figures
 
-__all__ = ["reproduce_figures", "render_pngs"]
+__all__ = ["reproduce_figures", "render_pngs", "fig1", "fig2", "fig3", "fig4", "fig5_6", "fig7", "REPORT_KEYS"]
 
 _E_UNITS = "N²·m²/(s²·rad)"
 _COST_UNITS = "N²·m²/s"
@@ -22,8 +26,22 @@ _COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab
             "tab:olive", "tab:cyan", "navy", "darkgoldenrod"]
 
 
-def _figure(w=11.0, h=4.6, ncols=2, ratios=None):
-    return new_figure(w, h, ncols, ratios)
+def _figure(w=11.0, h=4.6, ncols=2, ratios=None, fig=None):
+    return new_figure(w, h, ncols, ratios, fig=fig)
+
+
+def _root_figure(ax):
+    return ax.figure
+
+
+def _legend_below(fig, axes, ncols, **kw):
+    """One legend for the figure, under its panels, from the labelled lines of ``axes`` (first label wins)."""
+    seen = {}
+    for a in np.atleast_1d(axes):
+        for h, lab in zip(*a.get_legend_handles_labels(), strict=True):
+            seen.setdefault(lab, h)
+    kw.setdefault("fontsize", "small")
+    return fig.legend(list(seen.values()), list(seen), loc="outside lower center", ncols=ncols, frameon=False, **kw)
 
 
 def _positive(y):
@@ -31,8 +49,9 @@ def _positive(y):
     return np.where(y > 0, y, np.nan)
 
 
-def fig1(d):
-    fig, (ax, ax_r) = _figure()
+def fig1(d, fig=None):
+    """Fig. 1: |E|max and relative |E|max against K, per movement and method (two panels, one legend below)."""
+    fig, (ax, ax_r) = _figure(h=5.2, fig=fig)
     names = sorted({c["movement"] for c in d["curves"]})
     for c in d["curves"]:
         col = _COLOURS[names.index(c["movement"]) % len(_COLOURS)]
@@ -48,13 +67,17 @@ def fig1(d):
         a.set_ylabel(lab)
         a.set_title(title, fontsize="medium")
         a.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize="x-small", ncol=2)
-    fig.suptitle("Fig. 1: |E|max against K, horizontal CTC movements A–D (fixed Gomi–Osu B)")
+        log_ticks(a)
+    _legend_below(fig, ax, ncols=4)
+    fig.suptitle("Fig. 1: |E|max against K, horizontal CTC movements A–D (fixed Gomi–Osu B); "
+                 "solid: galerkin, dashed: wada2001")
     return fig
 
 
-def fig2(d):
-    fig, ax = _figure(w=7.5, h=4.6, ncols=1)
+def fig2(d, ax=None):
+    """Fig. 2: |E|max against the iteration of Eq. (20), A–D (one panel; draws on ``ax`` if given)."""
+    ax = target_axes(ax, 7.5, 4.8)
+    fig = _root_figure(ax)
     for k, c in enumerate(d["curves"]):
         h = _positive(c["history"])
         ax.plot(np.arange(1, len(h) + 1), h, "-o", ms=2.5, color=_COLOURS[k],
@@ -63,13 +86,15 @@ def fig2(d):
     ax.set_xlabel("iteration d of Eq. (20)")
     ax.set_ylabel(f"|E|max at the collocation points ({_E_UNITS})")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize="small")
-    fig.suptitle(f"Fig. 2: convergence of the paper's iteration (wada2001, K = {d['K']})")
+    log_ticks(ax)
+    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    ax.set_title(f"Fig. 2: convergence of the paper's iteration (wada2001, K = {d['K']})", fontsize="medium")
     return fig
 
 
-def fig3(d):
-    fig, (ax, ax_v) = _figure(w=12.0, h=5.2, ratios=[1.1, 1.0])
+def fig3(d, fig=None):
+    """Fig. 3: CTC movements across the workspace, paths and speeds (two panels, one legend below)."""
+    fig, (ax, ax_v) = _figure(w=12.0, h=5.8, ratios=[1.1, 1.0], fig=fig)
     L1 = d["arm"]["L1"]
     for k, m in enumerate(d["movements"]):
         col = _COLOURS[k % len(_COLOURS)]
@@ -89,21 +114,59 @@ def fig3(d):
     ax.set_ylabel("y (m), forward")
     ax.set_title("hand paths (o start, □ end; thin: arm at start)", fontsize="medium")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="x-small", ncol=2, loc="lower left")
     ax_v.set_xlabel("time (s)")
     ax_v.set_ylabel("tangential hand speed (m/s)")
     ax_v.set_title("speed profiles", fontsize="medium")
     ax_v.set_ylim(bottom=0)
     ax_v.grid(True, alpha=0.3)
-    ax_v.legend(fontsize="x-small", ncol=2)
+    _legend_below(fig, ax, ncols=min(7, len(d["movements"]) + 1))
     fails = [m["name"] for m in d["movements"] if not m["newton_converged"]]
     extra = f"; thick: Newton-like fails ({', '.join(fails)})" if fails else "; Newton-like converges on all"
-    fig.suptitle("Fig. 3: minimum commanded torque change movements, horizontal plane" + extra)
+    fig.suptitle(wrap_title("Fig. 3: minimum commanded torque change movements, horizontal plane" + extra, 12.0))
     return fig
 
 
-def fig4(d):
-    fig, ax = _figure(w=7.5, h=4.6, ncols=1)
+def _bands(values: np.ndarray, gap_decades: float = 3.0):
+    """Split positive values into a low and a high band at the widest gap of their logs, if it is ``gap_decades`` wide.
+
+    Returns the boolean mask of the low band, or None if there is no such gap.
+    """
+    v = values[np.isfinite(values) & (values > 0)]
+    if v.size < 2:
+        return None
+    lv = np.sort(np.log10(v))
+    k = int(np.argmax(np.diff(lv)))
+    if lv[k + 1] - lv[k] < gap_decades:
+        return None
+    cut = 10.0 ** (0.5 * (lv[k] + lv[k + 1]))
+    return values < cut
+
+
+def fig4_caption(d) -> str:
+    """What Fig. 4 shows, with the count of Newton-like samples in its lower band (from the plotted data)."""
+    newt = np.asarray(d["newton"], dtype=float)
+    total = np.sum(newt, axis=1)
+    low = _bands(total)
+    text = ("Ours (galerkin, a global polynomial) leaves one band of residuals along the whole movement. "
+            "The Newton-like method (scipy's solve_bvp) returns a piecewise cubic that satisfies the "
+            "collocation equations exactly at its mesh nodes")
+    if low is not None and np.any(low):
+        lo_max, hi_min = np.nanmax(total[low]), np.nanmin(total[~low & np.isfinite(total)])
+        text += (f": the {int(np.sum(low))} of {total.size} sample times that fall on a mesh node form the "
+                 f"lower band (Σ|Eᵢ| ≤ {lo_max:.0e}, round-off); the others lie between nodes, where E is the "
+                 f"interpolant's error (≥ {hi_min:.0e}), the upper band.")
+    else:
+        text += "; between them E is the interpolant's error."
+    return text
+
+
+def fig4(d, ax=None):
+    """Fig. 4: |E₁|, |E₂| along movement A, ours and the Newton-like method (one panel; ``ax`` if given).
+
+    A caption under the panel explains the Newton-like method's two bands (:func:`fig4_caption`).
+    """
+    ax = target_axes(ax, 8.0, 5.4)
+    fig = _root_figure(ax)
     s = np.asarray(d["s"])
     ours, newt = np.asarray(d["ours"]), np.asarray(d["newton"])
     ax.plot(s, _positive(newt[:, 0]), "o", ms=3, mfc="none", color="tab:red", label="|E₁| Newton-like")
@@ -114,13 +177,18 @@ def fig4(d):
     ax.set_xlabel("normalized time t/T (1)")
     ax.set_ylabel(f"|Eᵢ| ({_E_UNITS})")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize="small", ncol=2)
-    fig.suptitle(f"Fig. 4: Euler–Poisson residuals along movement {d['movement']}")
+    log_ticks(ax)
+    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    ax.set_title(f"Fig. 4: Euler–Poisson residuals along movement {d['movement']}", fontsize="medium")
+    width = fig.get_size_inches()[0] if hasattr(fig, "get_size_inches") else 8.0
+    ax.text(0.0, -0.13, wrap_title(fig4_caption(d), width, 9.0), transform=ax.transAxes, ha="left", va="top",
+            fontsize=9, color="0.25")
     return fig
 
 
-def fig5_6(d):
-    fig, (ax, ax_v) = _figure(w=12.0, h=5.0, ratios=[1.1, 1.0])
+def fig5_6(d, fig=None):
+    """Figs. 5–6: the one-via-point movement, path and speed per via-time run (two panels, one legend below)."""
+    fig, (ax, ax_v) = _figure(w=12.0, h=5.8, ratios=[1.1, 1.0], fig=fig)
     c = d["case"]
     for k, r in enumerate(d["runs"]):
         hand = np.asarray(r["hand"])
@@ -136,23 +204,23 @@ def fig5_6(d):
         ax.plot(*p, "kD" if name == "V" else "ko", ms=6)
         ax.annotate(name, p, xytext=(5, 5), textcoords="offset points", fontweight="bold")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_title("Fig. 5: hand path S–V–E", fontsize="medium")
+    ax.set_xlabel("x (m), to the right")
+    ax.set_ylabel("y (m), forward")
+    ax.set_title("Fig. 5: hand path S–V–E (S start, V via point, E end)", fontsize="medium")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="x-small")
     ax_v.set_xlabel("time (s)")
     ax_v.set_ylabel("tangential hand speed (m/s)")
     ax_v.set_title("Fig. 6: speed profile (vertical lines: via times)", fontsize="medium")
     ax_v.set_ylim(bottom=0)
     ax_v.grid(True, alpha=0.3)
-    ax_v.legend(fontsize="x-small")
+    _legend_below(fig, ax, ncols=2)
     fig.suptitle(f"One via point, CTC, T = {c['duration']} s, initial via time {c['initial_time']} s")
     return fig
 
 
-def fig7(d):
-    fig, (ax, ax_s) = _figure()
+def fig7(d, fig=None):
+    """Fig. 7: total cost and sd of Δt′ᵢ per via-time iteration, per run (two panels, log y, one legend below)."""
+    fig, (ax, ax_s) = _figure(h=5.0, fig=fig)
     for k, r in enumerate(d["runs"]):
         if r["key"] == "initial":
             continue
@@ -166,11 +234,12 @@ def fig7(d):
     ax.set_title("cost per iteration", fontsize="medium")
     ax_s.set_yscale("log")
     ax_s.set_ylabel("sd of Δt'ᵢ (N²·m²/s²)")
-    ax_s.set_title("standard deviation of Δt'ᵢ", fontsize="medium")
+    ax_s.set_title("standard deviation of Δt'ᵢ (zero at the paper's fixed point)", fontsize="medium")
     for a in (ax, ax_s):
         a.set_xlabel("iteration (0 = initial via time)")
         a.grid(True, which="both", alpha=0.3)
-        a.legend(fontsize="small")
+        log_ticks(a)
+    _legend_below(fig, ax, ncols=3)
     fig.suptitle("Fig. 7: convergence of the via-time optimization")
     return fig
 
@@ -193,6 +262,6 @@ REPORT_KEYS = {"fig1_ep_vs_K": "fig1", "fig2_ep_vs_iteration": "fig2", "fig3_wor
                "fig4_ep_along": "fig4", "fig5_6_via_path_speed": "fig5_6", "fig7_via_convergence": "fig7"}
 
 
-def render_pngs(res: dict, handwriting_result=None) -> dict:
-    """PNG bytes by file name (``stem.png``)."""
-    return {f"{stem}.png": png_bytes(f) for stem, f in reproduce_figures(res, handwriting_result).items()}
+def render_pngs(res: dict, handwriting_result=None, dpi: float | None = None) -> dict:
+    """PNG bytes by file name (``stem.png``), at ``dpi`` dots per inch (default 150)."""
+    return {f"{stem}.png": png_bytes(f, dpi) for stem, f in reproduce_figures(res, handwriting_result).items()}

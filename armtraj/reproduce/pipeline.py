@@ -14,7 +14,7 @@ import os
 import time
 from typing import Callable
 
-from armtraj._errors import InputError
+from armtraj._errors import InputError, MissingDependencyError
 from armtraj.io.results import check_out_dir, json_text, make_out_dir, write_files
 from armtraj.plotting.reproduce import REPORT_KEYS, render_pngs
 from armtraj.plotting.solve import require_matplotlib
@@ -76,8 +76,8 @@ def run_reproduce(out: str | os.PathLike, size: Size | str = "quick", progress: 
     out_dir = check_out_dir(out, name)
     try:
         require_matplotlib()
-    except InputError as exc:
-        raise InputError(f"{name}: the figures {exc}") from None
+    except MissingDependencyError as exc:
+        raise MissingDependencyError(f"{name}: the figures {exc}") from None
     sz = resolve_size(size, workers)
     report = progress if callable(progress) else None
     tick = None
@@ -100,7 +100,8 @@ def run_reproduce(out: str | os.PathLike, size: Size | str = "quick", progress: 
     figures = {REPORT_KEYS.get(fname[:-4], fname[:-4]): fname for fname in pngs}
     files = {str(out_dir / fname): data for fname, data in pngs.items()}
     files[str(out_dir / "report.md")] = report_markdown(res, figures)
-    files[str(out_dir / "results.json")] = json_text(res)
+    # provenance: the run size is the options of a reproduction (criteria, arm: per block)
+    files[str(out_dir / "results.json")] = json_text(res, {"options": {"size": res["size"]}})
     make_out_dir(out_dir, name)
     write_files(files, name=name)
     res["_files"] = sorted(files)
