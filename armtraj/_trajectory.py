@@ -158,6 +158,19 @@ class Trajectory:
             f = self.torque_rate(t, B=B)
         return 0.5 * float(np.sum(w * np.sum(f**2, axis=-1)))
 
+    # -- display ----------------------------------------------------------------------
+    def __repr__(self) -> str:
+        """One line: the class, plane, T, the smooth pieces and the Jacobi functions per joint."""
+        parts = [self.plane, f"T = {self.duration:.4g} s"]
+        n_pieces = len(self.breakpoints) - 1
+        if n_pieces > 1:
+            parts.append(f"{n_pieces} segments")
+        coeffs = getattr(self, "segment_coeffs", None)
+        if coeffs is not None:
+            # K + 1 Jacobi functions per joint (docs/solver.md); none for a pure Hermite base
+            parts.append(f"K = {coeffs.shape[1] - 1}" if coeffs.shape[1] else "no Jacobi correction")
+        return f"<{type(self).__name__} " + ", ".join(parts) + ">"
+
 
 def _segments(knots: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Segment index of each time (a knot time belongs to the segment it ends, 0 to the first)."""

@@ -42,13 +42,15 @@ _BELOW_TRAJECTORY = {"_model", "_basis", "_errors", "_validate"}
 _BELOW_SOLVERS = {"_trajectory", "_model", "_basis", "_errors", "_validate", "_parallel", "_version"}
 _BELOW_IO = {"_trajectory", "_model", "_basis", "_errors", "_validate", "_version"}
 _ALL = {"_errors", "_version", "_validate", "_parallel", "_model", "_basis", "_trajectory",
-        "_solvers", "analysis", "baselines", "io", "plotting", "reproduce", "cli"}
+        "_solvers", "analysis", "baselines", "io", "plotting", "reproduce", "cli", "data"}
 
 ALLOWED: dict[str, set[str]] = {
     "_errors": set(),
     "_version": set(),
     "_validate": {"_errors"},
     "_parallel": {"_errors"},
+    # the example files of the docs (package data) and their accessor: only the error types
+    "data": {"_errors"},
     "_model": {"_errors", "_validate"},
     "_basis": {"_errors", "_validate"},
     "_trajectory": set(_BELOW_TRAJECTORY),
@@ -59,6 +61,8 @@ ALLOWED: dict[str, set[str]] = {
     "plotting": {"io"} | _BELOW_IO,
     "reproduce": _ALL - {"cli"},
     "cli": set(_ALL),
+    # python -m armtraj: runs the command line and nothing else
+    "__main__": {"cli"},
     FACE: _ALL - {"cli"},
 }
 # Importing the face itself is rule (d)'s business, not the layer table's.
@@ -68,6 +72,8 @@ SOLVERS_ORDER: dict[str, tuple[str, int]] = {
     "options": ("options/status/problem", 0),
     "status": ("options/status/problem", 0),
     "problem": ("options/status/problem", 0),
+    # the pandas bridge and reprs every result class delegates to; imports nothing of _solvers
+    "frames": ("frames", 0),
     "kernels": ("kernels", 1),
     "core": ("core", 2),
     "plan": ("plan", 3),

@@ -39,7 +39,9 @@ from __future__ import annotations
 
 import functools
 import time
-from typing import Any, Callable
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -50,14 +52,102 @@ from armtraj._model.dynamics import inverse_dynamics
 from armtraj._model.kinematics import (check_elbows, check_plane, forward_kinematics, hand_derivatives,
                                        inverse_kinematics)
 from armtraj._model.criteria import canonical_criterion, criterion_viscosity, solved_by_euler_poisson
+from armtraj._solvers import frames
 from armtraj._solvers.core import certify_cost
 from armtraj._solvers.kernels.stacked import StackedKernel, sample
 from armtraj._solvers.options import SolverOptions, resolve_options
-from armtraj._solvers.point_to_point import (LIMIT_SAMPLES, SolveResult, joint_limit_fields, _check_samples, check_state,
-                                            outcome_fields, solve)
+from armtraj._solvers.point_to_point import (LIMIT_SAMPLES, SolveResult, _check_samples, check_state,
+                                            joint_limit_fields, outcome_fields, solve)
 from armtraj._solvers.problem import StackedProblems
+from armtraj._validate import shown
 
-__all__ = ["solve_many", "BACKENDS"]
+__all__ = ["solve_many", "BatchResult", "BACKENDS"]
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class BatchResult(Sequence):
+    """The results of :func:`solve_many`: a sequence of :class:`~armtraj.SolveResult`, one per movement.
+
+    Indexing, ``len``, iteration and ``list(batch)`` work as on the list this used to be;
+    a slice is again a :class:`BatchResult`. Two tables summarise it:
+    :meth:`to_dataframe` (one row per movement) and :meth:`samples_frame` (one row per
+    sample of every movement). See docs/dataframes.md.
+
+    Attributes
+    ----------
+    results : tuple of SolveResult
+        In the order of the movements.
+    """
+
+    results: tuple = ()
+
+    def __post_init__(self):
+        object.__setattr__(self, "results", tuple(self.results))
+
+    def __len__(self) -> int:
+        return len(self.results)
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return BatchResult(self.results[index])
+        return self.results[index]
+
+    def __iter__(self) -> Iterator[SolveResult]:
+        return iter(self.results)
+
+    def to_dataframe(self, long: bool = False):
+        """A :class:`pandas.DataFrame` of the batch.
+
+        Parameters
+        ----------
+        long : bool
+            False (default): one row per movement with the columns ``movement`` (0, 1,
+            ...), ``criterion``, ``plane``, ``duration_s``; the postures
+            ``start_shoulder_rad``, ``start_elbow_rad``, ``end_shoulder_rad``,
+            ``end_elbow_rad`` and hand positions ``start_x_m``, ``start_y_m``,
+            ``end_x_m``, ``end_y_m`` (``z`` in the sagittal plane) at t = 0 and T;
+            ``cost`` (units in ``df.attrs["units"]["cost"]``), ``status``, ``converged``,
+            ``K`` (nullable integer: missing for closed forms), ``iterations``,
+            ``viscosity_iterations``, ``within_joint_limits``, ``solve_time_s``.
+            True: :meth:`samples_frame`.
+
+        Returns
+        -------
+        pandas.DataFrame
+            (n_movements, 20), or (n_movements × n_samples, 19) with ``long=True``.
+        """
+        return frames.batch_samples_frame(self.results) if long else frames.batch_frame(self.results)
+
+    def samples_frame(self):
+        """Every movement's samples (the columns of :meth:`SolveResult.to_dataframe`) in one
+        long frame, with a ``movement`` column first.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Shape (n_movements × n_samples, 19).
+        """
+        return frames.batch_samples_frame(self.results)
+
+    def to_dict(self, orient: str = "document") -> Any:
+        """Plain Python values (for :func:`json.dumps` and pandas).
+
+        ``orient="document"`` (default): ``{"criterion", "plane", "n_movements",
+        "results": [SolveResult.to_dict() per movement]}``; ``"list"`` or ``"records"``:
+        the table of :meth:`to_dataframe` as ``{column: list}`` or ``[{column: value}]``.
+        """
+        if frames.check_orient(orient) != "document":
+            return frames.frame_dict(self.to_dataframe(), orient)
+        crits = sorted({r.criterion for r in self.results})
+        return {"criterion": crits[0] if len(crits) == 1 else crits,
+                "plane": self.results[0].plane if self.results else None,
+                "n_movements": len(self.results), "results": [r.to_dict() for r in self.results]}
+
+    def __repr__(self) -> str:
+        return frames.batch_repr(self.results)
+
+    def _repr_html_(self) -> str:
+        return frames.batch_html(self.results)
 
 
 
@@ -181,7 +271,7 @@ def _batch_chunk(setup, jobs, throw):
     T = np.array([j["duration"] for j in jobs])
     bad = np.nonzero(~(np.isfinite(T) & (T > 0)))[0]
     if len(bad):
-        raise InputError(f"durations: expected positive finite times (s), got {T[bad[0]]!r} for movement "
+        raise InputError(f"durations: expected positive finite times (s), got {shown(T[bad[0]])} for movement "
                          f"{jobs[bad[0]]['index']}")
     if "start_angles" in jobs[0]:
         labels = [j["index"] for j in jobs]
@@ -214,7 +304,7 @@ def _solve_chunk(criterion, jobs, options):
 def solve_many(criterion: str, starts=None, ends=None, durations=None, *, start_angles=None, end_angles=None,
                backend: str | None = None, workers: int | None = None, chunk_size: int | None = None,
                scheduler: Any = None, progress: bool | Callable[[int, int], Any] = False, throw: bool = False,
-               **options) -> list:
+               **options) -> BatchResult:
     """Solve many point-to-point movements of one criterion.
 
     Parameters
@@ -251,9 +341,12 @@ def solve_many(criterion: str, starts=None, ends=None, durations=None, *, start_
 
     Returns
     -------
-    list of SolveResult
-        In the order of the movements; equal to one-by-one solves (to
-        rounding for stacked batches, see the module notes). A stacked
+    BatchResult
+        A sequence of :class:`SolveResult` in the order of the movements (index
+        and iterate it as a list), equal to one-by-one solves (to rounding for
+        stacked batches, see the module notes), with
+        :meth:`~BatchResult.to_dataframe` (one row per movement) and
+        :meth:`~BatchResult.samples_frame` (one row per sample). A stacked
         result's ``solve_time_s`` is the chunk's wall time over its movements.
 
     Examples
@@ -270,13 +363,14 @@ def solve_many(criterion: str, starts=None, ends=None, durations=None, *, start_
     options = dict(options, throw=throw)
     n = len(jobs)
     if n == 0:
-        return []
+        return BatchResult(())
     setup = _batch_setup(criterion, {k: v for k, v in options.items() if k != "throw"})
     if backend is None:
         # batched movements are vectorised in this process; a pool pays off only for per-movement solves
         backend = "serial" if setup is not None else None
     if chunk_size is None and setup is not None and backend == "serial":
         chunk_size = min(n, 2000)
-    return map_chunks(functools.partial(_solve_chunk, criterion, options=options), jobs, backend=backend,
-                      workers=workers, chunk_size=chunk_size, scheduler=scheduler, progress=progress,
-                      desc=f"solve_many {criterion}", unit="movement", batched=True)
+    return BatchResult(map_chunks(functools.partial(_solve_chunk, criterion, options=options), jobs,
+                                  backend=backend, workers=workers, chunk_size=chunk_size, scheduler=scheduler,
+                                  progress=progress, desc=f"solve_many {criterion}", unit="movement",
+                                  batched=True))

@@ -13,8 +13,9 @@ from armtraj._parallel import single_thread_blas
 from armtraj._errors import ConvergenceError, InputError
 from armtraj._model.kinematics import check_elbow, check_plane, elbow_range, forward_kinematics, inverse_kinematics
 from armtraj._trajectory import Trajectory
-from armtraj._validate import positive_finite, vector2
+from armtraj._validate import positive_finite, vector2, shown
 from armtraj._model.criteria import COST_UNITS, canonical_criterion, criterion_viscosity
+from armtraj._solvers import frames
 from armtraj._solvers.options import SolverOptions, resolve_options
 from armtraj._solvers.plan import Planner
 from armtraj._solvers.status import MESSAGES, Outcome, Status
@@ -111,8 +112,20 @@ class SolveResult:
     elbow_range: tuple | None = None
     within_joint_limits: bool = True
 
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict (arrays as nested lists) with the keys of the CLI's JSON output."""
+    def to_dict(self, orient: str = "document") -> Any:
+        """JSON-ready dict of plain Python values.
+
+        Parameters
+        ----------
+        orient : {"document", "list", "records"}
+            ``"document"`` (default): the keys of the CLI's JSON output, arrays as nested
+            lists. ``"list"``: the samples of :meth:`to_dataframe` as ``{column: list}``;
+            ``"records"``: the same as ``[{column: value}]``, one per sample. Both of these
+            are accepted by ``pandas.DataFrame`` and, through :func:`json.dumps`, by
+            ``pandas.read_json`` (``orient="records"`` for the latter).
+        """
+        if frames.check_orient(orient) != "document":
+            return frames.frame_dict(self.to_dataframe(), orient)
         d: dict[str, Any] = {
             "criterion": self.criterion, "plane": self.plane, "duration": self.duration,
             "cost": self.cost, "converged": self.converged, "status": self.status,
@@ -129,9 +142,39 @@ class SolveResult:
             "units": {"t": "s", "theta": "rad", "hand": "m", "speed": "m/s", "torque": "N*m",
                       "viscosity": "N*m*s/rad", "cost": COST_UNITS[self.criterion], "duration": "s"},
         }
+        d = frames.plain(d)     # no NumPy scalars or enums (json.dumps and pandas accept the dict)
         for k in ("t", "theta", "hand", "speed", "torque"):
-            d[k] = np.asarray(getattr(self, k)).tolist()
+            d[k] = np.asarray(getattr(self, k), dtype=float).tolist()
         return d
+
+    def to_dataframe(self):
+        """The samples as a tidy :class:`pandas.DataFrame`, one row per sample.
+
+        Columns (SI units in the names; ``y`` becomes ``z`` in the sagittal plane):
+        ``t_s``; ``shoulder_rad``, ``elbow_rad``; joint velocities ``shoulder_vel_rad_s``,
+        ``elbow_vel_rad_s`` and accelerations ``shoulder_acc_rad_s2``, ``elbow_acc_rad_s2``;
+        hand ``x_m``, ``y_m``, its velocity ``vx_m_s``, ``vy_m_s`` and acceleration
+        ``ax_m_s2``, ``ay_m_s2``; ``speed_m_s``; torques ``shoulder_torque_N_m``,
+        ``elbow_torque_N_m`` (Eq. 7 with :attr:`viscosity`) and their rates
+        ``shoulder_torque_rate_N_m_s``, ``elbow_torque_rate_N_m_s``. The angles, hand,
+        speed and torques are this result's arrays; the derivatives are the trajectory's
+        at the same times. ``df.attrs`` holds ``criterion``, ``plane``, ``duration_s``,
+        ``cost``, ``cost_units``, ``status``, ``converged``, ``K``, ``method``,
+        ``iterations``, ``viscosity_N_m_s_rad``, ``within_joint_limits``,
+        ``armtraj_version`` and ``units`` (column -> unit). See docs/dataframes.md.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Shape (n_samples, 18).
+        """
+        return frames.solve_frame(self)
+
+    def __repr__(self) -> str:
+        return frames.solve_repr(self)
+
+    def _repr_html_(self) -> str:
+        return frames.solve_html(self)
 
 
 def _endpoints(arm, plane, start, end, start_angles, end_angles):
@@ -167,9 +210,9 @@ def check_state(name, value) -> np.ndarray:
     try:
         a = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise InputError(f"{name}: expected [[v1, v2], [a1, a2]] (rad/s, rad/s^2), got {value!r}") from None
+        raise InputError(f"{name}: expected [[v1, v2], [a1, a2]] (rad/s, rad/s^2), got {shown(value)}") from None
     if a.shape != (2, 2) or not np.all(np.isfinite(a)):
-        raise InputError(f"{name}: expected finite [[v1, v2], [a1, a2]] (rad/s, rad/s^2), got {value!r}")
+        raise InputError(f"{name}: expected finite [[v1, v2], [a1, a2]] (rad/s, rad/s^2), got {shown(value)}")
     return a
 
 
@@ -181,9 +224,9 @@ def _check_samples(samples) -> int:
     try:
         n = int(samples)
     except (TypeError, ValueError, OverflowError):
-        raise InputError(f"samples: expected an integer from 2 to {MAX_SAMPLES}, got {samples!r}") from None
+        raise InputError(f"samples: expected an integer from 2 to {MAX_SAMPLES}, got {shown(samples)}") from None
     if n != samples or not 2 <= n <= MAX_SAMPLES:
-        raise InputError(f"samples: expected an integer from 2 to {MAX_SAMPLES}, got {samples!r}")
+        raise InputError(f"samples: expected an integer from 2 to {MAX_SAMPLES}, got {shown(samples)}")
     return n
 
 
