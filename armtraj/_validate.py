@@ -10,14 +10,28 @@ import numpy as np
 from armtraj._errors import InputError
 
 
+def shown(value: Any, limit: int = 60) -> str:
+    """``value`` as a message shows it: numbers plainly (``0.245``, not ``np.float64(0.245)``),
+    arrays as lists, anything else by its repr, cut to ``limit`` characters."""
+    if isinstance(value, (bool, np.bool_)):
+        text = str(bool(value))
+    elif isinstance(value, (int, float, np.integer, np.floating)):
+        text = f"{value:.6g}" if isinstance(value, (float, np.floating)) else str(int(value))
+    elif isinstance(value, np.ndarray):
+        text = repr(value.tolist())
+    else:
+        text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
 def positive_finite(name: str, value: Any) -> float:
     """Return ``value`` as a float, or raise if it is not finite and > 0."""
     try:
         x = float(value)
     except (TypeError, ValueError):
-        raise InputError(f"{name}: expected a positive number, got {value!r}") from None
+        raise InputError(f"{name}: expected a positive number, got {shown(value)}") from None
     if not math.isfinite(x) or x <= 0.0:
-        raise InputError(f"{name}: expected a positive finite number, got {value!r}")
+        raise InputError(f"{name}: expected a positive finite number, got {shown(value)}")
     return x
 
 
@@ -26,11 +40,11 @@ def vector2(name: str, value: Any, unit: str = "") -> np.ndarray:
     try:
         a = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise InputError(f"{name}: expected two numbers{unit}, got {value!r}") from None
+        raise InputError(f"{name}: expected two numbers{unit}, got {shown(value)}") from None
     if a.shape != (2,):
-        raise InputError(f"{name}: expected two numbers{unit}, got shape {a.shape} ({value!r})")
+        raise InputError(f"{name}: expected two numbers{unit}, got shape {a.shape} ({shown(value)})")
     if not np.all(np.isfinite(a)):
-        raise InputError(f"{name}: expected finite numbers{unit}, got {value!r}")
+        raise InputError(f"{name}: expected finite numbers{unit}, got {shown(value)}")
     return a
 
 
@@ -42,7 +56,11 @@ def choice(name: str, value: Any, options: dict[str, str] | tuple[str, ...]) -> 
     """
     table = options if isinstance(options, dict) else {o: o for o in options}
     key = str(value).strip().lower() if isinstance(value, str) else value
-    if key not in table:
-        accepted = ", ".join(sorted(set(table)))
-        raise InputError(f"{name}: unknown value {value!r}; expected one of {accepted}")
+    try:
+        known = key in table
+    except TypeError:          # unhashable (a list, an array): not an option either
+        known = False
+    if not known:
+        accepted = ", ".join(sorted(str(k) for k in set(table)))
+        raise InputError(f"{name}: unknown value {shown(value)}; expected one of {accepted}")
     return table[key]

@@ -231,6 +231,33 @@ BAD_INPUTS = {
                            "--end-angles-deg"),
     "mixed-start-and-angles": (["--criterion", "hj", "--start", "0,0.4", "--start-angles-deg", "10,90",
                                 "--end", "0.2,0.45", "--duration", "1"], "--start-angles-deg"),
+    # bounds, checked before any work; the flag named, the value shown as typed (never np.float64(...))
+    "duration-huge": (["--criterion", "hj", *POS[:4], "--duration", "1e300"],
+                      "--duration: expected a number in [0.001, 1000] (s), got 1e300"),
+    "duration-tiny": (["--criterion", "hj", *POS[:4], "--duration", "1e-300"], "got 1e-300"),
+    "duration-text": (["--criterion", "hj", *POS[:4], "--duration", "fast"],
+                      "--duration: expected a number (s), got 'fast'"),
+    "samples-too-many": (["--criterion", "hj", *POS, "--samples", "1000001"],
+                         "--samples: expected an integer from 2 to 1000000, got 1000001"),
+    "samples-huge": (["--criterion", "hj", *POS, "--samples", "9" * 30], "--samples"),
+    "samples-very-long": (["--criterion", "hj", *POS, "--samples", "9" * 5000], "(5000 characters)"),
+    "rate-and-samples": (["--criterion", "hj", *POS, "--samples", "11", "--rate", "100"],
+                         "--samples, --rate: give the number of samples or the sampling rate, not both"),
+    "rate-negative": (["--criterion", "hj", *POS, "--rate", "-200"], "--rate: expected a finite number > 0"),
+    "rate-nan": (["--criterion", "hj", *POS, "--rate", "nan"], "--rate"),
+    "rate-too-many-samples": (["--criterion", "hj", *POS, "--rate", "1e7"], "gives 6000001 samples"),
+    "rate-too-few-samples": (["--criterion", "hj", *POS, "--rate", "0.1"], "gives 1 samples"),
+    "basis-size-too-small": (["--criterion", "tc", *POS, "--basis-size", "3"],
+                             "--basis-size: expected auto or an integer from 4 to 200 (the basis size K), got 3"),
+    "basis-size-float": (["--criterion", "tc", *POS, "--basis-size", "12.5"], "got 12.5"),
+    "shoulder-many-turns": (["--criterion", "aj", "--start-angles-deg", "-720,90", "--end-angles-deg", "20,90",
+                             "--duration", "1"], "--start-angles-deg: shoulder angle -720 deg is outside [-180, 180]"),
+    "shoulder-inf": (["--criterion", "aj", "--start-angles-deg", "10,90", "--end-angles-deg", "inf,90",
+                      "--duration", "1"], "--end-angles-deg: expected finite numbers"),
+    "viscosity-huge": (["--criterion", "ctc", *POS, "--viscosity", "1e300,0,0,1e300"],
+                       "--viscosity: expected numbers B11,B12,B21,B22 from -1000 to 1000 (N*m*s/rad)"),
+    "viscosity-nan": (["--criterion", "ctc", *POS, "--viscosity", "nan,0,0,1"], "--viscosity: expected finite"),
+    "viscosity-negative": (["--criterion", "ctc", *POS, "--viscosity", "-1,0,0,1"], "--viscosity: B must dissipate"),
 }
 
 
@@ -282,8 +309,8 @@ def test_unwritable_output_path(tmp_path, capsys, flag, name):
     assert list(out.iterdir()) == []
 
 
-def test_plot_needs_png_name(tmp_path, capsys):
-    assert main(["solve", "--criterion", "hj", *POS, "--plot", str(tmp_path / "fig.pdf")]) == 2
+def test_plot_needs_a_figure_format(tmp_path, capsys):
+    assert main(["solve", "--criterion", "hj", *POS, "--plot", str(tmp_path / "fig.gif")]) == 2
     assert "--plot" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
 
@@ -295,12 +322,47 @@ def test_same_file_twice(tmp_path, capsys):
     assert list(tmp_path.iterdir()) == []
 
 
+SOLVE_USAGE = ("usage: armtraj solve --criterion CRITERION (--start X,Y --end X,Y | --start-angles-deg A,B "
+               "--end-angles-deg A,B) --duration T [options]")
+
+
 def test_usage_error(capsys):
+    # An unknown option is reported with the usage of the command it was given to, in two lines.
     assert main(["solve", "--criterion", "hj", *POS, "--no-such-flag"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("usage:") and "--no-such-flag" in err.splitlines()[-1]
+    assert err.splitlines() == [SOLVE_USAGE, "armtraj solve: error: unrecognized arguments: --no-such-flag"]
+    assert main(["reproduce", "--out", "x", "--fast"]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        "usage: armtraj reproduce --out DIR [--quick] [--workers N] [--no-progress]",
+        "armtraj reproduce: error: unrecognized arguments: --fast"]
+    assert main(["reproduce"]) == 2       # --out is required, and its usage says so
+    assert capsys.readouterr().err.splitlines()[-1] == ("armtraj reproduce: error: the following arguments are "
+                                                         "required: --out")
     assert main([]) == 2  # a subcommand is required
     capsys.readouterr()
+
+
+def test_usage_shows_the_required_options(capsys):
+    assert main(["solve", "--help"]) == 0
+    assert capsys.readouterr().out.splitlines()[0] == SOLVE_USAGE
+
+
+def test_rate_instead_of_samples(tmp_path, capsys):
+    # samples = round(duration * rate) + 1: 0.6 s at 200 Hz is 121 samples, 5 ms apart
+    run_ok(capsys, ["solve", "--criterion", "aj", *POS, "--rate", "200", "--json", str(tmp_path / "r.json")])
+    t = np.asarray(read_json(tmp_path / "r.json")["t"])
+    assert len(t) == 121
+    np.testing.assert_allclose(np.diff(t), 0.005, rtol=1e-12)
+    # not a multiple: 0.6 s at 7 Hz is round(4.2) + 1 = 5 samples, spaced T/4
+    run_ok(capsys, ["solve", "--criterion", "aj", *POS, "--rate", "7", "--json", str(tmp_path / "r.json")])
+    np.testing.assert_allclose(read_json(tmp_path / "r.json")["t"], np.linspace(0, 0.6, 5), rtol=1e-15)
+
+
+def test_a_fixed_basis_too_small_blames_the_basis_not_the_viscosity(tmp_path, capsys):
+    # The residual certificate with the Gomi-Osu rule used to end as viscosity-not-converged here.
+    line = _assert_input_error(capsys, tmp_path, ["--criterion", "ctc", *POS, "--basis-size", "4", "--certificate",
+                                                  "residual"], "residual-too-large", code=3)
+    assert "K = 4" in line and "--basis-size 4 is too small" in line and "viscosity" not in line
 
 
 # -- convergence failure: exit 3 ----------------------------------------------------------------
@@ -400,6 +462,81 @@ def test_reproduce_command_prints_the_summary(tmp_path, monkeypatch, capsys, pro
     assert lines[5].startswith(f"wrote 3 files to {out} in ")
     assert "WARNING: a converged baseline has a lower cost than ours" in err
     assert ("reproduce" in err.replace("WARNING", "")) == progress       # the progress bar, on stderr only
+
+
+def _no_work(monkeypatch):
+    """Make any computation of ``armtraj reproduce`` fail the test: the checks must come first."""
+    import armtraj.reproduce.pipeline as pipeline
+
+    def fail(*args, **kwargs):
+        raise AssertionError("the computation started")
+
+    monkeypatch.setattr(pipeline, "run", fail)
+
+
+def _one_error_line(capsys, needle):
+    out, err = capsys.readouterr()
+    assert out == "" and len(err.splitlines()) == 1 and err.startswith("armtraj: error: "), err
+    assert needle in err and "Traceback" not in err
+    return err
+
+
+def test_reproduce_out_under_a_regular_file_fails_at_once(tmp_path, monkeypatch, capsys):
+    # A path under a regular file cannot be created by anyone, root included.
+    _no_work(monkeypatch)
+    (tmp_path / "file").write_text("x")
+    assert main(["reproduce", "--quick", "--no-progress", "--out", str(tmp_path / "file" / "out")]) == 2
+    _one_error_line(capsys, "--out: cannot create")
+    assert main(["reproduce", "--quick", "--no-progress", "--out", str(tmp_path / "file")]) == 2
+    _one_error_line(capsys, "exists and is not a directory")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
+
+
+def test_reproduce_out_in_a_read_only_directory_fails_at_once(tmp_path, monkeypatch, capsys):
+    import os
+
+    _no_work(monkeypatch)
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        if os.access(ro, os.W_OK):
+            pytest.skip("running as root: a read-only mode does not bind (the regular-file test covers root)")
+        assert main(["reproduce", "--quick", "--no-progress", "--out", str(ro / "out")]) == 2
+        _one_error_line(capsys, "is not writable")
+        assert list(ro.iterdir()) == []
+    finally:
+        ro.chmod(0o700)
+
+
+@pytest.mark.parametrize("workers, shown", [("0", "0"), ("-3", "-3"), ("5000", "5000"), ("two", "'two'"),
+                                            ("1.5", "1.5")])
+def test_reproduce_bad_workers(tmp_path, monkeypatch, capsys, workers, shown):
+    _no_work(monkeypatch)
+    assert main(["reproduce", "--quick", "--no-progress", "--workers", workers, "--out", str(tmp_path / "o")]) == 2
+    _one_error_line(capsys, f"--workers: expected an integer from 1 to 1024, got {shown}\n")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_full_disk_leaves_no_empty_out_directory(tmp_path, monkeypatch, capsys):
+    import errno
+    import os
+
+    _fake_reproduce(monkeypatch)
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", full)       # the atomic writer syncs every staged file
+    out = tmp_path / "out"
+    assert main(["reproduce", "--quick", "--no-progress", "--out", str(out)]) == 2
+    _one_error_line(capsys, "No space left on device")
+    assert list(tmp_path.iterdir()) == []        # neither the directory nor a temporary file
+    # An --out that existed before is kept (empty, as it was).
+    out.mkdir()
+    assert main(["reproduce", "--quick", "--no-progress", "--out", str(out)]) == 2
+    capsys.readouterr()
+    assert out.is_dir() and list(out.iterdir()) == []
 
 
 def test_an_elbow_outside_its_range_is_said_and_strict_limits_make_it_an_error(tmp_path, capsys):

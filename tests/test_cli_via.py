@@ -41,7 +41,7 @@ def _equal(a, b, key):
             _equal(a[k], b[k], f"{key}.{k}")
     elif isinstance(b, list) and b and isinstance(b[0], dict):
         assert len(a) == len(b), key
-        for x, y in zip(a, b):
+        for x, y in zip(a, b, strict=True):
             _equal(x, y, key)
     elif isinstance(b, (list, tuple)):
         np.testing.assert_array_equal(np.asarray(a, float), np.asarray(b, float), err_msg=key)
@@ -56,7 +56,7 @@ def check_round_trip(paths, expected):
     d = read_json(paths["json"])
     exp = expected.to_dict()
     assert VIA_KEYS <= set(d)
-    assert set(d) == set(exp)
+    assert set(d) - {"provenance"} == set(exp)   # the file also records what produced it
     for k, v in exp.items():
         if k == "solve_time_s":
             assert d[k] > 0
@@ -228,6 +228,20 @@ BAD = {
     "file-absent": (["--via-file", "{dir}/absent.csv"], "cannot read"),
     "file-bad-times": (["--via-file", "{dir}/late.csv"], "strictly increasing"),
     "no-duration": (["--via", "0.05,0.48"], "--duration"),
+    # bounds: the flag is named and the value shown as typed, a plain number
+    "beta-nan": (["--via", "0.05,0.48@0.3", "--times", "wada2004", "--beta", "nan"],
+                 "--beta: expected a number in (0, 1000] (s), got nan"),
+    "beta-huge": (["--via", "0.05,0.48@0.3", "--times", "wada2004", "--beta", "1e300"], "got 1e300"),
+    "seed-negative": (["--via", "0.05,0.48", "--initial-times", "random", "--seed", "-1"],
+                      "--seed: expected an integer from 0 to 4294967295, got -1"),
+    "seed-huge": (["--via", "0.05,0.48", "--initial-times", "random", "--seed", "99999999999"], "--seed"),
+    "samples-huge": (["--via", "0.05,0.48", "--samples", "1000001"], "--samples: expected an integer from 2"),
+    "rate-and-samples": (["--via", "0.05,0.48", "--samples", "11", "--rate", "100"], "not both"),
+    "rate-zero": (["--via", "0.05,0.48", "--rate", "0"], "--rate: expected a finite number > 0 (Hz), got 0"),
+    "basis-size-small": (["--via", "0.05,0.48", "--basis-size", "3"],
+                         "--basis-size: expected auto or an integer from 4 to 200 (the basis size K), got 3"),
+    "viscosity-huge": (["--via", "0.05,0.48", "--viscosity", "1e5,0,0,1"], "--viscosity: expected numbers"),
+    "via-time-nan": (["--via", "0.05,0.48@nan"], "finite"),
 }
 
 FILES = {
@@ -266,6 +280,31 @@ def test_bad_input(tmp_path, capsys, case):
     assert list(outdir.iterdir()) == []
 
 
+def test_rate_instead_of_samples(tmp_path, capsys):
+    js = tmp_path / "r.json"
+    run_ok(capsys, ["via", "--criterion", "hj", *POS, "--via", "0.05,0.48@0.3", "--rate", "100", "--json", str(js)])
+    t = np.asarray(read_json(js)["t"])
+    assert len(t) == round(0.77 * 100) + 1 == 78
+    np.testing.assert_allclose(np.diff(t), 0.01, rtol=1e-12)
+
+
+def test_unknown_option_prints_the_via_usage(capsys):
+    assert main(["via", "--criterion", "hj", *POS, "--via", "0.05,0.48", "--vias", "1"]) == 2
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 2
+    assert lines[0].startswith("usage: armtraj via --criterion CRITERION (--start X,Y --end X,Y | ")
+    assert "(--via X,Y[@t] ... | --via-file FILE.csv) [options]" in lines[0]
+    assert lines[1] == "armtraj via: error: unrecognized arguments: --vias 1"
+
+
+def test_a_fixed_basis_too_small_is_named(tmp_path, capsys):
+    js = tmp_path / "r.json"
+    code = main(["via", "--criterion", "tc", *POS, "--via", "0.05,0.48@0.3", "--basis-size", "4", "--json", str(js)])
+    err = capsys.readouterr().err
+    assert code == 3 and err.count("\n") == 1
+    assert "K = 4" in err and "--basis-size 4 is too small" in err and not js.exists()
+
+
 def test_non_converging_times_exit_3(tmp_path, capsys):
     """The paper's iteration with beta = 0.65 s on a 0.77 s movement falls into a 2-cycle (hj)."""
     flags, _ = outputs(tmp_path)
@@ -290,10 +329,10 @@ def test_non_converging_solve_exit_3_even_when_allowed(tmp_path, capsys):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_convergence_plot_needs_png(tmp_path, capsys):
-    code = main([*BASE, "--via", "0.05,0.48@0.3", "--convergence-plot", str(tmp_path / "c.pdf")])
+def test_convergence_plot_needs_a_figure_format(tmp_path, capsys):
+    code = main([*BASE, "--via", "0.05,0.48@0.3", "--convergence-plot", str(tmp_path / "c.gif")])
     _, err = capsys.readouterr()
-    assert code == 2 and "--convergence-plot: expected a .png" in err
+    assert code == 2 and "--convergence-plot:" in err and ".png, .pdf or .svg" in err
     assert list(tmp_path.iterdir()) == []
 
 

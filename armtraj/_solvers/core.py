@@ -599,6 +599,10 @@ def _certify_residual(prob: Problem, gomi_osu_rule: bool, opts: SolverOptions, s
                 break
             ki += 1
             K = sizes[ki]
+        if erel > opts.ep_tol:
+            # No larger K is allowed (a fixed basis_size, or the last auto size): the basis is what fails.
+            # Iterating B further cannot help and would end as a misleading viscosity-not-converged.
+            return done(sol, True, sol.message, True, cert)
         if gomi_osu_rule:
             B_chk = gomi_osu(mean_abs_torque(sol.layout.trajectory(sol.u)))
             v_change = float(np.max(np.abs(B_chk - B)))

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from armtraj._errors import InputError
-from armtraj._validate import choice
+from armtraj._validate import choice, shown
 
 __all__ = ["SolverOptions", "TimeOptions", "METHODS", "CERTIFICATES", "resolve_options", "check_basis_size"]
 
@@ -110,7 +110,7 @@ class SolverOptions:
         for name in ("auto_sizes", "auto_sizes_via", "cost_sizes", "cost_sizes_via"):
             _check_sizes(name, getattr(self, name))
         if not isinstance(self.certify, bool):
-            raise InputError(f"options.certify: expected True or False, got {self.certify!r}")
+            raise InputError(f"options.certify: expected True or False, got {shown(self.certify)}")
 
     def levels(self, n_seg: int) -> list:
         """Basis sizes of the ``"cost"`` certificate: each level solves at one and enriches to the next.
@@ -223,7 +223,7 @@ def _resolve(options, method, basis_size) -> SolverOptions:
     if opts.certificate == "cost" and opts.method != "galerkin":
         raise InputError(f"options.certificate: 'cost' needs method 'galerkin', got method {opts.method!r}")
     if not (isinstance(opts.cost_tol, (int, float)) and 0 < opts.cost_tol < 1):
-        raise InputError(f"options.cost_tol: expected a number in (0, 1), got {opts.cost_tol!r}")
+        raise InputError(f"options.cost_tol: expected a number in (0, 1), got {shown(opts.cost_tol)}")
     return opts
 
 

@@ -38,13 +38,14 @@ from armtraj._parallel import single_thread_blas
 from armtraj._errors import ConvergenceError, InputError
 from armtraj._model.kinematics import check_elbow, forward_kinematics, inverse_kinematics
 from armtraj._model.criteria import criterion_viscosity
+from armtraj._solvers import frames
 from armtraj._solvers.options import SolverOptions, TimeOptions, resolve_options
 from armtraj._solvers.plan import Planner
 from armtraj._solvers.point_to_point import (LIMIT_SAMPLES, SolveResult, check_state, common_inputs, joint_limit_fields,
                                             outcome_fields, solve)
 from armtraj._solvers.status import Status
 from armtraj._trajectory import PiecewiseTrajectory
-from armtraj._validate import choice, positive_finite
+from armtraj._validate import choice, positive_finite, shown
 
 __all__ = ["solve_via", "ViaResult", "replan", "rescale", "random_via_times"]
 
@@ -56,7 +57,9 @@ INITIAL = ("uniform", "random", "given")
 class ViaResult(SolveResult):
     """A :class:`SolveResult` through via points, with the via times and their optimization.
 
-    Attributes (beyond those of :class:`SolveResult`)
+    The attributes of :class:`SolveResult`, and these:
+
+    Attributes
     ----------
     via_times : ndarray (n_via,)
         Times (s) at which the via points are passed.
@@ -103,9 +106,16 @@ class ViaResult(SolveResult):
     solve_status: str = ""
     request: dict = field(default_factory=dict, repr=False, compare=False)
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self, orient: str = "document") -> Any:
+        """JSON-ready dict of plain Python values (see :meth:`SolveResult.to_dict`).
+
+        ``orient="document"`` adds the via-point keys of ``armtraj via``'s JSON;
+        ``"list"`` and ``"records"`` give the samples of :meth:`to_dataframe`.
+        """
+        if frames.check_orient(orient) != "document":
+            return frames.frame_dict(self.to_dataframe(), orient)
         d = super().to_dict()
-        d.update({
+        d.update(frames.plain({
             "via_times": np.asarray(self.via_times).tolist(),
             "via": [{"t": float(t), "x": float(p[0]), "y": float(p[1])} for t, p in zip(self.via_times, self.via_hand)],
             "via_angles": np.asarray(self.via_angles).tolist(),
@@ -119,7 +129,7 @@ class ViaResult(SolveResult):
             "duration_gradient": np.asarray(self.duration_gradient).tolist(),
             "knot_jumps": np.asarray(self.knot_jumps).tolist(),
             "solve_status": self.solve_status,
-        })
+        }))
         cu = d["units"]["cost"]
         d["units"].update({"via_times": "s", "via": "t in s, x and y in m", "via_angles": "rad",
                            "segment_costs": cu, "cost_history": cu, "initial_times": "s",
@@ -127,18 +137,68 @@ class ViaResult(SolveResult):
                            "knot_jumps": "rad/s^n for n = 0..4"})
         return d
 
+    def to_dataframe(self):
+        """The samples as a tidy :class:`pandas.DataFrame`: the columns of
+        :meth:`SolveResult.to_dataframe` plus ``segment`` (0 before the first via point; a
+        sample at a via time belongs to the segment it ends). ``df.attrs`` adds
+        ``via_times_s``, ``times_method``, ``time_iterations``, ``time_converged`` and
+        ``solve_status``.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Shape (n_samples, 19).
+        """
+        return frames.via_frame(self)
+
+    def via_points_frame(self):
+        """One row per via point: ``via`` (1, 2, ...), ``t_s``, ``x_m``, ``y_m`` (``z_m`` in
+        the sagittal plane), ``shoulder_rad``, ``elbow_rad``, ``initial_t_s`` (where the
+        via-time optimization started).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Shape (n_via, 7).
+        """
+        return frames.via_points_frame(self)
+
+    def segments_frame(self):
+        """One row per segment: ``segment``, ``t_start_s``, ``t_end_s``, ``duration_s``,
+        ``cost`` (units of :attr:`cost`) and ``duration_gradient`` (∂C*/∂tᵢ, units of
+        ``cost`` per s).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Shape (n_via + 1, 6).
+        """
+        return frames.segments_frame(self)
+
+    def __repr__(self) -> str:
+        return frames.via_repr(self)
+
+    def _repr_html_(self) -> str:
+        return frames.solve_html(self)
+
 
 def _via_points(arm, plane, via, via_angles):
     """(joint (n, 2), hand (n, 2)) of the via points given in hand or joint space."""
     if via is not None and via_angles is not None:
         raise InputError("give via points either as hand positions (via) or as postures (via_angles), not both")
     if via_angles is not None:
-        a = np.asarray(via_angles, dtype=float)
+        try:
+            a = np.asarray(via_angles, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"via_angles: expected an (n, 2) array of postures (rad), got {shown(via_angles)}") from None
         if a.ndim != 2 or a.shape[1] != 2:
             raise InputError(f"via_angles: expected an (n, 2) array of postures (rad), got shape {a.shape}")
         th = np.stack([check_elbow(row, f"via_angles[{k}]") for k, row in enumerate(a)]) if len(a) else a
         return th, forward_kinematics(arm, th, plane)
-    p = np.asarray([] if via is None else via, dtype=float)
+    try:
+        p = np.asarray([] if via is None else via, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"via: expected an (n, 2) array of hand positions (m), got {shown(via)}") from None
     if p.size == 0:
         return np.zeros((0, 2)), np.zeros((0, 2))
     if p.ndim != 2 or p.shape[1] != 2:
@@ -188,7 +248,7 @@ def solve_via(criterion: str, start=None, end=None, duration=None, via=None, *, 
               arm=None, viscosity=None, method: str | None = None, basis_size=None,
               start_state=None, end_state=None, samples: int = 101,
               options: SolverOptions | None = None, time_options: TimeOptions | None = None,
-              throw: bool = True) -> ViaResult:
+              throw: bool = True, progress=None) -> ViaResult:
     r"""Optimal trajectory through via points, with given or optimized via times.
 
     Parameters
@@ -216,6 +276,12 @@ def solve_via(criterion: str, start=None, end=None, duration=None, via=None, *, 
         As for :func:`armtraj.solve` (``method`` must be ``galerkin`` with
         via points).
     time_options : TimeOptions, optional
+    progress : callable, optional
+        Called as ``progress(iteration, max_iter, cost)`` after every
+        iteration of a via-time optimization (``iteration`` counts from 1 and
+        can exceed ``time_options.max_iter`` when the Gomi–Osu viscosity's
+        outer loop of ``times="optimal"`` runs several rounds); not called
+        for given times. For progress bars; it must not raise.
 
     Returns
     -------
@@ -224,6 +290,8 @@ def solve_via(criterion: str, start=None, end=None, duration=None, via=None, *, 
         and the optimization history.
     """
     t_start = time.perf_counter()
+    if progress is not None and not callable(progress):
+        raise InputError(f"progress: expected a callable progress(iteration, max_iter, cost) or None, got {progress!r}")
     crit, plane, arm, T, samples, (ths, thf, ps, pf) = common_inputs(
         criterion, plane, arm, duration, samples, start, end, start_angles, end_angles)
     vj, vh = _via_points(arm, plane, via, via_angles)
@@ -266,9 +334,9 @@ def solve_via(criterion: str, start=None, end=None, duration=None, via=None, *, 
             plan = planner.solve(knots0)
             hist, std_hist, n_it, t_ok, note = [plan.cost], [float(np.std(_dt_prime(plan)))], 0, True, ""
         elif times == "wada2004":
-            plan, hist, std_hist, n_it, t_ok, note = _wada2004(planner, knots0, topts)
+            plan, hist, std_hist, n_it, t_ok, note = _wada2004(planner, knots0, topts, progress)
         else:
-            plan, hist, std_hist, n_it, t_ok, note = _optimal(planner, knots0, topts)
+            plan, hist, std_hist, n_it, t_ok, note = _optimal(planner, knots0, topts, progress)
         timings["solve"] = time.perf_counter() - t_start
         fields = outcome_fields(plan.outcome, opts)
         fields["cost"] = plan.cost
@@ -322,7 +390,7 @@ def _dt_prime(plan) -> np.ndarray:
     return 2.0 * plan.segment_costs / np.diff(plan.knots)
 
 
-def _wada2004(planner, knots0, topts: TimeOptions):
+def _wada2004(planner, knots0, topts: TimeOptions, progress=None):
     """The paper's iteration; returns (plan, cost history, std history, iterations, converged, note)."""
     T = knots0[-1]
     knots = knots0.copy()
@@ -344,6 +412,8 @@ def _wada2004(planner, knots0, topts: TimeOptions):
         knots, plan = new, nxt
         hist.append(plan.cost)
         std_hist.append(float(np.std(_dt_prime(plan))))
+        if progress is not None:
+            progress(it, topts.max_iter, plan.cost)
         if move <= topts.time_tol:
             return plan, hist, std_hist, it, True, ""
         moves.append(move)
@@ -355,7 +425,7 @@ def _wada2004(planner, knots0, topts: TimeOptions):
     return plan, hist, std_hist, topts.max_iter, False, ""
 
 
-def _optimal_fixed(planner, knots0, topts: TimeOptions):
+def _optimal_fixed(planner, knots0, topts: TimeOptions, progress=None):
     from scipy.optimize import minimize
 
     T = knots0[-1]
@@ -406,6 +476,8 @@ def _optimal_fixed(planner, knots0, topts: TimeOptions):
             return
         hist.append(plan.cost)
         std_hist.append(float(np.std(_dt_prime(plan))))
+        if progress is not None:
+            progress(len(hist) - 1, topts.max_iter, plan.cost)
         if spread(g) <= topts.time_tol:
             raise StopIteration
 
@@ -424,12 +496,12 @@ def _optimal_fixed(planner, knots0, topts: TimeOptions):
     return plan, hist, std_hist, int(res.nit), ok, ""
 
 
-def _optimal(planner, knots0, topts: TimeOptions):
+def _optimal(planner, knots0, topts: TimeOptions, progress=None):
     """Optimal via times. With the Gomi–Osu rule B depends on the trajectory and is not a
     minimizer, so the envelope gradient holds only at fixed B: optimize the times at fixed B,
     update B to its fixed point at those times, and repeat until B stops changing."""
     if planner.kind != "gomi-osu":
-        return _optimal_fixed(planner, knots0, topts)
+        return _optimal_fixed(planner, knots0, topts, progress)
     import copy
 
     plan = planner.solve(knots0)
@@ -438,7 +510,9 @@ def _optimal(planner, knots0, topts: TimeOptions):
     for _ in range(20):
         fixed = copy.copy(planner)
         fixed.kind, fixed.B = "constant", plan.B
-        p_fixed, h, sh, n_it, ok, note = _optimal_fixed(fixed, knots, topts)
+        # iterations counted over the rounds, so that a progress bar never runs backwards
+        step = None if progress is None else (lambda k, m, c, done=total: progress(done + k, m, c))
+        p_fixed, h, sh, n_it, ok, note = _optimal_fixed(fixed, knots, topts, step)
         total += n_it
         knots = p_fixed.knots
         new = planner.solve(knots, warm=plan)
@@ -467,7 +541,7 @@ def replan(result: ViaResult, t_now: float, *, duration=None, times: str | None 
     T = result.duration
     t_now = float(t_now)
     if not 0.0 <= t_now < T:
-        raise InputError(f"t_now: expected a time in [0, {T:g}) s, got {t_now!r}")
+        raise InputError(f"t_now: expected a time in [0, {T:g}) s, got {shown(t_now)}")
     q = result.trajectory.derivatives([t_now], 2)[:, 0]
     remaining = result.via_times > t_now + 1e-9 * T
     new_T = T - t_now if duration is None else positive_finite("duration", duration)

@@ -10,9 +10,10 @@ import argparse
 import contextlib
 import math
 import re
+import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -20,20 +21,26 @@ from armtraj._errors import ConvergenceError, InputError
 from armtraj._model.arm import get_arm
 from armtraj._model.criteria import CRITERION_HELP
 from armtraj._solvers.options import SolverOptions
+from armtraj._solvers.point_to_point import MAX_SAMPLES as _MAX_SAMPLES
 from armtraj.analysis.datasets import load_lasa
 from armtraj.analysis.handwriting import place_in_workspace, prepare_recording
 from armtraj.analysis.recordings import MovementError, Recording, read_recording
 from armtraj.io.results import check_output_path, csv_text, json_text, write_files
-from armtraj.plotting.solve import render_png, require_matplotlib
+from armtraj._errors import MissingDependencyError
+from armtraj.plotting._figure import DEFAULT_DPI, DPI_RANGE, check_dpi, figure_bytes, figure_format
+from armtraj.plotting._figure import require_matplotlib
+from armtraj.plotting.solve import build_figure
 
 __all__ = [
     "PROG", "FLAG_OF",
-    "parse_float", "parse_numbers", "parse_int", "parse_positive", "parse_viscosity",
-    "add_arm_options", "add_viscosity_option", "add_output_options", "add_endpoint_options",
+    "MAX_SAMPLES", "MIN_DURATION", "MAX_DURATION", "MAX_VISCOSITY", "MAX_WORKERS", "MAX_SEED",
+    "shown", "parse_float", "parse_range", "parse_numbers", "parse_int", "parse_positive", "parse_viscosity",
+    "parse_duration", "parse_workers", "parse_seed", "parse_basis_size", "parse_samples",
+    "add_arm_options", "add_viscosity_option", "add_output_options", "add_dpi_option", "add_endpoint_options",
     "add_certificate_option", "add_samples_option", "add_limits_option", "check_limits",
     "add_recording_options", "load_recording",
     "Outputs", "prepare_outputs", "write_outputs", "solver_options", "endpoint_kwargs",
-    "library_names_as_flags",
+    "library_names_as_flags", "no_empty_out_dir", "ENDPOINT_USAGE", "basis_size_hint",
 ]
 
 PROG = "armtraj"
@@ -70,45 +77,144 @@ def _attach_negative_values(argv: Sequence[str]) -> list[str]:
 
 # -- value parsing (InputError, so that bad values give one-line messages) -----------------
 
+#: Most samples of an output (the library's bound, armtraj._solvers.point_to_point.MAX_SAMPLES).
+MAX_SAMPLES = _MAX_SAMPLES
+#: Shortest and longest movement the command line plans (s): below 1 ms the costs (~ 1/T^5) overflow
+#: towards inf; above 1000 s nothing is a reaching movement and the Gomi-Osu rule is far outside its data.
+MIN_DURATION, MAX_DURATION = 1e-3, 1e3
+#: Largest magnitude of a viscosity entry (N*m*s/rad); human joints are near 1 (Gomi & Osu 1998).
+MAX_VISCOSITY = 1e3
+#: Most worker processes (a guard against a typo such as --workers 20000, which would fork them all).
+MAX_WORKERS = 1024
+#: Largest seed (NumPy's legacy seeds are 32-bit; kept for every command so a seed means the same everywhere).
+MAX_SEED = 2**32 - 1
+
+
+def shown(text) -> str:
+    """A value typed by the user, as a message shows it: a number plainly (``0.245``), other text quoted."""
+    s = str(text).strip()
+    try:
+        float(s)
+    except ValueError:
+        return repr(str(text))
+    return s
+
+
+def _num(x: float) -> str:
+    # A bound or computed value as a plain number (never np.float64(...)).
+    return f"{float(x):g}"
+
+
 def parse_float(flag: str, text: str, unit: str) -> float:
-    """One number, e.g. ``--duration 0.6``; finiteness is checked by the consumer."""
+    """One number, e.g. ``--duration 0.6``; finiteness and range are checked by :func:`parse_range` or the consumer."""
     try:
         return float(text)
     except (TypeError, ValueError):
-        raise InputError(f"{flag}: expected a number ({unit}), got {text!r}") from None
+        what = f"a number ({unit})" if unit else "a number"
+        raise InputError(f"{flag}: expected {what}, got {shown(text)}") from None
 
 
-def parse_positive(flag: str, text: str) -> float:
-    """A positive finite number (no unit in the message)."""
-    v = parse_float(flag, text, "")
-    if not (math.isfinite(v) and v > 0):
-        raise InputError(f"{flag}: expected a positive number, got {text!r}")
+def parse_range(flag: str, text: str, unit: str, low: float | None = None, high: float | None = None, *,
+                low_open: bool = False) -> float:
+    """A finite number in ``[low, high]`` (``(low, high]`` with ``low_open``); None leaves a side unbounded."""
+    v = parse_float(flag, text, unit)
+    below = low is not None and (v <= low if low_open else v < low)
+    above = high is not None and v > high
+    if not math.isfinite(v) or below or above:
+        if low is not None and high is not None:
+            what = f"a number in {'(' if low_open else '['}{_num(low)}, {_num(high)}]"
+        elif low is not None:
+            what = f"a finite number {'>' if low_open else '>='} {_num(low)}"
+        elif high is not None:
+            what = f"a finite number <= {_num(high)}"
+        else:
+            what = "a finite number"
+        raise InputError(f"{flag}: expected {what}{f' ({unit})' if unit else ''}, got {shown(text)}")
     return v
 
 
-def parse_numbers(flag: str, text: str, count: int, names: str, unit: str) -> np.ndarray:
-    """``count`` comma-separated finite numbers, e.g. ``--start -0.1,0.35``."""
+def parse_positive(flag: str, text: str, unit: str = "", maximum: float | None = None) -> float:
+    """A positive finite number, at most ``maximum`` if given."""
+    return parse_range(flag, text, unit, 0.0, maximum, low_open=True)
+
+
+def parse_duration(flag: str, text: str) -> float:
+    """A movement time (s) in [:data:`MIN_DURATION`, :data:`MAX_DURATION`]."""
+    return parse_range(flag, text, "s", MIN_DURATION, MAX_DURATION)
+
+
+def parse_numbers(flag: str, text: str, count: int, names: str, unit: str,
+                  bound: float | None = None) -> np.ndarray:
+    """``count`` comma-separated finite numbers, e.g. ``--start -0.1,0.35``; with ``bound``, each ``|v| <= bound``."""
     parts = [p.strip() for p in str(text).split(",")]
     try:
         values = [float(p) for p in parts]
     except ValueError:
         values = None
     if values is None or len(values) != count:
-        raise InputError(f"{flag}: expected {count} comma-separated numbers {names} ({unit}), got {text!r}")
+        raise InputError(f"{flag}: expected {count} comma-separated numbers {names} ({unit}), got {shown(text)}")
     if not all(math.isfinite(v) for v in values):
-        raise InputError(f"{flag}: expected finite numbers {names} ({unit}), got {text!r}")
+        raise InputError(f"{flag}: expected finite numbers {names} ({unit}), got {shown(text)}")
+    if bound is not None and any(abs(v) > bound for v in values):
+        raise InputError(f"{flag}: expected numbers {names} from {_num(-bound)} to {_num(bound)} ({unit}), "
+                         f"got {shown(text)}")
     return np.array(values)
 
 
-def parse_int(flag: str, text: str, minimum: int) -> int:
-    """An integer >= ``minimum``."""
+def parse_int(flag: str, text: str, minimum: int, maximum: int | None = None) -> int:
+    """An integer >= ``minimum`` (and <= ``maximum`` if given)."""
+    what = f"an integer >= {minimum}" if maximum is None else f"an integer from {minimum} to {maximum}"
+    # Very long inputs are not echoed in full (a 5000-digit number is also beyond Python's int() limit).
+    got = shown(text) if len(str(text)) <= 40 else f"{str(text)[:20]!r}... ({len(str(text))} characters)"
     try:
         n = int(str(text).strip())
     except ValueError:
-        raise InputError(f"{flag}: expected an integer >= {minimum}, got {text!r}") from None
-    if n < minimum:
-        raise InputError(f"{flag}: expected an integer >= {minimum}, got {text!r}")
+        raise InputError(f"{flag}: expected {what}, got {got}") from None
+    if n < minimum or (maximum is not None and n > maximum):
+        raise InputError(f"{flag}: expected {what}, got {got}")
     return n
+
+
+def parse_workers(flag: str, text: str | None) -> int | None:
+    """``--workers N``: None (the default: the machine's cores) or an integer from 1 to :data:`MAX_WORKERS`."""
+    return None if text is None else parse_int(flag, text, 1, MAX_WORKERS)
+
+
+def parse_seed(flag: str, text: str | None) -> int | None:
+    """``--seed N``: None or an integer from 0 to :data:`MAX_SEED`."""
+    return None if text is None else parse_int(flag, text, 0, MAX_SEED)
+
+
+def parse_basis_size(flag: str, text: str):
+    """``--basis-size``: ``auto`` or an integer K from 4 to 200."""
+    if str(text).strip().lower() == "auto":
+        return "auto"
+    try:
+        return parse_int(flag, text, 4, 200)
+    except InputError:
+        raise InputError(f"{flag}: expected auto or an integer from 4 to 200 (the basis size K), "
+                         f"got {shown(text)}") from None
+
+
+def parse_samples(args: argparse.Namespace, duration: float) -> int:
+    """The number of samples from ``--samples N`` or ``--rate HZ`` (:func:`add_samples_option`).
+
+    With ``--rate``, ``samples = round(duration * rate) + 1``: the samples span
+    [0, T] with both ends, spaced T / (samples - 1), which is 1 / rate exactly
+    when T * rate is an integer.
+    """
+    rate = getattr(args, "rate", None)
+    if rate is not None and args.samples is not None:
+        raise InputError("--samples, --rate: give the number of samples or the sampling rate, not both")
+    if rate is None:
+        return parse_int("--samples", "101" if args.samples is None else args.samples, 2, MAX_SAMPLES)
+    hz = parse_positive("--rate", rate, "Hz")
+    n = math.floor(duration * hz + 0.5) + 1 if math.isfinite(duration * hz) else math.inf
+    if not 2 <= n <= MAX_SAMPLES:
+        raise InputError(f"--rate: {shown(rate)} Hz over --duration {_num(duration)} s gives "
+                         f"{n if math.isfinite(n) else 'too many'} samples; expected 2 to {MAX_SAMPLES} "
+                         "(samples = round(duration * rate) + 1)")
+    return int(n)
 
 
 def parse_viscosity(flag: str, text: str | None):
@@ -116,7 +222,7 @@ def parse_viscosity(flag: str, text: str | None):
     if text is None:
         return None
     if "," in text:
-        return parse_numbers(flag, text, 4, "B11,B12,B21,B22", "N*m*s/rad").reshape(2, 2)
+        return parse_numbers(flag, text, 4, "B11,B12,B21,B22", "N*m*s/rad", bound=MAX_VISCOSITY).reshape(2, 2)
     return text
 
 
@@ -143,9 +249,13 @@ def add_viscosity_option(p: argparse.ArgumentParser) -> None:
 
 
 def add_samples_option(p: argparse.ArgumentParser) -> None:
-    """``--samples``."""
-    p.add_argument("--samples", default="101", metavar="N",
-                   help="number of uniformly spaced time samples in the outputs, >= 2 (default: 101)")
+    """``--samples`` or ``--rate`` (one of them; read with :func:`parse_samples`)."""
+    p.add_argument("--samples", default=None, metavar="N",
+                   help=f"number of uniformly spaced time samples in the outputs, both ends included, from 2 to "
+                        f"{MAX_SAMPLES} (default: 101)")
+    p.add_argument("--rate", default=None, metavar="HZ",
+                   help="instead of --samples: a sampling rate (Hz, > 0), e.g. a recording's 200; "
+                        "samples = round(duration * rate) + 1")
 
 
 def add_limits_option(p: argparse.ArgumentParser) -> None:
@@ -182,9 +292,25 @@ def add_output_options(p: argparse.ArgumentParser, plot: bool = True):
                    help="write the samples as CSV: t_s, theta1_rad, theta2_rad, x_m, y_m (z_m in the "
                         "sagittal plane), speed_m_per_s, tau1_Nm, tau2_Nm")
     if plot:
-        g.add_argument("--plot", metavar="FILE.png", default=None,
-                       help="write a PNG figure: workspace (m) and tangential speed (m/s) against time (s)")
+        g.add_argument("--plot", metavar="FILE.png|.pdf|.svg", default=None,
+                       help="write a figure, in the format of the file name's extension (png, pdf or svg): the "
+                            "workspace with the arm at start and end and the hand path (m); speed (m/s), joint "
+                            "angles (deg), joint torques (N*m) and torque rate (N*m/s) against time (s)")
+        add_dpi_option(g)
     return g
+
+
+
+def add_dpi_option(g) -> None:
+    """``--dpi N``: the resolution of the figure files (checked by :func:`prepare_outputs`)."""
+    g.add_argument("--dpi", metavar="N", default=None,
+                   help=f"resolution of the figure files, dots per inch, {DPI_RANGE[0]} to {DPI_RANGE[1]} "
+                        f"(default {DEFAULT_DPI}; in pdf and svg files only raster content depends on it)")
+
+
+#: The required options of :func:`add_endpoint_options`, for the usage lines of ``solve`` and ``via``.
+ENDPOINT_USAGE = ("--criterion CRITERION (--start X,Y --end X,Y | --start-angles-deg A,B --end-angles-deg A,B) "
+                  "--duration T")
 
 
 def add_endpoint_options(p: argparse.ArgumentParser, duration_help: str) -> None:
@@ -203,6 +329,17 @@ def add_endpoint_options(p: argparse.ArgumentParser, duration_help: str) -> None
 
 
 # -- parsed options -> library keywords -------------------------------------------------------
+
+#: Statuses of a solution that did not meet its certificate at the basis size it was given.
+_BASIS_TOO_SMALL = ("cost-not-certified", "residual-too-large")
+
+
+def basis_size_hint(basis_size, status) -> str:
+    """What to add to a convergence error when a fixed ``--basis-size`` is the cause ('' otherwise)."""
+    if basis_size in (None, "auto") or str(status) not in _BASIS_TOO_SMALL:
+        return ""
+    return f" (--basis-size {basis_size} is too small to meet the certificate: give a larger K or auto)"
+
 
 def solver_options(args: argparse.Namespace) -> SolverOptions:
     """The SolverOptions of the --certificate flag (validated by the library, at construction)."""
@@ -227,6 +364,9 @@ def endpoint_kwargs(args: argparse.Namespace) -> dict:
                 raise InputError(f"{flag} is required with {other} (shoulder,elbow in deg)")
             a = parse_numbers(flag, text, 2, "shoulder,elbow", "deg")
             # Checked here, in degrees, so the message speaks the units of the flag.
+            if not -180.0 <= a[0] <= 180.0:
+                raise InputError(f"{flag}: shoulder angle {a[0]:g} deg is outside [-180, 180] deg "
+                                 "(one turn; give the same posture within it)")
             if not 0.0 < a[1] < 180.0:
                 raise InputError(f"{flag}: elbow angle {a[1]:g} deg is outside (0, 180); "
                                  "a human elbow is flexed between 0 and 180 deg")
@@ -245,7 +385,8 @@ def endpoint_kwargs(args: argparse.Namespace) -> dict:
 #: Keyword names of the library that have a command-line flag of another spelling.
 FLAG_OF = {"criterion": "--criterion", "duration": "--duration", "start": "--start", "end": "--end",
            "plane": "--plane", "arm": "--arm", "viscosity": "--viscosity", "method": "--method",
-           "basis_size": "--basis-size", "samples": "--samples", "options.certificate": "--certificate"}
+           "basis_size": "--basis-size", "samples": "--samples", "options.certificate": "--certificate",
+           "start_angles": "--start-angles-deg", "end_angles": "--end-angles-deg"}
 
 
 @contextlib.contextmanager
@@ -269,6 +410,26 @@ def library_names_as_flags(flags: dict | None = None, via_flag: str | None = Non
         raise
 
 
+@contextlib.contextmanager
+def no_empty_out_dir(path):
+    """Remove the output directory ``path`` again if the block fails after creating it and left it empty.
+
+    Commands create ``--out DIR`` only when their results are ready
+    (:func:`armtraj.io.results.make_out_dir`); if writing then fails (a full
+    disk, a signal), the files are removed by the atomic writer, and this
+    removes the directory it had created, so that a failed command leaves
+    nothing behind. A directory that existed before is never removed.
+    """
+    existed = Path(path).exists()
+    try:
+        yield
+    except BaseException:
+        if not existed:
+            with contextlib.suppress(OSError):   # not empty, or already gone: leave it as it is
+                Path(path).rmdir()
+        raise
+
+
 # -- output files -----------------------------------------------------------------------------
 
 @dataclass
@@ -279,6 +440,11 @@ class Outputs:
     csv: str | None = None
     plot: str | None = None
     convergence_plot: str | None = None
+    dpi: float | None = None
+
+    def figure(self, path: str, fig) -> bytes:
+        """The file of the Figure ``fig`` for ``path``: its extension's format (checked already), ``dpi``."""
+        return figure_bytes(fig, figure_format(path), self.dpi)
 
 
 def prepare_outputs(args: argparse.Namespace) -> Outputs:
@@ -288,11 +454,19 @@ def prepare_outputs(args: argparse.Namespace) -> Outputs:
     ------
     InputError
         If a directory does not exist or is not writable, the same file is
-        requested twice, the plot file does not end in ``.png``, or matplotlib
-        is needed and missing.
+        requested twice, a figure file's extension is not .png, .pdf or .svg,
+        ``--dpi`` is not a number from 20 to 1200 or is given without a
+        figure, or matplotlib is needed and missing
+        (:class:`~armtraj.MissingDependencyError`, also an ImportError).
     """
     out = Outputs(json=getattr(args, "json", None), csv=getattr(args, "csv", None),
                   plot=getattr(args, "plot", None), convergence_plot=getattr(args, "convergence_plot", None))
+    dpi = getattr(args, "dpi", None)
+    if dpi is not None:
+        out.dpi = check_dpi(dpi, "--dpi")
+        if out.plot is None and out.convergence_plot is None:
+            flags = "--plot or --convergence-plot" if hasattr(args, "convergence_plot") else "--plot"
+            raise InputError(f"--dpi: only with a figure file ({flags}); no figure is written")
     seen: dict[str, str] = {}
     for flag, path in (("--json", out.json), ("--csv", out.csv), ("--plot", out.plot),
                        ("--convergence-plot", out.convergence_plot)):
@@ -306,33 +480,36 @@ def prepare_outputs(args: argparse.Namespace) -> Outputs:
     for flag, path in (("--plot", out.plot), ("--convergence-plot", out.convergence_plot)):
         if path is None:
             continue
-        if not path.lower().endswith(".png"):
-            raise InputError(f"{flag}: expected a .png file name, got {path!r}")
+        figure_format(path, flag)
         try:
             require_matplotlib()
-        except InputError as exc:
-            raise InputError(f"{flag}: {exc}") from None
+        except MissingDependencyError as exc:
+            raise MissingDependencyError(f"{flag}: {exc}") from None
     return out
 
 
 def write_outputs(result, outputs: Outputs, plot: Callable | None = None,
-                  convergence_plot: Callable | None = None) -> list[str]:
+                  convergence_plot: Callable | None = None, provenance: dict | None = None) -> list[str]:
     """Render every requested output, then write them together (atomically); return the paths.
 
-    ``plot`` and ``convergence_plot`` turn the result into PNG bytes (default
-    for ``plot``: :func:`armtraj.plotting.solve.render_png`, the solve figure).
+    ``plot`` and ``convergence_plot`` turn the result into a matplotlib Figure
+    (default for ``plot``: :func:`armtraj.plotting.solve.build_figure`, the
+    solve figure), written in the format of the file's extension at
+    ``outputs.dpi`` (:meth:`Outputs.figure`).
+    ``provenance`` adds entries (the solver options, the library call) to the
+    provenance block of the JSON and CSV files (:func:`armtraj.io.results.provenance`).
     """
     files: dict[str, str | bytes] = {}
     if outputs.json is not None:
-        files[outputs.json] = json_text(result)
+        files[outputs.json] = json_text(result, provenance)
     if outputs.csv is not None:
-        files[outputs.csv] = csv_text(result)
+        files[outputs.csv] = csv_text(result, provenance)
     if outputs.plot is not None:
-        files[outputs.plot] = (render_png if plot is None else plot)(result)
+        files[outputs.plot] = outputs.figure(outputs.plot, (build_figure if plot is None else plot)(result))
     if outputs.convergence_plot is not None:
         if convergence_plot is None:
             raise InputError("--convergence-plot: this command has no convergence figure")
-        files[outputs.convergence_plot] = convergence_plot(result)
+        files[outputs.convergence_plot] = outputs.figure(outputs.convergence_plot, convergence_plot(result))
     if files:
         write_files(files)
     return list(files)
@@ -343,13 +520,24 @@ def write_outputs(result, outputs: Outputs, plot: Callable | None = None,
 def add_recording_options(p: argparse.ArgumentParser, what: str) -> None:
     """The recording (a file or ``--lasa``), its placement, ``--tolerance``, ``--metric``, ``--criterion``, ``--cutoff``."""
     src = p.add_mutually_exclusive_group(required=True)
-    src.add_argument("file", nargs="?", metavar="FILE.csv",
-                     help=f"the {what}: columns t,x,y (s, m) in the arm's frame (shoulder at the origin; kept as "
-                          "they are unless --scale/--offset), or the long form subject,trial,t,x,y with one movement")
+    src.add_argument("file", nargs="?", metavar="FILE",
+                     help=f"the {what}: a table with columns t,x,y (s, m; also t_s, time, x_m, y_m, z_m; comma, tab "
+                          "or ';' separated, UTF-8) in the arm's frame (shoulder at the origin; kept as they are "
+                          "unless --scale/--offset), or the long form subject,trial,t,x,y with one movement; or a "
+                          ".c3d/.trc marker (--marker, --axes) or an OpenSim .mot/.sto (--coordinates). Timestamps "
+                          "and short gaps are repaired and reported (docs/conventions.md)")
     src.add_argument("--lasa", metavar="SHAPE",
                      help="a shape of the LASA handwriting dataset instead (needs pip install 'armtraj[datasets]'); "
                           "placed in front of the body unless --scale/--offset are given")
     p.add_argument("--demo", default="0", metavar="N", help="LASA demonstration, 0 to 6 (default 0)")
+    p.add_argument("--marker", default=None, metavar="NAME",
+                   help=".c3d/.trc only: the marker to use (optional if the file has one)")
+    p.add_argument("--axes", default="x,y", metavar="A,B",
+                   help=".c3d/.trc only: the file's two axes that give the plane's x and y (or z), optionally "
+                        "signed, e.g. x,-z (default x,y); lengths are scaled to m from the file's units")
+    p.add_argument("--coordinates", default=None, metavar="SHOULDER,ELBOW",
+                   help=".mot/.sto only: the shoulder and elbow angle columns, taken as the angles of "
+                        "docs/conventions.md (default: the columns whose names contain shoulder and elbow)")
     p.add_argument("--scale", default=None, metavar="S",
                    help="multiply the recorded coordinates by S (dimensionless) before --offset")
     p.add_argument("--offset", default=None, metavar="X,Y",
@@ -365,30 +553,48 @@ def add_recording_options(p: argparse.ArgumentParser, what: str) -> None:
                    help="zero-lag low-pass filter cutoff before segmentation, Hz (default 10)")
 
 
-def load_recording(args: argparse.Namespace):
-    """(name, t (s from onset), p (m, arm frame), placement dict, arm) from :func:`add_recording_options`' options."""
+def load_recording(args: argparse.Namespace, prepare: bool = True):
+    """(name, t (s, the file's clock), p (m, arm frame), placement dict, arm) from
+    :func:`add_recording_options`' options.
+
+    The file goes through :func:`armtraj.analysis.recordings.read_recording` (every format,
+    the repair policy); what was repaired is set as ``args.repair`` (a ``Repair``, or None
+    for a LASA shape) and, if anything was, written to stderr as one ``armtraj: note:`` line.
+    With ``prepare`` the recording is low-pass filtered and cut to the movement (5 % rule,
+    :func:`armtraj.analysis.handwriting.prepare_recording`); without, it is returned as
+    recorded (placed), for :func:`armtraj.extract_via_points` to segment itself.
+    """
     scale = None if args.scale is None else parse_float("--scale", args.scale, "dimensionless")
     offset = None if args.offset is None else parse_numbers("--offset", args.offset, 2, "X,Y", "m")
+    arm = get_arm(args.arm)
     if args.lasa is not None:
         with library_names_as_flags({"demo": "--demo"}):
             rec = load_lasa(args.lasa, parse_int("--demo", args.demo, 0))
         name = rec.trial
         place = True
     else:
-        rec = read_recording(args.file)
+        with library_names_as_flags({"axes": "--axes", "coordinates": "--coordinates", "marker": "--marker"}):
+            rec = read_recording(args.file, marker=getattr(args, "marker", None), axes=getattr(args, "axes", "x,y"),
+                                 coordinates=getattr(args, "coordinates", None), arm=arm, plane=args.plane)
         name = Path(args.file).stem
         place = scale is not None or offset is not None
+        repair = getattr(rec, "repair", None)
+        if repair is not None and repair.changed:
+            print(f"{PROG}: note: {args.file}: repaired: {repair.text()}", file=sys.stderr)
+    args.repair = getattr(rec, "repair", None)
     placement = {"scale": 1.0, "offset": [0.0, 0.0]}
-    xy = rec.xy
-    arm = get_arm(args.arm)
+    xy = np.asarray(rec.xy, float)
     if place:
-        xy, s, off = place_in_workspace(rec.xy, arm, args.plane, scale=scale, offset=offset)
+        with library_names_as_flags({"scale": "--scale", "offset": "--offset"}):
+            xy, s, off = place_in_workspace(xy, arm, args.plane, scale=scale, offset=offset)
         placement = {"scale": s, "offset": off.tolist()}
-    try:
-        t, p = prepare_recording(Recording(rec.subject, rec.trial, rec.t, xy, rec.lines),
-                                 cutoff=parse_float("--cutoff", args.cutoff, "Hz"))
-    except MovementError as exc:
-        raise InputError(f"{name}: {exc}") from None
+    t, p = np.asarray(rec.t, float), xy
+    if prepare:
+        try:
+            t, p = prepare_recording(Recording(rec.subject, rec.trial, rec.t, xy, rec.lines),
+                                     cutoff=parse_positive("--cutoff", args.cutoff, "Hz"))
+        except MovementError as exc:
+            raise InputError(f"{name}: {exc}") from None
     r = np.linalg.norm(p, axis=1)
     if np.max(r) >= arm.L1 + arm.L2 or np.min(r) <= abs(arm.L1 - arm.L2):
         raise InputError(f"{name}: the recording leaves the arm's reach ({r.min():.3g} to {r.max():.3g} m from "

@@ -23,7 +23,7 @@ import os
 import signal
 import sys
 import threading
-from typing import Sequence
+from collections.abc import Sequence
 
 from armtraj._errors import ConvergenceError, InputError
 from armtraj._version import __version__
@@ -37,15 +37,22 @@ SUBCOMMANDS = (solve, via, extract, handwriting, compare, reproduce, warmup)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The full argument parser (every subcommand in :data:`SUBCOMMANDS`)."""
+    """The full argument parser (every subcommand in :data:`SUBCOMMANDS`).
+
+    The subcommands' parsers are in its ``subcommand_parsers`` attribute (a dict
+    by command name), so that :func:`main` can report an unknown option with
+    the usage of the command it was given to.
+    """
     parser = argparse.ArgumentParser(
         prog=PROG, allow_abbrev=False,
         description="Optimal trajectories of the two-link human arm (SI units; see docs/cli.md).",
         epilog="exit codes: 0 success, 2 invalid input, 3 solver did not converge")
     parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    parser.subcommand_parsers = {}
     for command in SUBCOMMANDS:
-        command.add(sub)
+        p = command.add(sub)
+        parser.subcommand_parsers[p.prog.split()[-1]] = p
     return parser
 
 
@@ -89,7 +96,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = _attach_negative_values(sys.argv[1:] if argv is None else list(argv))
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        # Unknown options are collected by the top-level parser, which would print its own usage;
+        # they are reported by the subcommand's parser instead, with that command's usage line.
+        args, unknown = parser.parse_known_args(argv)
+        if unknown:
+            parser.subcommand_parsers.get(args.command, parser).error(
+                f"unrecognized arguments: {' '.join(unknown)}")
     except SystemExit as exc:  # usage errors (2), --help and --version (0)
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     main_thread = threading.current_thread() is threading.main_thread()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -13,13 +13,16 @@ from armtraj._errors import ConvergenceError, InputError
 from armtraj._model.criteria import CRITERION_HELP
 from armtraj._solvers.options import TimeOptions
 from armtraj._solvers.via import solve_via
-from armtraj.cli._args import (FLAG_OF, PROG, add_arm_options, add_certificate_option, add_limits_option, check_limits,
-                               add_endpoint_options, add_output_options, add_samples_option, add_viscosity_option,
-                               endpoint_kwargs, library_names_as_flags, parse_float, parse_int, parse_numbers,
-                               parse_viscosity, prepare_outputs, solver_options, write_outputs)
+from armtraj.cli._args import (ENDPOINT_USAGE, FLAG_OF, MAX_DURATION, PROG, add_arm_options, add_certificate_option,
+                               add_endpoint_options, add_limits_option, add_output_options, add_samples_option,
+                               add_viscosity_option, basis_size_hint, check_limits, endpoint_kwargs,
+                               library_names_as_flags, parse_basis_size, parse_duration, parse_float, parse_numbers,
+                               parse_positive, parse_samples, parse_seed, parse_viscosity, prepare_outputs,
+                               shown, solver_options, write_outputs)
 from armtraj.cli._format import format_via_summary
-from armtraj.io.via_points import read_via_points
-from armtraj.plotting.solve import render_time_convergence_png, render_via_png
+from armtraj.cli._progress import ProgressBar, progress_enabled
+from armtraj.analysis.via_points import read_via_points
+from armtraj.plotting.solve import build_time_convergence_figure, build_via_figure
 
 __all__ = ["add", "run"]
 
@@ -34,12 +37,13 @@ def add(sub) -> argparse.ArgumentParser:
     """Add the ``via`` subparser to an ``add_subparsers()`` object."""
     p = sub.add_parser(
         "via", help="compute an optimal trajectory through via points",
+        usage=f"{PROG} via {ENDPOINT_USAGE} (--via X,Y[@t] ... | --via-file FILE.csv) [options]",
         description="Compute the optimal rest-to-rest trajectory of one criterion from a start to an end "
                     "through via points, at given via times or with the via times optimized for a fixed "
                     "total duration (Wada & Kawato 2004). Units are SI; the frame has the shoulder at the "
                     "origin (docs/conventions.md). See docs/via.md.",
         allow_abbrev=False)
-    add_endpoint_options(p, "total movement time (s), > 0")
+    add_endpoint_options(p, "total movement time (s), from 0.001 to 1000")
     g = p.add_argument_group("via points (one of)")
     g.add_argument("--via", action="append", default=None, metavar="X,Y[@t]",
                    help="a via point: hand position (m), optionally with the time it is passed (s, inside "
@@ -56,10 +60,11 @@ def add(sub) -> argparse.ArgumentParser:
     t.add_argument("--initial-times", default=None, metavar="uniform|random|given",
                    help="where wada2004/optimal start: equal segment durations, random ones (--seed), or the "
                         "given via times. Default: given if the via points have times, else uniform")
-    t.add_argument("--seed", default=None, metavar="N", help="seed of --initial-times random (integer >= 0)")
+    t.add_argument("--seed", default=None, metavar="N",
+                   help="seed of --initial-times random (an integer from 0 to 4294967295)")
     t.add_argument("--beta", default=None, metavar="B",
-                   help="beta of wada2004 (s), > 0: the total lengthening per iteration (default 0.65, the "
-                        "paper's value)")
+                   help="beta of wada2004 (s), > 0 and at most 1000: the total lengthening per iteration "
+                        "(default 0.65, the paper's value)")
     t.add_argument("--allow-unconverged-times", action="store_true",
                    help="if the via-time optimization does not converge (status times-not-converged), warn "
                         "and write the outputs anyway (exit code 0) instead of failing with exit code 3")
@@ -71,11 +76,14 @@ def add(sub) -> argparse.ArgumentParser:
                         "an integer from 4 to 200, or auto (default: auto)")
     add_certificate_option(p)
     add_limits_option(p)
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar over the via-time iterations (drawn on stderr only when stderr is a "
+                        "terminal, and only with --times wada2004 or optimal)")
     g = add_output_options(p)
     g.add_argument(
-        "--convergence-plot", metavar="FILE.png", default=None,
-        help="write a PNG figure of the via-time optimization: total cost and the standard deviation of "
-             "the paper's dt'_i per iteration")
+        "--convergence-plot", metavar="FILE.png|.pdf|.svg", default=None,
+        help="write a figure of the via-time optimization (format by the extension, as --plot): total cost "
+             "and the standard deviation of the paper's dt'_i per iteration")
     p.set_defaults(func=run)
     return p
 
@@ -89,7 +97,7 @@ def _parse_via_option(texts: Sequence[str]) -> tuple[list, list]:
         if sep:
             v = parse_float(f"--via (via point {k})", tt.strip(), "s")
             if not math.isfinite(v):
-                raise InputError(f"--via (via point {k}): expected a finite time (s) after '@', got {text!r}")
+                raise InputError(f"--via (via point {k}): expected a finite time (s) after '@', got {shown(text)}")
             times.append(v)
         else:
             times.append(None)
@@ -98,6 +106,7 @@ def _parse_via_option(texts: Sequence[str]) -> tuple[list, list]:
 
 def _read_via_file(path: str) -> tuple[list, list]:
     """``--via-file`` -> (positions, times or None per point)."""
+    # the one reader of recordings (encodings, delimiters, comments), then the via-point rules
     points, times = read_via_points(path, name="--via-file")
     return list(points), [None if math.isnan(t) else float(t) for t in times]
 
@@ -108,7 +117,7 @@ def via_kwargs(args: argparse.Namespace) -> tuple[dict, str]:
         raise InputError(f"--criterion is required: {CRITERION_HELP}")
     if args.duration is None:
         raise InputError("--duration is required (total movement time in s)")
-    T = parse_float("--duration", args.duration, "s")
+    T = parse_duration("--duration", args.duration)
     if args.via is not None and args.via_file is not None:
         raise InputError("--via, --via-file: give the via points either as --via options or in a file, not both")
     if args.via is None and args.via_file is None:
@@ -121,10 +130,11 @@ def via_kwargs(args: argparse.Namespace) -> tuple[dict, str]:
         raise InputError(f"{flag}: via point(s) {which} have no time while others do; give a time to every "
                          "via point or to none")
     via_times = np.array(times, dtype=float) if all(timed) else None
-    if via_times is not None and math.isfinite(T) and T > 0:
+    if via_times is not None:
         full = np.concatenate([[0.0], via_times, [T]])
         if np.any(np.diff(full) <= 0):
-            raise InputError(f"{flag}: via times {via_times.tolist()} s must be strictly increasing inside "
+            shown_times = ", ".join(f"{t:g}" for t in via_times)
+            raise InputError(f"{flag}: via times {shown_times} s must be strictly increasing inside "
                              f"(0, {T:g}) s (the duration)")
     times_method = args.times
     if times_method is not None and times_method not in _TIMES:
@@ -142,19 +152,14 @@ def via_kwargs(args: argparse.Namespace) -> tuple[dict, str]:
         raise InputError("--initial-times: only with --times wada2004 or optimal (given times are not optimized)")
     if initial is None and times_method != "given":
         initial = "given" if via_times is not None else "uniform"
-    seed = None
-    if args.seed is not None:
-        seed = parse_int("--seed", args.seed, 0)
+    seed = parse_seed("--seed", args.seed)
     topts = None
     if args.beta is not None:
-        beta = parse_float("--beta", args.beta, "s")
-        if not (math.isfinite(beta) and beta > 0):
-            raise InputError(f"--beta: expected a positive finite number (s), got {args.beta!r}")
-        topts = TimeOptions(beta=beta)
+        topts = TimeOptions(beta=parse_positive("--beta", args.beta, "s", maximum=MAX_DURATION))
     kw = dict(criterion=args.criterion, duration=T, via=np.array(points), via_times=via_times,
               times=times_method, initial_times=initial, seed=seed, time_options=topts,
               plane=args.plane, arm=args.arm, viscosity=parse_viscosity("--viscosity", args.viscosity),
-              basis_size=args.basis_size, samples=parse_int("--samples", args.samples, 2),
+              basis_size=parse_basis_size("--basis-size", args.basis_size), samples=parse_samples(args, T),
               options=solver_options(args))
     kw.update(endpoint_kwargs(args))
     return kw, flag
@@ -171,20 +176,29 @@ def run(args: argparse.Namespace) -> int:
     outputs = prepare_outputs(args)   # before the solve: a bad path costs nothing
     names = dict(FLAG_OF, via=via_flag, via_times=via_flag, times="--times", initial_times="--initial-times",
                  seed="--seed", start_angles="--start-angles-deg", end_angles="--end-angles-deg")
-    with library_names_as_flags(names, via_flag):
-        result = solve_via(**kwargs, throw=False)
+    optimizing = kwargs["times"] != "given"
+    with ProgressBar(optimizing and progress_enabled(args.no_progress), desc="via times", unit="it",
+                     total=(kwargs["time_options"] or TimeOptions()).max_iter if kwargs["times"] == "wada2004"
+                     else None) as bar:
+        def progress(iteration, max_iter, cost):
+            bar.update(1, cost=f"{cost:.6g}")
+        with library_names_as_flags(names, via_flag):
+            result = solve_via(**kwargs, throw=False, progress=progress if optimizing else None)
     warning = None
     if not result.converged:
         times_only = result.status == _TIMES_NOT_CONVERGED
         if not (args.allow_unconverged_times and times_only):
-            hint = " (--allow-unconverged-times writes the outputs anyway)" if times_only else ""
+            hint = (" (--allow-unconverged-times writes the outputs anyway)" if times_only
+                    else basis_size_hint(kwargs["basis_size"], result.status))
             raise ConvergenceError(f"{result.criterion} via-point solve did not converge ({result.status}): "
                                    f"{result.message}{hint}", result)
         warning = (f"{PROG}: warning: the via-time optimization ({result.times_method}) did not converge "
                    f"after {result.time_iterations} iterations; writing the last iterate "
                    f"(via times {', '.join(f'{t:.6g}' for t in result.via_times)} s)")
     check_limits(args, result)
-    written = write_outputs(result, outputs, plot=render_via_png, convergence_plot=render_time_convergence_png)
+    written = write_outputs(result, outputs, plot=build_via_figure, convergence_plot=build_time_convergence_figure,
+                            provenance={"options": kwargs.get("options"),
+                                        "call": {k: v for k, v in kwargs.items() if k != "options"}})
     if warning:
         print(" ".join(warning.split()), file=sys.stderr)
     print(format_via_summary(result))
