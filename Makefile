@@ -1,26 +1,35 @@
-# Quick start:  make demo   (venv, install, regenerate the papers' figures and tables (quick) into out/)
-#               make test   (venv, install with test extras, run the test suite)
+# Quick start:  make demo   (venv, install with the plot extra only, regenerate the papers' figures and tables (quick) into out/)
+#               make test   (venv, install with the dev extras, run the test suite)
+#               make docs   (venv, install with the docs extra, build the API reference into docs/api/_build/html)
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
-STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench clean
+.PHONY: demo test docs bench sdist clean
 
-$(STAMP): pyproject.toml
+# One stamp per set of extras: `make demo` installs only what the demo needs (matplotlib), and a
+# later `make test` adds the rest; each stamp is redone when pyproject.toml changes.
+$(VENV)/.created:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[dev]'
-	touch $(STAMP)
+	touch $@
 
-demo: $(STAMP)
+$(VENV)/.installed-%: pyproject.toml $(VENV)/.created
+	$(BIN)/pip install --quiet -e '.[$*]'
+	touch $@
+
+demo: $(VENV)/.installed-plot
 	$(BIN)/armtraj reproduce --out out --quick
 
-test: $(STAMP)
+test: $(VENV)/.installed-dev
 	$(BIN)/armtraj warmup
 	$(BIN)/python -m pytest -q
 
-bench: $(STAMP)
+docs: $(VENV)/.installed-docs
+	$(BIN)/python -m sphinx -b html -W --keep-going -q docs/api docs/api/_build/html
+	@echo "API reference: docs/api/_build/html/index.html"
+
+bench: $(VENV)/.installed-dev
 	$(BIN)/armtraj warmup
 	mkdir -p out
 	$(BIN)/python benchmarks/bench_solve.py
@@ -28,5 +37,9 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_batch.py --n 240
 	$(BIN)/python benchmarks/bench_solvers.py --json out/bench_solvers.json
 
+# the source distribution (needs `pip install build`); tests/test_package.py checks its content
+sdist: $(VENV)/.installed-dev
+	$(BIN)/python -m build --sdist
+
 clean:
-	rm -rf $(VENV) out build *.egg-info
+	rm -rf $(VENV) out build dist *.egg-info docs/api/_build

@@ -28,7 +28,8 @@ def aj_sagittal():
 
 def _assert_same_json(loaded, expected):
     """A JSON document equals a to_dict(), key by key (arrays element by element, exactly)."""
-    assert set(loaded) == set(expected)
+    assert loaded["provenance"]["software"] == "armtraj"    # the file also records what produced it
+    assert set(loaded) - {"provenance"} == set(expected)
     for k, v in expected.items():
         if isinstance(v, (list, tuple)) and v and isinstance(v[0], (list, float, int)):
             np.testing.assert_array_equal(np.asarray(loaded[k], float), np.asarray(v, float), err_msg=k)
@@ -61,15 +62,18 @@ def test_json_accepts_dict_and_numpy_scalars(tmp_path):
     path = tmp_path / "d.json"
     write_json({"a": np.float64(1.5), "b": np.int64(3), "c": np.array([[1.0, np.nan]]), "d": np.bool_(True)},
                path)
-    assert read_json(path) == {"a": 1.5, "b": 3, "c": [[1.0, None]], "d": True}
+    d = read_json(path)
+    assert d.pop("provenance")["version"] == armtraj.__version__
+    assert d == {"a": 1.5, "b": 3, "c": [[1.0, None]], "d": True}
 
 
 def test_csv_round_trip_full_precision(tmp_path, hj):
     path = tmp_path / "r.csv"
     write_csv(hj, path)
     lines = path.read_text().splitlines()
-    assert lines[0] == "t_s,theta1_rad,theta2_rad,x_m,y_m,speed_m_per_s,tau1_Nm,tau2_Nm"
-    assert len(lines) == 1 + 21
+    assert lines[0].startswith(f"# armtraj {armtraj.__version__} {{")    # the provenance line
+    assert lines[1] == "t_s,theta1_rad,theta2_rad,x_m,y_m,speed_m_per_s,tau1_Nm,tau2_Nm"
+    assert len(lines) == 2 + 21
     cols = read_csv(path)
     assert list(cols) == list(csv_columns("horizontal"))
     # repr() round-trips doubles exactly: compare bit for bit.
@@ -180,9 +184,10 @@ def test_read_json_errors(tmp_path):
 # -- output directories (the one check of armtraj compare, handwriting, reproduce) --------------
 
 from armtraj.analysis.recordings import read_recording  # noqa: E402
+from armtraj.analysis.extract import recorded_at  # noqa: E402
 from armtraj.io.extraction import extraction_csv_text  # noqa: E402
 from armtraj.io.results import check_out_dir, make_out_dir  # noqa: E402
-from armtraj.io.via_points import read_via_points  # noqa: E402
+from armtraj.analysis.via_points import read_via_points  # noqa: E402
 
 
 def test_check_out_dir_accepts_existing_and_creatable(tmp_path):
@@ -269,7 +274,7 @@ def test_read_via_points(tmp_path):
 
 @pytest.mark.parametrize("text, words", [
     (None, ["cannot read"]),
-    ("", ["is empty"]),
+    ("", ["empty (no header line)"]),
     ("x,y\n", ["has a header but no via point"]),
     ("x,q\n1,2\n", ["unknown column 'q'"]),
     ("x,x_m,y\n1,2,3\n", ["column 'x' appears twice"]),
@@ -285,7 +290,7 @@ def test_read_via_points_errors_name_the_file(tmp_path, text, words):
     with pytest.raises(InputError) as info:
         read_via_points(p, name="--via-file")
     msg = str(info.value)
-    assert msg.startswith(f"--via-file: cannot read {str(p)!r}" if text is None else f"--via-file: {str(p)!r}")
+    assert msg.startswith(f"--via-file: {str(p)!r}")
     assert all(w in msg for w in words), msg
 
 
@@ -299,7 +304,7 @@ def test_read_recording_txy_and_long_form(tmp_path):
     np.testing.assert_array_equal(rec.t, [0.0, 0.01])
     assert rec.xy.shape == (2, 2) and rec.lines.tolist() == [2, 4]   # the blank line 3 is skipped
     p.write_text("x,y,t\n0.1,0.4,0\n\n0.1,0.4,0\n")
-    with pytest.raises(InputError, match="line 4: time is not increasing"):
+    with pytest.raises(InputError, match=r"too short: 2 samples.*time is not increasing at sample 2 \(line 4\)"):
         read_recording(p)
     long = tmp_path / "long.csv"
     long.write_text("subject,trial,t,x,y\n" + "".join(f"S,1,{k / 100},0.1,0.4\n" for k in range(3)))
@@ -313,8 +318,15 @@ def test_read_recording_txy_and_long_form(tmp_path):
 
 
 def test_extraction_csv_text():
-    ex = dataclasses.make_dataclass("Ex", ["t", "data", "hand"])(
-        np.array([0.0, 0.1]), np.array([[0.0, 0.4], [0.1, 0.4]]), np.array([[0.0, 0.4], [0.1, 0.43]]))
+    """Rows at the recording's own samples carry it as given; an instant without a sample has NaN there."""
+    fields = ["t", "filtered", "hand", "recorded_on_grid", "result"]
+    ex = dataclasses.make_dataclass("Ex", fields)(
+        np.array([0.0, 0.1]), np.array([[0.0, 0.4], [0.1, 0.4]]), np.array([[0.0, 0.4], [0.1, 0.43]]),
+        recorded_at([0.0, 0.1], [0.1], [[0.1, 0.41]]), None)
     lines = extraction_csv_text(ex).splitlines()
-    assert lines[0] == "t_s,x_data_m,y_data_m,x_m,y_m,error_m"
-    assert [float(v) for v in lines[2].split(",")] == [0.1, 0.1, 0.4, 0.1, 0.43, pytest.approx(0.03)]
+    assert lines[0] == ("t_s,x_recorded_m,y_recorded_m,x_filtered_m,y_filtered_m,x_m,y_m,error_recorded_m,"
+                        "error_filtered_m")
+    first = lines[1].split(",")
+    assert first[1:3] == ["nan", "nan"] and first[7] == "nan"
+    assert [float(v) for v in lines[2].split(",")] == [0.1, 0.1, 0.41, 0.1, 0.4, 0.1, 0.43, pytest.approx(0.02),
+                                                       pytest.approx(0.03)]

@@ -15,6 +15,15 @@ CSV
 
     In the sagittal plane the second hand coordinate is the height: ``z_m``.
 
+Provenance
+    Every JSON document gets a ``provenance`` block (its first key) and every
+    CSV file a first comment line ``# armtraj <version> <the same block as
+    one-line JSON>``: the armtraj, Python, NumPy, SciPy and Numba versions,
+    the criterion, plane and arm, and the solver options used where the
+    writer was told them (:func:`provenance`; read back with
+    :func:`read_provenance`). Readers skip ``#`` lines (:func:`read_csv`,
+    ``pandas.read_csv(path, comment="#")``).
+
 Every writer is atomic: the data go to a temporary file in the target's
 directory, which then replaces the target with :func:`os.replace`. A failure
 at any point leaves the target as it was (absent, or with its old content),
@@ -25,22 +34,28 @@ all are staged before any target is touched.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io as _stdio
 import json
 import math
 import os
+import platform
 import tempfile
+from importlib import metadata
 from pathlib import Path
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
 from armtraj._errors import InputError
+from armtraj._version import __version__
 
 __all__ = [
     "check_output_path", "check_out_dir", "make_out_dir", "write_files",
     "json_text", "csv_text", "csv_columns",
     "write_json", "write_csv", "read_json", "read_csv",
+    "provenance", "provenance_line", "read_provenance",
 ]
 
 
@@ -238,41 +253,198 @@ def _jsonable(obj: Any) -> Any:
         return obj
     if hasattr(obj, "to_dict"):
         return _jsonable(obj.to_dict())
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):   # options objects
+        return _jsonable({f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)})
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
     raise TypeError(f"cannot write {type(obj).__name__} to JSON")
+
+
+# -- provenance -----------------------------------------------------------------------------
+
+#: The keys of a provenance block, in order (``call`` and any other recorded entries follow).
+PROVENANCE_KEYS = ("software", "version", "python", "numpy", "scipy", "numba",
+                   "criterion", "plane", "arm", "method", "basis_size", "options")
+
+
+def _package_version(name: str) -> str | None:
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def _field(source: Any, key: str) -> Any:
+    """``source.key`` or ``source[key]`` (None if absent), also looking into ``source.result``."""
+    for obj in (source, getattr(source, "result", None)):
+        if obj is None:
+            continue
+        if isinstance(obj, Mapping):
+            if obj.get(key) is not None:
+                return obj[key]
+        elif getattr(obj, key, None) is not None:
+            return getattr(obj, key)
+    return None
+
+
+def _nested(doc: Any, key: str, depth: int = 6) -> list:
+    """The distinct values of ``key`` anywhere in nested dicts and lists (first occurrence order)."""
+    found: dict[str, Any] = {}
+
+    def walk(obj, level):
+        if level > depth:
+            return
+        if isinstance(obj, Mapping):
+            for k, v in obj.items():
+                if k == key and v is not None:
+                    found.setdefault(json.dumps(v, sort_keys=True, default=str), v)
+                else:
+                    walk(v, level + 1)
+        elif isinstance(obj, list) and obj and isinstance(obj[0], (Mapping, list)):
+            for v in obj:                       # lists of numbers (samples) cannot hold the key
+                walk(v, level + 1)
+
+    walk(doc, 0)
+    return list(found.values())
+
+
+def provenance(source: Any = None, **recorded: Any) -> dict[str, Any]:
+    """What produced an output: armtraj's version, the criterion, plane, arm and options.
+
+    Parameters
+    ----------
+    source : object or dict, optional
+        The result being written (a :class:`armtraj.SolveResult`, a
+        ``ViaResult``, an ``ExtractionResult``, or a result's dict). Its
+        ``criterion``, ``plane``, ``arm``, ``method``, ``basis_size`` and
+        ``options`` (or ``settings``) are recorded. A document that holds
+        several results (``armtraj reproduce``, the demo) gives the distinct
+        values found inside it, as a list.
+    **recorded
+        Entries to record as well, overriding the ones found in ``source``;
+        ``options=`` the solver options used (an :class:`armtraj.SolverOptions`
+        or a dict), ``call=`` the keyword arguments of the library call.
+
+    Returns
+    -------
+    dict
+        JSON-ready: ``software`` (``"armtraj"``), ``version``, the ``python``,
+        ``numpy``, ``scipy`` and ``numba`` versions, ``criterion``, ``plane``,
+        ``arm`` (the eight link parameters in SI units, ``B`` and ``name``),
+        ``method``, ``basis_size``, ``options`` (``None`` when neither the
+        source nor the caller said which options were used), then the
+        recorded entries.
+    """
+    doc = _jsonable(_as_dict(source)) if source is not None else {}
+    block: dict[str, Any] = {
+        "software": "armtraj", "version": __version__, "python": platform.python_version(),
+        "numpy": np.__version__, "scipy": _package_version("scipy"), "numba": _package_version("numba"),
+    }
+    for key in ("criterion", "plane", "arm", "method", "basis_size"):
+        value = _field(source, key) if source is not None else None
+        if value is None and doc:
+            values = _nested(doc, key)
+            value = values[0] if len(values) == 1 else (values or None)
+        block[key] = value
+    if block["arm"] is None and isinstance(doc.get("subjects"), Mapping):
+        # armtraj compare: one arm per subject (L1, L2 scaling the default arm, or the default arm)
+        block["arm"] = {"per_subject": doc["subjects"]}
+    options = None
+    for key in ("options", "settings"):
+        options = _field(source, key) if source is not None else None
+        if options is not None:
+            break
+    block["options"] = options
+    block.update(recorded)
+    return _jsonable(block)
+
+
+def provenance_line(block: Mapping[str, Any]) -> str:
+    """The first line of a CSV output: ``# armtraj <version> <block as one-line JSON>``."""
+    text = json.dumps(_jsonable(dict(block)), allow_nan=False, ensure_ascii=False, separators=(",", ":"))
+    return f"# armtraj {block.get('version', __version__)} {text}"
+
+
+def read_provenance(path: str | os.PathLike) -> dict[str, Any]:
+    """The provenance block of an output file written by armtraj (JSON or CSV).
+
+    Raises
+    ------
+    InputError
+        If the file cannot be read or records no provenance.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"path: cannot read {str(p)!r} ({exc.strerror})") from None
+    first = text.lstrip("\ufeff").split("\n", 1)[0]
+    if first.startswith("# armtraj "):
+        parts = first.split(" ", 3)
+        try:
+            return json.loads(parts[3])
+        except (IndexError, json.JSONDecodeError):
+            raise InputError(f"path: {str(p)!r}: the first line is not an armtraj provenance line") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError:
+        data = None
+    if isinstance(data, dict) and isinstance(data.get("provenance"), dict):
+        return data["provenance"]
+    raise InputError(f"path: {str(p)!r} records no provenance (expected a JSON object with a \"provenance\" "
+                     f"key or a first line '# armtraj VERSION {{...}}')")
 
 
 def _as_dict(result: Any) -> dict:
     return result.to_dict() if hasattr(result, "to_dict") else dict(result)
 
 
-def json_text(result: Any) -> str:
+def _with_provenance(result: Any, d: dict, extra: Mapping[str, Any] | None) -> dict:
+    if "provenance" in d and extra is None:   # the document brings its own
+        return d
+    block = provenance(result, **dict(extra or {}))
+    return {"provenance": block, **{k: v for k, v in d.items() if k != "provenance"}}
+
+
+def json_text(result: Any, provenance: Mapping[str, Any] | None = None) -> str:
     """The JSON document of a result (a :class:`SolveResult` or a dict).
 
     One top-level key per line, values compact, so the file stays readable
     (``grep '"cost"'``) without spreading arrays over thousands of lines.
     Floats are written with ``repr`` (round-trip exact); NaN and ±inf as ``null``.
+
+    Parameters
+    ----------
+    result : SolveResult, other result, or dict
+    provenance : mapping, optional
+        Entries for the ``provenance`` block (first key of the document),
+        e.g. ``{"options": SolverOptions(...)}``; the rest is found in
+        ``result`` (:func:`provenance`). A dict that already has a
+        ``provenance`` key keeps it unless this is given.
     """
-    d = _jsonable(_as_dict(result))
+    d = _with_provenance(result, _jsonable(_as_dict(result)), provenance)
     body = ",\n".join(f"  {json.dumps(k)}: {json.dumps(v, allow_nan=False, ensure_ascii=False)}"
                       for k, v in d.items())
     return "{\n" + body + "\n}\n"
 
 
-def write_json(result: Any, path: str | os.PathLike) -> None:
-    """Write ``result.to_dict()`` as JSON, atomically.
+def write_json(result: Any, path: str | os.PathLike, provenance: Mapping[str, Any] | None = None) -> None:
+    """Write ``result.to_dict()`` as JSON, atomically, with a ``provenance`` block.
 
     Parameters
     ----------
     result : SolveResult or dict
     path : str or path-like
         The directory must exist.
+    provenance : mapping, optional
+        Entries for the provenance block, e.g. ``{"options": options}`` (see :func:`json_text`).
 
     Raises
     ------
     InputError
         If the directory does not exist or the file cannot be written.
     """
-    write_files({path: json_text(result)}, name="json")
+    write_files({path: json_text(result, provenance)}, name="json")
 
 
 def read_json(path: str | os.PathLike) -> dict:
@@ -324,31 +496,41 @@ def _sample_table(result: Any) -> tuple[tuple[str, ...], np.ndarray]:
     return csv_columns(plane), table
 
 
-def csv_text(result: Any) -> str:
-    """The CSV document of a result (a :class:`SolveResult` or its dict)."""
+def csv_text(result: Any, provenance: Mapping[str, Any] | None = None) -> str:
+    """The CSV document of a result (a :class:`SolveResult` or its dict).
+
+    The first line is the provenance comment (:func:`provenance_line`), the
+    second the header; ``provenance`` adds entries as in :func:`json_text`.
+    """
     names, table = _sample_table(result)
-    lines = [",".join(names)]
+    own = dict(result) if isinstance(result, Mapping) else {}
+    block = _with_provenance(result, own, provenance)["provenance"]
+    lines = [provenance_line(block), ",".join(names)]
     # repr gives the shortest string that reads back to the same double.
     lines += [",".join(repr(float(v)) for v in row) for row in table]
     return "\n".join(lines) + "\n"
 
 
-def write_csv(result: Any, path: str | os.PathLike) -> None:
+def write_csv(result: Any, path: str | os.PathLike, provenance: Mapping[str, Any] | None = None) -> None:
     """Write the time samples of a result as CSV, atomically.
 
-    Columns: ``t_s, theta1_rad, theta2_rad, x_m, y_m (z_m in the sagittal plane),
-    speed_m_per_s, tau1_Nm, tau2_Nm``; one row per sample.
+    A first comment line ``# armtraj <version> {...}`` (the provenance, see
+    :func:`csv_text`), the header, then one row per sample. Columns: ``t_s,
+    theta1_rad, theta2_rad, x_m, y_m (z_m in the sagittal plane),
+    speed_m_per_s, tau1_Nm, tau2_Nm``.
 
     Raises
     ------
     InputError
         If the directory does not exist or the file cannot be written.
     """
-    write_files({path: csv_text(result)}, name="csv")
+    write_files({path: csv_text(result, provenance)}, name="csv")
 
 
 def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Read a CSV file with one header line into ``{column name: float array}``.
+
+    Lines starting with ``#`` (the provenance line) are skipped.
 
     Raises
     ------
@@ -360,12 +542,14 @@ def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
         text = Path(path).read_text(encoding="utf-8")
     except OSError as exc:
         raise InputError(f"csv file {str(path)!r}: cannot read ({exc.strerror})") from None
-    rows = [r for r in csv.reader(_stdio.StringIO(text)) if r]
+    reader = csv.reader(_stdio.StringIO(text.lstrip("\ufeff")))
+    # (file line, fields): blank lines and comment lines (the provenance line) are skipped
+    rows = [(reader.line_num, r) for r in reader if r and not r[0].startswith("#")]
     if not rows:
         raise InputError(f"csv file {str(path)!r}: empty, expected a header line")
-    names = [c.strip() for c in rows[0]]
+    names = [c.strip() for c in rows[0][1]]
     values = []
-    for lineno, row in enumerate(rows[1:], start=2):
+    for lineno, row in rows[1:]:
         if len(row) != len(names):
             raise InputError(f"csv file {str(path)!r}, line {lineno}: {len(row)} fields, "
                              f"expected {len(names)} ({','.join(names)})")
