@@ -64,8 +64,10 @@ def gomi_osu(tau_ma) -> np.ndarray:
     """
     t = np.asarray(tau_ma, dtype=float)
     t1, t2 = t[..., 0], t[..., 1]
-    b12 = 0.175 + 0.0375 * t2
-    out = np.stack([np.stack([0.63 + 0.095 * t1, b12], -1), np.stack([b12, 0.76 + 0.185 * t2], -1)], -2)
+    out = np.empty(t.shape[:-1] + (2, 2))
+    out[..., 0, 0] = 0.63 + 0.095 * t1
+    out[..., 0, 1] = out[..., 1, 0] = 0.175 + 0.0375 * t2
+    out[..., 1, 1] = 0.76 + 0.185 * t2
     return out
 
 

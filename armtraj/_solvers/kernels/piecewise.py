@@ -18,7 +18,6 @@ this kernel's side of the interface of :mod:`armtraj._solvers.core`.
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg as sla
 
 from armtraj._basis._generated import euler_poisson as gen
 from armtraj._basis.jacobi import basis, gauss_legendre, hermite_basis
@@ -142,6 +141,8 @@ def spd_solve_banded(H, g, layout: Layout | None = None, knot_rows: bool = False
     H also holds the knot conditions, which couple neighbouring segments (a
     band twice as wide).
     """
+    import scipy.linalg as sla   # only through via points: it adds 0.2 s to `import armtraj`
+
     d = np.sqrt(np.maximum(np.diag(H), 1e-300))
     Hs = H / d[:, None] / d[None, :]
     rhs = g / d
