@@ -202,3 +202,39 @@ def test_a_viscosity_that_adds_energy_or_is_complex_is_rejected(B, match):
 def test_samples_are_bounded():
     with pytest.raises(armtraj.InputError, match="samples: expected an integer from 2 to 1000000"):
         armtraj.solve("hj", START, END, T, samples=10**9)
+
+
+@pytest.mark.slow
+def test_sampled_sweep_no_converged_result_of_any_method_is_above_the_galerkin_optimum():
+    """The slow sweep of #16: 40 random TC and CTC movements in both planes, a third of them with an end
+    near a straight elbow, solved by every method and both certificates. A result reported converged
+    is never above the default (galerkin, cost-certified) optimum by more than the certificates'
+    tolerance; the methods that stop at stationary points report it (not-a-minimum), not converged."""
+    rng = np.random.default_rng(2026)
+    variants = [dict(method="newton"), dict(method="wada2001"),
+                dict(options=armtraj.SolverOptions(certificate="residual")),
+                dict(options=armtraj.SolverOptions(certificate="cost", cost_tol=1e-11))]
+    worst, n_converged = 0.0, 0
+    for k in range(40):
+        straight = k % 3 == 0
+        a = np.radians([rng.uniform(-20, 100), rng.uniform(3, 12) if straight else rng.uniform(20, 150)])
+        b = np.radians([rng.uniform(-20, 100), rng.uniform(30, 150)])
+        crit = "tc" if k % 2 else "ctc"
+        plane = "sagittal" if k % 4 >= 2 else "horizontal"
+        kw = dict(start_angles=a, end_angles=b, duration=rng.uniform(0.35, 1.0), plane=plane)
+        if crit == "ctc":
+            kw["viscosity"] = "table" if k % 5 else "gomi-osu"
+        best = armtraj.solve(crit, throw=False, **kw)
+        assert best.converged or best.status == "not-a-minimum", (k, best.status, best.message)
+        if not best.converged:
+            continue
+        for v in variants:
+            r = armtraj.solve(crit, throw=False, **kw, **v)
+            if r.converged:
+                n_converged += 1
+                excess = (r.cost - best.cost) / best.cost
+                worst = max(worst, excess)
+                assert excess <= 1e-8, (k, crit, plane, v, r.cost, best.cost)
+            else:
+                assert r.status != "converged"
+    assert n_converged >= 100          # the sweep tests something: most variants converge
