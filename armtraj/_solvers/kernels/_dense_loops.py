@@ -127,8 +127,19 @@ def _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H):
                 for m in range(M):
                     g += y[2 * n + i, m] * Q[n, m, k]
             grad[r, i * K1 + k] = g
-    if mode == GRADIENT:
-        return
+    if mode != GRADIENT:
+        _hessian_row(out, tw, Tn, Q, r, mode, XY, H)
+
+
+# Reassociation lets the compiler vectorize the Hessian's sums (they then differ from a sequential
+# sum in the last bits, which no decision depends on); the cost and gradient, which the line search
+# and the stopping rule compare with each other, keep the sequential order. No finite-math flags:
+# a NaN or an infinity still propagates to the caller.
+@numba.njit(cache=True, nogil=True, fastmath={"contract", "reassoc", "nsz"})
+def _hessian_row(out, tw, Tn, Q, r, mode, XY, H):
+    """H[r] (EXACT or GAUSS_NEWTON) from the node values ``out`` of :func:`_derivative_row`."""
+    K1 = Q.shape[2]
+    M = Q.shape[1]
     N = 2 * K1
     Hl = np.zeros((N, N))              # accumulated locally: contiguous rows the compiler vectorizes
     Pm = np.empty((8, 8))
@@ -159,13 +170,15 @@ def _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H):
                     for k2 in range(K1):
                         W[e, i2 * K1 + k2] += p * Q[n2, m, k2]
         for i in range(2):
+            W0, W1, W2, W3 = W[i], W[2 + i], W[4 + i], W[6 + i]
             for k in range(K1):
                 a = i * K1 + k
-                for n in range(4):
-                    qv = Q[n, m, k]
-                    e = 2 * n + i
-                    for b in range(a, N):
-                        Hl[a, b] += qv * W[e, b]
+                q0, q1, q2, q3 = Q[0, m, k], Q[1, m, k], Q[2, m, k], Q[3, m, k]
+                Ha = Hl[a]
+                # one pass over the row for the four derivative orders: a quarter of the loads and
+                # stores of the row, and a loop the compiler vectorizes
+                for b in range(a, N):
+                    Ha[b] += q0 * W0[b] + q1 * W1[b] + q2 * W2[b] + q3 * W3[b]
     for a in range(N):
         for b in range(a, N):
             H[r, a, b] = Hl[a, b]
