@@ -58,7 +58,7 @@ def main(argv=None) -> int:
                                                                           options=COST)),
             ("ctc wada2004 x35, table B", lambda: armtraj.solve_via(
                 "ctc", start, end, T, via, via_times=tv, times="wada2004", viscosity="table", throw=False,
-                time_options=armtraj.TimeOptions(max_iter=35, time_tol=0.0))),
+                time_options=armtraj.TimeOptions(max_iter=35, time_tol=1e-300))),
             ("ctc optimal, table B", lambda: armtraj.solve_via("ctc", start, end, T, via, via_times=tv,
                                                                 times="optimal", viscosity="table")),
             ("ctc optimal, table B, cost cert.", lambda: armtraj.solve_via(

@@ -90,6 +90,20 @@ def test_cli_writes_pdf_svg_and_dpi(tmp_path, capsys):
     capsys.readouterr()
 
 
+def test_compare_dpi_reaches_its_pngs_and_is_refused_without_figures(tmp_path, capsys):
+    movements, arms = armtraj.data.path("movements.csv"), armtraj.data.path("arms.toml")
+    base = ["compare", str(movements), "--arms", str(arms), "--criteria", "hj", "--workers", "1", "--no-progress"]
+    assert main([*base, "--out", str(tmp_path / "a"), "--dpi", "40", "--max-paths", "2"]) == 0
+    for name in ("paths.png", "whole_deviation.png"):
+        assert Image.open(tmp_path / "a" / name).info["dpi"] == pytest.approx((40, 40), abs=0.05)
+    capsys.readouterr()
+    assert main([*base, "--out", str(tmp_path / "b"), "--dpi", "40", "--no-plots"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["armtraj: error: --dpi: no figure is written with --no-plots"] and not (tmp_path / "b").exists()
+    assert main([*base, "--out", str(tmp_path / "c"), "--dpi", "0"]) == 2
+    assert "--dpi:" in capsys.readouterr().err and not (tmp_path / "c").exists()
+
+
 @pytest.mark.parametrize("extra, words", [
     (["--plot", "FIG.gif"], ["--plot:", "'.gif'", ".png, .pdf or .svg"]),
     (["--plot", "FIG"], ["--plot:", "no extension", ".png, .pdf or .svg"]),

@@ -36,7 +36,8 @@ __all__ = [
     "MAX_SAMPLES", "MIN_DURATION", "MAX_DURATION", "MAX_VISCOSITY", "MAX_WORKERS", "MAX_SEED",
     "shown", "parse_float", "parse_range", "parse_numbers", "parse_int", "parse_positive", "parse_viscosity",
     "parse_duration", "parse_workers", "parse_seed", "parse_basis_size", "parse_samples",
-    "add_arm_options", "add_viscosity_option", "add_output_options", "add_dpi_option", "add_endpoint_options",
+    "add_arm_options", "add_viscosity_option", "add_output_options", "add_dpi_option", "figure_dpi",
+    "add_endpoint_options",
     "add_certificate_option", "add_samples_option", "add_limits_option", "check_limits",
     "add_recording_options", "load_recording",
     "Outputs", "prepare_outputs", "write_outputs", "solver_options", "endpoint_kwargs",
@@ -299,6 +300,17 @@ def add_output_options(p: argparse.ArgumentParser, plot: bool = True):
         add_dpi_option(g)
     return g
 
+
+
+def figure_dpi(args: argparse.Namespace, plots: bool, off_flag: str | None) -> float | None:
+    """``--dpi`` of a command that writes a directory of PNG figures: None (the default) or
+    checked; refused with ``off_flag`` (e.g. ``--no-plots``), which writes no figure."""
+    dpi = getattr(args, "dpi", None)
+    if dpi is None:
+        return None
+    if not plots:
+        raise InputError(f"--dpi: no figure is written with {off_flag}")
+    return check_dpi(dpi, "--dpi")
 
 
 def add_dpi_option(g) -> None:

@@ -19,7 +19,8 @@ from armtraj._errors import InputError
 from armtraj.analysis.compare import (CompareOptions, analyse, movements_csv_text, summary, table3, table3_csv_text,
                                       table4, table4_csv_text)
 from armtraj.analysis.recordings import PostureWarning, read_arms, read_movements
-from armtraj.cli._args import (MAX_SAMPLES, library_names_as_flags, no_empty_out_dir, parse_int, parse_positive,
+from armtraj.cli._args import (MAX_SAMPLES, add_dpi_option, figure_dpi, library_names_as_flags, no_empty_out_dir,
+                              parse_int, parse_positive,
                               parse_range, parse_workers)
 from armtraj.cli._format import format_compare
 from armtraj.io.results import check_out_dir, json_text, make_out_dir, write_files
@@ -78,6 +79,7 @@ def add(sub) -> argparse.ArgumentParser:
                    help="worker processes (default: the number of cores); 1 runs in one process")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="do not write paths.png and whole_deviation.png")
+    add_dpi_option(p)
     p.add_argument("--max-paths", default="16", metavar="N",
                    help="movements drawn in paths.png (default: 16, the first ones)")
     p.set_defaults(func=run)
@@ -103,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
     workers = parse_workers("--workers", args.workers)
     max_paths = parse_int("--max-paths", args.max_paths, 1, 10_000)
     plots = not args.no_plots
+    dpi = figure_dpi(args, plots, "--no-plots")
     if plots:
         require_matplotlib()
     arms = read_arms(args.arms) if args.arms is not None else {}
@@ -135,8 +138,8 @@ def run(args: argparse.Namespace) -> int:
         str(out_dir / "table4.csv"): table4_csv_text(t4),
     }
     if plots:
-        files[str(out_dir / "paths.png")] = render_paths_png(analysis.movements, max_movements=max_paths)
-        files[str(out_dir / "whole_deviation.png")] = render_whole_deviation_png(analysis.movements, t3)
+        files[str(out_dir / "paths.png")] = render_paths_png(analysis.movements, max_movements=max_paths, dpi=dpi)
+        files[str(out_dir / "whole_deviation.png")] = render_whole_deviation_png(analysis.movements, t3, dpi=dpi)
     with no_empty_out_dir(out_dir):
         make_out_dir(out_dir, "--out")
         write_files(files, name="--out")

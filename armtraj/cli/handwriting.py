@@ -8,7 +8,8 @@ from armtraj._errors import InputError
 from armtraj._solvers.options import TimeOptions
 from armtraj._validate import choice
 from armtraj.analysis.handwriting import handwriting_experiment
-from armtraj.cli._args import (FLAG_OF, MAX_DURATION, add_arm_options, add_recording_options, library_names_as_flags,
+from armtraj.cli._args import (FLAG_OF, MAX_DURATION, add_arm_options, add_dpi_option, add_recording_options,
+                               figure_dpi, library_names_as_flags,
                                load_recording, no_empty_out_dir, parse_int, parse_positive, parse_seed,
                                parse_viscosity, parse_workers)
 from armtraj.cli._format import format_handwriting
@@ -44,6 +45,7 @@ def add(sub) -> argparse.ArgumentParser:
                    help="no progress bar (it is drawn on stderr only when stderr is a terminal)")
     p.add_argument("--no-plots", action="store_true",
                    help="write DIR/results.json only, no figures (and no need for matplotlib)")
+    add_dpi_option(p)
     add_arm_options(p)
     p.add_argument("--viscosity", default=None, metavar="table|gomi-osu|none|B11,B12,B21,B22",
                    help="joint viscosity B (N*m*s/rad) of the regenerations; default table, the constant "
@@ -59,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
     computation; the output directory is created and written only at the end.
     """
     out = check_out_dir(args.out, "--out")
+    dpi = figure_dpi(args, not args.no_plots, "--no-plots")
     if not args.no_plots:
         try:
             require_matplotlib()
@@ -85,8 +88,8 @@ def run(args: argparse.Namespace) -> int:
     files = {str(out / "results.json"): json_text(d)}
     if not args.no_plots:
         files[str(out / "extraction.png")] = png_bytes(build_extraction_figure(res.extraction,
-                                                                              title=f"{name}: extraction"))
-        files.update({str(out / f"{stem}.png"): png_bytes(fig) for stem, fig in handwriting_figures(res).items()})
+                                                                              title=f"{name}: extraction"), dpi)
+        files.update({str(out / f"{stem}.png"): png_bytes(fig, dpi) for stem, fig in handwriting_figures(res).items()})
     with no_empty_out_dir(out):
         make_out_dir(out, "--out")
         write_files(files, name="--out")

@@ -38,7 +38,7 @@ def resolve_size(size: Size | str = "quick", workers: int | None = None) -> Size
 
 
 def run_reproduce(out: str | os.PathLike, size: Size | str = "quick", progress: Progress | None = None,
-                  workers: int | None = None, name: str = "out") -> dict:
+                  workers: int | None = None, name: str = "out", dpi: float | None = None) -> dict:
     """Compute, draw and write everything into the directory ``out``; return the results.
 
     Parameters
@@ -94,7 +94,7 @@ def run_reproduce(out: str | os.PathLike, size: Size | str = "quick", progress: 
         report("figures", 0, total)
     hw = res.pop("_handwriting_result")
     t1 = time.perf_counter()
-    pngs = render_pngs(res, hw)
+    pngs = render_pngs(res, hw, dpi)
     res["timings"]["figures"] = time.perf_counter() - t1
     res["timings"]["total"] = time.perf_counter() - t0
     figures = {REPORT_KEYS.get(fname[:-4], fname[:-4]): fname for fname in pngs}
