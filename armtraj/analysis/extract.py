@@ -68,7 +68,7 @@ from armtraj._solvers.options import SolverOptions
 from armtraj._solvers.point_to_point import solve
 from armtraj._solvers.via import solve_via
 from armtraj._validate import choice, positive_finite
-from armtraj.analysis.recordings import ONSET_FRACTION, MovementError, Recording, check_recording, hand_kinematics
+from armtraj.analysis.recordings import ONSET_FRACTION, Recording, check_recording, hand_kinematics, onset_offset
 
 __all__ = ["extract_via_points", "ExtractionResult", "Segmentation", "segment_recording", "regenerate",
            "SEGMENTS", "BOUNDARIES", "DEFAULT_CUTOFF"]
@@ -192,20 +192,8 @@ def segment_recording(t, xy, *, segment: str = "onset", cutoff: float = DEFAULT_
     kin = hand_kinematics(t, xy, cutoff)
     v = kin.speed
     peak = float(np.max(v))
-    if not peak >= 1e-3:
-        raise MovementError(f"no movement: the peak speed {peak:.3g} m/s is below 0.001 m/s")
-    above = np.flatnonzero(v >= fraction * peak)
-    on, off = int(above[0]), int(above[-1])
+    on, off = onset_offset(v, fraction, allow_moving_end=allow_moving_end)
     moving_start, moving_end = on == 0, off == len(v) - 1
-    if (moving_start or moving_end) and not allow_moving_end:
-        which = "starts" if moving_start else "ends"
-        k = 0 if moving_start else -1
-        raise MovementError(f"cannot segment: the recording {which} while moving (speed {v[k]:.3g} m/s, "
-                            f"{100 * v[k] / peak:.3g} % of the peak {peak:.3g} m/s; the "
-                            f"{'onset' if moving_start else 'offset'} needs a sample below {100 * fraction:g} %)")
-    if off - on + 1 < 5:
-        raise MovementError(f"too short to segment: {off - on + 1} samples between onset and offset "
-                            f"(speed >= {100 * fraction:g} % of the peak), at least 5 needed")
     sl = slice(on, off + 1)
     t_on, t_off = float(kin.t[on]), float(kin.t[off])
     # the recording's own samples in [onset, offset] (a hair of slack for a resampled grid's rounding)

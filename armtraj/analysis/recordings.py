@@ -801,15 +801,21 @@ def differentiate(x, rate: float, order: int = 1) -> np.ndarray:
     return x
 
 
-def onset_offset(speed, fraction: float = ONSET_FRACTION, min_peak_speed: float = 1e-3) -> tuple[int, int]:
+def onset_offset(speed, fraction: float = ONSET_FRACTION, min_peak_speed: float = 1e-3,
+                 allow_moving_end: bool = False) -> tuple[int, int]:
     """Onset and offset: the first and last samples with ``speed >= fraction * max(speed)``.
+
+    The 5 % rule of docs/conventions.md, the one implementation that ``compare``,
+    ``extract`` and ``handwriting`` segment with. ``allow_moving_end``: a recording that
+    starts or ends faster than the threshold (a handwriting demonstration that stops at
+    its target) is cut at its first or last sample instead of being refused.
 
     Raises
     ------
     MovementError
         If the hand does not move (peak speed below ``min_peak_speed``, m/s), or the recording begins or ends
         while the hand moves faster than the threshold (the onset or offset is
-        not in the recording), or fewer than 5 samples lie between them.
+        not in the recording; unless ``allow_moving_end``), or fewer than 5 samples lie between them.
     """
     v = np.asarray(speed, float)
     peak = float(np.max(v))
@@ -818,11 +824,11 @@ def onset_offset(speed, fraction: float = ONSET_FRACTION, min_peak_speed: float 
                             "no-movement")
     above = np.flatnonzero(v >= fraction * peak)
     on, off = int(above[0]), int(above[-1])
-    if on == 0:
+    if on == 0 and not allow_moving_end:
         raise MovementError(f"cannot segment: the recording starts while moving (speed {v[0]:.3g} m/s at the "
                             f"first sample, {100 * v[0] / peak:.3g} % of the peak {peak:.3g} m/s; "
                             f"the onset needs a sample below {100 * fraction:g} %)", "not-at-rest")
-    if off == len(v) - 1:
+    if off == len(v) - 1 and not allow_moving_end:
         raise MovementError(f"cannot segment: the recording ends while moving (speed {v[-1]:.3g} m/s at the "
                             f"last sample, {100 * v[-1] / peak:.3g} % of the peak {peak:.3g} m/s; "
                             f"the offset needs a sample below {100 * fraction:g} %)", "not-at-rest")
