@@ -22,6 +22,8 @@ demo: $(VENV)/.installed-plot
 	$(BIN)/armtraj reproduce --out out --quick
 
 test: $(VENV)/.installed-dev
+	$(BIN)/ruff check armtraj tests benchmarks docs
+	$(BIN)/mypy
 	$(BIN)/armtraj warmup
 	$(BIN)/python -m pytest -q
 

@@ -15,7 +15,8 @@ True
 
 from armtraj._model.arm import Arm, PRESETS, get_arm
 from armtraj._errors import ArmtrajError, ConvergenceError, InputError, MissingDependencyError
-from armtraj._model.kinematics import (forward_kinematics, inverse_kinematics, jacobian, hand_derivatives, joint_derivatives)
+from armtraj._model.kinematics import (forward_kinematics, inverse_kinematics, jacobian, hand_derivatives,
+                                       joint_derivatives)
 from armtraj._model.dynamics import inverse_dynamics, torque_rate, forward_dynamics, simulate, mass_matrix
 from armtraj._model.criteria import CRITERIA
 from armtraj._trajectory import (Trajectory, PiecewiseTrajectory, SpectralTrajectory, HandJerkTrajectory,
@@ -39,4 +40,5 @@ __all__ = [
     "solve", "SolveResult", "SolverOptions",
     "solve_via", "ViaResult", "TimeOptions", "replan", "rescale",
     "solve_many", "BatchResult", "extract_via_points", "ExtractionResult",
+    "__version__",
 ]

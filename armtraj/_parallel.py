@@ -64,7 +64,8 @@ _controller = None
 
 
 def _blas_controller() -> ThreadpoolController:
-    """The process's ``threadpoolctl.ThreadpoolController``, created at the first use (it scans the loaded libraries)."""
+    """The process's ``threadpoolctl.ThreadpoolController``, created at the first use
+    (it scans the loaded libraries)."""
     global _controller
     if _controller is None:
         _controller = ThreadpoolController()

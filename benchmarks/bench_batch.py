@@ -48,7 +48,8 @@ def run(n, certificate, backend, repeat, viscosity="table"):
     wall = float(np.median(walls))
     conv = sum(r.converged for r in res)
     K = np.bincount([r.basis_size for r in res])
-    row = dict(certificate=certificate, viscosity=viscosity, backend=backend, n=n, wall_s=wall, min_wall_s=float(min(walls)),
+    row = dict(certificate=certificate, viscosity=viscosity, backend=backend, n=n, wall_s=wall,
+               min_wall_s=float(min(walls)),
                per_movement_ms=1e3 * wall / n, converged=conv, cores=os.cpu_count(),
                basis_sizes={int(k): int(c) for k, c in enumerate(K) if c})
     print(f"{certificate:8s} {viscosity:8s} {backend:8s} {n:5d} movements in {wall:7.3f} s (median of {repeat}; "

@@ -75,7 +75,8 @@ def main(argv=None) -> int:
                 print(f"{crit:9s} {plane:10s} {visc or 'none':9s} {m:9s} {med:10.2f} {q1:6.2f}-{q3:6.2f} "
                       f"{r.basis_size:3d} {r.iterations:4d} {r.cost:18.10f}")
     cold = cold_start()
-    print(f"cold start: import {cold['import_s']:.3f} s, import + first CTC solve {cold['import_and_first_solve_s']:.3f} s")
+    print(f"cold start: import {cold['import_s']:.3f} s, "
+          f"import + first CTC solve {cold['import_and_first_solve_s']:.3f} s")
     if a.json:
         machine = dict(python=platform.python_version(), machine=platform.machine(), processor=platform.processor(),
                        numpy=np.__version__)

@@ -14,7 +14,6 @@ import json
 import sys
 import time
 
-import armtraj
 from armtraj.analysis import datasets
 from armtraj.analysis import handwriting as hw
 from armtraj.analysis.recordings import Recording

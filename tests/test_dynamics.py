@@ -9,7 +9,7 @@ PLANES = ["horizontal", "sagittal"]
 
 def _eq7_scalar(arm, th, w, a, B, g):
     """Eq. (7) of Wada et al. 2001 written out term by term, one sample."""
-    M1, M2, L1, L2, S1, S2, I1, I2 = arm.M1, arm.M2, arm.L1, arm.L2, arm.S1, arm.S2, arm.I1, arm.I2
+    M1, M2, L1, S1, S2, I1, I2 = arm.M1, arm.M2, arm.L1, arm.S1, arm.S2, arm.I1, arm.I2   # (L2 does not enter Eq. 7)
     c2, s2 = np.cos(th[1]), np.sin(th[1])
     t1 = ((I1 + I2 + 2 * M2 * L1 * S2 * c2 + M2 * L1**2) * a[0] + (I2 + M2 * L1 * S2 * c2) * a[1]
           - M2 * L1 * S2 * (2 * w[0] + w[1]) * w[1] * s2 + B[0][0] * w[0] + B[0][1] * w[1]

@@ -10,7 +10,8 @@ import pytest
 
 import armtraj
 from armtraj import InputError
-from armtraj.io.results import (check_output_path, csv_columns, json_text, read_csv, read_json, write_csv, write_files, write_json)
+from armtraj.io.results import (check_output_path, csv_columns, json_text, read_csv, read_json, write_csv, write_files,
+                                write_json)
 
 START, END, T = (-0.1, 0.35), (0.2, 0.45), 0.6
 

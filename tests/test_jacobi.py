@@ -1,5 +1,4 @@
 import numpy as np
-import pytest
 from numpy.polynomial.legendre import leggauss
 from scipy.special import eval_jacobi
 

@@ -133,7 +133,8 @@ class Import:
 
 
 def module_name(path: str) -> tuple[str, bool]:
-    """A path under armtraj/ -> (dotted module name, is a package): x/y.py -> (armtraj.x.y, False), x/__init__.py -> (armtraj.x, True)."""
+    """A path under armtraj/ -> (dotted module name, is a package):
+    x/y.py -> (armtraj.x.y, False), x/__init__.py -> (armtraj.x, True)."""
     parts = path[:-3].split("/")
     if parts[-1] == "__init__":
         return ".".join(parts[:-1]), True

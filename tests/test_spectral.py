@@ -7,7 +7,7 @@ import armtraj
 from armtraj import ConvergenceError, InputError, SolverOptions
 from armtraj._solvers.core import solve_fixed_B
 from armtraj._solvers.kernels.collocation import ep_residual
-from armtraj._solvers.problem import Layout, Problem
+from armtraj._solvers.problem import Problem
 from armtraj._model.viscosity import gomi_osu, mean_abs_torque
 
 H_MOVE = dict(start_angles=np.radians([20, 100]), end_angles=np.radians([80, 40]), duration=0.5)

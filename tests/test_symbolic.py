@@ -1,6 +1,5 @@
 """The generated Euler–Poisson code: reproducible from SymPy, and correct."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest

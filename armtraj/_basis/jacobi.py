@@ -171,7 +171,8 @@ def hermite_basis(s, n_deriv: int = 3) -> np.ndarray:
     first and second derivative at s = 0 and s = 1 are all zero but one,
     which is one. A segment of duration h from state (θ, θ', θ'') at its
     start to state (θ, θ', θ'') at its end is
-    :math:`\theta_a H_{00} + h\theta_a' H_{01} + h^2\theta_a'' H_{02} + \theta_b H_{10} + h\theta_b' H_{11} + h^2\theta_b'' H_{12}`.
+    :math:`\theta_a H_{00} + h\theta_a' H_{01} + h^2\theta_a'' H_{02}
+    + \theta_b H_{10} + h\theta_b' H_{11} + h^2\theta_b'' H_{12}`.
     H10 is the minimum-jerk profile :math:`10s^3 - 15s^4 + 6s^5`.
     """
     s = np.asarray(s, dtype=float)

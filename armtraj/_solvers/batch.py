@@ -227,7 +227,7 @@ def batch_results(crit, plane, arm, T, ths, thf, ps, pf, s0, s1, kind, B, opts, 
         U = np.stack([outcomes[r].coeffs.T for r in rows])
         theta[rows], dtheta[rows], ddtheta[rows] = sample(probs, rows, U, s, 2)
     s_lim = np.linspace(0.0, 1.0, LIMIT_SAMPLES)
-    limits = [None] * n
+    limits: list[dict] = [{} for _ in range(n)]
     for K in np.unique(Ks):
         rows = np.nonzero(Ks == K)[0]
         th = sample(probs, rows, np.stack([outcomes[r].coeffs.T for r in rows]), s_lim, 0)[0]
@@ -370,7 +370,8 @@ def solve_many(criterion: str, starts=None, ends=None, durations=None, *, start_
         backend = "serial" if setup is not None else None
     if chunk_size is None and setup is not None and backend == "serial":
         chunk_size = min(n, 2000)
-    return BatchResult(map_chunks(functools.partial(_solve_chunk, criterion, options=options), jobs,
-                                  backend=backend, workers=workers, chunk_size=chunk_size, scheduler=scheduler,
-                                  progress=progress, desc=f"solve_many {criterion}", unit="movement",
-                                  batched=True))
+    return BatchResult(tuple(map_chunks(functools.partial(_solve_chunk, criterion, options=options), jobs,
+                                        backend=backend, workers=workers, chunk_size=chunk_size,
+                                        scheduler=scheduler,
+                                        progress=progress, desc=f"solve_many {criterion}", unit="movement",
+                                        batched=True)))

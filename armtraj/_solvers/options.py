@@ -159,8 +159,10 @@ def _plain(value) -> str:
     """A value as a user reads it: numbers plainly (no ``np.float64(...)``), others as repr."""
     if isinstance(value, (bool, np.bool_)):
         return repr(bool(value))
-    if isinstance(value, (numbers.Real, np.floating, np.integer)):
-        return f"{float(value):g}" if isinstance(value, (float, np.floating)) else str(int(value))
+    if isinstance(value, (float, np.floating)):
+        return f"{float(value):g}"
+    if isinstance(value, (numbers.Integral, np.integer)):
+        return str(int(value))
     return repr(value)
 
 

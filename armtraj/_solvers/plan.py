@@ -25,7 +25,8 @@ from armtraj._solvers.kernels.stacked import StackedKernel
 from armtraj._solvers.options import SolverOptions
 from armtraj._solvers.problem import Problem, StackedProblems
 from armtraj._basis.splines import quintic_spline_states, spline_duration_gradient, spline_segment_costs
-from armtraj._trajectory import HandSplineTrajectory, PiecewiseTrajectory, SpectralTrajectory
+from armtraj._solvers.status import Outcome
+from armtraj._trajectory import HandSplineTrajectory, PiecewiseTrajectory, SpectralTrajectory, Trajectory
 from armtraj._model.viscosity import gomi_osu, mean_abs_torque
 
 __all__ = ["Planner", "Plan"]
@@ -34,12 +35,12 @@ __all__ = ["Planner", "Plan"]
 @dataclass
 class Plan:
     knots: np.ndarray
-    trajectory: object
+    trajectory: Trajectory
     cost: float
     segment_costs: np.ndarray
     B: np.ndarray
-    outcome: object = None          # spectral Outcome (tc, ctc) or None (closed forms)
-    states: np.ndarray = None       # knot states of the spline (hj: hand, aj: joints)
+    outcome: Outcome | None = None          # spectral Outcome (tc, ctc) or None (closed forms)
+    states: np.ndarray | None = None       # knot states of the spline (hj: hand, aj: joints)
 
 
 class Planner:

@@ -193,8 +193,10 @@ def _endpoints(arm, plane, start, end, start_angles, end_angles):
     return (inverse_kinematics(arm, ps, plane, "start"), inverse_kinematics(arm, pf, plane, "end"), ps, pf)
 
 
-def common_inputs(criterion, plane, arm, duration, samples, start, end, start_angles, end_angles):
-    """The arguments every planning entry point validates the same way."""
+def common_inputs(criterion, plane, arm, duration, samples, start, end, start_angles,
+                  end_angles) -> tuple[str, str, Arm, float, int, tuple]:
+    """The arguments every planning entry point validates the same way: (criterion, plane, arm,
+    duration, samples, (start angles, end angles, start hand, end hand))."""
     crit = canonical_criterion(criterion)
     plane = check_plane(plane)
     arm = get_arm(arm)
@@ -316,7 +318,8 @@ def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=N
     kind, B = criterion_viscosity(crit, viscosity, arm)
 
     timings: dict[str, float] = {}
-    with single_thread_blas(), np.errstate(over="ignore", invalid="ignore"):   # a diverged solve is reported by its status
+    # a diverged solve is reported by its status, not by warnings
+    with single_thread_blas(), np.errstate(over="ignore", invalid="ignore"):
         planner = Planner(crit, arm, plane, np.stack([ths, thf]), np.stack([ps, pf]), s0, s1, kind, B, opts)
         plan = planner.solve(np.array([0.0, T]))
         timings["solve"] = time.perf_counter() - t_start

@@ -91,18 +91,18 @@ class ViaResult(SolveResult):
         the time optimization).
     """
 
-    via_times: np.ndarray = None
-    via_hand: np.ndarray = None
-    via_angles: np.ndarray = None
-    segment_costs: np.ndarray = None
+    via_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    via_hand: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    via_angles: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    segment_costs: np.ndarray = field(default_factory=lambda: np.zeros(0))
     times_method: str = "given"
-    initial_times: np.ndarray = None
+    initial_times: np.ndarray | None = None
     time_iterations: int = 0
     time_converged: bool = True
     cost_history: list = field(default_factory=list, repr=False)
     dt_std_history: list = field(default_factory=list, repr=False)
-    duration_gradient: np.ndarray = None
-    knot_jumps: np.ndarray = None
+    duration_gradient: np.ndarray | None = None
+    knot_jumps: np.ndarray | None = None
     solve_status: str = ""
     request: dict = field(default_factory=dict, repr=False, compare=False)
 
@@ -117,7 +117,8 @@ class ViaResult(SolveResult):
         d = super().to_dict()
         d.update(frames.plain({
             "via_times": np.asarray(self.via_times).tolist(),
-            "via": [{"t": float(t), "x": float(p[0]), "y": float(p[1])} for t, p in zip(self.via_times, self.via_hand)],
+            "via": [{"t": float(t), "x": float(p[0]), "y": float(p[1])}
+                    for t, p in zip(self.via_times, self.via_hand, strict=True)],
             "via_angles": np.asarray(self.via_angles).tolist(),
             "segment_costs": np.asarray(self.segment_costs).tolist(),
             "times_method": self.times_method,
@@ -190,7 +191,8 @@ def _via_points(arm, plane, via, via_angles):
         try:
             a = np.asarray(via_angles, dtype=float)
         except (TypeError, ValueError):
-            raise InputError(f"via_angles: expected an (n, 2) array of postures (rad), got {shown(via_angles)}") from None
+            raise InputError(f"via_angles: expected an (n, 2) array of postures (rad), "
+                             f"got {shown(via_angles)}") from None
         if a.ndim != 2 or a.shape[1] != 2:
             raise InputError(f"via_angles: expected an (n, 2) array of postures (rad), got shape {a.shape}")
         th = np.stack([check_elbow(row, f"via_angles[{k}]") for k, row in enumerate(a)]) if len(a) else a
@@ -327,7 +329,8 @@ def solve_via(criterion: str, start=None, end=None, duration=None, via=None, *, 
     kind, B = criterion_viscosity(crit, viscosity, arm)
 
     timings: dict[str, float] = {}
-    with single_thread_blas(), np.errstate(over="ignore", invalid="ignore"):   # a diverged solve is reported by its status
+    # a diverged solve is reported by its status, not by warnings
+    with single_thread_blas(), np.errstate(over="ignore", invalid="ignore"):
         planner = Planner(crit, arm, plane, joints, hands, s0, s1, kind, B, opts)
         knots0 = np.concatenate([[0.0], t0, [T]])
         if times == "given":
@@ -525,7 +528,8 @@ def _optimal(planner, knots0, topts: TimeOptions, progress=None):
     return plan, hist, std_hist, total, False, "the Gomi-Osu viscosity did not settle while the times moved"
 
 
-def replan(result: ViaResult, t_now: float, *, duration=None, times: str | None = None, **kw) -> ViaResult:
+def replan(result: ViaResult, t_now: float, *, duration=None, times: str | None = None,
+           **kw) -> ViaResult | SolveResult:
     """Re-plan on the move: from the state at ``t_now`` through the via points not yet passed.
 
     The new movement starts at the posture, velocity and acceleration that

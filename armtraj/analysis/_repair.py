@@ -367,7 +367,8 @@ def repair_samples(t, xy, policy: RepairPolicy | None = None, where=None) -> tup
         back = np.flatnonzero(np.diff(tg) <= 0)
         if back.size:
             j = int(back[0]) + 1
-            raise MovementError(f"timestamps: t = {shown(tg[j])} s at {where(int(rg[j]))} is before {shown(tg[j - 1])} s, "
+            raise MovementError(f"timestamps: t = {shown(tg[j])} s at {where(int(rg[j]))} is before "
+                                f"{shown(tg[j - 1])} s, "
                                 "and no uniform clock explains the timestamps (receipt delays above "
                                 f"{1e3 * policy.max_delay_s:g} ms or more than "
                                 f"{100 * policy.max_dropped_fraction:g} % dropped samples)", "timestamps")

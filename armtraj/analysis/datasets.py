@@ -57,7 +57,8 @@ def _demos(shape: str):
     names = {p.stem.lower(): p for p in d.glob("*.mat")}
     path = names.get(shape.lower())
     if path is None:
-        raise InputError(f"--lasa: unknown shape {shape!r}; expected one of {', '.join(sorted(p.stem for p in names.values()))}")
+        known = ", ".join(sorted(p.stem for p in names.values()))
+        raise InputError(f"--lasa: unknown shape {shape!r}; expected one of {known}")
     mat = loadmat(path)
     out = []
     for demo in mat["demos"][0]:
@@ -69,7 +70,8 @@ def _demos(shape: str):
 
 
 def load_lasa(shape: str, demo: int = 0):
-    """One LASA demonstration as a :class:`armtraj.analysis.recordings.Recording` (subject ``LASA``, trial ``SHAPE/demo``).
+    """One LASA demonstration as a :class:`armtraj.analysis.recordings.Recording`
+    (subject ``LASA``, trial ``SHAPE/demo``).
 
     Parameters
     ----------

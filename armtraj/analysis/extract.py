@@ -65,8 +65,8 @@ from armtraj._model.criteria import COST_UNITS
 from armtraj._model.kinematics import check_plane, joint_derivatives
 from armtraj._solvers import frames
 from armtraj._solvers.options import SolverOptions
-from armtraj._solvers.point_to_point import solve
-from armtraj._solvers.via import solve_via
+from armtraj._solvers.point_to_point import SolveResult, solve
+from armtraj._solvers.via import ViaResult, solve_via
 from armtraj._validate import choice, positive_finite
 from armtraj.analysis.recordings import ONSET_FRACTION, Recording, check_recording, hand_kinematics, onset_offset
 
@@ -294,7 +294,7 @@ class ExtractionResult:
     t: np.ndarray
     hand: np.ndarray
     filtered: np.ndarray
-    result: object = field(repr=False)
+    result: ViaResult | SolveResult = field(repr=False)
     criterion: str = "commanded-torque-change"
     history: list = field(default_factory=list, repr=False)
     solves: int = 0
@@ -304,9 +304,9 @@ class ExtractionResult:
     segment: str = "onset"
     boundary: str = "rest"
     cutoff: float | None = DEFAULT_CUTOFF
-    recorded_t: np.ndarray = field(default=None, repr=False)
-    recorded: np.ndarray = field(default=None, repr=False)
-    recorded_hand: np.ndarray = field(default=None, repr=False)
+    recorded_t: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    recorded: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
+    recorded_hand: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
     recorded_max_error: float = float("nan")
     recorded_rms_error: float = float("nan")
 

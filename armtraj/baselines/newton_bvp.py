@@ -51,7 +51,8 @@ import time
 import numpy as np
 
 from armtraj._basis._generated import euler_poisson as gen
-from armtraj.baselines._common import (BaselineResult, FunctionTrajectory, accurate_cost, angle_jerk_derivs, boundary_error, check_inputs, ep_certificate, params)
+from armtraj.baselines._common import (BaselineResult, FunctionTrajectory, accurate_cost, angle_jerk_derivs,
+                                       boundary_error, check_inputs, ep_certificate, params)
 
 __all__ = ["newton_like"]
 

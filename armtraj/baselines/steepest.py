@@ -55,7 +55,8 @@ import scipy.linalg as sla
 from armtraj._model.dynamics import mass_matrix
 from armtraj._errors import InputError
 from armtraj._basis._generated import euler_poisson as gen
-from armtraj.baselines._common import (BaselineResult, FunctionTrajectory, accurate_cost, angle_jerk_derivs, boundary_error, check_inputs, gauss_pieces, params)
+from armtraj.baselines._common import (BaselineResult, FunctionTrajectory, accurate_cost, angle_jerk_derivs,
+                                       boundary_error, check_inputs, gauss_pieces, params)
 
 __all__ = ["steepest_descent"]
 

@@ -530,7 +530,8 @@ def write_outputs(result, outputs: Outputs, plot: Callable | None = None,
 # -- a recorded movement (armtraj extract, armtraj handwriting) --------------------------------
 
 def add_recording_options(p: argparse.ArgumentParser, what: str) -> None:
-    """The recording (a file or ``--lasa``), its placement, ``--tolerance``, ``--metric``, ``--criterion``, ``--cutoff``."""
+    """The recording (a file or ``--lasa``), its placement, ``--tolerance``, ``--metric``, ``--criterion``,
+    ``--cutoff``."""
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("file", nargs="?", metavar="FILE",
                      help=f"the {what}: a table with columns t,x,y (s, m; also t_s, time, x_m, y_m, z_m; comma, tab "

@@ -151,7 +151,8 @@ def format_handwriting(name: str, res, tolerance: float, metric: str, times: str
         lines.append(f"    {t0 + res.via_times_extracted[k]:7.3f} | {t0 + res.via_times_mean[k]:7.3f} "
                      f"+- {res.via_times_sd[k]:.3f}")
     if res.half is not None:
-        lines.append(f"  half duration {res.half_duration:.3f} s: cost {res.half.cost:.5g} N^2*m^2/s ({res.half.status})")
+        lines.append(f"  half duration {res.half_duration:.3f} s: cost {res.half.cost:.5g} N^2*m^2/s "
+                     f"({res.half.status})")
     return "\n".join(lines)
 
 

@@ -104,7 +104,8 @@ def mot_text(result, *, coordinates=ARM26_COORDINATES, shoulder_offset_deg: floa
     try:
         offset = float(shoulder_offset_deg)
     except (TypeError, ValueError):
-        raise InputError(f"shoulder_offset_deg: expected a number of degrees, got {shown(shoulder_offset_deg)}") from None
+        raise InputError(f"shoulder_offset_deg: expected a number of degrees, "
+                         f"got {shown(shoulder_offset_deg)}") from None
     if not math.isfinite(offset):
         raise InputError(f"shoulder_offset_deg: expected a finite number of degrees, got {offset!r}")
     criterion = getattr(result, "criterion", None)

@@ -642,7 +642,8 @@ def report_markdown(res: dict, figures: dict | None = None) -> str:
                 "(right) against K, for the horizontal CTC movements A–D of Fig. 3, each K solved from the "
                 "angle-jerk start at the fixed Gomi–Osu B of the converged solution; solid galerkin, dashed "
                 "wada2001 (the paper's iteration).")
-    lines += ["| movement | method | best K | \\|E\\|max at best K | \\|E\\|max at largest K |", "|---|---|---|---|---|"]
+    lines += ["| movement | method | best K | \\|E\\|max at best K | \\|E\\|max at largest K |",
+              "|---|---|---|---|---|"]
     for c in f1["curves"]:
         lines.append(f"| {c['movement']} | {c['method']} | {c['best_K']} | {c['best_ep_max']:.2e} | "
                      f"{c['rows'][-1]['ep_max']:.2e} |")
@@ -703,7 +704,8 @@ def report_markdown(res: dict, figures: dict | None = None) -> str:
               + ", ".join(f"{f:g}" for f in rb["factors"]) + " × Table 1 (0 is TC). Newton-like with "
               f"max_nodes {rb['newton_max_nodes']}. Ours counts as converged only with its certificate "
               "(relative |E|max ≤ 1e-6).", ""]
-    head = "| method | " + " | ".join(f"{f:g} × Table 1" for f in rb["factors"]) + " | all | largest cost above ours | median time (s) | failures (status) |"
+    head = ("| method | " + " | ".join(f"{f:g} × Table 1" for f in rb["factors"])
+            + " | all | largest cost above ours | median time (s) | failures (status) |")
     lines += [head, "|---" * (len(rb["factors"]) + 5) + "|"]
     for s in rb["summary"]:
         cells = [f"{s['by_factor'][f'{f:g}']['converged']}/{s['by_factor'][f'{f:g}']['n']}" for f in rb["factors"]]
