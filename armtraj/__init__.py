@@ -28,7 +28,7 @@ from armtraj._solvers.batch import BatchResult, solve_many
 from armtraj.analysis.extract import extract_via_points, ExtractionResult
 from armtraj import data  # noqa: F401  (armtraj.data.path(name): the example files of the docs)
 
-from armtraj._version import __version__  # noqa: E402
+from armtraj._version import __version__ as __version__  # noqa: E402  (the explicit re-export form)
 
 __all__ = [
     "Arm", "PRESETS", "get_arm",
@@ -40,5 +40,4 @@ __all__ = [
     "solve", "SolveResult", "SolverOptions",
     "solve_via", "ViaResult", "TimeOptions", "replan", "rescale",
     "solve_many", "BatchResult", "extract_via_points", "ExtractionResult",
-    "__version__",
 ]

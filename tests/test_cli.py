@@ -333,7 +333,7 @@ def test_usage_error(capsys):
     assert err.splitlines() == [SOLVE_USAGE, "armtraj solve: error: unrecognized arguments: --no-such-flag"]
     assert main(["reproduce", "--out", "x", "--fast"]) == 2
     assert capsys.readouterr().err.splitlines() == [
-        "usage: armtraj reproduce --out DIR [--quick] [--workers N] [--no-progress]",
+        "usage: armtraj reproduce --out DIR [--quick] [--workers N] [--no-progress] [--dpi N]",
         "armtraj reproduce: error: unrecognized arguments: --fast"]
     assert main(["reproduce"]) == 2       # --out is required, and its usage says so
     assert capsys.readouterr().err.splitlines()[-1] == ("armtraj reproduce: error: the following arguments are "
