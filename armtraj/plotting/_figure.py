@@ -29,7 +29,7 @@ from armtraj._errors import InputError, require
 from armtraj._version import __version__
 from armtraj.io.results import check_output_path, write_files
 
-__all__ = ["FORMATS", "DEFAULT_DPI", "DPI_RANGE", "require_matplotlib", "figure_format", "check_dpi",
+__all__ = ["FORMATS", "DEFAULT_DPI", "DPI_RANGE", "require_matplotlib", "figure_format", "check_dpi", "equal_axes",
            "blank_figure", "new_figure", "target_figure", "target_axes", "figure_bytes", "png_bytes",
            "write_figure", "wrap_title", "log_ticks", "legend_below"]
 
@@ -277,6 +277,17 @@ def log_ticks(ax, axis: str = "y") -> None:
     a.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:.4g}"))
     a.set_minor_locator(NullLocator())
     a.set_minor_formatter(NullFormatter())
+
+
+def equal_axes(ax) -> None:
+    """Equal scales on both axes of a workspace or path panel (metres), with at most six tick
+    labels per axis: an equal-aspect panel widened to fit its data otherwise crowds its x labels
+    into each other."""
+    from matplotlib.ticker import MaxNLocator
+
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.xaxis.set_major_locator(MaxNLocator(nbins=6))
+    ax.yaxis.set_major_locator(MaxNLocator(nbins=6))
 
 
 def legend_below(ax, ncols: int = 2, **kw):

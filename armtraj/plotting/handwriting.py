@@ -16,7 +16,8 @@ import numpy as np
 
 from armtraj._errors import InputError
 from armtraj.io.results import write_files
-from armtraj.plotting._figure import legend_below, log_ticks, new_figure, png_bytes, wrap_title, write_figure
+from armtraj.plotting._figure import (equal_axes, legend_below, log_ticks, new_figure, png_bytes, wrap_title,
+                                     write_figure)
 
 __all__ = ["build_extraction_figure", "plot_extraction", "handwriting_figures", "write_handwriting_figures",
            "fig8_random_times", "fig9_10_optimized", "fig11_convergence", "fig12_half_duration"]
@@ -27,7 +28,7 @@ def _figure(w=10.0, h=5.4, ncols=2, ratios=None, fig=None):
 
 
 def _path_axes(ax, title):
-    ax.set_aspect("equal", adjustable="datalim")
+    equal_axes(ax)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(title, fontsize="medium")

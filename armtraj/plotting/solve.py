@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from armtraj._model.kinematics import plane_offset
-from armtraj.plotting._figure import (figure_bytes, log_ticks, require_matplotlib, target_axes,
+from armtraj.plotting._figure import (equal_axes, figure_bytes, log_ticks, require_matplotlib, target_axes,
                                       target_figure, wrap_title, write_figure)
 
 __all__ = ["plot_result", "render_png", "build_figure", "require_matplotlib",
@@ -155,7 +155,7 @@ def workspace_panel(result: Any, ax=None):
         ax.plot(via[:, 0], via[:, 1], "D", color=_VIA_COLOUR, ms=8, label="via points")
         for k, p in enumerate(via, start=1):
             ax.annotate(str(k), p, xytext=(6, 6), textcoords="offset points", color=_VIA_COLOUR, fontweight="bold")
-    ax.set_aspect("equal", adjustable="datalim")
+    equal_axes(ax)
     ax.set_xlabel("x (m), to the right" if result.plane == "horizontal" else "x (m), forward")
     ax.set_ylabel("y (m), forward" if result.plane == "horizontal" else "z (m), up")
     ax.set_title(f"workspace ({result.plane} plane)", fontsize="medium")
@@ -358,7 +358,7 @@ def build_comparison_figure(results, title: str | None = None, fig=None):
         ax_v.plot(t, speed, ls=ls, color=colour, lw=1.8, label=short)
     ax.plot(*first.hand[0], "o", color="k", ms=10, mfc="none", mew=2, label="start")
     ax.plot(*first.hand[-1], "s", color="k", ms=10, mfc="none", mew=2, label="end")
-    ax.set_aspect("equal", adjustable="datalim")
+    equal_axes(ax)
     ax.set_xlabel("x (m)")
     ax.set_ylabel(f"{_second(first)} (m)")
     ax.set_title(f"hand paths ({first.plane} plane), shoulder at the origin", fontsize="medium")
