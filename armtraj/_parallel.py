@@ -48,14 +48,13 @@ from typing import Any, Callable, Iterable, Iterator, Sequence
 from threadpoolctl import ThreadpoolController
 from tqdm import tqdm
 
-from armtraj._errors import InputError, MissingDependencyError
+from armtraj._errors import InputError, MissingDependencyError, require
 
 __all__ = ["BACKENDS", "MissingDependencyError", "map_chunks", "resolve_workers", "single_thread_blas"]
 
 #: The backends of :func:`map_chunks`.
 BACKENDS = ("serial", "process", "dask")
 
-DASK_INSTALL = "pip install 'armtraj[distributed]'"
 
 
 # -- BLAS threads ---------------------------------------------------------------------------
@@ -302,10 +301,8 @@ def _process(fn, chunks, batched, n_procs, tracker) -> list:
 
 
 def _dask(fn, chunks, batched, scheduler, n_workers, tracker) -> list:
-    try:
-        from distributed import Client, LocalCluster, as_completed
-    except ImportError:
-        raise MissingDependencyError(f"backend 'dask' needs dask.distributed: {DASK_INSTALL}") from None
+    distributed = require("distributed", "distributed", "backend 'dask'")
+    Client, LocalCluster, as_completed = distributed.Client, distributed.LocalCluster, distributed.as_completed
     own = cluster = None
     if scheduler is None:
         # silence_logs: workers that outlive a closing scheduler by a heartbeat log a

@@ -155,34 +155,23 @@ class TimeOptions:
         _check_fraction("min_fraction", self.min_fraction, "time_options")
 
 
-def _plain(value) -> str:
-    """A value as a user reads it: numbers plainly (no ``np.float64(...)``), others as repr."""
-    if isinstance(value, (bool, np.bool_)):
-        return repr(bool(value))
-    if isinstance(value, (float, np.floating)):
-        return f"{float(value):g}"
-    if isinstance(value, (numbers.Integral, np.integer)):
-        return str(int(value))
-    return repr(value)
-
-
 def _real(value) -> bool:
     return isinstance(value, (numbers.Real, np.floating, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
 def _check_fraction(name, value, owner="options"):
     if not (_real(value) and 0 < float(value) < 1):
-        raise InputError(f"{owner}.{name}: expected a number in (0, 1), got {_plain(value)}")
+        raise InputError(f"{owner}.{name}: expected a number in (0, 1), got {shown(value)}")
 
 
 def _check_positive(name, value, owner="options"):
     if not (_real(value) and math.isfinite(float(value)) and float(value) > 0):
-        raise InputError(f"{owner}.{name}: expected a positive finite number, got {_plain(value)}")
+        raise InputError(f"{owner}.{name}: expected a positive finite number, got {shown(value)}")
 
 
 def _check_count(name, value, minimum=1, owner="options"):
     if not (_real(value) and float(value) == int(value) and int(value) >= minimum and int(value) <= 10**6):
-        raise InputError(f"{owner}.{name}: expected an integer from {minimum} to 1000000, got {_plain(value)}")
+        raise InputError(f"{owner}.{name}: expected an integer from {minimum} to 1000000, got {shown(value)}")
 
 
 def _check_sizes(name, value, owner="options"):
@@ -190,7 +179,7 @@ def _check_sizes(name, value, owner="options"):
         _real(k) and float(k) == int(k) and 4 <= int(k) <= 200 for k in value)
     if not ok or any(b <= a for a, b in zip(value, value[1:])):
         raise InputError(f"{owner}.{name}: expected at least two increasing integers from 4 to 200, "
-                         f"got {_plain(value)}")
+                         f"got {shown(value)}")
 
 
 def resolve_options(options, method, basis_size) -> SolverOptions:
@@ -237,7 +226,7 @@ def check_basis_size(k, name: str = "basis_size"):
         kk = int(k)
     except (TypeError, ValueError, OverflowError):
         raise InputError(f"{name}: expected 'auto' or an integer from 4 to 200 (the basis size K), "
-                         f"got {_plain(k)}") from None
+                         f"got {shown(k)}") from None
     if kk != k and not (isinstance(k, str) and k.strip().isdigit()) or not 4 <= kk <= 200:
-        raise InputError(f"{name}: expected 'auto' or an integer from 4 to 200 (the basis size K), got {_plain(k)}")
+        raise InputError(f"{name}: expected 'auto' or an integer from 4 to 200 (the basis size K), got {shown(k)}")
     return kk

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 from scipy.io import loadmat
 
-from armtraj._errors import InputError
+from armtraj._errors import InputError, MissingDependencyError
 from armtraj.analysis.recordings import Recording
 from armtraj._validate import shown
 
@@ -45,7 +45,7 @@ def lasa_shapes() -> list[str]:
     """Names of the LASA shapes (e.g. ``Angle``, ``GShape``, ``Sshape``), sorted."""
     d = _lasa_dir()
     if d is None:
-        raise InputError(_INSTALL)
+        raise MissingDependencyError(_INSTALL)
     return sorted(p.stem for p in d.glob("*.mat"))
 
 
@@ -53,7 +53,7 @@ def lasa_shapes() -> list[str]:
 def _demos(shape: str):
     d = _lasa_dir()
     if d is None:
-        raise InputError(_INSTALL)
+        raise MissingDependencyError(_INSTALL)
     names = {p.stem.lower(): p for p in d.glob("*.mat")}
     path = names.get(shape.lower())
     if path is None:

@@ -27,6 +27,7 @@ from armtraj.analysis.handwriting import place_in_workspace, prepare_recording
 from armtraj.analysis.recordings import MovementError, Recording, read_recording
 from armtraj.io.results import check_output_path, csv_text, json_text, write_files
 from armtraj._errors import MissingDependencyError
+from armtraj._validate import shown as _number   # a bound or computed value, plainly (never np.float64(...))
 from armtraj.plotting._figure import DEFAULT_DPI, DPI_RANGE, check_dpi, figure_bytes, figure_format
 from armtraj.plotting._figure import require_matplotlib
 from armtraj.plotting.solve import build_figure
@@ -101,11 +102,6 @@ def shown(text) -> str:
     return s
 
 
-def _num(x: float) -> str:
-    # A bound or computed value as a plain number (never np.float64(...)).
-    return f"{float(x):g}"
-
-
 def parse_float(flag: str, text: str, unit: str) -> float:
     """One number, e.g. ``--duration 0.6``; finiteness and range are checked by :func:`parse_range` or the consumer."""
     try:
@@ -123,11 +119,11 @@ def parse_range(flag: str, text: str, unit: str, low: float | None = None, high:
     above = high is not None and v > high
     if not math.isfinite(v) or below or above:
         if low is not None and high is not None:
-            what = f"a number in {'(' if low_open else '['}{_num(low)}, {_num(high)}]"
+            what = f"a number in {'(' if low_open else '['}{_number(low)}, {_number(high)}]"
         elif low is not None:
-            what = f"a finite number {'>' if low_open else '>='} {_num(low)}"
+            what = f"a finite number {'>' if low_open else '>='} {_number(low)}"
         elif high is not None:
-            what = f"a finite number <= {_num(high)}"
+            what = f"a finite number <= {_number(high)}"
         else:
             what = "a finite number"
         raise InputError(f"{flag}: expected {what}{f' ({unit})' if unit else ''}, got {shown(text)}")
@@ -157,7 +153,7 @@ def parse_numbers(flag: str, text: str, count: int, names: str, unit: str,
     if not all(math.isfinite(v) for v in values):
         raise InputError(f"{flag}: expected finite numbers {names} ({unit}), got {shown(text)}")
     if bound is not None and any(abs(v) > bound for v in values):
-        raise InputError(f"{flag}: expected numbers {names} from {_num(-bound)} to {_num(bound)} ({unit}), "
+        raise InputError(f"{flag}: expected numbers {names} from {_number(-bound)} to {_number(bound)} ({unit}), "
                          f"got {shown(text)}")
     return np.array(values)
 
@@ -212,7 +208,7 @@ def parse_samples(args: argparse.Namespace, duration: float) -> int:
     hz = parse_positive("--rate", rate, "Hz")
     n = math.floor(duration * hz + 0.5) + 1 if math.isfinite(duration * hz) else math.inf
     if not 2 <= n <= MAX_SAMPLES:
-        raise InputError(f"--rate: {shown(rate)} Hz over --duration {_num(duration)} s gives "
+        raise InputError(f"--rate: {shown(rate)} Hz over --duration {_number(duration)} s gives "
                          f"{n if math.isfinite(n) else 'too many'} samples; expected 2 to {MAX_SAMPLES} "
                          "(samples = round(duration * rate) + 1)")
     return int(n)
