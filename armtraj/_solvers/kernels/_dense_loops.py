@@ -248,45 +248,37 @@ def _spd_solve_row(H, g, r, step, ok):
 
 
 @numba.njit(cache=True, nogil=True)
-def _cost_serial(P, c, Tn, tw, Q, U, cost):
+def cost_rows(P, c, Tn, tw, Q, U, cost):
+    """cost (b,) of every row, in place."""
     for r in range(U.shape[0]):
         _cost_row(P, c, Tn, tw, Q, U, r, cost)
 
 
 @numba.njit(cache=True, nogil=True)
-def _derivative_serial(P, c, Tn, tw, Q, U, mode, XY, cost, grad, H):
+def _derivative_rows(P, c, Tn, tw, Q, U, mode, XY, cost, grad, H):
     for r in range(U.shape[0]):
         _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H)
-
-
-@numba.njit(cache=True, nogil=True)
-def _spd_serial(H, g, step, ok):
-    for r in range(H.shape[0]):
-        _spd_solve_row(H, g, r, step, ok)
-
-
-def cost_rows(P, c, Tn, tw, Q, U, cost):
-    """cost (b,) of every row, in place."""
-    _cost_serial(P, c, Tn, tw, Q, U, cost)
 
 
 def derivative_rows(P, c, Tn, tw, Q, U, mode, cost, grad, H):
     """cost (b,), gradient (b, N) and, unless ``mode`` is GRADIENT, the Hessian (b, N, N)
     (EXACT or GAUSS_NEWTON) of every row, in place."""
-    _derivative_serial(P, c, Tn, tw, Q, U, mode, _XY, cost, grad, H)
+    _derivative_rows(P, c, Tn, tw, Q, U, mode, _XY, cost, grad, H)
 
 
+@numba.njit(cache=True, nogil=True)
 def spd_solve_rows(H, g, step, ok):
     """step = -H⁻¹g for every row whose H (b, N, N) is positive definite (ok True); else step 0, ok False.
 
     The matrix is scaled to unit diagonal first (the Jacobi functions of different orders have
     very different norms), so that the factorization's test of definiteness does not depend on it.
     """
-    _spd_serial(H, g, step, ok)
+    for r in range(H.shape[0]):
+        _spd_solve_row(H, g, r, step, ok)
 
 
 #: Every compiled driver.
-LOOPS = (_cost_serial, _derivative_serial, _spd_serial)
+LOOPS = (cost_rows, _derivative_rows, spd_solve_rows)
 
 
 def _compiled_functions() -> tuple:
