@@ -336,12 +336,9 @@ def recording_from_arrays(t, xy=None, subject: str = "array", trial: str = "1") 
     InputError
         If the shapes do not fit.
     """
-    try:
-        import pandas as pd
-        is_frame = isinstance(t, pd.DataFrame)
-    except ImportError:   # pragma: no cover - pandas is a dependency
-        is_frame = False
-    if is_frame:
+    import pandas as pd   # imported when a recording is read: it adds 0.2 s to `import armtraj`
+
+    if isinstance(t, pd.DataFrame):
         low = {str(c).lower(): c for c in t.columns}
         pick = {}
         for canon in ("t", "x", "y"):
