@@ -68,6 +68,98 @@ def test_gradient_and_hessian_match_finite_differences(plane, K):
     assert not np.allclose(Hgn, H)
 
 
+def _compare_newtons(tol, max_iter, final_step, spread):
+    """Run the stacked stage's compiled Newton loop and the batched reference loop from the same
+    start; assert that they agree and return (messages, the stage, the start)."""
+    probs = _problems(6, "sagittal", seed=7, per_movement_B=True, moving=True)
+    K = 12
+    stage = st.StackedStage(probs, np.arange(6), K)
+    U0 = np.random.default_rng(5).normal(0, spread, (6, 2, K + 1))
+    got = stage.newton(U0, tol, max_iter, final_step)
+    ref = core.newton_batched(stage, U0, tol, max_iter, final_step)
+    np.testing.assert_allclose(got[0], ref[0], rtol=1e-12, atol=1e-12 * np.abs(ref[0]).max())
+    np.testing.assert_array_equal(got[1], ref[1])
+    np.testing.assert_array_equal(got[2], ref[2])
+    assert got[3] == ref[3]
+    for a, b in zip(got[4], ref[4]):
+        np.testing.assert_allclose(a, b, rtol=1e-12)
+    assert core.newton(stage, U0, tol, max_iter, final_step)[3] == got[3]     # the core dispatches to it
+    return got[3], stage, U0
+
+
+@pytest.mark.parametrize("tol, max_iter, final_step, spread", [
+    (1e-11, 50, True, 0.02),     # the default certificate's stopping rule, near the optimum
+    (1e-11, 50, False, 0.02),    # stop where the decrement is small (the step not taken)
+    (1e-11, 50, True, 3.0),      # far away: indefinite Hessians, Gauss-Newton steps, short line searches
+    (1e-11, 3, True, 3.0),       # out of iterations
+    (0.0, 60, True, 0.02),       # a decrement that never counts as small: ends in a failed line search
+])
+def test_compiled_newton_is_the_batched_newton(tol, max_iter, final_step, spread):
+    """The same iterations, stops, messages and histories, and the same iterates (the loops sum
+    the decrement in other orders, so equal to rounding)."""
+    _compare_newtons(tol, max_iter, final_step, spread)
+
+
+def test_the_compiled_newton_cases_reach_every_stop():
+    """The cases above are not all alike: together they end in every way but a singular
+    Gauss-Newton matrix (positive semi-definite plus a ridge: not met on these problems), and
+    the far start takes Gauss-Newton steps."""
+    seen = set()
+    for case in [(1e-11, 50, True, 0.02), (1e-11, 3, True, 3.0), (0.0, 60, True, 0.02)]:
+        msgs, stage, U0 = _compare_newtons(*case)
+        seen |= {m.split(" in ")[0].split(":")[0] for m in msgs}
+    assert seen == {"Newton decrement below tolerance", "no convergence", "line search failed"}
+    _, g, H = stage.derivatives(U0)
+    _, pd = stage.spd_solve(H, g)
+    assert not pd.all()
+
+
+def _outcomes_without_compiled_fixed_point(monkeypatch, probs, opts):
+    """certify_cost's outcomes with the stage's compiled fixed point, and with the core's reference loop."""
+    got = core.certify_cost(st.StackedKernel(probs), opts, True)
+    with monkeypatch.context() as m:
+        m.setattr(st.StackedKernel, "compiled_fixed_point", False)
+        ref = core.certify_cost(st.StackedKernel(probs), opts, True)
+    return got, ref
+
+
+@pytest.mark.parametrize("opts, status", [
+    (COST, "converged"),
+    (armtraj.SolverOptions(certificate="cost", viscosity_max_iter=2), "viscosity-not-converged"),  # out of updates
+    (armtraj.SolverOptions(certificate="cost", max_iter=2), "not-converged"),      # Newton fails inside it
+], ids=["default", "few-updates", "few-newton-iterations"])
+def test_compiled_fixed_point_is_the_reference_loop(monkeypatch, opts, status):
+    """The Gomi-Osu fixed point at each basis size, compiled (Newton, mean |tau|, Anderson mixing,
+    B update in one call), gives what the core's reference loop gives: every field of every outcome."""
+    probs = _problems(5, "sagittal", seed=11, moving=True)
+    got, ref = _outcomes_without_compiled_fixed_point(monkeypatch, probs, opts)
+    statuses = set()
+    for a, b in zip(got, ref):
+        statuses.add(a.status)
+        assert (a.status, a.message, a.K, a.iterations, a.viscosity_iterations) == \
+               (b.status, b.message, b.K, b.iterations, b.viscosity_iterations)
+        assert a.cost == pytest.approx(b.cost, rel=1e-13)
+        np.testing.assert_allclose(a.B, b.B, rtol=1e-13)
+        assert a.viscosity_change == pytest.approx(b.viscosity_change, rel=1e-6, abs=1e-15)
+        np.testing.assert_allclose(a.history, b.history, rtol=1e-13)
+        np.testing.assert_allclose(a.coeffs, b.coeffs, rtol=1e-11, atol=1e-13)
+    assert statuses == {status}
+
+
+def test_compiled_fixed_point_resumes_when_its_history_is_full():
+    """A row whose history buffer fills pauses and resumes with its state: the same answer."""
+    probs = _problems(3, seed=12)
+    K = 10
+    stage = st.StackedStage(probs, np.arange(3), K, np.broadcast_to(ARM.B, (3, 2, 2)))
+    U0, tau0 = np.zeros((3, 2, K + 1)), np.full((3, 2), 2.0)
+    wide = stage.fixed_point(U0, tau0, 1e-11, 20, 1e-12, 50, np.zeros(3))
+    narrow = stage.fixed_point(U0, tau0, 1e-11, 20, 1e-12, 50, np.zeros(3), history_room=20)
+    assert (wide["updates"] > 2).all()          # several Newton solves per row, so the narrow run pauses
+    for key in ("U", "tau", "v_change", "B", "solved_B", "iterations", "updates", "stop"):
+        np.testing.assert_array_equal(narrow[key], wide[key], err_msg=key)
+    assert narrow["histories"] == wide["histories"]
+
+
 def test_stacked_optimum_is_the_layout_optimum():
     probs = _problems(4, "sagittal", seed=3, moving=True)
     K = 14

@@ -25,7 +25,7 @@ import numpy as np
 from armtraj._model.kinematics import GRAVITY, check_plane
 from armtraj._errors import ArmtrajError
 
-__all__ = ["mass_matrix", "inverse_dynamics", "torque_rate", "forward_dynamics", "simulate"]
+__all__ = ["mass_matrix", "inverse_dynamics", "torque_constants", "torque_rate", "forward_dynamics", "simulate"]
 
 
 def _consts(arm):
@@ -33,6 +33,17 @@ def _consts(arm):
     b = arm.M2 * arm.L1 * arm.S2
     d = arm.I2
     return a, b, d
+
+
+def _gravity_consts(arm):
+    """The coefficients of G: :math:`M_1S_1 + M_2L_1` and :math:`M_2S_2` (kg·m)."""
+    return arm.M1 * arm.S1 + arm.M2 * arm.L1, arm.M2 * arm.S2
+
+
+def torque_constants(arm, plane: str) -> np.ndarray:
+    """(6,): a, b, d of M, the two coefficients of G and g: every constant of Eq. (7) with B = 0,
+    for compiled code that evaluates the torques itself."""
+    return np.array(_consts(arm) + _gravity_consts(arm) + (GRAVITY[check_plane(plane)],))
 
 
 def _B(arm, B):
@@ -57,8 +68,7 @@ def _bias(arm, theta, dtheta, B, g):
     w1, w2 = dtheta[..., 0], dtheta[..., 1]
     s2 = np.sin(th2)
     s1, s12 = np.sin(th1), np.sin(th1 + th2)
-    k1 = arm.M1 * arm.S1 + arm.M2 * arm.L1
-    k2 = arm.M2 * arm.S2
+    k1, k2 = _gravity_consts(arm)
     t1 = -b * s2 * (2 * w1 + w2) * w2 + B[..., 0, 0] * w1 + B[..., 0, 1] * w2 + g * (k1 * s1 + k2 * s12)
     t2 = b * s2 * w1**2 + B[..., 1, 0] * w1 + B[..., 1, 1] * w2 + g * k2 * s12
     return np.stack([t1, t2], -1)
@@ -115,8 +125,7 @@ def torque_rate(arm, theta, dtheta, ddtheta, dddtheta, plane: str = "horizontal"
     w1, w2 = w[..., 0], w[..., 1]
     a1, a2 = al[..., 0], al[..., 1]
     s2, c2 = np.sin(th2), np.cos(th2)
-    k1 = arm.M1 * arm.S1 + arm.M2 * arm.L1
-    k2 = arm.M2 * arm.S2
+    k1, k2 = _gravity_consts(arm)
     c1, c12 = np.cos(th1), np.cos(th1 + th2)
     M = mass_matrix(arm, th)
     inert = np.einsum("...ij,...j->...i", M, j)

@@ -57,6 +57,10 @@ def resolve_viscosity(spec, arm):
     return "constant", B
 
 
+#: Eq. (9): (intercept N·m·s/rad, slope s/rad) of B11 (on τ1), B12 = B21 and B22 (on τ2).
+GOMI_OSU = ((0.63, 0.095), (0.175, 0.0375), (0.76, 0.185))
+
+
 def gomi_osu(tau_ma) -> np.ndarray:
     """Viscosity matrix (N·m·s/rad) of Eq. (9) from the mean absolute torques (N·m).
 
@@ -64,17 +68,19 @@ def gomi_osu(tau_ma) -> np.ndarray:
     """
     t = np.asarray(tau_ma, dtype=float)
     t1, t2 = t[..., 0], t[..., 1]
+    (b11, s11), (b12, s12), (b22, s22) = GOMI_OSU
     out = np.empty(t.shape[:-1] + (2, 2))
-    out[..., 0, 0] = 0.63 + 0.095 * t1
-    out[..., 0, 1] = out[..., 1, 0] = 0.175 + 0.0375 * t2
-    out[..., 1, 1] = 0.76 + 0.185 * t2
+    out[..., 0, 0] = b11 + s11 * t1
+    out[..., 0, 1] = out[..., 1, 0] = b12 + s12 * t2
+    out[..., 1, 1] = b22 + s22 * t2
     return out
 
 
 def tau_of(B) -> np.ndarray:
     """The mean absolute torques (N·m) whose Eq. (9) viscosity is B (the inverse of :func:`gomi_osu`)."""
     B = np.asarray(B, dtype=float)
-    return np.stack([(B[..., 0, 0] - 0.63) / 0.095, (B[..., 1, 1] - 0.76) / 0.185], -1)
+    (b11, s11), _, (b22, s22) = GOMI_OSU
+    return np.stack([(B[..., 0, 0] - b11) / s11, (B[..., 1, 1] - b22) / s22], -1)
 
 
 _PANELS = 64

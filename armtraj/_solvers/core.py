@@ -46,13 +46,14 @@ import math
 import numpy as np
 
 from armtraj._model.viscosity import gomi_osu, mean_abs_torque
+from armtraj._solvers.kernels._dense_loops import FIXED_POINT, NEWTON_FAILED, UPDATES_EXHAUSTED
 from armtraj._solvers.kernels.collocation import ep_residual, newton_collocation, wada2001
 from armtraj._solvers.kernels.piecewise import PiecewiseStage, spline_start
 from armtraj._solvers.options import SolverOptions
 from armtraj._solvers.problem import Layout, Problem, SpectralSolution
 from armtraj._solvers.status import Outcome, Status, judge
 
-__all__ = ["newton", "newton_step", "anderson", "certify_cost", "certify_residual", "solve_fixed_B",
+__all__ = ["newton", "newton_batched", "newton_step", "anderson", "certify_cost", "certify_residual", "solve_fixed_B",
            "newton_tolerance", "minimum_check"]
 
 
@@ -103,7 +104,18 @@ def newton(stage, U, tol: float, max_iter: int, final_step: bool = True):
 
     Returns (U, iterations (b,), converged (b,), messages, histories), the
     history of a row being its cost after each iteration.
+
+    A stage may run this algorithm itself, compiled (``stage.newton``, the stacked kernel's:
+    one call for all rows); this batched loop is then its reference (tests/test_stacked.py
+    checks that the two agree) and the implementation for the other stages.
     """
+    if hasattr(stage, "newton"):
+        return stage.newton(U, tol, max_iter, final_step)
+    return newton_batched(stage, U, tol, max_iter, final_step)
+
+
+def newton_batched(stage, U, tol: float, max_iter: int, final_step: bool = True):
+    """:func:`newton` for every stage, as batched array operations over the rows."""
     b = len(U)
     U = U.copy()
     its = np.zeros(b, int)
@@ -307,6 +319,8 @@ def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int |
         if not gomi_osu_rule:
             U, ok = converge_newton(idx, U, K)
             return idx[ok], U[ok]
+        if getattr(kernel, "compiled_fixed_point", False) and len(idx):
+            return converge_compiled(kernel.stage(idx, K, book.B[idx]), idx, U, K)
         done_idx, done_U = [idx[:0]], [U[:0]]
         updates = np.zeros(n, int)                       # viscosity_max_iter bounds one fixed point
         history: dict = {}
@@ -333,6 +347,32 @@ def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int |
             keep = ~fin & ~over
             idx, U = idx[keep], U[keep]
         return np.concatenate(done_idx), np.concatenate(done_U)
+
+    def converge_compiled(stage, idx, U, K):
+        """:func:`converge` with the Gomi–Osu rule, by the stage's compiled loop (the loop above is its
+        reference): the same book-keeping, from the loop's outputs."""
+        out = stage.fixed_point(U, tau[idx], ntol, opts.max_iter, opts.viscosity_tol, opts.viscosity_max_iter,
+                                book.v_change[idx])
+        U = out["U"]
+        book.iterations[idx] += out["iterations"]
+        book.v_its[idx] += out["updates"]
+        book.v_change[idx] = out["v_change"]
+        book.solved_B[idx] = out["solved_B"]
+        book.B[idx] = out["B"]
+        tau[idx] = out["tau"]
+        for j, r in enumerate(idx):
+            book.history[r] += out["histories"][j]
+        stop = out["stop"]
+        failed = np.nonzero(stop == NEWTON_FAILED)[0]
+        for j in failed:
+            record(idx[j], U[j], K, kernel.stage(idx[j:j + 1], K, book.solved_B[idx[j:j + 1]]).cost(U[j:j + 1])[0],
+                   out["messages"][j], newton_ok=False)
+        for j in np.nonzero(stop == UPDATES_EXHAUSTED)[0]:
+            book.v_ok[idx[j]] = False
+            record(idx[j], U[j], K, kernel.stage(idx[j:j + 1], K, book.B[idx[j:j + 1]]).cost(U[j:j + 1])[0],
+                   "viscosity fixed point not reached")
+        fin = stop == FIXED_POINT
+        return idx[fin], U[fin]
 
     tol_gomi = 0.1 * opts.cost_tol if gomi_osu_rule else opts.cost_tol
     with np.errstate(over="ignore", invalid="ignore"):

@@ -44,9 +44,10 @@ from armtraj._basis._generated.euler_poisson import (
     taudot_grad_loop,
     taudot_loop,
 )
-from armtraj._model.viscosity import _abs_integrals, abs_integrals
+from armtraj._model.viscosity import GOMI_OSU, _INTEG, _VANDER_INV, _WL, _XL, _abs_integrals, abs_integrals
 
-__all__ = ["cost_rows", "derivative_rows", "spd_solve_rows", "LOOPS", "compile_all", "kernels_cached"]
+__all__ = ["cost_rows", "derivative_rows", "spd_solve_rows", "newton_rows", "mean_abs_torque_rows",
+           "fixed_point_rows", "LOOPS", "compile_all", "kernels_cached"]
 
 #: (36, 2): the (row, column) in the 8 x 8 point matrix of each entry ``galerkin_point`` returns.
 _XY = np.array(GALERKIN_POINT_XY, dtype=np.int64)
@@ -79,8 +80,8 @@ def _states(c, Tn, Q, U, r, q):
 
 
 @numba.njit(cache=True, nogil=True)
-def _cost_row(P, c, Tn, tw, Q, U, r, cost):
-    """cost[r] of row r."""
+def _cost_row(P, c, Tn, tw, Q, U, r, cost, o):
+    """cost[o] of row r."""
     M = Q.shape[1]
     q = np.empty((4, 2, 1, M))
     out = np.empty((2, 1, M))
@@ -89,12 +90,12 @@ def _cost_row(P, c, Tn, tw, Q, U, r, cost):
     s = 0.0
     for m in range(M):
         s += tw[r, m] * (out[0, 0, m] ** 2 + out[1, 0, m] ** 2)
-    cost[r] = 0.5 * s
+    cost[o] = 0.5 * s
 
 
 @numba.njit(cache=True, nogil=True)
-def _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H):
-    """cost[r], grad[r] and, unless ``mode`` is GRADIENT, H[r] (EXACT or GAUSS_NEWTON) of row r."""
+def _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H, o):
+    """cost[o], grad[o] and, unless ``mode`` is GRADIENT, H[o] (EXACT or GAUSS_NEWTON) of row r."""
     K1 = U.shape[2]
     M = Q.shape[1]
     q = np.empty((4, 2, 1, M))
@@ -119,16 +120,16 @@ def _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H):
         s += tw[r, m] * (t0 * t0 + t1 * t1)
         for e in range(8):
             y[e, m] = (out[2 + e, 0, m] * t0 + out[10 + e, 0, m] * t1) * tw[r, m] * Tn[r, e // 2]
-    cost[r] = 0.5 * s
+    cost[o] = 0.5 * s
     for i in range(2):
         for k in range(K1):
             g = 0.0
             for n in range(4):
                 for m in range(M):
                     g += y[2 * n + i, m] * Q[n, m, k]
-            grad[r, i * K1 + k] = g
+            grad[o, i * K1 + k] = g
     if mode != GRADIENT:
-        _hessian_row(out, tw, Tn, Q, r, mode, XY, H)
+        _hessian_row(out, tw, Tn, Q, r, mode, XY, H, o)
 
 
 # Reassociation lets the compiler vectorize the Hessian's sums (they then differ from a sequential
@@ -136,8 +137,8 @@ def _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H):
 # and the stopping rule compare with each other, keep the sequential order. No finite-math flags:
 # a NaN or an infinity still propagates to the caller.
 @numba.njit(cache=True, nogil=True, fastmath={"contract", "reassoc", "nsz"})
-def _hessian_row(out, tw, Tn, Q, r, mode, XY, H):
-    """H[r] (EXACT or GAUSS_NEWTON) from the node values ``out`` of :func:`_derivative_row`."""
+def _hessian_row(out, tw, Tn, Q, r, mode, XY, H, o):
+    """H[o] (EXACT or GAUSS_NEWTON) from the node values ``out`` of :func:`_derivative_row`."""
     K1 = Q.shape[2]
     M = Q.shape[1]
     N = 2 * K1
@@ -181,8 +182,8 @@ def _hessian_row(out, tw, Tn, Q, r, mode, XY, H):
                     Ha[b] += q0 * W0[b] + q1 * W1[b] + q2 * W2[b] + q3 * W3[b]
     for a in range(N):
         for b in range(a, N):
-            H[r, a, b] = Hl[a, b]
-            H[r, b, a] = Hl[a, b]
+            H[o, a, b] = Hl[a, b]
+            H[o, b, a] = Hl[a, b]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -251,13 +252,13 @@ def _spd_solve_row(H, g, r, step, ok):
 def cost_rows(P, c, Tn, tw, Q, U, cost):
     """cost (b,) of every row, in place."""
     for r in range(U.shape[0]):
-        _cost_row(P, c, Tn, tw, Q, U, r, cost)
+        _cost_row(P, c, Tn, tw, Q, U, r, cost, r)
 
 
 @numba.njit(cache=True, nogil=True)
 def _derivative_rows(P, c, Tn, tw, Q, U, mode, XY, cost, grad, H):
     for r in range(U.shape[0]):
-        _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H)
+        _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H, r)
 
 
 def derivative_rows(P, c, Tn, tw, Q, U, mode, cost, grad, H):
@@ -277,8 +278,270 @@ def spd_solve_rows(H, g, step, ok):
         _spd_solve_row(H, g, r, step, ok)
 
 
+#: Why a row's Newton iteration stopped (:func:`newton_rows`; the messages are in
+#: :mod:`armtraj._solvers.kernels.stacked`).
+CONVERGED, SINGULAR, LINE_SEARCH, MAX_ITER = 0, 1, 2, 3
+
+
+@numba.njit(cache=True, nogil=True)
+def _newton_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, Uc, its, code, hist, nhist):
+    """Newton's method on row r, U[r] updated in place; True when it converged (see :func:`newton_rows`)."""
+    K1 = U.shape[2]
+    N = 2 * K1
+    cost, grad, H = np.empty(1), np.empty((1, N)), np.empty((1, N, N))
+    step, ok = np.empty((1, N)), np.empty(1, np.bool_)
+    c_gn, g_gn, H_gn, c_new = np.empty(1), np.empty((1, N)), np.empty((1, N, N)), np.empty(1)
+    for it in range(1, max_iter + 1):
+        _derivative_row(P, c, Tn, tw, Q, U, r, EXACT, XY, cost, grad, H, 0)
+        _spd_solve_row(H, grad, 0, step, ok)
+        gs = 0.0
+        for a in range(N):
+            gs += grad[0, a] * step[0, a]
+        if not (ok[0] and gs < 0.0):
+            # the Gauss-Newton matrix with a ridge of 1e-14 of its mean diagonal (the exact
+            # gradient is kept: the Gauss-Newton call recomputes it by other expressions)
+            _derivative_row(P, c, Tn, tw, Q, U, r, GAUSS_NEWTON, XY, c_gn, g_gn, H_gn, 0)
+            tr = 0.0
+            for a in range(N):
+                tr += H_gn[0, a, a]
+            ridge = 1e-14 * tr / N
+            for a in range(N):
+                H_gn[0, a, a] += ridge
+            _spd_solve_row(H_gn, grad, 0, step, ok)
+            if not ok[0]:
+                its[r], code[r] = it, SINGULAR
+                return False
+            gs = 0.0
+            for a in range(N):
+                gs += grad[0, a] * step[0, a]
+        base, dec = cost[0], -gs
+        last = dec <= tol * max(base, 1e-300)
+        if last and not final_step:
+            its[r], code[r] = it - 1, CONVERGED
+            hist[r, nhist[r]] = base
+            nhist[r] += 1
+            return True
+        # backtracking (Armijo) line search on the cost; a final step is taken unless it raises
+        # the cost beyond rounding (its decrement is tiny, so the Armijo test is at rounding's mercy)
+        lam = 1.0
+        while True:
+            for i in range(2):
+                for k in range(K1):
+                    Uc[r, i, k] = U[r, i, k] + lam * step[0, i * K1 + k]
+            _cost_row(P, c, Tn, tw, Q, Uc, r, c_new, 0)
+            if c_new[0] <= base - 1e-4 * lam * dec or lam < 1e-10:
+                break
+            if last:
+                if c_new[0] <= base * (1 + 1e-13):
+                    break
+                lam = 0.0                    # give up: the final step is not taken
+                break
+            lam *= 0.5
+        if lam < 1e-10 and not last:
+            its[r], code[r] = it, LINE_SEARCH
+            return False
+        its[r] = it
+        if last and lam < 1e-10:
+            hist[r, nhist[r]] = base
+        else:
+            for i in range(2):
+                for k in range(K1):
+                    U[r, i, k] = Uc[r, i, k]
+            hist[r, nhist[r]] = c_new[0]
+        nhist[r] += 1
+        if last:
+            code[r] = CONVERGED
+            return True
+    code[r] = MAX_ITER
+    return False
+
+
+@numba.njit(cache=True, nogil=True)
+def _newton_rows(P, c, Tn, tw, Q, U, XY, tol, max_iter, final_step, its, done, code, hist, nhist):
+    Uc = np.empty_like(U)
+    for r in range(U.shape[0]):
+        nhist[r] = 0
+        done[r] = _newton_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, Uc, its, code, hist, nhist)
+
+
+def newton_rows(P, c, Tn, tw, Q, U, tol, max_iter, final_step, its, done, code, hist, nhist):
+    r"""Newton's method with a backtracking line search on every row, U (b, 2, K1) updated in place.
+
+    The algorithm of :func:`armtraj._solvers.core.newton` (its docstring has the rules), one row
+    at a time in one compiled call: per iteration the exact Hessian's step where the Hessian is
+    positive definite and the step descends, else the Gauss–Newton step with a ridge of 1e-14 of
+    its mean diagonal; the row stops when the Newton decrement :math:`-g^\top p` is at most
+    ``tol`` times the cost (the step then taken too if ``final_step``). Outputs per row:
+    ``its`` (b,) iterations, ``done`` (b,) converged, ``code`` (b,) why it stopped (CONVERGED,
+    SINGULAR, LINE_SEARCH, MAX_ITER), ``hist`` (b, max_iter) the cost after each iteration, of
+    which the first ``nhist`` (b,) are set.
+    """
+    _newton_rows(P, c, Tn, tw, Q, U, _XY, float(tol), int(max_iter), bool(final_step), its, done, code, hist,
+                 nhist)
+
+
+@numba.njit(cache=True, nogil=True)
+def _mean_abs_torque_row(Hp, Qp, hw, T, U, r, arm_c, half, xl, wl, vinv, integ, out):
+    """out (2,): the mean |τᵢ| of row r (see :func:`mean_abs_torque_rows`)."""
+    NP = Hp.shape[1]
+    P_, N_ = half.shape[0], xl.shape[0]
+    K1 = U.shape[2]
+    a, b, d, k1, k2, g = arm_c[0], arm_c[1], arm_c[2], arm_c[3], arm_c[4], arm_c[5]
+    f = np.empty((2, P_, N_))
+    halves = np.empty((2, P_))
+    x = np.empty((3, 2))
+    inv = 1.0 / T[r]
+    for m in range(NP):
+        scale = 1.0
+        for n in range(3):
+            for i in range(2):
+                z = 0.0
+                for j in range(6):
+                    z += Hp[n, m, j] * hw[r, j, i]
+                zj = 0.0
+                for k in range(K1):
+                    zj += U[r, i, k] * Qp[n, m, k]
+                x[n, i] = (zj + z) * scale
+            scale *= inv
+        c2, s2 = math.cos(x[0, 1]), math.sin(x[0, 1])
+        s1, s12 = math.sin(x[0, 0]), math.sin(x[0, 0] + x[0, 1])
+        w1, w2, dd1, dd2 = x[1, 0], x[1, 1], x[2, 0], x[2, 1]
+        m12 = d + b * c2
+        p, j = m // N_, m % N_
+        f[0, p, j] = (a + 2 * b * c2) * dd1 + m12 * dd2 + (-b * s2 * (2 * w1 + w2) * w2 + g * (k1 * s1 + k2 * s12))
+        f[1, p, j] = m12 * dd1 + d * dd2 + (b * s2 * w1 ** 2 + g * k2 * s12)
+    for p in range(P_):
+        halves[0, p] = half[p] * T[r]
+        halves[1, p] = half[p] * T[r]
+    _abs_integrals(f, halves, xl, wl, vinv, integ, out)
+    out[0] *= inv
+    out[1] *= inv
+
+
+@numba.njit(cache=True, nogil=True)
+def _mean_abs_torque_rows(Hp, Qp, hw, T, U, arm_c, half, xl, wl, vinv, integ, out):
+    total = np.empty(2)
+    for r in range(U.shape[0]):
+        _mean_abs_torque_row(Hp, Qp, hw, T, U, r, arm_c, half, xl, wl, vinv, integ, total)
+        out[r, 0], out[r, 1] = total[0], total[1]
+
+
+def mean_abs_torque_rows(Hp, Qp, hw, T, U, arm_c, half, out):
+    r"""Mean :math:`|\tau_i|` (N·m, B = 0) of every row, in place in ``out`` (b, 2).
+
+    The torques of Eq. (7) without viscosity at the Gauss–Lobatto nodes of the panels of
+    :func:`armtraj._model.viscosity.panel_times` on [0, 1], integrated by the rule of
+    :func:`armtraj._model.viscosity.abs_integrals` (exact across sign changes), divided by T.
+    ``Hp`` (3, P·12, 6) and ``Qp`` (3, P·12, K1): the Hermite and Jacobi functions' derivatives
+    0..2 (normalized time) at the nodes; ``hw`` (b, 6, 2) the Hermite weights (end angles,
+    T·velocities, T²·accelerations); ``T`` (b,) durations (s); ``U`` (b, 2, K1); ``arm_c`` (6,)
+    a, b, d of the mass matrix, :math:`M_1S_1 + M_2L_1`, :math:`M_2S_2` and g; ``half`` (P,) half
+    the panel widths in normalized time.
+    """
+    _mean_abs_torque_rows(Hp, Qp, hw, T, U, arm_c, half, _XL, _WL, _VANDER_INV, _INTEG, out)
+
+
+#: How a row's Gomi–Osu fixed point ended (:func:`fixed_point_rows`).
+FIXED_POINT, NEWTON_FAILED, UPDATES_EXHAUSTED, PAUSED = 0, 1, 2, 3
+
+(_B11, _S11), (_B12, _S12), (_B22, _S22) = GOMI_OSU
+
+
+@numba.njit(cache=True, nogil=True)
+def _set_gomi_osu(P, r, t1, t2):
+    """B of Eq. (9) from the mean |τ| (t1, t2) into row r of the parameters (columns 8-11: B11 B12 B21 B22)."""
+    P[r, 8] = _B11 + _S11 * t1
+    P[r, 9] = P[r, 10] = _B12 + _S12 * t2
+    P[r, 11] = _B22 + _S22 * t2
+
+
+@numba.njit(cache=True, nogil=True)
+def _fixed_point_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, tables, vtol, vmax, tau, state, Uc, its, hist,
+                     nhist, code, v_its, v_change, solved, stop):
+    """The Gomi–Osu fixed point of row r at this basis size (see :func:`fixed_point_rows`)."""
+    Hp, Qp, hw, T, arm_c, half, xl, wl, vinv, integ = tables
+    its1 = np.zeros(U.shape[0], np.int64)
+    G = np.empty(2)
+    while True:
+        if nhist[r] + max_iter > hist.shape[1] and nhist[r] > 0:
+            stop[r] = PAUSED                 # no room for another Newton history: the caller resumes
+            return
+        for e in range(4):
+            solved[r, e] = P[r, 8 + e]
+        ok = _newton_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, True, Uc, its1, code, hist, nhist)
+        its[r] += its1[r]
+        if not ok:
+            stop[r] = NEWTON_FAILED
+            return
+        _mean_abs_torque_row(Hp, Qp, hw, T, U, r, arm_c, half, xl, wl, vinv, integ, G)
+        ch = max(abs(_B11 + _S11 * G[0] - P[r, 8]), abs(_B12 + _S12 * G[1] - P[r, 9]),
+                 abs(_B12 + _S12 * G[1] - P[r, 10]), abs(_B22 + _S22 * G[1] - P[r, 11]))
+        v_change[r] = ch
+        fin = ch <= vtol
+        # Anderson mixing of depth 1 (armtraj._solvers.core.anderson): the secant step on the residual
+        r0, r1 = G[0] - tau[r, 0], G[1] - tau[r, 1]
+        n0, n1 = G[0], G[1]
+        if state[r, 0] > 0 and not fin:
+            d0, d1 = r0 - state[r, 4], r1 - state[r, 5]
+            den = d0 * d0 + d1 * d1
+            if den > 0:
+                gam = (d0 * r0 + d1 * r1) / den
+                c0, c1 = G[0] - gam * (G[0] - state[r, 2]), G[1] - gam * (G[1] - state[r, 3])
+                if math.isfinite(c0) and math.isfinite(c1) and c0 >= 0 and c1 >= 0:
+                    n0, n1 = c0, c1
+        state[r, 0] = 1.0
+        state[r, 2], state[r, 3], state[r, 4], state[r, 5] = G[0], G[1], r0, r1
+        tau[r, 0], tau[r, 1] = n0, n1
+        _set_gomi_osu(P, r, n0, n1)
+        if fin:
+            stop[r] = FIXED_POINT
+            return
+        v_its[r] += 1
+        state[r, 1] += 1.0
+        if state[r, 1] >= vmax:
+            stop[r] = UPDATES_EXHAUSTED
+            return
+
+
+@numba.njit(cache=True, nogil=True)
+def _fixed_point_rows(P, c, Tn, tw, Q, U, XY, tol, max_iter, tables, vtol, vmax, tau, state, its, hist, nhist,
+                      code, v_its, v_change, solved, stop):
+    Uc = np.empty_like(U)
+    for r in range(U.shape[0]):
+        if stop[r] != PAUSED:
+            continue
+        nhist[r] = 0
+        _fixed_point_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, tables, vtol, vmax, tau, state, Uc, its, hist,
+                         nhist, code, v_its, v_change, solved, stop)
+
+
+def fixed_point_rows(P, c, Tn, tw, Q, U, tol, max_iter, tables, vtol, vmax, tau, state, its, hist, nhist, code,
+                     v_its, v_change, solved, stop):
+    r"""Newton's method and the Gomi–Osu update :math:`B \leftarrow B(\tau^{ma})` to the fixed point, every row.
+
+    The loop of :func:`armtraj._solvers.core.certify_cost` at one basis size, row by row in one
+    compiled call: converge U[r] by :func:`newton_rows` at the row's B (``P[r, 8:12]``), take the
+    mean |τ| of the result (:func:`mean_abs_torque_rows`), stop if B(τ) differs from B by at most
+    ``vtol`` (N·m·s/rad), else mix τ (Anderson, depth 1, as :func:`armtraj._solvers.core.anderson`)
+    and set B = B(τ), at most ``vmax`` updates. In place: U, P's B, ``tau`` (b, 2) the mixed mean
+    torques, ``state`` (b, 6) (has a previous update, updates so far, its G (2) and residual (2)),
+    ``its`` (b,) Newton iterations added, ``hist`` (b, H) / ``nhist`` the costs after each
+    iteration, ``code`` (b,) the last Newton stop, ``v_its`` (b,) updates added, ``v_change`` (b,)
+    the last change, ``solved`` (b, 4) the B of the last Newton solve, ``stop`` (b,) FIXED_POINT,
+    NEWTON_FAILED, UPDATES_EXHAUSTED or PAUSED. Only rows whose ``stop`` is PAUSED on entry are
+    worked on (so set it so); a row whose history has no room for another Newton iteration stops
+    PAUSED again: read its history and call again with the same state. ``tables``: Hp, Qp, hw, T,
+    arm_c and half of :func:`mean_abs_torque_rows`.
+    """
+    Hp, Qp, hw, T, arm_c, half = tables
+    _fixed_point_rows(P, c, Tn, tw, Q, U, _XY, float(tol), int(max_iter),
+                      (Hp, Qp, hw, T, arm_c, half, _XL, _WL, _VANDER_INV, _INTEG), float(vtol), int(vmax), tau,
+                      state, its, hist, nhist, code, v_its, v_change, solved, stop)
+
+
 #: Every compiled driver.
-LOOPS = (cost_rows, _derivative_rows, spd_solve_rows)
+LOOPS = (cost_rows, _derivative_rows, spd_solve_rows, _newton_rows, _mean_abs_torque_rows,
+         _fixed_point_rows)
 
 
 def _compiled_functions() -> tuple:
@@ -301,6 +564,17 @@ def compile_all() -> None:
     cost_rows(P, c, Tn, tw, Q, U, cost)
     derivative_rows(P, c, Tn, tw, Q, U, EXACT, cost, grad, H)
     spd_solve_rows(np.eye(2 * K1)[None].copy(), grad, step, ok)
+    its, done, code = np.empty(b, np.int64), np.empty(b, bool), np.empty(b, np.int64)
+    hist, nhist = np.empty((b, 1)), np.empty(b, np.int64)
+    newton_rows(P, c, Tn, tw, Q, U, 1e-12, 1, True, its, done, code, hist, nhist)
+    n_nodes = len(_XL)
+    mean_abs_torque_rows(np.zeros((3, n_nodes, 6)), np.zeros((3, n_nodes, K1)), np.zeros((b, 6, 2)), np.ones(b),
+                         U, np.zeros(6), np.ones(1), np.empty((b, 2)))
+    tables = (np.zeros((3, n_nodes, 6)), np.zeros((3, n_nodes, K1)), np.zeros((b, 6, 2)), np.ones(b), np.zeros(6),
+              np.ones(1))
+    fixed_point_rows(P, c, Tn, tw, Q, U, 1e-12, 1, tables, 1e-12, 1, np.zeros((b, 2)), np.zeros((b, 6)),
+                     np.zeros(b, np.int64), hist, nhist, code, np.zeros(b, np.int64), np.zeros(b), np.empty((b, 4)),
+                     np.full(b, PAUSED, np.int64))
     abs_integrals(np.ones((1, 1, 12)), np.ones((1, 1)))
 
 

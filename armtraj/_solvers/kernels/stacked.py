@@ -42,8 +42,8 @@ from functools import lru_cache
 import numpy as np
 
 from armtraj._basis.jacobi import basis, gauss_legendre, hermite_basis, series_derivatives, series_tables
-from armtraj._model.dynamics import inverse_dynamics
-from armtraj._model.viscosity import abs_integrals, panel_times
+from armtraj._model.dynamics import torque_constants
+from armtraj._model.viscosity import panel_times
 from armtraj._solvers.kernels import _dense_loops as loops
 from armtraj._solvers.problem import StackedProblems, generated_params, lean_nodes
 from armtraj._trajectory import SpectralTrajectory
@@ -91,8 +91,20 @@ _PANEL_S, _PANEL_HALF = panel_times([0.0, 1.0])
 
 @lru_cache(maxsize=32)
 def _panel_tables(K: int):
-    """:func:`series_tables` at the panel nodes for basis size K (fixed for a whole solve)."""
-    return series_tables(_PANEL_S.ravel(), 2, K)
+    """The Hermite (3, P·12, 6) and Jacobi (3, P·12, K+1) functions' derivatives 0..2 at the panel
+    nodes for basis size K (:func:`series_tables`; fixed for a whole solve)."""
+    Hb, Q = series_tables(_PANEL_S.ravel(), 2, K)
+    Hb, Q = np.ascontiguousarray(Hb.reshape(3, -1, 6)), np.ascontiguousarray(Q.reshape(3, -1, K + 1))
+    Hb.setflags(write=False)
+    Q.setflags(write=False)
+    return Hb, Q
+
+
+#: The messages of :func:`armtraj._solvers.core.newton`, by the stop codes of the compiled loop.
+_NEWTON_MESSAGES = {loops.CONVERGED: "Newton decrement below tolerance",
+                    loops.SINGULAR: "singular Gauss-Newton matrix",
+                    loops.LINE_SEARCH: "line search failed: no descent along the Newton direction",
+                    loops.MAX_ITER: "no convergence in {max_iter} Newton iterations"}
 
 
 class StackedStage:
@@ -100,6 +112,7 @@ class StackedStage:
     :mod:`armtraj._solvers.kernels._dense_loops` for the shapes)."""
 
     def __init__(self, probs: StackedProblems, idx, K: int, B=None, fixed=None):
+        self._probs = probs
         self.K, self.idx = int(K), np.asarray(idx)
         self.s, self.w, self.Q, _ = _tables(self.K)
         self.M = len(self.s)
@@ -135,6 +148,62 @@ class StackedStage:
         loops.cost_rows(self.P, self.c, self.Tn, self.tw, self.Q, U, cost)
         return cost
 
+    def newton(self, U, tol: float, max_iter: int, final_step: bool = True):
+        """:func:`armtraj._solvers.core.newton` on every row in one compiled call (the same results)."""
+        U = np.array(U, dtype=float, order="C")
+        b = len(U)
+        its, done, code = np.empty(b, np.int64), np.empty(b, bool), np.empty(b, np.int64)
+        hist, nhist = np.empty((b, max(int(max_iter), 1))), np.empty(b, np.int64)
+        loops.newton_rows(self.P, self.c, self.Tn, self.tw, self.Q, U, tol, max_iter, final_step, its, done, code,
+                          hist, nhist)
+        msg = [_NEWTON_MESSAGES[k].format(max_iter=max_iter) for k in code]
+        return U, its, done, msg, [hist[j, :nhist[j]].tolist() for j in range(b)]
+
+    def fixed_point(self, U, tau, tol: float, max_iter: int, viscosity_tol: float, viscosity_max_iter: int,
+                    v_change, history_room: int | None = None):
+        """Newton's method and Gomi–Osu updates to the viscosity fixed point on every row, compiled.
+
+        The loop of :func:`armtraj._solvers.core.certify_cost` at this basis size (its Python
+        form there is the reference; tests/test_stacked.py checks that the two agree), from
+        coefficients U (b, 2, K+1), mixed mean torques ``tau`` (b, 2) and the last changes of B
+        ``v_change`` (b,). Returns a dict: U, tau, v_change, B and solved_B (b, 2, 2) (after the
+        last update; of the last Newton solve), iterations and updates (b,) added, histories,
+        stop (b,) (:data:`~armtraj._solvers.kernels._dense_loops.FIXED_POINT`, ``NEWTON_FAILED``
+        or ``UPDATES_EXHAUSTED``) and the Newton messages. ``history_room``: costs held per row
+        between two compiled calls (default 4 ``max_iter``; at least ``max_iter``).
+        """
+        U = np.array(U, dtype=float, order="C")
+        tau = np.array(tau, dtype=float, order="C")
+        v_change = np.array(v_change, dtype=float)
+        b = len(U)
+        P = self.P.copy()
+        idx = self.idx
+        Hp, Qp = _panel_tables(self.K)
+        probs = self._probs
+        tables = (Hp, Qp, _hermite_weights(probs, idx), self.T, torque_constants(probs.arm, probs.plane), _PANEL_HALF)
+        state = np.zeros((b, 6))
+        its, v_its = np.zeros(b, np.int64), np.zeros(b, np.int64)
+        code, nhist = np.zeros(b, np.int64), np.zeros(b, np.int64)
+        room = max(4 * int(max_iter), 64) if history_room is None else int(history_room)
+        if room < max_iter:
+            raise ValueError(f"history_room must be at least max_iter ({max_iter}), not {room}")
+        hist = np.empty((b, room))
+        solved = np.empty((b, 4))
+        stop = np.full(b, loops.PAUSED, np.int64)
+        histories: list = [[] for _ in range(b)]
+        while True:
+            active = np.nonzero(stop == loops.PAUSED)[0]
+            if not len(active):
+                break
+            loops.fixed_point_rows(P, self.c, self.Tn, self.tw, self.Q, U, tol, max_iter, tables, viscosity_tol,
+                                   viscosity_max_iter, tau, state, its, hist, nhist, code, v_its, v_change, solved,
+                                   stop)
+            for j in active:
+                histories[j] += hist[j, :nhist[j]].tolist()
+        return dict(U=U, tau=tau, v_change=v_change, B=P[:, 8:12].reshape(b, 2, 2), solved_B=solved.reshape(b, 2, 2),
+                    iterations=its, updates=v_its, histories=histories, stop=stop,
+                    messages=[_NEWTON_MESSAGES[k].format(max_iter=max_iter) for k in code])
+
     def derivatives(self, U, hessian=True, gauss_newton=False):
         """cost (b,), gradient (b, N) and Hessian (b, N, N) (exact, or Gauss–Newton), N = 2(K+1)."""
         U = np.ascontiguousarray(U, dtype=float)
@@ -169,17 +238,16 @@ def stacked_mean_abs_torque(probs: StackedProblems, idx, U) -> np.ndarray:
     """Mean |τᵢ| (N·m, B = 0) of movements idx with coefficients U (b, 2, K+1): (b, 2).
 
     The same panels, nodes and exact treatment of sign changes as
-    :func:`armtraj._viscosity.mean_abs_torque`, for all movements at once.
+    :func:`armtraj._model.viscosity.mean_abs_torque`, for all movements at once in one compiled
+    call (:func:`armtraj._solvers.kernels._dense_loops.mean_abs_torque_rows`).
     """
     idx = np.asarray(idx)
-    s, half = _PANEL_S, _PANEL_HALF                                  # normalized time, (P, N), (P,)
-    th, dth, ddth = sample(probs, idx, U, s.ravel(), 2, _panel_tables(np.shape(U)[-1] - 1))   # (b, P N, 2) each
-    tau = inverse_dynamics(probs.arm, th, dth, ddth, probs.plane, np.zeros((2, 2)))
-    f = np.moveaxis(tau.reshape((len(idx),) + s.shape + (2,)), -1, 1)   # (b, 2, P, N)
-    T = probs.T[idx]
-    halves = np.broadcast_to(half * T[:, None, None], f.shape[:3])    # the panels in seconds
-    ints = abs_integrals(f.reshape(-1, *s.shape), halves.reshape(-1, s.shape[0]))
-    return ints.reshape(len(idx), 2) / T[:, None]
+    U = np.ascontiguousarray(U, dtype=float)
+    Hp, Qp = _panel_tables(U.shape[-1] - 1)
+    out = np.empty((len(idx), 2))
+    loops.mean_abs_torque_rows(Hp, Qp, _hermite_weights(probs, idx), probs.T[idx], U,
+                               torque_constants(probs.arm, probs.plane), _PANEL_HALF, out)
+    return out
 
 
 class StackedKernel:
@@ -190,6 +258,8 @@ class StackedKernel:
     """
 
     n_seg = 1
+    #: Its stages run the Gomi–Osu fixed point compiled (:meth:`StackedStage.fixed_point`).
+    compiled_fixed_point = True
 
     def __init__(self, probs: StackedProblems, start=None):
         self.probs = probs
