@@ -68,8 +68,11 @@ def _tables(K: int):
 def _hermite_weights(probs: StackedProblems, idx) -> np.ndarray:
     """(b, 6, 2): the weights of the six quintic Hermite functions (ends' angles, T·velocities, T²·accelerations)."""
     T = probs.T[idx][:, None]
-    return np.stack([probs.theta_start[idx], T * probs.start_state[idx, 0], T ** 2 * probs.start_state[idx, 1],
-                     probs.theta_end[idx], T * probs.end_state[idx, 0], T ** 2 * probs.end_state[idx, 1]], 1)
+    w = np.empty((len(T), 6, 2))
+    w[:, 0], w[:, 3] = probs.theta_start[idx], probs.theta_end[idx]
+    w[:, 1], w[:, 4] = T * probs.start_state[idx, 0], T * probs.end_state[idx, 0]
+    w[:, 2], w[:, 5] = T ** 2 * probs.start_state[idx, 1], T ** 2 * probs.end_state[idx, 1]
+    return w
 
 
 def sample(probs: StackedProblems, idx, U, s, order: int = 2, tables=None) -> np.ndarray:
