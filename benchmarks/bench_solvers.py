@@ -32,6 +32,8 @@ import numpy as np
 import armtraj
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import floor  # noqa: E402  (benchmarks/floor.py)
 
 ARM = armtraj.Arm()
 ARM_DICT = {k: getattr(ARM, k) for k in ("M1", "M2", "L1", "L2", "S1", "S2", "I1", "I2")}
@@ -92,6 +94,9 @@ def main(argv=None) -> int:
     from armtraj.baselines import newton_like
 
     rows = []
+    gflops = floor.machine_gflops()
+    print(f"machine: {os.cpu_count()} cores, {platform.processor() or platform.machine()}, "
+          f"{gflops:.1f} GFLOP/s (one-thread BLAS dgemm)")
     print(f"{'case':24s} {'solver':22s} {'median ms':>10s} {'IQR ms':>16s} {'rel. cost error':>15s} {'x armtraj':>9s}")
     for c in cases():
         ref = armtraj_solver(c, "galerkin")().cost
@@ -103,6 +108,16 @@ def main(argv=None) -> int:
             entries.append((f"armtraj {m}", med, q1, q3, abs(r.cost - ref) / ref, r.converged, {}))
             if m == "galerkin":
                 base = med
+        if not len(c["vt"]):
+            # the same default solve with the core's Python loops (before they were compiled), and the
+            # arithmetic floor of its work at this machine's measured rate
+            with floor.python_loops():
+                med, q1, q3, r = timed(armtraj_solver(c, "galerkin"), a.repeat)
+            entries.append(("armtraj Python loops", med, q1, q3, abs(r.cost - ref) / ref, r.converged, {}))
+            flops = floor.count_flops(armtraj_solver(c, "galerkin"))
+            t_floor = flops / (gflops * 1e9)
+            entries.append(("arithmetic floor", t_floor, t_floor, t_floor, 0.0, True,
+                            {"flops": flops, "gflops": gflops}))
         # the cost certificate (SolverOptions(certificate="cost")): one solve, and per movement in a
         # stacked batch of BATCH movements (point-to-point)
         cost_opts = armtraj.SolverOptions(certificate="cost")
@@ -161,7 +176,7 @@ def main(argv=None) -> int:
                          casadi_over_batch=None if batch_med is None else casadi_med / batch_med))
     if a.json:
         machine = dict(python=platform.python_version(), machine=platform.machine(), cores=os.cpu_count(),
-                       numpy=np.__version__)
+                       numpy=np.__version__, gflops=gflops)
         with open(a.json, "w") as fh:
             json.dump(dict(machine=machine, rows=rows), fh, indent=1)
     return 0
