@@ -1,5 +1,8 @@
 """The stacked kernel's compiled loops (armtraj/_solvers/kernels/_dense_loops.py)."""
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -59,6 +62,29 @@ def test_compile_all_leaves_every_kernel_ready():
     loops.compile_all()
     assert loops.kernels_cached() is True
     assert all(f.signatures for f in loops._compiled_functions())
+
+
+_AFTER_COMPILE_ALL = """
+import armtraj
+from armtraj._solvers.kernels import _dense_loops as loops
+loops.compile_all()
+before = {f: len(f.signatures) for f in loops._compiled_functions()}
+ends = dict(starts=[(-0.15, 0.30), (0.1, 0.4)], ends=[(0.20, 0.45), (-0.1, 0.5)], durations=0.6)
+armtraj.solve("ctc", start=(-0.15, 0.30), end=(0.20, 0.45), duration=0.6)
+armtraj.solve("tc", start=(-0.15, 0.30), end=(0.20, 0.45), duration=0.6, plane="sagittal")
+armtraj.solve_many("ctc", viscosity="table", **ends)
+armtraj.solve_many("ctc", **ends)
+print(sorted(f.__name__ for f, n in before.items() if len(f.signatures) > n))
+"""
+
+
+def test_solves_after_compile_all_compile_nothing():
+    """compile_all compiles the very specializations the solvers call (read-only tables included):
+    in a fresh process, solves of every stacked kind after it add no signature, so nothing
+    compiles inside a solve after ``armtraj warmup``."""
+    res = subprocess.run([sys.executable, "-c", _AFTER_COMPILE_ALL], capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.strip() == "[]"
 
 
 @pytest.mark.parametrize("K", [4, 12])

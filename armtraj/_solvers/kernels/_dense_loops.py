@@ -549,16 +549,24 @@ def _compiled_functions() -> tuple:
     return tuple(gen.LOOPS) + LOOPS + (_abs_integrals,)
 
 
+def _readonly(a):
+    a.setflags(write=False)
+    return a
+
+
 def compile_all() -> None:
     """Compile every kernel now (or load it from Numba's cache), by calling each on a tiny input.
 
     Calling, not ``compile(signature)``: the drivers are specialized on the argument types the
-    solvers pass, which a call reproduces exactly. A no-op cost under ``NUMBA_DISABLE_JIT=1``.
+    solvers pass, which a call reproduces exactly, down to the read-only basis tables (a writable
+    array is another type, and would leave the solvers' own specialization to compile in the
+    first solve; tests/test_dense_loops.py checks that a solve adds none). A no-op cost under
+    ``NUMBA_DISABLE_JIT=1``.
     """
     gen.compile_all()
     b, K1, M = 1, 2, 3
     P, c, Tn = np.ones((b, 13)), np.zeros((b, 4, 2, M)), np.ones((b, 4))
-    tw, Q, U = np.ones((b, M)), np.zeros((4, M, K1)), np.zeros((b, 2, K1))
+    tw, Q, U = np.ones((b, M)), _readonly(np.zeros((4, M, K1))), np.zeros((b, 2, K1))
     cost, grad, H = np.empty(b), np.empty((b, 2 * K1)), np.empty((b, 2 * K1, 2 * K1))
     step, ok = np.empty((b, 2 * K1)), np.empty(b, bool)
     cost_rows(P, c, Tn, tw, Q, U, cost)
@@ -568,10 +576,9 @@ def compile_all() -> None:
     hist, nhist = np.empty((b, 1)), np.empty(b, np.int64)
     newton_rows(P, c, Tn, tw, Q, U, 1e-12, 1, True, its, done, code, hist, nhist)
     n_nodes = len(_XL)
-    mean_abs_torque_rows(np.zeros((3, n_nodes, 6)), np.zeros((3, n_nodes, K1)), np.zeros((b, 6, 2)), np.ones(b),
-                         U, np.zeros(6), np.ones(1), np.empty((b, 2)))
-    tables = (np.zeros((3, n_nodes, 6)), np.zeros((3, n_nodes, K1)), np.zeros((b, 6, 2)), np.ones(b), np.zeros(6),
-              np.ones(1))
+    Hp, Qp = _readonly(np.zeros((3, n_nodes, 6))), _readonly(np.zeros((3, n_nodes, K1)))
+    mean_abs_torque_rows(Hp, Qp, np.zeros((b, 6, 2)), np.ones(b), U, np.zeros(6), np.ones(1), np.empty((b, 2)))
+    tables = (Hp, Qp, np.zeros((b, 6, 2)), np.ones(b), np.zeros(6), np.ones(1))
     fixed_point_rows(P, c, Tn, tw, Q, U, 1e-12, 1, tables, 1e-12, 1, np.zeros((b, 2)), np.zeros((b, 6)),
                      np.zeros(b, np.int64), hist, nhist, code, np.zeros(b, np.int64), np.zeros(b), np.empty((b, 4)),
                      np.full(b, PAUSED, np.int64))
