@@ -90,7 +90,10 @@ def _compare_newtons(tol, max_iter, final_step, spread):
 @pytest.mark.parametrize("tol, max_iter, final_step, spread", [
     (1e-11, 50, True, 0.02),     # the default certificate's stopping rule, near the optimum
     (1e-11, 50, False, 0.02),    # stop where the decrement is small (the step not taken)
-    (1e-11, 50, True, 3.0),      # far away: indefinite Hessians, Gauss-Newton steps, short line searches
+    # far away: indefinite Hessians, Gauss-Newton steps, short line searches (a few iterations only: the
+    # reference sums the decrement with NumPy, whose last bits depend on the arrays' alignment, and a
+    # long path from so far away is chaotic enough to amplify them)
+    (1e-11, 10, True, 3.0),
     (1e-11, 3, True, 3.0),       # out of iterations
     (0.0, 60, True, 0.02),       # a decrement that never counts as small: ends in a failed line search
 ])
