@@ -52,8 +52,9 @@ __all__ = ["cost_rows", "derivative_rows", "spd_solve_rows", "newton_rows", "mea
 #: (36, 2): the (row, column) in the 8 x 8 point matrix of each entry ``galerkin_point`` returns.
 _XY = np.array(GALERKIN_POINT_XY, dtype=np.int64)
 
-#: What :func:`derivative_rows` assembles.
-GRADIENT, EXACT, GAUSS_NEWTON = 0, 1, 2
+#: What :func:`derivative_rows` assembles (COST: the cost alone, :func:`cost_rows`).
+GRADIENT, EXACT, GAUSS_NEWTON, COST = 0, 1, 2, 3
+_NO_GRADIENT, _NO_HESSIAN = np.empty((0, 0)), np.empty((0, 0, 0))
 
 
 @numba.njit(cache=True, nogil=True)
@@ -244,17 +245,18 @@ def _spd_solve_row(H, g, r, step, ok):
 # work. Batches use the cores through processes (armtraj._parallel.map_chunks).
 
 
-@numba.njit(cache=True, nogil=True)
 def cost_rows(P, c, Tn, tw, Q, U, cost):
     """cost (b,) of every row, in place."""
-    for r in range(U.shape[0]):
-        _cost_row(P, c, Tn, tw, Q, U, r, cost, r)
+    _derivative_rows(P, c, Tn, tw, Q, U, COST, _XY, cost, _NO_GRADIENT, _NO_HESSIAN)
 
 
 @numba.njit(cache=True, nogil=True)
 def _derivative_rows(P, c, Tn, tw, Q, U, mode, XY, cost, grad, H):
     for r in range(U.shape[0]):
-        _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H, r)
+        if mode == COST:
+            _cost_row(P, c, Tn, tw, Q, U, r, cost, r)
+        else:
+            _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H, r)
 
 
 def derivative_rows(P, c, Tn, tw, Q, U, mode, cost, grad, H):
@@ -352,14 +354,6 @@ def _newton_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, Uc, its, c
     return False
 
 
-@numba.njit(cache=True, nogil=True)
-def _newton_rows(P, c, Tn, tw, Q, U, XY, tol, max_iter, final_step, its, done, code, hist, nhist):
-    Uc = np.empty_like(U)
-    for r in range(U.shape[0]):
-        nhist[r] = 0
-        done[r] = _newton_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, Uc, its, code, hist, nhist)
-
-
 def newton_rows(P, c, Tn, tw, Q, U, tol, max_iter, final_step, its, done, code, hist, nhist):
     r"""Newton's method with a backtracking line search on every row, U (b, 2, K1) updated in place.
 
@@ -372,8 +366,13 @@ def newton_rows(P, c, Tn, tw, Q, U, tol, max_iter, final_step, its, done, code, 
     SINGULAR, LINE_SEARCH, MAX_ITER), ``hist`` (b, max_iter) the cost after each iteration, of
     which the first ``nhist`` (b,) are set.
     """
-    _newton_rows(P, c, Tn, tw, Q, U, _XY, float(tol), int(max_iter), bool(final_step), its, done, code, hist,
-                 nhist)
+    b = U.shape[0]
+    stop = np.full(b, PAUSED, np.int64)
+    its[:] = 0
+    _converge_rows(P, c, Tn, tw, Q, U, _XY, float(tol), int(max_iter), bool(final_step), False, _NO_TABLES, 0.0, 0,
+                   np.zeros((b, 2)), np.zeros((b, 6)), its, hist, nhist, code, np.zeros(b, np.int64), np.zeros(b),
+                   np.empty((b, 4)), stop)
+    done[:] = stop == FIXED_POINT
 
 
 @numba.njit(cache=True, nogil=True)
@@ -440,6 +439,18 @@ def mean_abs_torque_rows(Hp, Qp, hw, T, U, arm_c, half, out):
 #: How a row's Gomi–Osu fixed point ended (:func:`fixed_point_rows`).
 FIXED_POINT, NEWTON_FAILED, UPDATES_EXHAUSTED, PAUSED = 0, 1, 2, 3
 
+
+
+def _readonly(a):
+    a.setflags(write=False)
+    return a
+
+
+#: The tables of :func:`fixed_point_rows` for Newton's method alone (unused then, but of the same
+#: types, read-only where the solvers' are: one specialization serves both).
+_NO_TABLES = (_readonly(np.zeros((3, 1, 6))), _readonly(np.zeros((3, 1, 1))), np.zeros((1, 6, 2)), np.ones(1),
+              np.zeros(6), np.ones(1), _XL, _WL, _VANDER_INV, _INTEG)
+
 (_B11, _S11), (_B12, _S12), (_B22, _S22) = GOMI_OSU
 
 
@@ -452,9 +463,10 @@ def _set_gomi_osu(P, r, t1, t2):
 
 
 @numba.njit(cache=True, nogil=True)
-def _fixed_point_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, tables, vtol, vmax, tau, state, Uc, its, hist,
-                     nhist, code, v_its, v_change, solved, stop):
-    """The Gomi–Osu fixed point of row r at this basis size (see :func:`fixed_point_rows`)."""
+def _converge_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, gomi, tables, vtol, vmax, tau, state, Uc,
+                  its, hist, nhist, code, v_its, v_change, solved, stop):
+    """Row r converged at this basis size: Newton's method, and with ``gomi`` the Gomi–Osu fixed
+    point around it (see :func:`fixed_point_rows`)."""
     Hp, Qp, hw, T, arm_c, half, xl, wl, vinv, integ = tables
     its1 = np.zeros(U.shape[0], np.int64)
     G = np.empty(2)
@@ -464,10 +476,13 @@ def _fixed_point_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, tables, vtol, vma
             return
         for e in range(4):
             solved[r, e] = P[r, 8 + e]
-        ok = _newton_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, True, Uc, its1, code, hist, nhist)
+        ok = _newton_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, Uc, its1, code, hist, nhist)
         its[r] += its1[r]
         if not ok:
             stop[r] = NEWTON_FAILED
+            return
+        if not gomi:
+            stop[r] = FIXED_POINT
             return
         _mean_abs_torque_row(Hp, Qp, hw, T, U, r, arm_c, half, xl, wl, vinv, integ, G)
         ch = max(abs(_B11 + _S11 * G[0] - P[r, 8]), abs(_B12 + _S12 * G[1] - P[r, 9]),
@@ -499,16 +514,18 @@ def _fixed_point_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, tables, vtol, vma
             return
 
 
+# One driver for Newton's method alone and for the fixed point around it: every driver links and
+# optimizes its own copy of the generated expressions, so each one more costs 10-15 s of first compile.
 @numba.njit(cache=True, nogil=True)
-def _fixed_point_rows(P, c, Tn, tw, Q, U, XY, tol, max_iter, tables, vtol, vmax, tau, state, its, hist, nhist,
-                      code, v_its, v_change, solved, stop):
+def _converge_rows(P, c, Tn, tw, Q, U, XY, tol, max_iter, final_step, gomi, tables, vtol, vmax, tau, state, its,
+                   hist, nhist, code, v_its, v_change, solved, stop):
     Uc = np.empty_like(U)
     for r in range(U.shape[0]):
         if stop[r] != PAUSED:
             continue
         nhist[r] = 0
-        _fixed_point_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, tables, vtol, vmax, tau, state, Uc, its, hist,
-                         nhist, code, v_its, v_change, solved, stop)
+        _converge_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, gomi, tables, vtol, vmax, tau, state, Uc,
+                      its, hist, nhist, code, v_its, v_change, solved, stop)
 
 
 def fixed_point_rows(P, c, Tn, tw, Q, U, tol, max_iter, tables, vtol, vmax, tau, state, its, hist, nhist, code,
@@ -530,24 +547,18 @@ def fixed_point_rows(P, c, Tn, tw, Q, U, tol, max_iter, tables, vtol, vmax, tau,
     arm_c and half of :func:`mean_abs_torque_rows`.
     """
     Hp, Qp, hw, T, arm_c, half = tables
-    _fixed_point_rows(P, c, Tn, tw, Q, U, _XY, float(tol), int(max_iter),
-                      (Hp, Qp, hw, T, arm_c, half, _XL, _WL, _VANDER_INV, _INTEG), float(vtol), int(vmax), tau,
-                      state, its, hist, nhist, code, v_its, v_change, solved, stop)
+    _converge_rows(P, c, Tn, tw, Q, U, _XY, float(tol), int(max_iter), True, True,
+                   (Hp, Qp, hw, T, arm_c, half, _XL, _WL, _VANDER_INV, _INTEG), float(vtol), int(vmax), tau, state, its,
+                   hist, nhist, code, v_its, v_change, solved, stop)
 
 
 #: Every compiled driver.
-LOOPS = (cost_rows, _derivative_rows, spd_solve_rows, _newton_rows, _mean_abs_torque_rows,
-         _fixed_point_rows)
+LOOPS = (_derivative_rows, spd_solve_rows, _mean_abs_torque_rows, _converge_rows)
 
 
 def _compiled_functions() -> tuple:
     """Every compiled function a solve can call: the generated loops, these drivers and the mean |τ|."""
     return tuple(gen.LOOPS) + LOOPS + (_abs_integrals,)
-
-
-def _readonly(a):
-    a.setflags(write=False)
-    return a
 
 
 def compile_all() -> None:
