@@ -60,14 +60,16 @@ BACKENDS = ("serial", "process", "dask")
 # -- BLAS threads ---------------------------------------------------------------------------
 
 _controller = None
+_blas_libraries: list = []
 
 
 def _blas_controller() -> ThreadpoolController:
     """The process's ``threadpoolctl.ThreadpoolController``, created at the first use
-    (it scans the loaded libraries)."""
+    (it scans the loaded libraries), and its BLAS libraries in ``_blas_libraries``."""
     global _controller
     if _controller is None:
         _controller = ThreadpoolController()
+        _blas_libraries[:] = _controller.select(user_api="blas").lib_controllers
     return _controller
 
 
@@ -78,14 +80,22 @@ def single_thread_blas() -> Iterator[None]:
     The solvers' matrices are small (~100 x 400); multi-threaded BLAS spends
     more time synchronising than computing on them (10-100x slower when the
     other cores are busy, e.g. with other workers). The previous limits are
-    restored on exit.
+    restored on exit. When every BLAS library runs one thread already (inside
+    a worker of :func:`map_chunks`, or with ``OPENBLAS_NUM_THREADS=1``) the
+    block runs as it is: asking each library costs about a microsecond, setting
+    and restoring the limits through threadpoolctl 20-50 µs, which every
+    :func:`armtraj.solve` would pay.
 
     Examples
     --------
     >>> with single_thread_blas():
     ...     x = np.linalg.solve(A, b)                         # doctest: +SKIP
     """
-    with _blas_controller().limit(limits=1, user_api="blas"):
+    controller = _blas_controller()
+    if all(lib.get_num_threads() == 1 for lib in _blas_libraries):
+        yield
+        return
+    with controller.limit(limits=1, user_api="blas"):
         yield
 
 

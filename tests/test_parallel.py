@@ -171,6 +171,25 @@ def test_single_thread_blas_context_and_workers():
         assert threads in ([], [1])
 
 
+def test_single_thread_blas_leaves_a_single_threaded_blas_alone(monkeypatch):
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    from armtraj import _parallel
+
+    def blas():
+        return {i["num_threads"] for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"}
+
+    if not blas() - {1}:
+        pytest.skip("BLAS runs one thread already: the outer block would not limit either")
+    calls = []
+    limit = _parallel._blas_controller().limit
+    monkeypatch.setattr(_parallel._controller, "limit", lambda **kw: calls.append(kw) or limit(**kw))
+    with single_thread_blas():
+        with single_thread_blas():                     # already one thread: not limited again
+            assert blas() == {1}
+        assert blas() == {1} and len(calls) == 1
+    assert blas() - {1} and len(calls) == 1
+
+
 def test_dask_missing_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)          # import distributed -> ImportError
     with pytest.raises(MissingDependencyError, match=r"pip install 'armtraj\[distributed\]'") as exc:
