@@ -17,10 +17,12 @@ integrands to rounding accuracy.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from armtraj._errors import InputError
-from armtraj._basis.jacobi import gauss_legendre, series_derivatives
+from armtraj._basis.jacobi import gauss_legendre, series_derivatives, series_tables
 from armtraj._model.kinematics import hand_derivatives, joint_derivatives, check_plane
 from armtraj._model.criteria import CRITERIA, canonical_criterion
 from armtraj._model.dynamics import inverse_dynamics, torque_rate
@@ -31,6 +33,20 @@ __all__ = ["Trajectory", "PiecewiseTrajectory", "SpectralTrajectory", "HandSplin
            "CRITERIA", "canonical_criterion"]
 
 _QUAD_NODES = 160
+
+#: Most samples whose basis tables :meth:`Trajectory.uniform_derivatives` keeps (one table of
+#: 4,096 samples at K = 160, order 2, is 16 MB).
+_TABLE_SAMPLES = 4096
+
+
+@lru_cache(maxsize=64)
+def _uniform_tables(n: int, order: int, K: int):
+    """``n`` uniform normalized times s of [0, 1] and their :func:`~armtraj._basis.jacobi.series_tables`."""
+    s = np.linspace(0.0, 1.0, n)
+    tables = series_tables(s, order, K)
+    for a in (s, *tables):
+        a.setflags(write=False)                  # shared by every later call
+    return s, tables
 
 
 class Trajectory:
@@ -72,10 +88,14 @@ class Trajectory:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         if t.ndim != 1:
             raise InputError(f"t: expected a 1-D array of times (s), got shape {t.shape}")
-        tol = 1e-12 * max(self.duration, 1.0)
-        if not np.all(np.isfinite(t)) or np.any(t < -tol) or np.any(t > self.duration + tol):
-            raise InputError(f"t: times must lie in [0, {self.duration:g}] s")
-        return np.clip(t, 0.0, self.duration)
+        if not t.size:
+            return t
+        # two reductions instead of five passes: NaN fails both comparisons, ±inf one of them
+        lo, hi, T = t.min(), t.max(), self.duration
+        tol = 1e-12 * max(T, 1.0)
+        if not (lo >= -tol and hi <= T + tol):
+            raise InputError(f"t: times must lie in [0, {T:g}] s")
+        return np.clip(t, 0.0, T) if lo < 0.0 or hi > T else t
 
     def derivatives(self, t, order: int = 3) -> np.ndarray:
         r"""Joint angles and time derivatives, shape ``(order + 1, n, 2)``.
@@ -93,6 +113,44 @@ class Trajectory:
     def sample_times(self, n: int = 101) -> np.ndarray:
         """``n`` uniformly spaced times (s), both ends included."""
         return np.linspace(0.0, self.duration, int(n))
+
+    def uniform_derivatives(self, n: int, order: int = 0) -> np.ndarray:
+        r"""Joint angles and time derivatives at ``n`` uniformly spaced times, shape ``(order + 1, n, 2)``.
+
+        The values of :meth:`derivatives` at :meth:`sample_times` (to rounding: a one-piece
+        trajectory is evaluated at the normalized times ``linspace(0, 1, n)``, on basis tables
+        kept per (n, order, K), which makes a verdict on many samples cheap for every result).
+        """
+        return self.derivatives(self.sample_times(n), order)
+
+    def samples(self, n: int = 101, B=None) -> tuple[np.ndarray, ...]:
+        """Everything a result holds per sample, from one evaluation of the joint derivatives.
+
+        Parameters
+        ----------
+        n : int
+            Number of uniformly spaced samples (:meth:`sample_times`), >= 2.
+        B : array_like (2, 2), optional
+            Viscosity of the torques (N·m·s/rad); default :attr:`viscosity`.
+
+        Returns
+        -------
+        t : ndarray (n,)
+            Times, s.
+        theta : ndarray (n, 2)
+            Joint angles, rad.
+        hand : ndarray (n, 2)
+            Hand positions, m.
+        speed : ndarray (n,)
+            Tangential hand speed, m/s.
+        torque : ndarray (n, 2)
+            Joint torques of Eq. (7) with B, N·m.
+        """
+        t = self.sample_times(n)
+        q = self.derivatives(t, 2)
+        hd = hand_derivatives(self.arm, q[0], q[1], plane=self.plane)
+        torque = inverse_dynamics(self.arm, q[0], q[1], q[2], self.plane, self._B(B))
+        return t, q[0], hd[0], np.linalg.norm(hd[1], axis=-1), torque
 
     # -- hand space -------------------------------------------------------------------
     def hand_derivatives(self, t, order: int = 3) -> np.ndarray:
@@ -227,7 +285,18 @@ class PiecewiseTrajectory(Trajectory):
         return series_derivatives(s, order, self.states[j:j + 1], self.states[j + 1:j + 2],
                                   self.segment_coeffs[j:j + 1], np.array([h]))[:, 0]
 
+    def uniform_derivatives(self, n: int, order: int = 0) -> np.ndarray:
+        n, order = int(n), int(order)
+        if len(self.knots) != 2 or n > _TABLE_SAMPLES or not 0 <= order <= self.max_order:
+            return super().uniform_derivatives(n, order)
+        s, tables = _uniform_tables(n, order, self.basis_size - 1)
+        return series_derivatives(s, order, self.states[:1], self.states[1:], self.segment_coeffs,
+                                  np.array([self.duration]), tables)[:, 0]
+
     def _derivs(self, t, order):
+        if len(self.knots) == 2:
+            # one segment (every point-to-point movement): no search for the segments of the times
+            return self._segment_derivs(0, (t - self.knots[0]) / (self.knots[1] - self.knots[0]), order)
         out = np.empty((order + 1, t.size, 2))
         seg = _segments(self.knots, t)
         for j in np.unique(seg):

@@ -87,10 +87,53 @@ def test_mean_abs_torque_with_sign_changes():
 
 def test_trajectory_rejects_times_outside_and_high_orders():
     traj = armtraj.solve("hj", START, END, 0.5).trajectory
-    with pytest.raises(InputError, match="times must lie"):
-        traj.theta([0.6])
+    for bad in ([0.6], [0.1, np.nan], [np.inf], [-np.inf, 0.2], [-1e-6]):
+        with pytest.raises(InputError, match="times must lie"):
+            traj.theta(bad)
     with pytest.raises(InputError, match="up to 3"):
         traj.derivatives([0.1], 4)
+    # rounding outside [0, T] is clipped to the ends; the caller's times are not touched
+    t = np.array([-1e-14, 0.25, 0.5 + 1e-14])
+    np.testing.assert_array_equal(traj.theta(t), traj.theta([0.0, 0.25, 0.5]))
+    assert t[0] == -1e-14 and traj.theta(np.zeros(0)).shape == (0, 2)
+
+
+def _trajectories():
+    """One of each kind: one-segment spectral (ctc), angle jerk without Jacobi part, via points, hand spline."""
+    yield armtraj.solve("ctc", START, END, 0.6, viscosity="table").trajectory
+    yield armtraj.solve("aj", START, END, 0.6).trajectory
+    yield armtraj.solve_via("ctc", START, END, 0.8, [(0.05, 0.48)], via_times=[0.3], viscosity="table").trajectory
+    yield armtraj.solve("hj", START, END, 0.6).trajectory
+
+
+@pytest.mark.parametrize("traj", list(_trajectories()), ids=["spectral", "aj", "via", "hand-spline"])
+def test_samples_and_uniform_derivatives_are_the_trajectorys_values(traj):
+    n, B = 31, np.array([[1.4, 0.3], [0.3, 1.6]])     # none of the trajectories carries this B
+    t, theta, hand, speed, torque = traj.samples(n, B)
+    np.testing.assert_array_equal(t, traj.sample_times(n))
+    np.testing.assert_array_equal(theta, traj.theta(t))
+    np.testing.assert_allclose(hand, traj.hand(t), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(speed, traj.speed(t), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(torque, traj.torque(t, B=B), rtol=0, atol=1e-12)
+    assert not np.allclose(torque, traj.torque(t))        # B given, not the trajectory's own
+    for order in (0, 2):
+        want = traj.derivatives(t, order)
+        got = traj.uniform_derivatives(n, order)
+        scale = np.max(np.abs(want), axis=(1, 2), keepdims=True)
+        assert got.shape == want.shape and np.all(np.abs(got - want) <= 1e-13 * scale)
+        again = traj.uniform_derivatives(n, order)          # from the kept tables: the same numbers
+        np.testing.assert_array_equal(again, got)
+
+
+def test_uniform_derivatives_past_the_kept_tables_and_at_every_order():
+    from armtraj._trajectory import _TABLE_SAMPLES
+
+    traj = next(_trajectories())
+    n = _TABLE_SAMPLES + 1
+    np.testing.assert_array_equal(traj.uniform_derivatives(n, 1), traj.derivatives(traj.sample_times(n), 1))
+    assert traj.uniform_derivatives(5, 6).shape == (7, 5, 2)
+    with pytest.raises(InputError, match="up to 6"):
+        traj.uniform_derivatives(5, 7)
 
 
 def test_hand_path_through_the_unreachable_disc_is_rejected():
