@@ -128,3 +128,39 @@ def test_stacked_batch_with_angles_states_and_failures():
 def test_bad_stacked_batch_input(kw, match):
     with pytest.raises(InputError, match=match):
         armtraj.solve_many("ctc", viscosity="table", options=COST, backend="serial", **kw)
+
+
+def test_stacked_results_make_their_samples_when_read(stacked_one_by_one):
+    from armtraj._solvers.point_to_point import SAMPLE_FIELDS, LazySamples
+
+    def unmade(r):
+        return {k for k in SAMPLE_FIELDS if isinstance(vars(r)[k], LazySamples)}
+
+    res = armtraj.solve_many("ctc", STARTS, ENDS, DUR, viscosity="table", options=COST, samples=21)
+    assert all(unmade(r) == set(SAMPLE_FIELDS) for r in res)
+    # the verdict is decided for every movement, as armtraj.solve decides it, without the samples
+    for a, b in zip(res, stacked_one_by_one):
+        assert type(a.within_joint_limits) is bool and a.within_joint_limits == b.within_joint_limits
+        assert all(type(x) is float for x in a.elbow_range)
+        np.testing.assert_allclose(a.elbow_range, b.elbow_range, rtol=0, atol=1e-12)
+    # the table of the movements reads the ends from the trajectories, not from samples
+    df = res.to_dataframe()
+    assert all(unmade(r) == set(SAMPLE_FIELDS) for r in res)
+    for k, b in enumerate(stacked_one_by_one):
+        np.testing.assert_allclose(df.loc[k, ["start_shoulder_rad", "start_elbow_rad"]], b.theta[0], atol=1e-12)
+        np.testing.assert_allclose(df.loc[k, ["end_x_m", "end_y_m"]], b.hand[-1], atol=1e-12)
+    assert res[2].t.shape == (21,) and res[2].t[-1] == DUR[2]
+    assert unmade(res[2]) == set(SAMPLE_FIELDS) - {"t"} and unmade(res[1]) == set(SAMPLE_FIELDS)
+    np.testing.assert_allclose(res[2].speed, stacked_one_by_one[2].speed, rtol=0, atol=1e-12)
+
+
+def test_an_elbow_outside_its_range_is_judged_per_movement():
+    a = np.radians([[33.0, 7.0], [20.0, 100.0]])
+    b = np.radians([[117.0, 5.0], [80.0, 40.0]])
+    res = armtraj.solve_many("ctc", start_angles=a, end_angles=b, durations=0.4, plane="sagittal",
+                             viscosity="table", options=COST)
+    assert [r.within_joint_limits for r in res] == [False, True]
+    assert res[0].elbow_range[0] < 0 < res[1].elbow_range[0]
+    for r in res:
+        elbow = r.theta[:, 1]                               # 101 samples: inside the 401 samples' range
+        assert r.elbow_range[0] <= elbow.min() + 1e-12 and elbow.max() <= r.elbow_range[1] + 1e-12

@@ -15,6 +15,7 @@ from armtraj.io.extraction import extraction_csv_columns
 import armtraj
 from armtraj import InputError
 from armtraj._solvers.batch import BatchResult
+from armtraj._solvers import frames
 from armtraj._solvers.frames import handwriting_frame, handwriting_repr, plain
 from armtraj.analysis.compare import (CompareOptions, analyse, movement_columns, movements_csv_text,
                                       synthetic_movements)
@@ -183,6 +184,19 @@ def test_batch_frame_one_row_per_movement(batch):
     assert _only_plain({"r": rec}) == [] and rec[1]["K"] == res[1].basis_size
     back = pd.read_json(io.StringIO(json.dumps(rec)), orient="records", precise_float=True)
     assert back["cost"].tolist() == df["cost"].tolist()
+
+
+def test_batch_frame_ends_from_the_trajectory_or_the_samples(batch):
+    _, _, res = batch
+    fields = ("criterion", "plane", "duration", "cost", "status", "converged", "basis_size", "iterations",
+              "viscosity_iterations", "within_joint_limits", "solve_time_s", "theta", "hand")
+    # result-like objects without a trajectory: the ends are their first and last samples
+    bare = [SimpleNamespace(**{k: getattr(r, k) for k in fields}, trajectory=None) for r in res]
+    ends = ["start_shoulder_rad", "start_elbow_rad", "end_shoulder_rad", "end_elbow_rad", "start_x_m", "start_y_m",
+            "end_x_m", "end_y_m"]
+    want = frames.batch_frame(bare)[ends].to_numpy()
+    np.testing.assert_array_equal(frames.batch_frame(res.results)[ends].to_numpy(), want)
+    assert want[0, 3] == res[0].theta[-1, 1] and want[2, 6] == res[2].hand[-1, 0]
 
 
 def test_batch_long_frame(batch):

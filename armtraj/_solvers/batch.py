@@ -48,16 +48,14 @@ import numpy as np
 from armtraj._parallel import BACKENDS, map_chunks, single_thread_blas
 from armtraj._errors import ConvergenceError, InputError
 from armtraj._model.arm import get_arm
-from armtraj._model.dynamics import inverse_dynamics
-from armtraj._model.kinematics import (check_elbows, check_plane, forward_kinematics, hand_derivatives,
-                                       inverse_kinematics)
+from armtraj._model.kinematics import ELBOW_RANGE, check_elbows, check_plane, forward_kinematics, inverse_kinematics
 from armtraj._model.criteria import canonical_criterion, criterion_viscosity, solved_by_euler_poisson
 from armtraj._solvers import frames
 from armtraj._solvers.core import certify_cost
 from armtraj._solvers.kernels.stacked import StackedKernel, sample
 from armtraj._solvers.options import SolverOptions, resolve_options
-from armtraj._solvers.point_to_point import (LIMIT_SAMPLES, SolveResult, _check_samples, check_state,
-                                            joint_limit_fields, outcome_fields, solve)
+from armtraj._solvers.point_to_point import (LIMIT_SAMPLES, LazySamples, SolveResult, _check_samples, check_state,
+                                            outcome_fields, solve)
 from armtraj._solvers.problem import StackedProblems
 from armtraj._validate import shown
 
@@ -208,8 +206,9 @@ def batch_results(crit, plane, arm, T, ths, thf, ps, pf, s0, s1, kind, B, opts, 
     ``T`` (n,), ``ths``/``thf`` (n, 2) rad, ``ps``/``pf`` (n, 2) m, ``s0``/``s1``
     (n, 2, 2) end states; ``kind``, ``B`` the viscosity (``"gomi-osu"`` or a
     constant (2, 2)). :func:`armtraj._solvers.core.certify_cost` on the stacked
-    kernel, then the samples of all movements at once. Each result's
-    ``solve_time_s`` is the batch's wall time over n.
+    kernel, then the joint-limit verdict of all movements at once; the samples of
+    each result are made from its trajectory when first read (:class:`LazySamples`).
+    Each result's ``solve_time_s`` is the batch's wall time over n.
     """
     t0 = time.perf_counter()
     n = len(T)
@@ -218,32 +217,33 @@ def batch_results(crit, plane, arm, T, ths, thf, ps, pf, s0, s1, kind, B, opts, 
     probs = StackedProblems(arm, plane, np.asarray(T, float), ths, thf, np.broadcast_to(B, (n, 2, 2)), s0, s1)
     outcomes = certify_cost(StackedKernel(probs), opts, gomi)
     t_solve = time.perf_counter() - t0
-    s = np.linspace(0.0, 1.0, int(samples))
-    theta = np.empty((n, len(s), 2))
-    dtheta, ddtheta = np.empty_like(theta), np.empty_like(theta)
+    lo, hi, within = _elbow_ranges(probs, outcomes)
+    elapsed = time.perf_counter() - t0
+    timings = {"solve": t_solve / n, "total": elapsed / n}
+    return [SolveResult(criterion=crit, plane=plane, duration=float(T[r]), cost=o.cost, arm=arm,
+                        viscosity=o.B, trajectory=o.trajectory, solve_time_s=elapsed / n, timings=dict(timings),
+                        **LazySamples(o.trajectory, o.B, samples).fields(), **outcome_fields(o, opts),
+                        elbow_range=(lo[r], hi[r]), within_joint_limits=within[r])
+            for r, o in enumerate(outcomes)]
+
+
+def _elbow_ranges(probs: StackedProblems, outcomes) -> tuple[list, list, list]:
+    """Per movement: smallest and largest elbow angle (rad) on ``LIMIT_SAMPLES`` uniform samples, and
+    whether it stays inside the elbow's range, as ``SolveResult`` holds them (floats, bools).
+
+    The angles of every movement of one basis size come from one evaluation, and the verdict is
+    :func:`armtraj._model.kinematics.elbow_range`'s (strictly inside ``ELBOW_RANGE``) for all at once.
+    """
+    n = len(outcomes)
+    lo, hi = np.empty(n), np.empty(n)
+    s_lim = np.linspace(0.0, 1.0, LIMIT_SAMPLES)
     Ks = np.array([o.K for o in outcomes])
     for K in np.unique(Ks):
         rows = np.nonzero(Ks == K)[0]
-        U = np.stack([outcomes[r].coeffs.T for r in rows])
-        theta[rows], dtheta[rows], ddtheta[rows] = sample(probs, rows, U, s, 2)
-    s_lim = np.linspace(0.0, 1.0, LIMIT_SAMPLES)
-    limits: list[dict] = [{} for _ in range(n)]
-    for K in np.unique(Ks):
-        rows = np.nonzero(Ks == K)[0]
-        th = sample(probs, rows, np.stack([outcomes[r].coeffs.T for r in rows]), s_lim, 0)[0]
-        for j, r in enumerate(rows):
-            limits[r] = joint_limit_fields(th[j])
-    Bs = np.stack([o.B for o in outcomes])
-    hd = hand_derivatives(arm, theta, dtheta, plane=plane)
-    speed = np.linalg.norm(hd[1], axis=-1)
-    torque = inverse_dynamics(arm, theta, dtheta, ddtheta, plane, Bs[:, None])   # each its own B
-    elapsed = time.perf_counter() - t0
-    return [SolveResult(criterion=crit, plane=plane, duration=float(T[r]), cost=o.cost, arm=arm,
-                        viscosity=o.B, t=s * T[r], theta=theta[r], hand=hd[0][r], speed=speed[r],
-                        torque=torque[r], trajectory=o.trajectory, solve_time_s=elapsed / n,
-                        timings={"solve": t_solve / n, "total": elapsed / n}, **outcome_fields(o, opts),
-                        **limits[r])
-            for r, o in enumerate(outcomes)]
+        elbow = sample(probs, rows, np.stack([outcomes[r].coeffs.T for r in rows]), s_lim, 0)[0][..., 1]
+        lo[rows], hi[rows] = elbow.min(axis=1), elbow.max(axis=1)
+    within = (ELBOW_RANGE[0] < lo) & (hi < ELBOW_RANGE[1])
+    return lo.tolist(), hi.tolist(), within.tolist()
 
 
 def _batch_setup(criterion, options: dict):

@@ -37,6 +37,7 @@ import numpy as np
 
 from armtraj._errors import InputError
 from armtraj._model.criteria import COST_UNITS
+from armtraj._model.kinematics import hand_derivatives
 from armtraj._version import __version__
 
 if TYPE_CHECKING:
@@ -262,7 +263,7 @@ def batch_frame(results) -> pd.DataFrame:
     plane = results[0].plane if len(results) else "horizontal"
     a, b = axis_names(plane)
     for k, r in enumerate(results):
-        th, hd = np.asarray(r.theta, float), np.asarray(r.hand, float)
+        th, hd = _ends(r)
         rows.append({
             "movement": k, "criterion": r.criterion, "plane": r.plane, "duration_s": float(r.duration),
             "start_shoulder_rad": th[0, 0], "start_elbow_rad": th[0, 1],
@@ -289,6 +290,17 @@ def batch_frame(results) -> pd.DataFrame:
     df.attrs = {"criterion": crits[0] if len(crits) == 1 else crits, "plane": plane,
                 "n_movements": len(results), "units": units, "armtraj_version": __version__}
     return df
+
+
+def _ends(r) -> tuple[np.ndarray, np.ndarray]:
+    """Joint angles (rad) and hand (m) at t = 0 and T of a result, shapes (2, 2): from its
+    trajectory when it has one (the samples of a batch are made only when read, and a table
+    of the movements needs only their ends), else its first and last samples."""
+    traj = getattr(r, "trajectory", None)
+    if traj is None:
+        return np.asarray(r.theta, float)[[0, -1]], np.asarray(r.hand, float)[[0, -1]]
+    th = traj.theta([0.0, traj.duration])
+    return th, hand_derivatives(traj.arm, th, plane=traj.plane)[0]
 
 
 def batch_samples_frame(results) -> pd.DataFrame:

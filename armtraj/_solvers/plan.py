@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from armtraj._model.dynamics import inverse_dynamics
 from armtraj._model.kinematics import hand_derivatives
 from armtraj._solvers.core import certify_cost, certify_residual
 from armtraj._solvers.kernels.piecewise import PiecewiseKernel, duration_gradient, segment_costs
@@ -126,13 +125,8 @@ class Planner:
         return duration_gradient(plan.outcome.layout, plan.outcome.solution.u)
 
     def samples(self, plan: Plan, n: int):
-        """t, theta, hand, speed, torque on n uniform samples (SI, time first)."""
-        T = plan.knots[-1]
-        t = np.linspace(0.0, T, int(n))
-        q = plan.trajectory.derivatives(t, 2)
-        hd = hand_derivatives(self.arm, q[0], q[1], plane=self.plane)
-        torque = inverse_dynamics(self.arm, q[0], q[1], q[2], self.plane, plan.B)
-        return t, q[0], hd[0], np.linalg.norm(hd[1], axis=-1), torque
+        """t, theta, hand, speed, torque on n uniform samples (SI, time first), with the plan's B."""
+        return plan.trajectory.samples(n, plan.B)
 
 
 def solve_torque_change(prob: Problem, gomi_osu_rule: bool, opts: SolverOptions, warm=None):

@@ -55,6 +55,12 @@ class SolveResult:
     t, theta, hand, speed, torque : ndarray
         Samples: times (n,) s; joint angles (n, 2) rad; hand (n, 2) m; tangential
         speed (n,) m/s; joint torques of Eq. (7) with ``viscosity`` (n, 2) N·m.
+        :func:`solve` and :func:`armtraj.solve_many` compute them from ``trajectory`` the
+        first time one of them is read (all from one evaluation; ``t`` alone needs none)
+        and keep them: a sweep that reads only costs and statuses does not pay for
+        sampling. The values are the same either way; equality, ``to_dict``,
+        ``to_dataframe`` and :func:`dataclasses.replace` read them like any field, and a
+        pickled result carries what it has computed and computes the rest when asked.
     trajectory : Trajectory
         The planned trajectory, for evaluation at any time and the cost of any criterion.
     method : str or None
@@ -76,7 +82,8 @@ class SolveResult:
     timings : dict
         Wall time (s) of parts of the solve.
     elbow_range : (float, float)
-        Smallest and largest elbow angle along the movement (rad), on 401 uniform samples.
+        Smallest and largest elbow angle along the movement (rad), on 401 uniform samples
+        (decided for every result, whether or not the samples above are read).
     within_joint_limits : bool
         The elbow stays inside (0, π) throughout. The criteria have no joint limits: an optimum
         may bend the elbow backwards (a rest-to-rest movement between two lawful postures can
@@ -95,6 +102,7 @@ class SolveResult:
     solve_time_s: float
     arm: Arm
     viscosity: np.ndarray
+    # t ... torque: an array, or a LazySamples that makes it when first read (_Sampled, set below)
     t: np.ndarray
     theta: np.ndarray
     hand: np.ndarray
@@ -177,6 +185,74 @@ class SolveResult:
         return frames.solve_html(self)
 
 
+#: The sample fields of a result, in the order :meth:`~armtraj.Trajectory.samples` returns them.
+SAMPLE_FIELDS = ("t", "theta", "hand", "speed", "torque")
+
+
+class LazySamples:
+    """The sample fields of one result, made from its trajectory when one is first read.
+
+    Give ``**lazy.fields()`` to :class:`SolveResult` instead of the five arrays. ``t``
+    is made on its own (it needs no evaluation); the other four together, by one
+    :meth:`~armtraj.Trajectory.samples`, and kept here for the fields not yet read.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+    viscosity : ndarray (2, 2)
+        B of the torques, N·m·s/rad.
+    n : int
+        Number of samples (validated by the caller).
+    """
+
+    def __init__(self, trajectory: Trajectory, viscosity, n: int):
+        self.trajectory, self.viscosity, self.n = trajectory, viscosity, int(n)
+        self.arrays: dict | None = None
+
+    def fields(self) -> dict:
+        """``{name: self}`` for every sample field, the keywords of :class:`SolveResult`."""
+        return dict.fromkeys(SAMPLE_FIELDS, self)
+
+    def array(self, name: str) -> np.ndarray:
+        """The sample field ``name``, made now or taken from the ones made before."""
+        if name == "t" and self.arrays is None:
+            return self.trajectory.sample_times(self.n)
+        if self.arrays is None:
+            # a diverged solve is reported by its status, not by warnings (as inside solve)
+            with np.errstate(over="ignore", invalid="ignore"):
+                made = self.trajectory.samples(self.n, self.viscosity)
+            self.arrays = dict(zip(SAMPLE_FIELDS, made, strict=True))
+        return self.arrays[name]
+
+
+class _Sampled:
+    """The descriptor of a sample field of :class:`SolveResult`: hands out the stored array,
+    making it first if a :class:`LazySamples` stands in for it (which it then replaces)."""
+
+    def __init__(self, name: str):
+        self.name = name
+        self.__doc__ = f"Sample field ``{name}`` (see :class:`SolveResult`)."
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        value = obj.__dict__[self.name]
+        if isinstance(value, LazySamples):
+            # a frozen result: its __dict__ is written directly, as the dataclass __init__ does
+            value = obj.__dict__[self.name] = value.array(self.name)
+        return value
+
+    def __set__(self, obj, value) -> None:
+        # only the dataclass __init__ gets here (object.__setattr__); frozen assignment raises before
+        obj.__dict__[self.name] = value
+
+
+# set after the dataclass is made, so that the fields stay required arguments without a default
+for _name in SAMPLE_FIELDS:
+    setattr(SolveResult, _name, _Sampled(_name))
+del _name
+
+
 def _endpoints(arm, plane, start, end, start_angles, end_angles):
     if start_angles is not None or end_angles is not None:
         if start is not None or end is not None:
@@ -240,6 +316,11 @@ def joint_limit_fields(theta) -> dict:
     """``elbow_range`` and ``within_joint_limits`` of a result from joint-angle samples (..., n, 2), rad."""
     lo, hi, within = elbow_range(theta)
     return dict(elbow_range=(lo, hi), within_joint_limits=within)
+
+
+def trajectory_limit_fields(trajectory: Trajectory) -> dict:
+    """:func:`joint_limit_fields` of a trajectory on :data:`LIMIT_SAMPLES` uniform samples (angles only)."""
+    return joint_limit_fields(trajectory.uniform_derivatives(LIMIT_SAMPLES, 0)[0])
 
 
 def plan_cost(crit: str, plan) -> float:
@@ -325,13 +406,13 @@ def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=N
         timings["solve"] = time.perf_counter() - t_start
         fields = outcome_fields(plan.outcome, opts)
         fields["cost"] = plan_cost(crit, plan)
-        tt, theta, hand, speed, torque = planner.samples(plan, samples)
-        fields.update(joint_limit_fields(plan.trajectory.derivatives(np.linspace(0.0, T, LIMIT_SAMPLES), 0)[0]))
+        fields.update(trajectory_limit_fields(plan.trajectory))
+    B = np.asarray(plan.B, float)
     elapsed = time.perf_counter() - t_start
     timings["total"] = elapsed
-    res = SolveResult(criterion=crit, plane=plane, duration=T, arm=arm, viscosity=np.asarray(plan.B, float),
-                      t=tt, theta=theta, hand=hand, speed=speed, torque=torque,
-                      trajectory=plan.trajectory, solve_time_s=elapsed, timings=timings, **fields)
+    res = SolveResult(criterion=crit, plane=plane, duration=T, arm=arm, viscosity=B,
+                      trajectory=plan.trajectory, solve_time_s=elapsed, timings=timings,
+                      **LazySamples(plan.trajectory, B, samples).fields(), **fields)
     if throw and not res.converged:
         raise ConvergenceError(f"{crit} solve did not converge ({res.status}): {res.message}", res)
     return res
