@@ -128,3 +128,15 @@ def test_closed_forms_and_via_points_have_their_samples(result):
     np.testing.assert_allclose(hj.hand[[0, -1]], [H_MOVE["start"], H_MOVE["end"]], atol=1e-12)
     via = armtraj.solve_via("ctc", (-0.15, 0.35), (0.20, 0.40), 0.77, [(0.05, 0.48)], via_times=[0.25], samples=11)
     assert via.torque.shape == (11, 2) and via.within_joint_limits
+
+
+def test_batch_construction_stores_every_field_once(result):
+    fields = {f.name: vars(result)[f.name] for f in dataclasses.fields(SolveResult)}
+    common = {k: fields.pop(k) for k in ("criterion", "plane", "arm")}
+    (made,) = SolveResult._batch(common, [fields])
+    assert vars(made) == vars(result) and _unmade(made) == set(SAMPLE_FIELDS)      # the same objects, unmade
+    assert made.to_dict() == result.to_dict() and repr(made) == repr(result)
+    for bad in (dict(fields, colour="red"), {k: v for k, v in fields.items() if k != "cost"},
+                dict(fields, plane="horizontal")):
+        with pytest.raises(TypeError, match="missing, unknown or given twice"):
+            SolveResult._batch(common, [bad])

@@ -220,11 +220,12 @@ def batch_results(crit, plane, arm, T, ths, thf, ps, pf, s0, s1, kind, B, opts, 
     lo, hi, within = _elbow_ranges(probs, outcomes)
     elapsed = time.perf_counter() - t0
     timings = {"solve": t_solve / n, "total": elapsed / n}
-    return [SolveResult(criterion=crit, plane=plane, duration=float(T[r]), cost=o.cost, arm=arm,
-                        viscosity=o.B, trajectory=o.trajectory, solve_time_s=elapsed / n, timings=dict(timings),
-                        **LazySamples(o.trajectory, o.B, samples).fields(), **outcome_fields(o, opts),
-                        elbow_range=(lo[r], hi[r]), within_joint_limits=within[r])
-            for r, o in enumerate(outcomes)]
+    common = dict(criterion=crit, plane=plane, arm=arm, solve_time_s=elapsed / n)
+    return SolveResult._batch(common, [
+        dict(duration=float(T[r]), cost=o.cost, viscosity=o.B, trajectory=o.trajectory, timings=dict(timings),
+             **LazySamples(o.trajectory, o.B, samples).fields(), **outcome_fields(o, opts),
+             elbow_range=(lo[r], hi[r]), within_joint_limits=within[r])
+        for r, o in enumerate(outcomes)])
 
 
 def _elbow_ranges(probs: StackedProblems, outcomes) -> tuple[list, list, list]:

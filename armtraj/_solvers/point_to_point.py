@@ -120,6 +120,28 @@ class SolveResult:
     elbow_range: tuple | None = None
     within_joint_limits: bool = True
 
+    @classmethod
+    def _batch(cls, common: dict, rows: list[dict]) -> list:
+        """Results that share the fields ``common`` and differ in the fields of each row of ``rows``.
+
+        Between them ``common`` and every row name each field exactly once (checked). The
+        fields are stored as unpickling stores them, all at once: the frozen ``__init__``
+        sets the 27 fields one by one through ``object.__setattr__`` (8 µs, most of what
+        a batch spends per movement around the solver). Nothing else differs: there is
+        no ``__post_init__``, and the sample fields take a :class:`LazySamples` as well.
+        """
+        names = tuple(cls.__dataclass_fields__)
+        out = []
+        for row in rows:
+            d = common | row
+            if d.keys() != cls.__dataclass_fields__.keys() or len(common) + len(row) != len(names):
+                raise TypeError(f"{cls.__name__}._batch: fields missing, unknown or given twice: "
+                                f"{sorted(set(names) ^ set(d)) or sorted(set(common) & set(row))}")
+            r = object.__new__(cls)
+            r.__dict__.update(d)
+            out.append(r)
+        return out
+
     def to_dict(self, orient: str = "document") -> Any:
         """JSON-ready dict of plain Python values.
 
@@ -261,12 +283,21 @@ def _endpoints(arm, plane, start, end, start_angles, end_angles):
             raise InputError("start_angles and end_angles must be given together")
         ths = check_elbow(start_angles, "start_angles")
         thf = check_elbow(end_angles, "end_angles")
-        return ths, thf, forward_kinematics(arm, ths, plane), forward_kinematics(arm, thf, plane)
+        # both postures in one call: the kinematics of two points is NumPy overhead, once instead of twice
+        ps, pf = forward_kinematics(arm, np.stack([ths, thf]), plane)
+        return ths, thf, ps, pf
     if start is None or end is None:
         raise InputError("start and end hand positions (m) are required (or start_angles/end_angles in rad)")
     ps = vector2("start", start, " (m)")
     pf = vector2("end", end, " (m)")
-    return (inverse_kinematics(arm, ps, plane, "start"), inverse_kinematics(arm, pf, plane, "end"), ps, pf)
+    try:
+        ths, thf = inverse_kinematics(arm, np.stack([ps, pf]), plane)
+    except InputError:
+        # out of reach: the message names the position
+        inverse_kinematics(arm, ps, plane, "start")
+        inverse_kinematics(arm, pf, plane, "end")
+        raise
+    return ths, thf, ps, pf
 
 
 def common_inputs(criterion, plane, arm, duration, samples, start, end, start_angles,
