@@ -295,8 +295,9 @@ def _batch_chunk(setup, jobs, throw):
     return results
 
 
-def _solve_chunk(criterion, jobs, options):
-    setup = _batch_setup(criterion, {k: v for k, v in options.items() if k != "throw"})
+def _solve_chunk(criterion, jobs, options, setup=None):
+    """One chunk's results; ``setup``: :func:`_batch_setup` of the options, validated once by
+    :func:`solve_many` (None: the movements are solved one by one)."""
     if setup is not None:
         return _batch_chunk(setup, jobs, options.get("throw", False))
     return [solve(criterion, **{k: v for k, v in job.items() if k != "index"}, **options) for job in jobs]
@@ -371,7 +372,7 @@ def solve_many(criterion: str, starts=None, ends=None, durations=None, *, start_
         backend = "serial" if setup is not None else None
     if chunk_size is None and setup is not None and backend == "serial":
         chunk_size = min(n, 2000)
-    return BatchResult(tuple(map_chunks(functools.partial(_solve_chunk, criterion, options=options), jobs,
+    return BatchResult(tuple(map_chunks(functools.partial(_solve_chunk, criterion, options=options, setup=setup), jobs,
                                         backend=backend, workers=workers, chunk_size=chunk_size,
                                         scheduler=scheduler,
                                         progress=progress, desc=f"solve_many {criterion}", unit="movement",
