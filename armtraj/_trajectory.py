@@ -34,12 +34,12 @@ __all__ = ["Trajectory", "PiecewiseTrajectory", "SpectralTrajectory", "HandSplin
 
 _QUAD_NODES = 160
 
-#: Most samples whose basis tables :meth:`Trajectory.uniform_derivatives` keeps (one table of
-#: 4,096 samples at K = 160, order 2, is 16 MB).
-_TABLE_SAMPLES = 4096
+#: Most numbers in the basis tables of one (n, order, K) that :meth:`Trajectory.uniform_derivatives`
+#: keeps (1 MB; 32 of them at most): the 401 angles of the joint-limit verdict at K = 160 take 0.5 MB.
+_TABLE_NUMBERS = 2**17
 
 
-@lru_cache(maxsize=64)
+@lru_cache(maxsize=32)
 def _uniform_tables(n: int, order: int, K: int):
     """``n`` uniform normalized times s of [0, 1] and their :func:`~armtraj._basis.jacobi.series_tables`."""
     s = np.linspace(0.0, 1.0, n)
@@ -287,7 +287,8 @@ class PiecewiseTrajectory(Trajectory):
 
     def uniform_derivatives(self, n: int, order: int = 0) -> np.ndarray:
         n, order = int(n), int(order)
-        if len(self.knots) != 2 or n > _TABLE_SAMPLES or not 0 <= order <= self.max_order:
+        if (len(self.knots) != 2 or n * (order + 1) * (self.basis_size + 6) > _TABLE_NUMBERS
+                or not 0 <= order <= self.max_order):
             return super().uniform_derivatives(n, order)
         s, tables = _uniform_tables(n, order, self.basis_size - 1)
         return series_derivatives(s, order, self.states[:1], self.states[1:], self.segment_coeffs,

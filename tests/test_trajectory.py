@@ -126,11 +126,15 @@ def test_samples_and_uniform_derivatives_are_the_trajectorys_values(traj):
 
 
 def test_uniform_derivatives_past_the_kept_tables_and_at_every_order():
-    from armtraj._trajectory import _TABLE_SAMPLES
+    from armtraj._trajectory import _TABLE_NUMBERS, _uniform_tables
 
     traj = next(_trajectories())
-    n = _TABLE_SAMPLES + 1
+    n = _TABLE_NUMBERS // (2 * (traj.basis_size + 6)) + 1
+    misses = _uniform_tables.cache_info().misses
     np.testing.assert_array_equal(traj.uniform_derivatives(n, 1), traj.derivatives(traj.sample_times(n), 1))
+    assert _uniform_tables.cache_info().misses == misses                  # too large to keep: not kept
+    traj.uniform_derivatives(n - 1, 1)
+    assert _uniform_tables.cache_info().misses == misses + 1
     assert traj.uniform_derivatives(5, 6).shape == (7, 5, 2)
     with pytest.raises(InputError, match="up to 6"):
         traj.uniform_derivatives(5, 7)
