@@ -11,18 +11,21 @@ Hessian is exact (gradient and Hessian of :math:`\dot\tau` with respect to
 :math:`(\theta,\dot\theta,\ddot\theta,\dddot\theta)` come from the generated
 code). Each segment couples only with its two knots, so ordered segment by
 segment the Hessian is banded and a banded Cholesky factorization solves
-the Newton systems. :class:`PiecewiseStage` and :class:`PiecewiseKernel` are
-this kernel's side of the interface of :mod:`armtraj._solvers.core`.
+the Newton systems. The cost, gradient, Hessian, the banded solve and the
+duration gradient are compiled loops over the segments and nodes
+(:mod:`armtraj._solvers.kernels._piecewise_loops`) on tables built once per
+layout (:func:`_tables`). :class:`PiecewiseStage` and :class:`PiecewiseKernel`
+are this kernel's side of the interface of :mod:`armtraj._solvers.core`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from armtraj._basis._generated import euler_poisson as gen
 from armtraj._basis.jacobi import basis, gauss_legendre, hermite_basis
 from armtraj._basis.splines import quintic_spline_states
 from armtraj._model.viscosity import mean_abs_torque
+from armtraj._solvers.kernels import _piecewise_loops as loops
 from armtraj._solvers.problem import Layout, Problem, SpectralSolution
 
 __all__ = ["PiecewiseStage", "PiecewiseKernel", "segment_costs", "duration_gradient", "spline_start",
@@ -55,42 +58,61 @@ def _gauss(layout: Layout):
     return (x + 1) / 2, w / 2
 
 
-def cost_grad_hess(layout: Layout, u, need_hess=True):
-    prob = layout.prob
-    s, w = _gauss(layout)
-    m = len(s)
-    q = all_states(layout, s, u, 3, "gauss")
-    td = gen.taudot(prob.params, q)                                  # (2, n_seg * nq)
-    wq = (layout.h[:, None] * w[None, :]).ravel()
-    cost = 0.5 * float(np.sum(wq * np.sum(td**2, axis=0)))
+def _tables(layout: Layout):
+    """(c, F, nf, G, tw) of :mod:`armtraj._solvers.kernels._piecewise_loops` for this layout, built once.
+
+    Read off the layout's affine maps at the Gauss nodes: on segment j the unknowns of joint i
+    enter the derivatives of joint i only, through the same functions for both joints, so the
+    map (M, 8, n_local) is F (4, M, nf) and the positions G of each joint's unknowns in u.
+    """
+    key = ("loops", layout.n_quad)
+    if key not in layout._cache:
+        s, w = _gauss(layout)
+        M, K1, S = len(s), layout.K + 1, layout.n_seg
+        free = [int(j > 0) + int(j < S - 1) for j in range(S)]          # knots whose velocity is unknown
+        nf = np.array([K1 + 2 * f for f in free], dtype=np.int64)
+        c = np.empty((S, 4, 2, M))
+        F = np.zeros((S, 4, M, int(nf.max())))
+        G = np.zeros((S, 2, F.shape[-1]), dtype=np.int64)
+        for j in range(S):
+            cj, X = layout.cached_affine(j, "gauss", s, 3)              # (M, 8), (M, 8, n_local)
+            idx = layout.index(j)
+            for i in range(2):
+                # Jacobi coefficients of joint i, then per free knot its velocity and acceleration
+                cols = np.concatenate([i * K1 + np.arange(K1)]
+                                      + [layout.nc + 4 * e + np.array([i, 2 + i]) for e in range(free[j])])
+                G[j, i, :nf[j]] = idx[cols]
+                if i == 0:
+                    F[j, :, :, :nf[j]] = X[:, 0::2, cols].transpose(1, 0, 2)
+            c[j] = cj.reshape(M, 4, 2).transpose(1, 2, 0)
+        layout._cache[key] = (c, F, nf, G, np.ascontiguousarray(layout.h[:, None] * w[None, :]))
+    return layout._cache[key]
+
+
+def _params(layout: Layout) -> np.ndarray:
+    """(1, 13) parameters of the generated code (the layout's arm, plane and viscosity)."""
+    return np.array([layout.prob.params], dtype=float)
+
+
+def cost_grad_hess(layout: Layout, u, need_hess=True, gauss_newton=False):
+    """(cost, gradient (N,), Hessian (N, N)) of the quadrature cost at u (N,); exact Hessian, or the
+    Gauss–Newton matrix. ``need_hess`` False: the cost alone, (cost, None, None). N²·m²/s and per unit of u."""
+    tabs = _tables(layout)
+    u = np.ascontiguousarray(u, dtype=float)
+    seg = np.empty(layout.n_seg)
     if not need_hess:
-        return cost, None, None, None
-    grad = np.zeros(layout.N)
-    Hgn = np.zeros((layout.N, layout.N))
-    H2 = np.zeros((layout.N, layout.N))
-    G_all = np.moveaxis(gen.taudot_grad(prob.params, q), -1, 0)      # (n_seg*nq, 2, 8): d taudot_i / d x
-    Hs_all = np.moveaxis(gen.taudot_hess(prob.params, q), -1, 0)     # (n_seg*nq, 2, 8, 8)
-    # second-order weight per point: sum_i w taudot_i d2 taudot_i / dx2
-    W_all = np.einsum("q,qi,qixy->qxy", wq, td.T, Hs_all)
-    for j in range(layout.n_seg):
-        sl = slice(j * m, (j + 1) * m)
-        X = layout.cached_affine(j, "gauss", s, 3)[1]
-        idx = layout.index(j)
-        R = G_all[sl] @ X                                            # (nq, 2, n_local): d taudot_i / d u
-        grad[idx] += np.einsum("q,qi,qia->a", wq[sl], td[:, sl].T, R)
-        Rf = (R * np.sqrt(wq[sl])[:, None, None]).reshape(-1, R.shape[-1])
-        ix = np.ix_(idx, idx)
-        Hgn[ix] += Rf.T @ Rf
-        H2[ix] += X.reshape(-1, X.shape[-1]).T @ (W_all[sl] @ X).reshape(-1, X.shape[-1])
-    return cost, grad, Hgn, Hgn + H2
+        loops.segment_cost_loop(_params(layout), *tabs, u, seg)
+        return float(seg.sum()), None, None
+    grad, H = np.empty(layout.N), np.empty((layout.N, layout.N))
+    loops.derivatives(_params(layout), *tabs, u, loops.GAUSS_NEWTON if gauss_newton else loops.EXACT, seg, grad, H)
+    return float(seg.sum()), grad, H
 
 
 def segment_costs(layout: Layout, u) -> np.ndarray:
     """Cost ½∫Σ(dτᵢ/dt)² of each segment (N²·m²/s), by the solver's quadrature."""
-    s, w = _gauss(layout)
-    td = gen.taudot(layout.prob.params, all_states(layout, s, u, 3, "gauss"))
-    per_point = np.sum(td**2, axis=0).reshape(layout.n_seg, -1)
-    return 0.5 * layout.h * (per_point @ w)
+    seg = np.empty(layout.n_seg)
+    loops.segment_cost_loop(_params(layout), *_tables(layout), np.ascontiguousarray(u, dtype=float), seg)
+    return seg
 
 
 def duration_gradient(layout: Layout, u) -> np.ndarray:
@@ -102,33 +124,20 @@ def duration_gradient(layout: Layout, u) -> np.ndarray:
     positions do not depend on h. With :math:`C_j = \tfrac{h}{2}\sum_q w_q
     |\dot\tau(x(s_q; h))|^2` and :math:`x_n = \sum_m h^{m-n} A_m` (m = 0:
     positions and Jacobi terms, m = 1: knot velocities, m = 2: knot
-    accelerations), :math:`\partial x_n/\partial h = \sum_m (m-n) h^{m-n-1} A_m`.
-
-    It needs the parts :math:`A_m` of the series separately, so it evaluates them here
-    rather than through :func:`armtraj._basis.jacobi.series_derivatives` (which sums them);
-    the via-time optimization follows this gradient to a tolerance of 1e-14, so its rounding is
-    part of the answers and kept as it was.
+    accelerations), :math:`\partial x_n/\partial h = \sum_m (m-n) h^{m-n-1} A_m`
+    (:func:`armtraj._solvers.kernels._piecewise_loops.duration_gradient_loop`).
+    Computed only when asked: the via-time optimization asks once per solve.
     """
-    prob = layout.prob
-    s, w = _gauss(layout)
-    g = np.zeros(layout.n_seg)
-    Q = basis(s, layout.K, 3)
-    Hb = hermite_basis(s, 3)
-    coeffs, states = layout.unpack(u)
-    n = np.arange(4.0)
-    for j in range(layout.n_seg):
-        h = layout.h[j]
-        a, b = states[j], states[j + 1]
-        A = [Hb[..., 0:1] * a[0] + Hb[..., 3:4] * b[0] + Q @ coeffs[j],   # (4, m, 2)
-             Hb[..., 1:2] * a[1] + Hb[..., 4:5] * b[1],
-             Hb[..., 2:3] * a[2] + Hb[..., 5:6] * b[2]]
-        x = sum(A[m] * (h ** (m - n))[:, None, None] for m in range(3))
-        dx = sum(A[m] * ((m - n) * h ** (m - n - 1.0))[:, None, None] for m in range(3))
-        q = np.moveaxis(x, 1, 2)                                     # (4, 2, m)
-        td = gen.taudot(prob.params, q)
-        G = gen.taudot_grad(prob.params, q).reshape(2, 4, 2, -1)     # [i, n, j, q]
-        dtd = np.einsum("injq,nqj->iq", G, dx)
-        g[j] = 0.5 * np.sum(w * np.sum(td**2, axis=0)) + h * np.sum(w * np.sum(td * dtd, axis=0))
+    key = ("duration", layout.n_quad)
+    if key not in layout._cache:
+        s, w = _gauss(layout)
+        layout._cache[key] = (np.ascontiguousarray(basis(s, layout.K, 3)), np.ascontiguousarray(hermite_basis(s, 3)),
+                              np.ascontiguousarray(w))
+    Q, Hb, w = layout._cache[key]
+    coeffs, states = layout.unpack(np.asarray(u, dtype=float))
+    g = np.empty(layout.n_seg)
+    loops.duration_gradient_loop(_params(layout), Q, Hb, w, np.ascontiguousarray(layout.h, dtype=float),
+                                 np.ascontiguousarray(coeffs), states, g)
     return g
 
 
@@ -139,30 +148,20 @@ def spd_solve_banded(H, g, layout: Layout | None = None, knot_rows: bool = False
     segment by segment (knot j, coefficients j, knot j + 1, ...) it is banded,
     and a banded Cholesky factorization replaces the dense one. ``knot_rows``:
     H also holds the knot conditions, which couple neighbouring segments (a
-    band twice as wide).
+    band twice as wide). Without a layout, or with at most two segments, the
+    factorization is dense (``_piecewise_loops.spd_solve_band``).
     """
-    import scipy.linalg as sla   # only through via points: it adds 0.2 s to `import armtraj`
-
-    d = np.sqrt(np.maximum(np.diag(H), 1e-300))
-    Hs = H / d[:, None] / d[None, :]
-    rhs = g / d
-    try:
-        if layout is not None and layout.n_seg > 2:
-            perm, bw = layout.band_order()
-            if knot_rows:
-                bw = 2 * layout.nc + 11
-            A = Hs[np.ix_(perm, perm)]
-            ab = np.zeros((bw + 1, len(perm)))
-            for k in range(bw + 1):
-                ab[bw - k, k:] = np.diagonal(A, k)
-            cb = sla.cholesky_banded(ab, check_finite=False)
-            x = np.empty_like(rhs)
-            x[perm] = sla.cho_solve_banded((cb, False), rhs[perm], check_finite=False)
-            return -x / d
-        c = sla.cho_factor(Hs, lower=False, check_finite=False)
-    except np.linalg.LinAlgError:
-        return None
-    return -sla.cho_solve(c, rhs, check_finite=False) / d
+    H = np.ascontiguousarray(H, dtype=float)
+    N = len(H)
+    if layout is not None and layout.n_seg > 2:
+        perm, bw = layout.band_order()
+        if knot_rows:
+            bw = 2 * layout.nc + 11
+    else:
+        perm, bw = np.arange(N), N - 1
+    step = np.empty(N)
+    ok = loops.spd_solve_band(H, np.ascontiguousarray(g, dtype=float), perm.astype(np.int64), int(bw), step)
+    return step if ok else None
 
 
 def spline_start(prob: Problem) -> SpectralSolution:
@@ -173,21 +172,37 @@ def spline_start(prob: Problem) -> SpectralSolution:
 
 
 class PiecewiseStage:
-    """One problem's layout at one basis size, as a stage of :mod:`armtraj._solvers.core` (b = 1, U (1, N))."""
+    """One problem's layout at one basis size, as a stage of :mod:`armtraj._solvers.core` (b = 1, U (1, N)).
+
+    Its tables (:func:`_tables`, and the band order) are the layout's, built once; a Newton
+    iteration is one compiled call for the derivatives, one for the step and one per trial cost.
+    """
 
     def __init__(self, layout: Layout):
         self.layout = layout
         self.K = layout.K
+        self._tabs = _tables(layout)
+        self._P = _params(layout)
+        self._seg = np.empty(layout.n_seg)
 
     def sub(self, keep) -> "PiecewiseStage":
         return self      # one row: a subset is the row itself or nothing, and nothing is never evaluated
 
     def cost(self, U) -> np.ndarray:
-        return np.array([cost_grad_hess(self.layout, u, need_hess=False)[0] for u in U.reshape(len(U), -1)])
+        out = np.empty(len(U))
+        for r, u in enumerate(np.ascontiguousarray(U, dtype=float).reshape(len(U), -1)):
+            loops.segment_cost_loop(self._P, *self._tabs, u, self._seg)
+            out[r] = self._seg.sum()
+        return out
 
     def derivatives(self, U, hessian=True, gauss_newton=False):
-        cost, grad, Hgn, H = cost_grad_hess(self.layout, U.reshape(-1))
-        return np.array([cost]), grad[None], (Hgn if gauss_newton else H)[None]
+        N = self.layout.N
+        grad = np.empty(N)
+        H = np.empty((N, N)) if hessian else np.empty((0, 0))
+        mode = loops.GRADIENT if not hessian else loops.GAUSS_NEWTON if gauss_newton else loops.EXACT
+        loops.derivatives(self._P, *self._tabs, np.ascontiguousarray(U, dtype=float).reshape(-1), mode, self._seg,
+                          grad, H)
+        return np.array([self._seg.sum()]), grad[None], (H[None] if hessian else None)
 
     def spd_solve(self, H, g):
         step = spd_solve_banded(H[0], g[0], self.layout)

@@ -1,0 +1,267 @@
+r"""Compiled loops of the piecewise kernel: cost, gradient, Hessian, banded SPD solve and duration gradient.
+
+One movement through via points, segment by segment: each Newton iteration is one compiled call
+for the cost, gradient and Hessian, one for the step, and one per line-search trial for the cost.
+The expressions at a node are the generated ``*_loop`` functions of
+:mod:`armtraj._basis._generated.euler_poisson`; the Hessian of one segment is assembled by the
+stacked kernel's :func:`armtraj._solvers.kernels._dense_loops._hessian_row` (the same sum over
+nodes and derivative orders, with this segment's local functions in place of the Jacobi
+functions). The same functions run as plain Python under ``NUMBA_DISABLE_JIT=1``.
+
+Shapes (S segments, M nodes per segment, F local functions per joint at most, N unknowns):
+
+``P`` (1, 13)
+    Parameters of the generated code.
+``c`` (S, 4, 2, M)
+    The fixed part (knot positions, the movement's end states) of the n-th time derivative of
+    joint i at node m of segment j, physical units (rad/sⁿ).
+``F`` (S, 4, M, F)
+    n-th time derivative at node m of segment j of its a-th local function: the K + 1 Jacobi
+    functions, then the Hermite functions of the free velocity and acceleration of its left
+    knot, then of its right knot (physical units; zero beyond ``nf[j]``). Both joints share them.
+``nf`` (S,) int
+    Local functions per joint of each segment.
+``G`` (S, 2, F) int
+    Index in u of the unknown that multiplies local function a of joint i on segment j.
+``tw`` (S, M)
+    :math:`h_j w_m`: the quadrature weights in seconds.
+``u`` (N,)
+    The unknowns (:class:`armtraj._solvers.problem.Layout`).
+
+With :math:`x_{(n,i)}(s_m) = c_{j,n,i,m} + \sum_a F_{j,n,m,a}\, u_{G_{j,i,a}}` on segment j, the
+cost is :math:`C = \sum_j \tfrac12 \sum_m h_j w_m \sum_l \dot\tau_l^2`; gradient and Hessian
+follow as in :mod:`armtraj._solvers.kernels._dense_loops`, scattered into u's positions.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from armtraj._basis._generated import euler_poisson as gen
+from armtraj._basis._generated.euler_poisson import galerkin_point_loop, taudot_grad_loop, taudot_loop
+from armtraj._solvers.kernels._dense_loops import _XY, EXACT, GAUSS_NEWTON, GRADIENT, _hessian_row
+
+__all__ = ["segment_cost_loop", "derivative_loop", "spd_solve_band", "duration_gradient_loop", "derivatives",
+           "LOOPS", "compile_all", "EXACT", "GAUSS_NEWTON", "GRADIENT"]
+
+
+@numba.njit(cache=True, nogil=True)
+def _states(c, F, nf, G, u, j, q):
+    """Fill q (4, 2, 1, M) with the joint-angle derivatives on segment j at its nodes."""
+    M = F.shape[2]
+    for n in range(4):
+        for i in range(2):
+            for m in range(M):
+                z = 0.0
+                for a in range(nf[j]):
+                    z += F[j, n, m, a] * u[G[j, i, a]]
+                q[n, i, 0, m] = c[j, n, i, m] + z
+
+
+@numba.njit(cache=True, nogil=True)
+def _segment_cost(td, tw, j):
+    """½ Σ_m h w_m (τ̇₀² + τ̇₁²) of segment j from τ̇ ``td`` (>= 2, 1, M) at its nodes."""
+    s = 0.0
+    for m in range(tw.shape[1]):
+        s += tw[j, m] * (td[0, 0, m] ** 2 + td[1, 0, m] ** 2)
+    return 0.5 * s
+
+
+@numba.njit(cache=True, nogil=True)
+def segment_cost_loop(P, c, F, nf, G, tw, u, seg):
+    """seg (S,): the cost of every segment (N²·m²/s), in place."""
+    M = F.shape[2]
+    q = np.empty((4, 2, 1, M))
+    td = np.empty((2, 1, M))
+    for j in range(F.shape[0]):
+        _states(c, F, nf, G, u, j, q)
+        taudot_loop(P, q, td)
+        seg[j] = _segment_cost(td, tw, j)
+
+
+@numba.njit(cache=True, nogil=True)
+def derivative_loop(P, c, F, nf, G, tw, u, mode, XY, seg, grad, H):
+    """seg (S,), grad (N,) and, unless ``mode`` is GRADIENT, H (N, N) (EXACT or GAUSS_NEWTON), in place.
+
+    grad and H are overwritten. Each segment's Hessian block (its 2F local unknowns) is assembled
+    by ``_hessian_row`` and added at u's positions: a knot's unknowns receive the blocks of both
+    segments it joins, in segment order, so H is exactly symmetric.
+    """
+    S, M, Fm = F.shape[0], F.shape[2], F.shape[3]
+    for a in range(grad.shape[0]):
+        grad[a] = 0.0
+    if mode != GRADIENT:
+        for a in range(H.shape[0]):
+            for b in range(H.shape[1]):
+                H[a, b] = 0.0
+    q = np.empty((4, 2, 1, M))
+    td = np.empty((2, 1, M))
+    gr = np.empty((16, 1, M))
+    out = np.empty((54, 1, M))       # galerkin_point's layout: tau' (2), its gradient (2 x 8), the point matrix
+    y = np.empty((8, M))
+    tw1 = np.empty((1, M))           # this segment's weights and unit time scales, as _hessian_row's row 0
+    ones = np.ones((1, 4))
+    Hl = np.empty((1, 2 * Fm, 2 * Fm))
+    for j in range(S):
+        _states(c, F, nf, G, u, j, q)
+        # cost and gradient from taudot and its gradient whatever the mode: the cost is then
+        # segment_cost_loop's bit for bit (the line search compares the two), and the gradient does
+        # not depend on which Hessian is asked for (core keeps the exact call's with a Gauss-Newton step)
+        taudot_loop(P, q, td)
+        taudot_grad_loop(P, q, gr)
+        seg[j] = _segment_cost(td, tw, j)
+        for m in range(M):
+            t0, t1 = td[0, 0, m], td[1, 0, m]
+            for e in range(8):
+                y[e, m] = (gr[e, 0, m] * t0 + gr[8 + e, 0, m] * t1) * tw[j, m]
+        for i in range(2):
+            for a in range(nf[j]):
+                g = 0.0
+                for n in range(4):
+                    for m in range(M):
+                        g += y[2 * n + i, m] * F[j, n, m, a]
+                grad[G[j, i, a]] += g
+        if mode == GRADIENT:
+            continue
+        if mode == EXACT:
+            galerkin_point_loop(P, q, out)
+        else:
+            out[2:18] = gr
+        for m in range(M):
+            tw1[0, m] = tw[j, m]
+        _hessian_row(out, tw1, ones, F[j], 0, mode, XY, Hl)
+        for i in range(2):
+            for a in range(nf[j]):
+                ga = G[j, i, a]
+                for i2 in range(2):
+                    for b in range(nf[j]):
+                        H[ga, G[j, i2, b]] += Hl[0, i * Fm + a, i2 * Fm + b]
+
+
+def derivatives(P, c, F, nf, G, tw, u, mode, seg, grad, H):
+    """:func:`derivative_loop` with the point matrix's index table."""
+    derivative_loop(P, c, F, nf, G, tw, u, mode, _XY, seg, grad, H)
+
+
+@numba.njit(cache=True, nogil=True)
+def spd_solve_band(H, g, perm, bw, step):
+    """step = -H⁻¹g (N,) for symmetric positive definite H (N, N); returns False (step 0) if it is not.
+
+    H is scaled to unit diagonal first (the local functions have very different norms), so that
+    the factorization's test of definiteness does not depend on them, then factorized in the
+    order ``perm`` (N,) in which it is banded with half bandwidth ``bw`` (entries farther from the
+    diagonal are not read; ``bw`` = N - 1 is the dense factorization). The verdict is a pivot
+    that is not positive (or NaN), as LAPACK's.
+    """
+    N = g.shape[0]
+    bw = min(bw, N - 1)
+    d = np.empty(N)
+    for a in range(N):
+        d[a] = math.sqrt(max(H[a, a], 1e-300))
+    # L[a, t]: row a, column a - bw + t of the factor of the scaled, permuted matrix (lower band)
+    L = np.zeros((N, bw + 1))
+    for a in range(N):
+        pa = perm[a]
+        for t in range(max(0, bw - a), bw + 1):
+            pb = perm[a - bw + t]
+            L[a, t] = H[pa, pb] / d[pa] / d[pb]
+    for a in range(N):
+        lo = max(0, a - bw)
+        for b in range(lo, a + 1):
+            s = L[a, b - a + bw]
+            for k in range(max(lo, b - bw), b):
+                s -= L[a, k - a + bw] * L[b, k - b + bw]
+            if b < a:
+                L[a, b - a + bw] = s / L[b, bw]
+            elif s > 0.0:
+                L[a, bw] = math.sqrt(s)
+            else:
+                for e in range(N):
+                    step[e] = 0.0
+                return False
+    x = np.empty(N)
+    for a in range(N):
+        t = g[perm[a]] / d[perm[a]]
+        for k in range(max(0, a - bw), a):
+            t -= L[a, k - a + bw] * x[k]
+        x[a] = t / L[a, bw]
+    for a in range(N - 1, -1, -1):
+        t = x[a]
+        for k in range(a + 1, min(N, a + bw + 1)):
+            t -= L[k, a - k + bw] * x[k]
+        x[a] = t / L[a, bw]
+    for a in range(N):
+        step[perm[a]] = -x[a] / d[perm[a]]
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def duration_gradient_loop(P, Q, Hb, w, h, coeffs, states, out):
+    r"""out (S,): ∂C/∂h_j at fixed unknowns (N²·m²/s²), in place.
+
+    ``Q`` (4, M, K+1) and ``Hb`` (4, M, 6): the Jacobi and quintic Hermite functions' derivatives
+    in normalized time at the nodes, ``w`` (M,) the weights on [0, 1], ``h`` (S,) the durations,
+    ``coeffs`` (S, K+1, 2) and ``states`` (S+1, 3, 2) of :meth:`Layout.unpack`. With
+    :math:`x_n = \sum_p h^{p-n} A_p` (p = 0: positions and Jacobi terms, 1: velocities,
+    2: accelerations), :math:`\partial x_n/\partial h = \sum_p (p-n) h^{p-n-1} A_p` and
+    :math:`C_j = \tfrac h2 \sum_m w_m |\dot\tau|^2`,
+    :math:`\partial C_j/\partial h = C_j/h + h\sum_m w_m \dot\tau\cdot\nabla\dot\tau\,\partial x/\partial h`.
+    """
+    M, K1 = Q.shape[1], Q.shape[2]
+    q = np.empty((4, 2, 1, M))
+    dx = np.empty((4, 2, M))
+    td = np.empty((2, 1, M))
+    gr = np.empty((16, 1, M))
+    for j in range(h.shape[0]):
+        hj = h[j]
+        for n in range(4):
+            for i in range(2):
+                for m in range(M):
+                    A0 = Hb[n, m, 0] * states[j, 0, i] + Hb[n, m, 3] * states[j + 1, 0, i]
+                    for k in range(K1):
+                        A0 += Q[n, m, k] * coeffs[j, k, i]
+                    A1 = Hb[n, m, 1] * states[j, 1, i] + Hb[n, m, 4] * states[j + 1, 1, i]
+                    A2 = Hb[n, m, 2] * states[j, 2, i] + Hb[n, m, 5] * states[j + 1, 2, i]
+                    q[n, i, 0, m] = A0 * hj ** (-n) + A1 * hj ** (1 - n) + A2 * hj ** (2 - n)
+                    dx[n, i, m] = -n * A0 * hj ** (-n - 1) + (1 - n) * A1 * hj ** (-n) + (2 - n) * A2 * hj ** (1 - n)
+        taudot_loop(P, q, td)
+        taudot_grad_loop(P, q, gr)
+        s0 = 0.0
+        s1 = 0.0
+        for m in range(M):
+            t0, t1 = td[0, 0, m], td[1, 0, m]
+            s0 += w[m] * (t0 * t0 + t1 * t1)
+            d0 = 0.0
+            d1 = 0.0
+            for e in range(8):
+                d0 += gr[e, 0, m] * dx[e // 2, e % 2, m]
+                d1 += gr[8 + e, 0, m] * dx[e // 2, e % 2, m]
+            s1 += w[m] * (t0 * d0 + t1 * d1)
+        out[j] = 0.5 * s0 + hj * s1
+
+
+#: Every compiled driver.
+LOOPS = (segment_cost_loop, derivative_loop, spd_solve_band, duration_gradient_loop)
+
+
+def compile_all() -> None:
+    """Compile every driver now (or load it from Numba's cache), by calling each on a tiny input.
+
+    Calling, not ``compile(signature)``: the drivers are specialized on the argument types the
+    piecewise kernel passes, which a call reproduces exactly. A no-op cost under ``NUMBA_DISABLE_JIT=1``.
+    """
+    gen.compile_all()
+    S, M, Fm, K1, N = 1, 3, 2, 2, 4
+    P, c, F = np.ones((1, 13)), np.zeros((S, 4, 2, M)), np.zeros((S, 4, M, Fm))
+    nf = np.full(S, Fm, dtype=np.int64)
+    G = np.arange(2 * Fm, dtype=np.int64).reshape(S, 2, Fm)
+    tw, u = np.ones((S, M)), np.zeros(N)
+    seg, grad, H, step = np.empty(S), np.empty(N), np.empty((N, N)), np.empty(N)
+    segment_cost_loop(P, c, F, nf, G, tw, u, seg)
+    derivatives(P, c, F, nf, G, tw, u, EXACT, seg, grad, H)
+    spd_solve_band(np.eye(N), grad, np.arange(N, dtype=np.int64), N - 1, step)
+    duration_gradient_loop(P, np.zeros((4, M, K1)), np.zeros((4, M, 6)), np.ones(M), np.ones(S),
+                           np.zeros((S, K1, 2)), np.zeros((S + 1, 3, 2)), seg)
