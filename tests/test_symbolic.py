@@ -134,6 +134,14 @@ g = armtraj.solve("ctc", (-0.15, 0.30), (0.20, 0.45), 0.6, basis_size=8,
                   options=armtraj.SolverOptions(certificate="cost", viscosity_max_iter=3), throw=False)
 out["cost_gomi"] = g.cost
 out["viscosity"] = np.asarray(g.viscosity).tolist()
+# the piecewise kernel's loops: three segments (the banded solve), the duration gradient of the result
+v = armtraj.solve_via("ctc", (-0.15, 0.35), (0.20, 0.40), 0.9, [(0.05, 0.48), (0.12, 0.40)], via_times=[0.3, 0.6],
+                      viscosity="table", options=armtraj.SolverOptions(certificate="cost"),
+                      throw=False)
+out["via_cost"] = v.cost
+out["via_iterations"] = v.iterations
+out["via_status"] = v.status
+out["via_duration_gradient"] = np.asarray(v.duration_gradient).tolist()
 out["compiled"] = hasattr(gen.taudot_loop, "signatures")
 json.dump(out, sys.stdout)
 """
@@ -152,8 +160,8 @@ def _run_kernels(env_extra):
 
 
 def test_compiled_kernels_equal_their_uncompiled_python_source():
-    """One source: the generated loops, the stacked kernel's loops and the mean |tau| of the Gomi-Osu
-    rule run as plain Python under NUMBA_DISABLE_JIT=1 (so that coverage sees them) and give what the
+    """One source: the generated loops, the stacked and piecewise kernels' loops and the mean |tau| of the
+    Gomi-Osu rule run as plain Python under NUMBA_DISABLE_JIT=1 (so that coverage sees them) and give what the
     compiled ones give, to the last bits."""
     plain = _run_kernels({"NUMBA_DISABLE_JIT": "1"})
     fast = _run_kernels({"NUMBA_DISABLE_JIT": "0"})
@@ -165,6 +173,10 @@ def test_compiled_kernels_equal_their_uncompiled_python_source():
     assert plain["iterations"] == fast["iterations"]
     assert plain["cost_gomi"] == pytest.approx(fast["cost_gomi"], rel=1e-13)
     np.testing.assert_allclose(plain["viscosity"], fast["viscosity"], rtol=1e-13)
+    assert plain["via_status"] == fast["via_status"] == "converged"
+    assert plain["via_cost"] == pytest.approx(fast["via_cost"], rel=1e-13)
+    assert plain["via_iterations"] == fast["via_iterations"]
+    np.testing.assert_allclose(plain["via_duration_gradient"], fast["via_duration_gradient"], rtol=1e-12)
 
 
 def test_compile_all_leaves_every_kernel_ready():
