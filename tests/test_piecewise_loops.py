@@ -1,9 +1,10 @@
-"""The piecewise kernel's compiled loops (armtraj/_solvers/kernels/_piecewise_loops.py)."""
+"""The piecewise kernel (armtraj/_solvers/kernels/piecewise.py) and its compiled loops (_piecewise_loops.py)."""
 
 import numpy as np
 import pytest
 
 from armtraj._model.arm import get_arm
+from armtraj._model.viscosity import mean_abs_torque
 from armtraj._solvers.kernels import _piecewise_loops as loops
 from armtraj._solvers.kernels import piecewise as pw
 from armtraj._solvers.problem import Layout, Problem
@@ -156,6 +157,18 @@ def test_duration_gradient_is_the_derivative_of_the_cost_in_h(rng, plane):
             p2 = prob.replace(knots=np.concatenate([[0.0], np.cumsum(hj)]))
             c.append(pw.cost_grad_hess(Layout(p2, 6, lean=True), u, need_hess=False)[0])
         assert (c[0] - c[1]) / (2 * eps) == pytest.approx(g[j], rel=1e-6, abs=1e-9 * np.abs(g).max())
+
+
+@pytest.mark.parametrize("n_seg, K", [(1, 10), (3, 6), (4, 0)])
+def test_mean_abs_torque_is_the_trajectorys(rng, n_seg, K):
+    """The Gomi-Osu rule's mean |tau| from the panel tables equals that of the layout's trajectory object."""
+    lay = Layout(_problem(rng, n_seg), K, lean=True)
+    u = _unknowns(rng, lay)
+    want = mean_abs_torque(lay.trajectory(u))
+    np.testing.assert_allclose(pw.mean_abs_torque(lay, u), want, rtol=1e-13)
+    u2 = u.copy()
+    u2[0] += 0.01
+    assert np.abs(pw.mean_abs_torque(lay, u2) - want).max() > 1e-6 * want.max()
 
 
 def test_compile_all_leaves_every_driver_ready():

@@ -22,10 +22,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from armtraj._basis.jacobi import basis, gauss_legendre, hermite_basis
+from armtraj._basis.jacobi import basis, gauss_legendre, hermite_basis, series_derivatives
 from armtraj._basis.splines import quintic_spline_states
-from armtraj._model.viscosity import mean_abs_torque
+from armtraj._model.dynamics import inverse_dynamics
+from armtraj._model.viscosity import abs_integrals
 from armtraj._solvers.kernels import _piecewise_loops as loops
+from armtraj._solvers.kernels.stacked import _PANEL_HALF, _PANEL_S, _panel_tables
 from armtraj._solvers.problem import Layout, Problem, SpectralSolution
 
 __all__ = ["PiecewiseStage", "PiecewiseKernel", "segment_costs", "duration_gradient", "spline_start",
@@ -164,6 +166,25 @@ def spd_solve_banded(H, g, layout: Layout | None = None, knot_rows: bool = False
     return step if ok else None
 
 
+def mean_abs_torque(layout: Layout, u) -> np.ndarray:
+    """Mean |τᵢ| (2,) (N·m, B = 0) of the trajectory of u, for the Gomi–Osu rule.
+
+    :func:`armtraj._model.viscosity.mean_abs_torque` of ``layout.trajectory(u)`` (the same 64
+    Lobatto panels per segment and exact treatment of sign changes), with every segment evaluated
+    at once at the panel nodes in normalized time, whose tables are fixed for a basis size, as
+    :func:`armtraj._solvers.kernels.stacked.stacked_mean_abs_torque` does for many movements.
+    """
+    coeffs, states = layout.unpack(np.asarray(u, dtype=float))
+    S, P, N = layout.n_seg, _PANEL_S.shape[0], _PANEL_S.shape[1]
+    th, dth, ddth = series_derivatives(_PANEL_S.ravel(), 2, states[:-1], states[1:], coeffs, layout.h,
+                                       _panel_tables(layout.K))                   # (S, P N, 2) each
+    prob = layout.prob
+    tau = inverse_dynamics(prob.arm, th, dth, ddth, prob.plane, np.zeros((2, 2)))
+    f = np.moveaxis(tau.reshape(S * P, N, 2), -1, 0)                              # (2, S P, N)
+    halves = (layout.h[:, None] * _PANEL_HALF[None, :]).reshape(1, -1)           # the panels in seconds
+    return abs_integrals(f, np.broadcast_to(halves, f.shape[:2])) / prob.T
+
+
 def spline_start(prob: Problem) -> SpectralSolution:
     """The minimum angle-jerk spline through the knots: no Jacobi terms, C⁴ quintic pieces."""
     states = quintic_spline_states(prob.knots, prob.positions, prob.start_state, prob.end_state)
@@ -247,7 +268,7 @@ class PiecewiseKernel:
         else:
             base = self.start
             u = lay.repack(self.start.layout, self.start.u)
-        G = mean_abs_torque(base.layout.trajectory(base.u))[None] if need_torque else None
+        G = mean_abs_torque(base.layout, base.u)[None] if need_torque else None
         return u[None], G
 
     def stage(self, idx, K: int, B) -> PiecewiseStage:
@@ -258,7 +279,7 @@ class PiecewiseKernel:
 
     def mean_abs_torque(self, idx, U, K: int) -> np.ndarray:
         lay = self.layout(K)
-        return np.stack([mean_abs_torque(lay.trajectory(u)) for u in U])
+        return np.stack([mean_abs_torque(lay, u) for u in U])
 
     def unknowns(self, idx, outcomes, K: int) -> np.ndarray:
         """U (1, N) of the finished row."""
