@@ -163,16 +163,23 @@ def spd_solve_band(H, g, perm, bw, step):
         d[a] = math.sqrt(max(H[a, a], 1e-300))
     # L[a, t]: row a, column a - bw + t of the factor of the scaled, permuted matrix (lower band)
     L = np.zeros((N, bw + 1))
+    first = np.empty(N, dtype=np.int64)   # the column of each row's first nonzero (its envelope)
     for a in range(N):
         pa = perm[a]
+        first[a] = a
         for t in range(max(0, bw - a), bw + 1):
             pb = perm[a - bw + t]
             L[a, t] = H[pa, pb] / d[pa] / d[pb]
+            if L[a, t] != 0.0 and a - bw + t < first[a]:
+                first[a] = a - bw + t
+    # The factor has no nonzero left of a row's envelope, so the sums start there: the terms
+    # skipped are exact zeros (a knot's row reaches back over its segment, a coefficient's only to
+    # its left knot), which halves the work of the band without changing a bit.
     for a in range(N):
-        lo = max(0, a - bw)
+        lo = first[a]
         for b in range(lo, a + 1):
             s = L[a, b - a + bw]
-            for k in range(max(lo, b - bw), b):
+            for k in range(max(lo, first[b]), b):
                 s -= L[a, k - a + bw] * L[b, k - b + bw]
             if b < a:
                 L[a, b - a + bw] = s / L[b, bw]
@@ -185,7 +192,7 @@ def spd_solve_band(H, g, perm, bw, step):
     x = np.empty(N)
     for a in range(N):
         t = g[perm[a]] / d[perm[a]]
-        for k in range(max(0, a - bw), a):
+        for k in range(first[a], a):
             t -= L[a, k - a + bw] * x[k]
         x[a] = t / L[a, bw]
     for a in range(N - 1, -1, -1):
