@@ -97,8 +97,28 @@ def _params(layout: Layout) -> np.ndarray:
 
 
 def cost_grad_hess(layout: Layout, u, need_hess=True, gauss_newton=False):
-    """(cost, gradient (N,), Hessian (N, N)) of the quadrature cost at u (N,); exact Hessian, or the
-    Gauss–Newton matrix. ``need_hess`` False: the cost alone, (cost, None, None). N²·m²/s and per unit of u."""
+    r"""The quadrature cost at u and its first and second derivatives.
+
+    Parameters
+    ----------
+    layout : Layout
+    u : array_like (N,)
+        The unknowns (:class:`armtraj._solvers.problem.Layout`).
+    need_hess : bool
+        False: the cost alone.
+    gauss_newton : bool
+        The Gauss–Newton matrix :math:`\sum_m h w_m \nabla\dot\tau\nabla\dot\tau^\top` in place of the
+        exact Hessian.
+
+    Returns
+    -------
+    cost : float
+        ½∫Σ(dτᵢ/dt)² dt, N²·m²/s.
+    grad : ndarray (N,) or None
+        ∂C/∂u (N²·m²/s per unit of each unknown).
+    H : ndarray (N, N) or None
+        The exact Hessian (or Gauss–Newton matrix), exactly symmetric.
+    """
     tabs = _tables(layout)
     u = np.ascontiguousarray(u, dtype=float)
     seg = np.empty(layout.n_seg)
@@ -156,13 +176,16 @@ def spd_solve_banded(H, g, layout: Layout | None = None, knot_rows: bool = False
     H = np.ascontiguousarray(H, dtype=float)
     N = len(H)
     if layout is not None and layout.n_seg > 2:
-        perm, bw = layout.band_order()
+        if "band" not in layout._cache:
+            perm, bw = layout.band_order()
+            layout._cache["band"] = (perm.astype(np.int64), int(bw))
+        perm, bw = layout._cache["band"]
         if knot_rows:
             bw = 2 * layout.nc + 11
     else:
-        perm, bw = np.arange(N), N - 1
+        perm, bw = np.arange(N, dtype=np.int64), N - 1
     step = np.empty(N)
-    ok = loops.spd_solve_band(H, np.ascontiguousarray(g, dtype=float), perm.astype(np.int64), int(bw), step)
+    ok = loops.spd_solve_band(H, np.ascontiguousarray(g, dtype=float), perm, bw, step)
     return step if ok else None
 
 
