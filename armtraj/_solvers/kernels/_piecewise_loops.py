@@ -132,7 +132,7 @@ def derivative_loop(P, c, F, nf, G, tw, u, mode, XY, seg, grad, H):
             out[2:18] = gr
         for m in range(M):
             tw1[0, m] = tw[j, m]
-        _hessian_row(out, tw1, ones, F[j], 0, mode, XY, Hl)
+        _hessian_row(out, tw1, ones, F[j], 0, mode, XY, Hl, 0)
         for i in range(2):
             for a in range(nf[j]):
                 ga = G[j, i, a]

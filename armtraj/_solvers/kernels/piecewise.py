@@ -22,12 +22,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from armtraj._basis.jacobi import basis, gauss_legendre, hermite_basis, series_derivatives
+from armtraj._basis.jacobi import basis, gauss_legendre, hermite_basis
 from armtraj._basis.splines import quintic_spline_states
-from armtraj._model.dynamics import inverse_dynamics
-from armtraj._model.viscosity import abs_integrals
+from armtraj._model.dynamics import torque_constants
 from armtraj._solvers.kernels import _piecewise_loops as loops
-from armtraj._solvers.kernels.stacked import _PANEL_HALF, _PANEL_S, _panel_tables
+from armtraj._solvers.kernels._dense_loops import mean_abs_torque_rows
+from armtraj._solvers.kernels.stacked import _PANEL_HALF, _panel_tables
 from armtraj._solvers.problem import Layout, Problem, SpectralSolution
 
 __all__ = ["PiecewiseStage", "PiecewiseKernel", "segment_costs", "duration_gradient", "spline_start",
@@ -193,19 +193,23 @@ def mean_abs_torque(layout: Layout, u) -> np.ndarray:
     """Mean |τᵢ| (2,) (N·m, B = 0) of the trajectory of u, for the Gomi–Osu rule.
 
     :func:`armtraj._model.viscosity.mean_abs_torque` of ``layout.trajectory(u)`` (the same 64
-    Lobatto panels per segment and exact treatment of sign changes), with every segment evaluated
-    at once at the panel nodes in normalized time, whose tables are fixed for a basis size, as
-    :func:`armtraj._solvers.kernels.stacked.stacked_mean_abs_torque` does for many movements.
+    Lobatto panels per segment and exact treatment of sign changes): the segments are the rows of
+    the stacked kernel's compiled :func:`~armtraj._solvers.kernels._dense_loops.mean_abs_torque_rows`
+    (each a quintic Hermite interpolant of its knots plus its Jacobi series, in its own normalized
+    time), whose per-segment means, weighted by the segments' durations, make the movement's.
     """
     coeffs, states = layout.unpack(np.asarray(u, dtype=float))
-    S, P, N = layout.n_seg, _PANEL_S.shape[0], _PANEL_S.shape[1]
-    th, dth, ddth = series_derivatives(_PANEL_S.ravel(), 2, states[:-1], states[1:], coeffs, layout.h,
-                                       _panel_tables(layout.K))                   # (S, P N, 2) each
+    h = np.ascontiguousarray(layout.h, dtype=float)
+    hp = h[:, None, None] ** np.arange(3.0)[None, :, None]                       # (S, 3, 1): h^m
+    hw = np.ascontiguousarray(np.concatenate([states[:-1] * hp, states[1:] * hp], axis=1))   # (S, 6, 2)
+    K1 = max(coeffs.shape[1], 1)                 # the angle-jerk start has no Jacobi terms: zeros
+    U = np.zeros((layout.n_seg, 2, K1))
+    U[:, :, :coeffs.shape[1]] = coeffs.transpose(0, 2, 1)
+    Hp, Qp = _panel_tables(K1 - 1)
     prob = layout.prob
-    tau = inverse_dynamics(prob.arm, th, dth, ddth, prob.plane, np.zeros((2, 2)))
-    f = np.moveaxis(tau.reshape(S * P, N, 2), -1, 0)                              # (2, S P, N)
-    halves = (layout.h[:, None] * _PANEL_HALF[None, :]).reshape(1, -1)           # the panels in seconds
-    return abs_integrals(f, np.broadcast_to(halves, f.shape[:2])) / prob.T
+    out = np.empty((layout.n_seg, 2))
+    mean_abs_torque_rows(Hp, Qp, hw, h, U, torque_constants(prob.arm, prob.plane), _PANEL_HALF, out)
+    return (out * h[:, None]).sum(0) / prob.T
 
 
 def spline_start(prob: Problem) -> SpectralSolution:
