@@ -163,13 +163,13 @@ def test_run_progress_accepts_bool_or_callable(capsys):
 def test_work_units_match_ticks():
     size = dataclasses.replace(TINY, fig1_K=(16,), fig1_methods=("galerkin",), fig3_movements=1)
     seen: dict = {}
-    refs = reproduce._reference_solutions(reproduce._arm())
+    solutions = reproduce.workspace_solutions(size)
 
     def tick(stage, n=1):
         seen[stage] = seen.get(stage, 0) + n
 
-    reproduce.fig1(size, refs, tick)
-    reproduce.fig3(size, tick)
+    reproduce.fig1(size, solutions, tick)
+    reproduce.fig3(size, solutions, tick)
     reproduce.handwriting(size, tick)
     units = reproduce.work_units(size)
     for stage in seen:

@@ -39,6 +39,7 @@ from armtraj._parallel import single_thread_blas
 from armtraj._solvers.core import solve_fixed_B
 from armtraj._solvers.kernels.collocation import ep_residual
 from armtraj._solvers.options import SolverOptions, TimeOptions
+from armtraj._solvers.batch import solve_many
 from armtraj._solvers.point_to_point import solve
 from armtraj._solvers.problem import Problem
 from armtraj._solvers.via import solve_via
@@ -157,9 +158,10 @@ MOVEMENTS_A_D = WORKSPACE_MOVEMENTS[:4]
 # Table 2: two movements per plane (joint angles deg at rest, duration s, viscosity).
 # Movement 1 of each plane uses the Gomi–Osu B of our solution; movement 2 a ten times Table 1
 # viscosity on a slow movement, where the Newton-like method fails (docs/baselines.md).
+# Horizontal movement 1 is movement A (``movement_a``): its residual-certified solve serves Fig. 4 too.
 TABLE2_CASES = [
-    dict(plane="horizontal", movement="1", start_deg=None, end_deg=None, hand=((-0.15, 0.30), (0.20, 0.45)),
-         duration=0.60, viscosity="gomi-osu"),
+    dict(plane="horizontal", movement="1", start_deg=None, end_deg=None, hand=tuple(MOVEMENTS_A_D[0][1:3]),
+         duration=MOVEMENTS_A_D[0][3], viscosity="gomi-osu", movement_a=True),
     dict(plane="horizontal", movement="2", start_deg=(-20.4, 45.9), end_deg=(38.5, 113.6), hand=None,
          duration=1.831, viscosity=10.0),
     dict(plane="sagittal", movement="1", start_deg=(10.0, 90.0), end_deg=(60.0, 60.0), hand=None,
@@ -199,16 +201,38 @@ def _problem(arm, plane, T, ths, thf, B):
     return Problem.point_to_point(arm, plane, T, ths, thf, B)
 
 
-# The papers compare the methods by the Euler-Poisson residual (Figs. 1-4, Table 2): ours is
-# certified by it too, not by the (default) cost certificate.
+# Where the pointwise Euler–Poisson proof is what is reported, ours is certified by the residual
+# (docs/solver.md): movement A of Fig. 4 (its |E₁|, |E₂| are drawn) and Table 2 (the costs of the
+# methods side by side with their |E|, ours (wada2001) having no other certificate). Everything
+# else (the workspace movements of Figs. 1-3, ours (galerkin) in the robustness grid) needs costs,
+# trajectories and B, and is solved together with the default cost certificate by solve_many.
 _RESIDUAL = SolverOptions(certificate="residual")
 
 
+def _criterion(viscosity):
+    """``tc`` for a zero constant viscosity (the torque-change criterion), else ``ctc``."""
+    return "tc" if viscosity is not None and not isinstance(viscosity, str) and not np.any(viscosity) else "ctc"
+
+
 def _solve_ctc(arm, plane, ths, thf, T, viscosity, method="galerkin"):
-    crit = "tc" if viscosity is not None and not isinstance(viscosity, str) and not np.any(viscosity) else "ctc"
+    """One movement certified by the Euler–Poisson residual (see ``_RESIDUAL``)."""
+    crit = _criterion(viscosity)
     return solve(crit, start_angles=ths, end_angles=thf, duration=T, plane=plane, arm=arm,
                  viscosity=None if crit == "tc" else viscosity, method=method, throw=False,
                  samples=_N_SAMPLES, options=_RESIDUAL)
+
+
+def _solve_together(arm, plane, ths, thf, T, viscosity):
+    """Galerkin solves of many movements of one plane and viscosity, in one process (solve_many).
+
+    ``ths``, ``thf`` (n, 2) rad, ``T`` (n,) s. The default cost certificate runs them through the
+    stacked kernel together: one compiled call per Newton iteration for the whole batch. Each
+    result's ``solve_time_s`` is the batch's wall time over n.
+    """
+    crit = _criterion(viscosity)
+    return list(solve_many(crit, start_angles=np.asarray(ths, float), end_angles=np.asarray(thf, float),
+                           durations=np.asarray(T, float), plane=plane, arm=arm,
+                           viscosity=None if crit == "tc" else viscosity, samples=_N_SAMPLES, backend="serial"))
 
 
 def _ik(arm, p, plane="horizontal"):
@@ -223,19 +247,53 @@ def _rel(a, ref):
 
 # -- 2001 paper: Figs. 1-4 ----------------------------------------------------------------------
 
-def _reference_solutions(arm):
-    """Our Gomi–Osu CTC solutions of A–D (their B is held fixed in Figs. 1, 2 and 4)."""
-    out = {}
-    for name, s, e, T in MOVEMENTS_A_D:
-        ths, thf = _ik(arm, s), _ik(arm, e)
-        out[name] = (_solve_ctc(arm, "horizontal", ths, thf, T, "gomi-osu"), ths, thf, T)
-    return out
+def workspace_solutions(size: Size) -> dict:
+    """Our Gomi–Osu CTC solutions of the workspace movements, solved together (cost certificate).
+
+    The first ``max(4, size.fig3_movements)`` of :data:`WORKSPACE_MOVEMENTS`: A–D (Figs. 1 and 2
+    hold their B fixed) and those Fig. 3 draws, each solved once.
+
+    Returns
+    -------
+    dict
+        Movement name -> ``(SolveResult, theta_start (2,) rad, theta_end (2,) rad, T s)``, in the
+        order of :data:`WORKSPACE_MOVEMENTS`.
+    """
+    arm = _arm()
+    moves = WORKSPACE_MOVEMENTS[:max(len(MOVEMENTS_A_D), size.fig3_movements)]
+    ths = np.array([_ik(arm, s) for _, s, _, _ in moves])
+    thf = np.array([_ik(arm, e) for _, _, e, _ in moves])
+    T = np.array([m[3] for m in moves])
+    res = _solve_together(arm, "horizontal", ths, thf, T, "gomi-osu")
+    return {m[0]: (r, ths[k], thf[k], T[k]) for k, (m, r) in enumerate(zip(moves, res, strict=True))}
 
 
-def fig1(size: Size, refs, tick) -> dict:
-    """|E|max (Eq. 21, 201 points) and its relative version against K, per movement and method."""
+def movement_a_residual() -> tuple:
+    """Movement A certified by the Euler–Poisson residual: Fig. 4 draws its |Eᵢ|, and it is Table 2's
+    horizontal movement 1 (the same hands, duration and Gomi–Osu rule), solved once for both.
+
+    Returns
+    -------
+    (SolveResult, theta_start (2,) rad, theta_end (2,) rad, T s)
+    """
+    arm = _arm()
+    name, s, e, T = MOVEMENTS_A_D[0]
+    ths, thf = _ik(arm, s), _ik(arm, e)
+    return _solve_ctc(arm, "horizontal", ths, thf, T, "gomi-osu"), ths, thf, T
+
+
+def _a_to_d(solutions):
+    return {name: solutions[name] for name, *_ in MOVEMENTS_A_D}
+
+
+def fig1(size: Size, solutions, tick) -> dict:
+    """|E|max (Eq. 21, 201 points) and its relative version against K, per movement and method.
+
+    ``solutions``: :func:`workspace_solutions` (the B of A–D is held fixed).
+    """
     arm = _arm()
     curves = []
+    refs = _a_to_d(solutions)
     for name, (r, ths, thf, T) in refs.items():
         prob = _problem(arm, "horizontal", T, ths, thf, r.viscosity)
         for method in size.fig1_methods:
@@ -253,11 +311,14 @@ def fig1(size: Size, refs, tick) -> dict:
                 units={"ep_max": "N^2*m^2/(s^2*rad)", "ep_rel": "1"})
 
 
-def fig2(size: Size, refs, tick) -> dict:
-    """|E|max at the collocation points per iteration of the paper's method (wada2001) at fixed K."""
+def fig2(size: Size, solutions, tick) -> dict:
+    """|E|max at the collocation points per iteration of the paper's method (wada2001) at fixed K.
+
+    ``solutions``: :func:`workspace_solutions` (the B of A–D is held fixed).
+    """
     arm = _arm()
     curves = []
-    for name, (r, ths, thf, T) in refs.items():
+    for name, (r, ths, thf, T) in _a_to_d(solutions).items():
         prob = _problem(arm, "horizontal", T, ths, thf, r.viscosity)
         conv = solve_fixed_B(prob, size.fig2_K, "wada2001")           # stops when the coefficients settle
         # run on for the plot: tol = 0 never stops early
@@ -271,16 +332,18 @@ def fig2(size: Size, refs, tick) -> dict:
                 units={"history": "N^2*m^2/(s^2*rad)"})
 
 
-def fig3(size: Size, tick) -> dict:
-    """Horizontal CTC movements across the workspace: paths, speeds, and whether Newton-like solves them."""
+def fig3(size: Size, solutions, tick) -> dict:
+    """Horizontal CTC movements across the workspace: paths, speeds, and whether Newton-like solves them.
+
+    ``solutions``: :func:`workspace_solutions`; the Newton-like method gets the B of ours.
+    """
     arm = _arm()
     moves = []
-    for name, s, e, T in WORKSPACE_MOVEMENTS[:size.fig3_movements]:
-        ths, thf = _ik(arm, s), _ik(arm, e)
-        r = _solve_ctc(arm, "horizontal", ths, thf, T, "gomi-osu")
+    for name, s, e, _ in WORKSPACE_MOVEMENTS[:size.fig3_movements]:
+        r, ths, thf, T = solutions[name]
         n = newton_like(arm, "horizontal", ths, thf, T, r.viscosity, max_nodes=size.newton_max_nodes)
         moves.append(dict(name=name, start=list(s), end=list(e), duration=T, converged=bool(r.converged),
-                          status=r.status, cost=r.cost, basis_size=r.basis_size, ep_residual_rel=r.ep_residual_rel,
+                          status=r.status, cost=r.cost, basis_size=r.basis_size, cost_change=r.cost_change,
                           viscosity=r.viscosity.tolist(), newton_converged=bool(n.converged),
                           newton_status=n.status, t=r.t.tolist(), hand=r.hand.tolist(), speed=r.speed.tolist(),
                           theta_start=ths.tolist(), theta_end=thf.tolist(),
@@ -290,10 +353,13 @@ def fig3(size: Size, tick) -> dict:
                 units={"hand": "m", "speed": "m/s", "t": "s", "cost": "N^2*m^2/s", "theta": "rad"})
 
 
-def fig4(size: Size, refs, tick) -> dict:
-    """|E₁|, |E₂| along movement A (201 points of normalized time): ours and the Newton-like method."""
+def fig4(size: Size, a_residual, tick) -> dict:
+    """|E₁|, |E₂| along movement A (201 points of normalized time): ours and the Newton-like method.
+
+    ``a_residual``: :func:`movement_a_residual`, ours certified pointwise.
+    """
     arm = _arm()
-    r, ths, thf, T = refs["A"]
+    r, ths, thf, T = a_residual
     s = np.linspace(0.0, 1.0, _N_SAMPLES)
     E_ours = euler_poisson_along(r.trajectory, s * T, r.viscosity)[0]
     n = newton_like(arm, "horizontal", ths, thf, T, r.viscosity, max_nodes=size.newton_max_nodes)
@@ -327,8 +393,12 @@ def _verdict(row_cost, converged, ref_cost):
     return "equal" if d >= -OURS_LE_TOL else "NO"
 
 
-def table2(size: Size, tick) -> dict:
-    """Cost by method for two movements per plane; baselines at the B of our solution."""
+def table2(size: Size, tick, a_residual=None) -> dict:
+    """Cost by method for two movements per plane; baselines at the B of our solution.
+
+    ``a_residual``: :func:`movement_a_residual`, used as ours (galerkin) of the case that is
+    movement A instead of solving it again (None: solved here).
+    """
     arm = _arm()
     rows, cases = [], []
     for c in TABLE2_CASES:
@@ -338,9 +408,13 @@ def table2(size: Size, tick) -> dict:
         else:
             ths, thf = np.radians(c["start_deg"]), np.radians(c["end_deg"])
         visc = c["viscosity"] if isinstance(c["viscosity"], str) else float(c["viscosity"]) * arm.B
-        t0 = time.perf_counter()
-        g = _solve_ctc(arm, plane, ths, thf, T, visc, "galerkin")
-        tg = time.perf_counter() - t0
+        if c.get("movement_a") and a_residual is not None:
+            g = a_residual[0]
+            tg = g.solve_time_s
+        else:
+            t0 = time.perf_counter()
+            g = _solve_ctc(arm, plane, ths, thf, T, visc, "galerkin")
+            tg = time.perf_counter() - t0
         B = g.viscosity
         t0 = time.perf_counter()
         w = _solve_ctc(arm, plane, ths, thf, T, B, "wada2001")          # at our B (fixed), as the baselines
@@ -399,11 +473,39 @@ def _robustness_movements(n: int, seed: int):
         yield plane, ths, thf, float(rng.uniform(0.4, 2.0))
 
 
+def _galerkin_grid(arm, moves, factors) -> dict:
+    """Ours (galerkin) on every movement × factor, solved together per plane and factor (cost certificate).
+
+    Returns ``{(movement index, factor): row dict}`` with ``converged``, ``status``, ``cost`` and
+    ``time_s`` (the batch's wall time over its movements).
+    """
+    out = {}
+    for plane in ("horizontal", "sagittal"):
+        idx = [k for k, m in enumerate(moves) if m[0] == plane]
+        if not idx:
+            continue
+        ths, thf = np.array([moves[k][1] for k in idx]), np.array([moves[k][2] for k in idx])
+        T = np.array([moves[k][3] for k in idx])
+        for f in factors:
+            for k, r in zip(idx, _solve_together(arm, plane, ths, thf, T, float(f) * arm.B), strict=True):
+                out[k, float(f)] = dict(converged=bool(r.converged), status=r.status, cost=r.cost,
+                                        time_s=float(r.solve_time_s))
+    return out
+
+
 def robustness(size: Size, tick) -> dict:
-    """Share of converged solves per method over movements × viscosity factors (× Table 1)."""
+    """Share of converged solves per method over movements × viscosity factors (× Table 1).
+
+    Ours (galerkin) is certified by the cost (the default) and its movements are solved together
+    (:func:`_galerkin_grid`); ours (wada2001), the paper's collocation iteration, has only the
+    residual certificate; the baselines stop by their own rules.
+    """
     arm = _arm()
     rows = []
-    for plane, ths, thf, T in _robustness_movements(size.robustness_movements, size.seed):
+    moves = list(_robustness_movements(size.robustness_movements, size.seed))
+    galerkin = _galerkin_grid(arm, moves, size.robustness_factors) if "ours-galerkin" in size.robustness_methods \
+        else {}
+    for k, (plane, ths, thf, T) in enumerate(moves):
         for f in size.robustness_factors:
             B = float(f) * arm.B
             row = dict(plane=plane, start_deg=np.degrees(ths).round(2).tolist(),
@@ -411,18 +513,20 @@ def robustness(size: Size, tick) -> dict:
             ref = None
             for m in size.robustness_methods:
                 t0 = time.perf_counter()
-                if m.startswith("ours"):
-                    r = _solve_ctc(arm, plane, ths, thf, T, B, m.split("-")[1])
-                    d = dict(converged=bool(r.converged), status=r.status, cost=r.cost)
-                    if m == "ours-galerkin" and r.converged:
-                        ref = r.cost
+                if m == "ours-galerkin":
+                    d = dict(galerkin[k, float(f)])
+                    if d["converged"]:
+                        ref = d["cost"]
+                elif m == "ours-wada2001":
+                    r = _solve_ctc(arm, plane, ths, thf, T, B, "wada2001")
+                    d = dict(converged=bool(r.converged), status=r.status, cost=r.cost,
+                             time_s=time.perf_counter() - t0)
                 else:
                     fn = {"newton-like": newton_like, "steepest-descent": steepest_descent, "firm": firm}[m]
                     kw = dict(max_nodes=size.newton_max_nodes) if m == "newton-like" else {}
                     r = fn(arm, plane, ths, thf, T, B, **kw)
                     d = dict(converged=bool(r.converged), status=r.status,
-                             cost=float(r.cost) if np.isfinite(r.cost) else None)
-                d["time_s"] = time.perf_counter() - t0
+                             cost=float(r.cost) if np.isfinite(r.cost) else None, time_s=time.perf_counter() - t0)
                 row["methods"][m] = d
             for m, d in row["methods"].items():
                 d["rel_diff"] = _rel(d["cost"], ref) if d["converged"] and ref is not None else None
@@ -574,13 +678,13 @@ def _run(size: Size, tick) -> dict:
     # floating-point warnings are silenced.
     with single_thread_blas(), np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        arm = _arm()
-        refs = timed("reference_solves", _reference_solutions, arm)
-        out["fig1"] = timed("fig1", fig1, size, refs, tick)
-        out["fig2"] = timed("fig2", fig2, size, refs, tick)
-        out["fig3"] = timed("fig3", fig3, size, tick)
-        out["fig4"] = timed("fig4", fig4, size, refs, tick)
-        out["table2"] = timed("table2", table2, size, tick)
+        solutions = timed("workspace_solves", workspace_solutions, size)
+        a_residual = timed("movement_a_residual", movement_a_residual)
+        out["fig1"] = timed("fig1", fig1, size, solutions, tick)
+        out["fig2"] = timed("fig2", fig2, size, solutions, tick)
+        out["fig3"] = timed("fig3", fig3, size, solutions, tick)
+        out["fig4"] = timed("fig4", fig4, size, a_residual, tick)
+        out["table2"] = timed("table2", table2, size, tick, a_residual)
         out["robustness"] = timed("robustness", robustness, size, tick)
         out["via"] = timed("via", via_experiment, size, tick)
     hw, hw_res = timed("handwriting", handwriting, size, tick)
@@ -684,7 +788,9 @@ def report_markdown(res: dict, figures: dict | None = None) -> str:
     lines += ["Cost ½∫Σ(dτᵢ/dt)² dt (N²·m²/s). Movement 1 of each plane: CTC with the Gomi–Osu B of our "
               "solution, held fixed for every other method (they take a constant B). Movement 2: a slow "
               "movement with ten times the Table 1 viscosity, where the Newton-like method fails. '–': the "
-              "method did not converge (its status in brackets). 'ours ≤' compares with ours (galerkin): yes, "
+              "method did not converge (its status in brackets). Ours is certified here by the Euler–Poisson "
+              "residual (relative |E|max ≤ 1e-6), the measure by which the paper compares the methods. "
+              "'ours ≤' compares with ours (galerkin): yes, "
               f"equal (below by ≤ {OURS_LE_TOL:g} relative), or NO.", ""]
     for c in t2["cases"]:
         lines.append(f"* {c['plane']} {c['movement']}: θ {tuple(c['theta_start_deg'])} → "
@@ -702,8 +808,10 @@ def report_markdown(res: dict, figures: dict | None = None) -> str:
     lines += [f"{len(rb['rows'])} solves per method: {size['robustness_movements']} random movements (both "
               f"planes alternately, elbow 20–160°, T 0.4–2 s, seed {size['seed']}) × viscosity "
               + ", ".join(f"{f:g}" for f in rb["factors"]) + " × Table 1 (0 is TC). Newton-like with "
-              f"max_nodes {rb['newton_max_nodes']}. Ours counts as converged only with its certificate "
-              "(relative |E|max ≤ 1e-6).", ""]
+              f"max_nodes {rb['newton_max_nodes']}. Ours counts as converged only with its certificate: "
+              "ours (galerkin) the cost certificate (the cost changes by ≤ 1e-9 relative on enlarging the "
+              "basis; its movements solved together, the time per solve is the batch's over its movements), "
+              "ours (wada2001) the Euler–Poisson residual (relative |E|max ≤ 1e-6).", ""]
     head = ("| method | " + " | ".join(f"{f:g} × Table 1" for f in rb["factors"])
             + " | all | largest cost above ours | median time (s) | failures (status) |")
     lines += [head, "|---" * (len(rb["factors"]) + 5) + "|"]
