@@ -157,6 +157,29 @@ def test_synthetic_ctc_identified_rest_to_rest():
     assert all(r["smaller"] == "CTC" for r in t4 if r["pair"] == "HJ-CTC")
 
 
+def test_predictions_solved_together_equal_one_movement_at_a_time():
+    # analyse() solves the TC and CTC predictions of a subject's movements together (solve_many, one
+    # stacked batch per arm); analyse_movement() one movement at a time. Same numbers, to the
+    # Gomi-Osu fixed point's tolerance (docs/batch.md: 1e-10 in the cost).
+    subjects = {"S1": R.SubjectArm("S1", armtraj.Arm().scaled(0.29, 0.34), np.array([0.12, -0.25]),
+                                   np.array([0.0, 1.0]), "right"),
+                "S2": R.SubjectArm("S2", armtraj.Arm().scaled(0.26, 0.31), np.array([0.0, 0.0]),
+                                   np.array([0.0, 1.0]), "right")}
+    recs, arms = C.synthetic_movements("CTC", 6, subjects=subjects, seed=4)
+    assert len({r.subject for r in recs}) == 2                         # two arms: two batches
+    opts = C.CompareOptions()
+    an = C.analyse(recs, arms, opts, workers=1)
+    assert an.skipped == [] and len(an.movements) == 6
+    for m, rec in zip(an.movements, recs, strict=True):
+        alone = C.analyse_movement(rec, arms[rec.subject], opts)
+        for label in ("TC", "CTC"):
+            for k, v in alone.predictions[label].items():
+                if k == "status":
+                    assert m.predictions[label][k] == v
+                else:
+                    assert m.predictions[label][k] == pytest.approx(v, rel=1e-9, abs=1e-15), (label, k)
+
+
 def test_synthetic_aj_identified_with_measured_boundary():
     recs, arms = C.synthetic_movements("AJ", 14, seed=5)
     an = C.analyse(recs, arms, C.CompareOptions(criteria=("HJ", "AJ"), boundary="measured"), workers=1)
@@ -347,7 +370,10 @@ def test_process_pool_equals_serial_in_order_with_a_progress_callback():
     opts = C.CompareOptions(criteria=("HJ",))
     calls = []
     serial = C.analyse(recs, arms, opts, workers=1, progress=lambda d, t: calls.append((d, t)))
-    assert calls == [(k, 6) for k in range(1, 7)]
+    # movements are analysed in chunks (their TC/CTC predictions solved together): the progress
+    # advances by chunk, strictly, to the total
+    done = [d for d, _ in calls]
+    assert {t for _, t in calls} == {6} and done[-1] == 6 and done == sorted(set(done)) and len(done) >= 2
     pooled = C.analyse(recs, arms, opts, workers=2, backend="process")
     assert [(m.subject, m.trial) for m in pooled.movements] == [(m.subject, m.trial) for m in serial.movements]
     assert C.movements_csv_text(pooled.movements) == C.movements_csv_text(serial.movements)

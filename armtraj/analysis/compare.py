@@ -9,7 +9,9 @@ nothing. The pipeline (docs/compare.md):
    (:func:`armtraj.analysis.recordings.segment`);
 2. each criterion predicts the rest-to-rest movement with the same start
    (hand at onset), end (hand at offset), duration and plane, on the subject's
-   arm (:func:`armtraj.solve`; CTC with the Gomi–Osu viscosity);
+   arm (CTC with the Gomi–Osu viscosity): TC and CTC for all movements of a
+   subject together (:func:`armtraj.solve_many`, the default cost certificate),
+   the closed forms HJ and AJ one by one (:func:`armtraj.solve`);
 3. per movement and criterion: the whole deviation of measured and predicted
    paths (:func:`whole_deviation`), the mean squared errors of hand position,
    velocity, acceleration and joint torque on a common normalized time grid,
@@ -46,8 +48,9 @@ from armtraj._model.dynamics import inverse_dynamics
 from armtraj._model.kinematics import check_plane, joint_derivatives
 from armtraj._parallel import map_chunks
 from armtraj._solvers import frames
+from armtraj._solvers.batch import solve_many
 from armtraj._solvers.point_to_point import solve
-from armtraj._model.criteria import canonical_criterion
+from armtraj._model.criteria import canonical_criterion, solved_by_euler_poisson
 from armtraj.analysis.recordings import (REASON_CATEGORIES, MovementError, PostureWarning, Recording, Repair,
                                          RepairPolicy, Segment, Skipped, SubjectArm, check_postures, segment,
                                          subject_arm)
@@ -288,6 +291,135 @@ def _mse(a, b) -> float:
     return float(np.mean(np.sum((np.asarray(a) - np.asarray(b)) ** 2, axis=-1)))
 
 
+@dataclass(frozen=True)
+class _Prepared:
+    """A segmented movement with its measured quantities on the normalized grid, ready to be predicted.
+
+    ``T`` s; ``tg`` (N,) grid times s; ``P``, ``V``, ``A`` (N, 2) measured hand m, m/s, m/s²;
+    ``tau_m`` (N, 2) measured link torque N·m; ``k`` the sample of the measured peak speed;
+    ``wd_m`` m²; ``states`` the end states of ``boundary="measured"`` (empty for rest).
+    """
+
+    rec: Recording
+    frame: SubjectArm
+    seg: Segment
+    T: float
+    s: np.ndarray
+    tg: np.ndarray
+    P: np.ndarray
+    V: np.ndarray
+    A: np.ndarray
+    tau_m: np.ndarray
+    speed: np.ndarray
+    k: int
+    wd_m: float
+    states: dict
+
+
+def _prepare(rec: Recording, frame: SubjectArm, options: CompareOptions) -> _Prepared:
+    """Segment a recording and sample the measured movement on the grid (raises MovementError)."""
+    plane = options.plane
+    arm = frame.arm
+    seg = segment(rec, frame, plane, options.cutoff_hz, options.filter_order, options.onset_fraction,
+                  options.min_samples, options.repair)
+    _check_reach(seg, arm, rec.subject)
+    T = seg.duration
+    s = np.linspace(0.0, 1.0, int(options.grid_points))
+    tg = s * T
+    P, V, A = (CubicSpline(seg.t, x, axis=0)(tg) for x in (seg.p, seg.v, seg.a))
+    th, dth, ddth = joint_derivatives(arm, P, V, A, plane=plane)
+    tau_m = inverse_dynamics(arm, th, dth, ddth, plane, B=np.zeros((2, 2)))
+    speed = np.hypot(seg.v[:, 0], seg.v[:, 1])
+    states = {}
+    if options.boundary == "measured":
+        states = {"start_state": np.stack([dth[0], ddth[0]]), "end_state": np.stack([dth[-1], ddth[-1]])}
+    return _Prepared(rec, frame, seg, T, s, tg, P, V, A, tau_m, speed, int(np.argmax(speed)),
+                     whole_deviation(seg.p), states)
+
+
+def _solve_one(label: str, m: _Prepared, plane: str):
+    """One prediction by :func:`armtraj.solve`: its SolveResult, or the MovementError that skips the movement."""
+    try:
+        return solve(label, start=m.seg.p[0], end=m.seg.p[-1], duration=m.T, plane=plane, arm=m.frame.arm,
+                     samples=2, throw=False, **m.states)
+    except InputError as exc:
+        return MovementError(f"{label} prediction: {exc}", "prediction-failed")
+
+
+def _solve_group(label: str, group: list, plane: str) -> list:
+    """Rest-to-rest TC or CTC predictions of movements on one arm, solved together (solve_many, cost certificate).
+
+    If the batch is refused as a whole (an input error), each movement is solved alone, so that
+    the error is reported for the movement it belongs to.
+    """
+    try:
+        return list(solve_many(label, [m.seg.p[0] for m in group], [m.seg.p[-1] for m in group],
+                               [m.T for m in group], plane=plane, arm=group[0].frame.arm, samples=2,
+                               backend="serial"))
+    except InputError:
+        return [_solve_one(label, m, plane) for m in group]
+
+
+def _predict(label: str, prepared: list, options: CompareOptions) -> list:
+    """One criterion's prediction of every prepared movement: a SolveResult or a MovementError each.
+
+    Rest-to-rest torque-change and commanded-torque-change predictions (the default boundary) go
+    through the solver core together, one batch per subject's arm, with the default cost
+    certificate; the closed forms (HJ, AJ) and movements with measured end states (each its own
+    state, which a batch does not take) are solved one by one.
+    """
+    if not (solved_by_euler_poisson(label) and options.boundary == "rest"):
+        return [_solve_one(label, m, options.plane) for m in prepared]
+    out: list = [None] * len(prepared)
+    groups: dict = {}
+    for i, m in enumerate(prepared):
+        groups.setdefault(m.rec.subject, []).append(i)
+    for idx in groups.values():
+        for i, r in zip(idx, _solve_group(label, [prepared[i] for i in idx], options.plane), strict=True):
+            out[i] = r
+    return out
+
+
+def _measure(m: _Prepared, results: dict, options: CompareOptions) -> MovementResult:
+    """The measures of one movement against each criterion's converged prediction.
+
+    ``results``: criterion label -> SolveResult.
+    """
+    zero = np.zeros((2, 2))
+    t_dense = np.linspace(0.0, m.T, 1001)
+    preds, hands = {}, {}
+    for label in options.criteria:
+        r = results[label]
+        traj = r.trajectory
+        hp = traj.hand_derivatives(m.tg, 2)
+        tau_p = traj.torque(m.tg, B=zero)
+        hd, vd = traj.hand_derivatives(t_dense, 1)          # path and speed from one evaluation
+        sp = np.linalg.norm(vd, axis=-1)
+        j = int(np.argmax(sp))
+        preds[label] = {
+            "wd": whole_deviation(hd),
+            "mse_position": _mse(m.P, hp[0]), "mse_velocity": _mse(m.V, hp[1]),
+            "mse_acceleration": _mse(m.A, hp[2]), "mse_torque": _mse(m.tau_m, tau_p),
+            "peak_speed": float(sp[j]), "t_peak": float(t_dense[j]),
+            "cost": float(r.cost), "status": r.status,
+        }
+        hands[label] = hp[0]
+    rec, seg = m.rec, m.seg
+    return MovementResult(
+        subject=rec.subject, trial=rec.trial, plane=options.plane, default_arm=m.frame.default_arm, arm=m.frame.arm,
+        n_samples=rec.n, rate_hz=seg.rate, onset_s=seg.onset_s, offset_s=seg.offset_s, duration_s=m.T,
+        start=seg.p[0].copy(), end=seg.p[-1].copy(), wd_measured=m.wd_m, peak_speed=float(m.speed[m.k]),
+        t_peak=float(seg.t[m.k]), predictions=preds, s=m.s, hand_measured=m.P, hand_predicted=hands,
+        repair=seg.repair)
+
+
+def _outcome(label: str, r):
+    """A converged SolveResult as is; a MovementError for an input error or a prediction that did not converge."""
+    if isinstance(r, MovementError) or r.converged:
+        return r
+    return MovementError(f"{label} prediction did not converge ({r.status}): {r.message}", "prediction-failed")
+
+
 def analyse_movement(rec: Recording, frame: SubjectArm, options: CompareOptions) -> MovementResult:
     """Segment one recording, predict it by every criterion and measure the differences.
 
@@ -298,63 +430,57 @@ def analyse_movement(rec: Recording, frame: SubjectArm, options: CompareOptions)
         samples, no onset/offset, out of reach, a prediction that does not
         converge).
     """
-    plane = options.plane
-    arm = frame.arm
-    seg = segment(rec, frame, plane, options.cutoff_hz, options.filter_order, options.onset_fraction,
-                  options.min_samples, options.repair)
-    _check_reach(seg, arm, rec.subject)
-    T = seg.duration
-    s = np.linspace(0.0, 1.0, int(options.grid_points))
-    tg = s * T
-    P, V, A = (CubicSpline(seg.t, x, axis=0)(tg) for x in (seg.p, seg.v, seg.a))
-    zero = np.zeros((2, 2))
-    th, dth, ddth = joint_derivatives(arm, P, V, A, plane=plane)
-    tau_m = inverse_dynamics(arm, th, dth, ddth, plane, B=zero)
-    speed = np.hypot(seg.v[:, 0], seg.v[:, 1])
-    k = int(np.argmax(speed))
-    wd_m = whole_deviation(seg.p)
-    t_dense = np.linspace(0.0, T, 1001)
-    states = {}
-    if options.boundary == "measured":
-        states = {"start_state": np.stack([dth[0], ddth[0]]), "end_state": np.stack([dth[-1], ddth[-1]])}
-    preds, hands = {}, {}
+    m = _prepare(rec, frame, options)
+    results = {}
     for label in options.criteria:
-        try:
-            r = solve(label, start=seg.p[0], end=seg.p[-1], duration=T, plane=plane, arm=arm,
-                              samples=2, throw=False, **states)
-        except InputError as exc:
-            raise MovementError(f"{label} prediction: {exc}", "prediction-failed") from None
-        if not r.converged:
-            raise MovementError(f"{label} prediction did not converge ({r.status}): {r.message}", "prediction-failed")
-        traj = r.trajectory
-        hp = traj.hand_derivatives(tg, 2)
-        tau_p = traj.torque(tg, B=zero)
-        hd = traj.hand(t_dense)
-        sp = traj.speed(t_dense)
-        j = int(np.argmax(sp))
-        preds[label] = {
-            "wd": whole_deviation(hd),
-            "mse_position": _mse(P, hp[0]), "mse_velocity": _mse(V, hp[1]),
-            "mse_acceleration": _mse(A, hp[2]), "mse_torque": _mse(tau_m, tau_p),
-            "peak_speed": float(sp[j]), "t_peak": float(t_dense[j]),
-            "cost": float(r.cost), "status": r.status,
-        }
-        hands[label] = hp[0]
-    return MovementResult(
-        subject=rec.subject, trial=rec.trial, plane=plane, default_arm=frame.default_arm, arm=arm,
-        n_samples=rec.n, rate_hz=seg.rate, onset_s=seg.onset_s, offset_s=seg.offset_s, duration_s=T,
-        start=seg.p[0].copy(), end=seg.p[-1].copy(), wd_measured=wd_m, peak_speed=float(speed[k]),
-        t_peak=float(seg.t[k]), predictions=preds, s=s, hand_measured=P, hand_predicted=hands, repair=seg.repair)
+        r = _outcome(label, _predict(label, [m], options)[0])
+        if isinstance(r, MovementError):
+            raise r
+        results[label] = r
+    return _measure(m, results, options)
 
 
-def _run_task(task):
-    rec, frame, options = task
-    try:
-        return analyse_movement(rec, frame, options)
-    except ArmtrajError as exc:
+def _skipped(rec: Recording, exc: Exception) -> Skipped:
+    if isinstance(exc, ArmtrajError):
         return Skipped(rec.subject, rec.trial, " ".join(str(exc).split()), getattr(exc, "category", "unusable"))
-    except Exception as exc:  # noqa: BLE001 - reported per movement, never dropped
-        return Skipped(rec.subject, rec.trial, f"internal error ({type(exc).__name__}): {exc}")
+    return Skipped(rec.subject, rec.trial, f"internal error ({type(exc).__name__}): {exc}")
+
+
+def _run_chunk(tasks: list) -> list:
+    """Analyse a chunk of ``(recording, SubjectArm, CompareOptions)`` tasks: a MovementResult or Skipped each.
+
+    Every movement is prepared on its own; each criterion then predicts the chunk's movements
+    together (:func:`_predict`), the first failed prediction of a movement skips it.
+    """
+    out: list = [None] * len(tasks)
+    live: list = []                              # (task index, prepared movement, results so far)
+    for i, (rec, frame, options) in enumerate(tasks):
+        try:
+            live.append((i, _prepare(rec, frame, options), {}))
+        except Exception as exc:  # noqa: BLE001 - reported per movement, never dropped
+            out[i] = _skipped(rec, exc)
+    if live:
+        options = tasks[live[0][0]][2]
+        for label in options.criteria:
+            try:
+                preds = _predict(label, [m for _, m, _ in live], options)
+            except Exception as exc:  # noqa: BLE001 - the batch failed as a whole: every movement says why
+                preds = [exc] * len(live)
+            still = []
+            for (i, m, res), r in zip(live, preds, strict=True):
+                r = r if isinstance(r, Exception) else _outcome(label, r)
+                if isinstance(r, Exception):
+                    out[i] = _skipped(m.rec, r)
+                else:
+                    res[label] = r
+                    still.append((i, m, res))
+            live = still
+        for i, m, res in live:
+            try:
+                out[i] = _measure(m, res, options)
+            except Exception as exc:  # noqa: BLE001 - reported per movement, never dropped
+                out[i] = _skipped(m.rec, exc)
+    return out
 
 
 # -- many movements ---------------------------------------------------------------------------
@@ -397,6 +523,10 @@ class Analysis:
 
     def __repr__(self) -> str:
         return frames.analysis_repr(self)
+
+
+#: Most movements per task of :func:`analyse` (whose TC and CTC predictions are solved together).
+CHUNK_MOVEMENTS = 64
 
 
 def analyse(recordings: Sequence[Recording], arms: Mapping[str, SubjectArm] | None = None,
@@ -461,11 +591,12 @@ def analyse(recordings: Sequence[Recording], arms: Mapping[str, SubjectArm] | No
             continue
         tasks.append((rec, frame, options))
     workers = max(1, (os.cpu_count() or 1) if workers is None else int(workers))
-    # small chunks (at most 8 movements) so that the progress moves smoothly
-    chunk = max(1, min(8, len(tasks) // (4 * workers)))
-    results = map_chunks(_run_task, tasks, backend=backend, workers=workers, chunk_size=chunk,
+    # a chunk's TC and CTC predictions are solved together, so chunks are large: two per worker,
+    # at most CHUNK_MOVEMENTS movements (the progress still moves, and a batch beyond that gains little)
+    chunk = max(1, min(CHUNK_MOVEMENTS, math.ceil(len(tasks) / (2 * workers))))
+    results = map_chunks(_run_chunk, tasks, backend=backend, workers=workers, chunk_size=chunk,
                          scheduler=scheduler, progress=progress, desc=f"compare x {len(options.criteria)} criteria",
-                         unit="movement")
+                         unit="movement", batched=True)
     movements = [r for r in results if isinstance(r, MovementResult)]
     skipped += [r for r in results if isinstance(r, Skipped)]
     default_subjects = sorted(s for s, f in frames_used.items() if f.default_arm)
