@@ -34,8 +34,13 @@ FIGURES = ["fig1_ep_vs_K.png", "fig2_ep_vs_iteration.png", "fig3_workspace.png",
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce") / "out"
-    res = run_reproduce(out, TINY, progress=False)
-    return out, res, None
+    ticks: dict = {}
+
+    def progress(stage, n, total):
+        ticks[stage] = ticks.get(stage, 0) + n
+
+    res = run_reproduce(out, TINY, progress=progress)
+    return out, res, ticks
 
 
 def _strict(text):
@@ -53,6 +58,14 @@ def test_files_written(run):
         assert (out / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not [n for n in names if n.endswith(".tmp")]
     assert not any(n.startswith("handwriting_") for n in names)        # handwriting disabled in this size
+
+
+def test_progress_counts_every_unit_of_work(run):
+    # Table 2's cases and the robustness grid report from a process pool (map_chunks' progress)
+    _, _, ticks = run
+    units = reproduce.work_units(TINY)
+    assert {k: v for k, v in ticks.items() if k in units} == units
+    assert ticks["start"] == ticks["figures"] == 0
 
 
 def test_results_json(run):

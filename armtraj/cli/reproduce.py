@@ -26,9 +26,11 @@ def add(sub) -> argparse.ArgumentParser:
                     "See docs/reproduce.md.")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true",
-                   help="smaller grids and fewer sets (measured: about 1.2 minutes instead of about 9 on 2 cores)")
+                   help="smaller grids and fewer sets: every figure and table, a 2-movement robustness grid, "
+                        "FIRM on a coarser grid, 3 handwriting sets (times: docs/reproduce.md)")
     p.add_argument("--workers", default=None, metavar="N",
-                   help="processes for the handwriting sets, from 1 to 1024 (default: the machine's cores)")
+                   help="processes for Table 2's cases, the robustness grid and the handwriting sets, from 1 to 1024 "
+                        "(default: the machine's cores; 1: all in one process)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_dpi_option(p)
     p.set_defaults(func=run)

@@ -35,7 +35,7 @@ from tqdm import tqdm
 from armtraj._errors import InputError
 from armtraj._model.arm import Arm
 from armtraj._model.kinematics import inverse_kinematics
-from armtraj._parallel import single_thread_blas
+from armtraj._parallel import map_chunks, single_thread_blas
 from armtraj._solvers.core import solve_fixed_B
 from armtraj._solvers.kernels.collocation import ep_residual
 from armtraj._solvers.options import SolverOptions, TimeOptions
@@ -99,7 +99,8 @@ class Size:
     handwriting_shape : str
         LASA shape.
     workers : int or None
-        Processes for the handwriting sets (None: the machine's cores).
+        Processes for the robustness grid's one-by-one solves and the handwriting sets (None: the
+        machine's cores; 1: all in this process).
     """
 
     name: str
@@ -122,11 +123,17 @@ class Size:
 
 
 #: The sizes of ``armtraj reproduce --quick`` and of the full run: the only place they are set.
+#: ``--quick`` keeps every figure and table but makes the two costly parts small: the robustness
+#: grid is the first two random movements (one per plane; they show what the full grid shows: ours
+#: (galerkin) converges on all, ours (wada2001) fails without viscosity, the Newton-like method at
+#: ten times Table 1, steepest descent stops above ours), and FIRM in Table 2 runs on a 40-interval
+#: torque grid (the same verdicts as on 100: above ours on movement 1, compensation-failed on 2;
+#: its cost gap to ours is larger, 6.0e-3 and 2.7e-3 instead of 9.6e-4 and 4.3e-4).
 SIZES = {
     "quick": Size(
         name="quick", fig1_K=tuple(range(8, 65, 8)), fig1_methods=("galerkin", "wada2001"),
-        fig2_K=50, fig2_iterations=50, fig3_movements=8, table2_firm=True, firm_n_grid=100,
-        newton_max_nodes=1000, robustness_movements=4, robustness_factors=(0.0, 1.0, 3.0, 10.0),
+        fig2_K=50, fig2_iterations=50, fig3_movements=8, table2_firm=True, firm_n_grid=40,
+        newton_max_nodes=1000, robustness_movements=2, robustness_factors=(0.0, 1.0, 3.0, 10.0),
         robustness_methods=("ours-galerkin", "ours-wada2001", "newton-like", "steepest-descent"),
         via_betas=(0.65, 0.2), handwriting_sets=3),
     "full": Size(
@@ -393,23 +400,26 @@ def _verdict(row_cost, converged, ref_cost):
     return "equal" if d >= -OURS_LE_TOL else "NO"
 
 
-def table2(size: Size, tick, a_residual=None) -> dict:
-    """Cost by method for two movements per plane; baselines at the B of our solution.
+def _table2_case(job) -> tuple:
+    """One case of Table 2, every method: a task of :func:`table2`.
 
-    ``a_residual``: :func:`movement_a_residual`, used as ours (galerkin) of the case that is
-    movement A instead of solving it again (None: solved here).
+    ``job``: ``(case, size, ours)`` with ``case`` an entry of :data:`TABLE2_CASES` and ``ours``
+    the residual-certified solve of the case if there is one already (movement A), else None.
+    Returns ``(rows, case summary)``.
     """
+    c, size, g = job
     arm = _arm()
-    rows, cases = [], []
-    for c in TABLE2_CASES:
-        plane, T = c["plane"], c["duration"]
-        if c["hand"] is not None:
-            ths, thf = _ik(arm, c["hand"][0], plane), _ik(arm, c["hand"][1], plane)
-        else:
-            ths, thf = np.radians(c["start_deg"]), np.radians(c["end_deg"])
-        visc = c["viscosity"] if isinstance(c["viscosity"], str) else float(c["viscosity"]) * arm.B
-        if c.get("movement_a") and a_residual is not None:
-            g = a_residual[0]
+    plane, T = c["plane"], c["duration"]
+    if c["hand"] is not None:
+        ths, thf = _ik(arm, c["hand"][0], plane), _ik(arm, c["hand"][1], plane)
+    else:
+        ths, thf = np.radians(c["start_deg"]), np.radians(c["end_deg"])
+    visc = c["viscosity"] if isinstance(c["viscosity"], str) else float(c["viscosity"]) * arm.B
+    rows = []
+    # a worker process starts without the caller's floating-point settings (see _run)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        if g is not None:
             tg = g.solve_time_s
         else:
             t0 = time.perf_counter()
@@ -434,25 +444,43 @@ def table2(size: Size, tick, a_residual=None) -> dict:
         results["steepest-descent"] = _baseline_row(steepest_descent(arm, plane, ths, thf, T, B), ref)
         if size.table2_firm:
             results["firm"] = _baseline_row(firm(arm, plane, ths, thf, T, B, n_grid=size.firm_n_grid), ref)
-        for method, r in results.items():
-            ours_ok = g.converged and w.converged
-            row = dict(plane=plane, movement=c["movement"], method=method, label=METHOD_LABELS[method],
-                       cost=r["cost"] if r["converged"] else None, raw_cost=r["cost"], converged=r["converged"],
-                       status=r["status"], iterations=r["iterations"], time_s=r["time_s"],
-                       rel_diff=r["rel_diff"] if r["converged"] else None,
-                       ours_le=("—" if method.startswith("ours") else
-                                (_verdict(r["cost"], r["converged"], ref) if ours_ok else "ours failed")))
-            for k in ("basis_size", "ep_residual_rel"):
-                if k in r:
-                    row[k] = r[k]
-            rows.append(row)
-        cases.append(dict(plane=plane, movement=c["movement"], theta_start_deg=np.degrees(ths).round(3).tolist(),
-                          theta_end_deg=np.degrees(thf).round(3).tolist(), duration=T,
-                          viscosity_rule=c["viscosity"] if isinstance(c["viscosity"], str)
-                          else f"{c['viscosity']:g} x Table 1",
-                          viscosity=B.tolist(), ours_cost=ref,
-                          newton_fails_ours_converges=bool(g.converged and not n.converged)))
-        tick("table2")
+    for method, r in results.items():
+        ours_ok = g.converged and w.converged
+        row = dict(plane=plane, movement=c["movement"], method=method, label=METHOD_LABELS[method],
+                   cost=r["cost"] if r["converged"] else None, raw_cost=r["cost"], converged=r["converged"],
+                   status=r["status"], iterations=r["iterations"], time_s=r["time_s"],
+                   rel_diff=r["rel_diff"] if r["converged"] else None,
+                   ours_le=("—" if method.startswith("ours") else
+                            (_verdict(r["cost"], r["converged"], ref) if ours_ok else "ours failed")))
+        for k in ("basis_size", "ep_residual_rel"):
+            if k in r:
+                row[k] = r[k]
+        rows.append(row)
+    case = dict(plane=plane, movement=c["movement"], theta_start_deg=np.degrees(ths).round(3).tolist(),
+                theta_end_deg=np.degrees(thf).round(3).tolist(), duration=T,
+                viscosity_rule=c["viscosity"] if isinstance(c["viscosity"], str) else f"{c['viscosity']:g} x Table 1",
+                viscosity=B.tolist(), ours_cost=ref, newton_fails_ours_converges=bool(g.converged and not n.converged))
+    return rows, case
+
+
+def table2(size: Size, tick, a_residual=None) -> dict:
+    """Cost by method for two movements per plane; baselines at the B of our solution.
+
+    The cases are independent, one task each over ``size.workers`` processes (FIRM alone takes
+    seconds per converging case). ``a_residual``: :func:`movement_a_residual`, used as ours
+    (galerkin) of the case that is movement A instead of solving it again (None: solved there).
+    """
+    jobs = [(c, size, a_residual[0] if c.get("movement_a") and a_residual is not None else None)
+            for c in TABLE2_CASES]
+    done = [0]
+
+    def progress(n_done, total):
+        tick("table2", n_done - done[0])
+        done[0] = n_done
+
+    solved = map_chunks(_table2_case, jobs, workers=size.workers, chunk_size=1, progress=progress)
+    rows = [r for case_rows, _ in solved for r in case_rows]
+    cases = [case for _, case in solved]
     viol = [r for r in rows if r["ours_le"] == "NO"]
     return dict(rows=rows, cases=cases, ours_le_all=not viol, violations=viol, tolerance=OURS_LE_TOL,
                 newton_failures_ours_converged=[f"{c['plane']} {c['movement']}" for c in cases
@@ -493,46 +521,69 @@ def _galerkin_grid(arm, moves, factors) -> dict:
     return out
 
 
+def _robustness_row(job) -> dict:
+    """Every method but ours (galerkin) on one movement and viscosity factor: a task of :func:`robustness`.
+
+    ``job``: ``(plane, theta_start (2,) rad, theta_end (2,) rad, T s, factor, methods, newton_max_nodes)``.
+    Returns method -> ``{converged, status, cost, time_s}``.
+    """
+    plane, ths, thf, T, f, methods, max_nodes = job
+    arm = _arm()
+    B = float(f) * arm.B
+    out = {}
+    # a worker process starts without the caller's floating-point settings: diverging baselines
+    # overflow on their way out and report it, as in _run
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for m in methods:
+            t0 = time.perf_counter()
+            if m == "ours-wada2001":
+                r = _solve_ctc(arm, plane, ths, thf, T, B, "wada2001")
+                cost = r.cost
+            else:
+                fn = {"newton-like": newton_like, "steepest-descent": steepest_descent, "firm": firm}[m]
+                r = fn(arm, plane, ths, thf, T, B, **(dict(max_nodes=max_nodes) if m == "newton-like" else {}))
+                cost = float(r.cost) if np.isfinite(r.cost) else None
+            out[m] = dict(converged=bool(r.converged), status=r.status, cost=cost, time_s=time.perf_counter() - t0)
+    return out
+
+
 def robustness(size: Size, tick) -> dict:
     """Share of converged solves per method over movements × viscosity factors (× Table 1).
 
     Ours (galerkin) is certified by the cost (the default) and its movements are solved together
-    (:func:`_galerkin_grid`); ours (wada2001), the paper's collocation iteration, has only the
-    residual certificate; the baselines stop by their own rules.
+    in this process (:func:`_galerkin_grid`). The other methods solve one movement at a time
+    (ours (wada2001), the paper's collocation iteration, with its only certificate, the residual;
+    the baselines by their own stopping rules), one task per movement and factor over
+    ``size.workers`` processes (:func:`armtraj._parallel.map_chunks`).
     """
     arm = _arm()
-    rows = []
     moves = list(_robustness_movements(size.robustness_movements, size.seed))
     galerkin = _galerkin_grid(arm, moves, size.robustness_factors) if "ours-galerkin" in size.robustness_methods \
         else {}
-    for k, (plane, ths, thf, T) in enumerate(moves):
-        for f in size.robustness_factors:
-            B = float(f) * arm.B
-            row = dict(plane=plane, start_deg=np.degrees(ths).round(2).tolist(),
-                       end_deg=np.degrees(thf).round(2).tolist(), duration=T, factor=float(f), methods={})
-            ref = None
-            for m in size.robustness_methods:
-                t0 = time.perf_counter()
-                if m == "ours-galerkin":
-                    d = dict(galerkin[k, float(f)])
-                    if d["converged"]:
-                        ref = d["cost"]
-                elif m == "ours-wada2001":
-                    r = _solve_ctc(arm, plane, ths, thf, T, B, "wada2001")
-                    d = dict(converged=bool(r.converged), status=r.status, cost=r.cost,
-                             time_s=time.perf_counter() - t0)
-                else:
-                    fn = {"newton-like": newton_like, "steepest-descent": steepest_descent, "firm": firm}[m]
-                    kw = dict(max_nodes=size.newton_max_nodes) if m == "newton-like" else {}
-                    r = fn(arm, plane, ths, thf, T, B, **kw)
-                    d = dict(converged=bool(r.converged), status=r.status,
-                             cost=float(r.cost) if np.isfinite(r.cost) else None, time_s=time.perf_counter() - t0)
-                row["methods"][m] = d
-            for m, d in row["methods"].items():
-                d["rel_diff"] = _rel(d["cost"], ref) if d["converged"] and ref is not None else None
-                d["below_ours"] = bool(d["rel_diff"] is not None and d["rel_diff"] < -OURS_LE_TOL)
-            rows.append(row)
-            tick("robustness")
+    others = tuple(m for m in size.robustness_methods if m != "ours-galerkin")
+    grid = [(k, float(f)) for k in range(len(moves)) for f in size.robustness_factors]
+    jobs = [(*moves[k], f, others, size.newton_max_nodes) for k, f in grid]
+    done = [0]
+
+    def progress(n_done, total):
+        tick("robustness", n_done - done[0])
+        done[0] = n_done
+
+    solved = map_chunks(_robustness_row, jobs, workers=size.workers, chunk_size=1, progress=progress)
+    rows = []
+    for (k, f), theirs in zip(grid, solved, strict=True):
+        plane, ths, thf, T = moves[k]
+        row = dict(plane=plane, start_deg=np.degrees(ths).round(2).tolist(),
+                   end_deg=np.degrees(thf).round(2).tolist(), duration=T, factor=f, methods={})
+        for m in size.robustness_methods:
+            row["methods"][m] = dict(galerkin[k, f]) if m == "ours-galerkin" else theirs[m]
+        ours = row["methods"].get("ours-galerkin")
+        ref = ours["cost"] if ours is not None and ours["converged"] else None
+        for d in row["methods"].values():
+            d["rel_diff"] = _rel(d["cost"], ref) if d["converged"] and ref is not None else None
+            d["below_ours"] = bool(d["rel_diff"] is not None and d["rel_diff"] < -OURS_LE_TOL)
+        rows.append(row)
     summary = []
     for m in size.robustness_methods:
         per = {}

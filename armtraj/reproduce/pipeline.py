@@ -56,7 +56,7 @@ def run_reproduce(out: str | os.PathLike, size: Size | str = "quick", progress: 
         with stage ``"figures"`` and ``n = 0`` when the computations are done
         and the drawing starts. None (or False): no reports.
     workers : int, optional
-        Processes for the handwriting sets (default: the size's).
+        Processes for Table 2's cases, the robustness grid and the handwriting sets (default: the size's).
     name : str
         How ``out`` is called in error messages (the command line passes ``--out``).
 
