@@ -34,8 +34,13 @@ FIGURES = ["fig1_ep_vs_K.png", "fig2_ep_vs_iteration.png", "fig3_workspace.png",
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce") / "out"
-    res = run_reproduce(out, TINY, progress=False)
-    return out, res, None
+    ticks: dict = {}
+
+    def progress(stage, n, total):
+        ticks[stage] = ticks.get(stage, 0) + n
+
+    res = run_reproduce(out, TINY, progress=progress)
+    return out, res, ticks
 
 
 def _strict(text):
@@ -53,6 +58,14 @@ def test_files_written(run):
         assert (out / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not [n for n in names if n.endswith(".tmp")]
     assert not any(n.startswith("handwriting_") for n in names)        # handwriting disabled in this size
+
+
+def test_progress_counts_every_unit_of_work(run):
+    # Table 2's cases and the robustness grid report from a process pool (map_chunks' progress)
+    _, _, ticks = run
+    units = reproduce.work_units(TINY)
+    assert {k: v for k, v in ticks.items() if k in units} == units
+    assert ticks["start"] == ticks["figures"] == 0
 
 
 def test_results_json(run):
@@ -163,13 +176,13 @@ def test_run_progress_accepts_bool_or_callable(capsys):
 def test_work_units_match_ticks():
     size = dataclasses.replace(TINY, fig1_K=(16,), fig1_methods=("galerkin",), fig3_movements=1)
     seen: dict = {}
-    refs = reproduce._reference_solutions(reproduce._arm())
+    solutions = reproduce.workspace_solutions(size)
 
     def tick(stage, n=1):
         seen[stage] = seen.get(stage, 0) + n
 
-    reproduce.fig1(size, refs, tick)
-    reproduce.fig3(size, tick)
+    reproduce.fig1(size, solutions, tick)
+    reproduce.fig3(size, solutions, tick)
     reproduce.handwriting(size, tick)
     units = reproduce.work_units(size)
     for stage in seen:
