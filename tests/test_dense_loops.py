@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 
 from armtraj._model.arm import get_arm
+from armtraj._solvers import kernels
 from armtraj._solvers.kernels import _dense_loops as loops
+from armtraj._solvers.kernels import _piecewise_loops as pl
 from armtraj._solvers.kernels import stacked as st
 from armtraj._solvers.problem import StackedProblems
 
@@ -59,21 +61,26 @@ def test_spd_solve_solves_and_detects_indefinite_rows(rng):
 
 
 def test_compile_all_leaves_every_kernel_ready():
-    loops.compile_all()
-    assert loops.kernels_cached() is True
-    assert all(f.signatures for f in loops._compiled_functions())
+    kernels.compile_all()
+    assert kernels.kernels_cached() is True
+    assert all(f.signatures for f in kernels.compiled_functions())
+    assert set(loops.LOOPS) | set(pl.LOOPS) <= set(kernels.compiled_functions())
 
 
 _AFTER_COMPILE_ALL = """
 import armtraj
-from armtraj._solvers.kernels import _dense_loops as loops
-loops.compile_all()
-before = {f: len(f.signatures) for f in loops._compiled_functions()}
+from armtraj._solvers import kernels
+kernels.compile_all()
+before = {f: len(f.signatures) for f in kernels.compiled_functions()}
 ends = dict(starts=[(-0.15, 0.30), (0.1, 0.4)], ends=[(0.20, 0.45), (-0.1, 0.5)], durations=0.6)
 armtraj.solve("ctc", start=(-0.15, 0.30), end=(0.20, 0.45), duration=0.6)
 armtraj.solve("tc", start=(-0.15, 0.30), end=(0.20, 0.45), duration=0.6, plane="sagittal")
 armtraj.solve_many("ctc", viscosity="table", **ends)
 armtraj.solve_many("ctc", **ends)
+armtraj.solve_via("ctc", start=(-0.1, 0.35), end=(0.2, 0.45), via=[(0.05, 0.5), (0.12, 0.42)], duration=1.2)
+armtraj.solve_via("ctc", start=(-0.1, 0.35), end=(0.2, 0.45), via=[(0.05, 0.5)], duration=1.0, times="optimal")
+armtraj.solve("ctc", start=(-0.15, 0.30), end=(0.20, 0.45), duration=0.6,
+              options=armtraj.SolverOptions(certificate="residual"))
 print(sorted(f.__name__ for f, n in before.items() if len(f.signatures) > n))
 """
 

@@ -219,8 +219,10 @@ def abs_integrals(f, half) -> np.ndarray:
     by safeguarded Newton) and integrated exactly piece by piece. Returns (R,).
     Compiled (one loop over the functions and panels).
     """
-    f = np.ascontiguousarray(f, dtype=float)
-    half = np.ascontiguousarray(np.broadcast_to(half, f.shape[:2]), dtype=float)
+    # contiguous and writable whatever the caller passes (a read-only array is another Numba type,
+    # which would compile a second specialization in the middle of a solve)
+    f = np.require(f, dtype=float, requirements=["C", "W"])
+    half = np.require(np.broadcast_to(half, f.shape[:2]), dtype=float, requirements=["C", "W"])
     total = np.empty(f.shape[0])
     _abs_integrals(f, half, _XL, _WL, _VANDER_INV, _INTEG, total)
     return total

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from armtraj._solvers.kernels import _dense_loops as kernels
+from armtraj._solvers import kernels
 
 __all__ = ["add", "run", "ensure_compiled"]
 
@@ -35,5 +35,5 @@ def run(args: argparse.Namespace) -> int:
     kernels.compile_all()
     dt = time.perf_counter() - t0
     how = {True: "loaded from the cache", False: "compiled", None: "ready"}[cached]
-    print(f"solver kernels {how} in {dt:.1f} s ({len(kernels._compiled_functions())} kernels)")
+    print(f"solver kernels {how} in {dt:.1f} s ({len(kernels.compiled_functions())} kernels)")
     return 0

@@ -47,7 +47,7 @@ from armtraj._basis._generated.euler_poisson import (
 from armtraj._model.viscosity import GOMI_OSU, _INTEG, _VANDER_INV, _WL, _XL, _abs_integrals, abs_integrals
 
 __all__ = ["cost_rows", "derivative_rows", "spd_solve_rows", "newton_rows", "mean_abs_torque_rows",
-           "fixed_point_rows", "LOOPS", "compile_all", "kernels_cached"]
+           "fixed_point_rows", "LOOPS", "compile_all", "compiled_functions"]
 
 #: (36, 2): the (row, column) in the 8 x 8 point matrix of each entry ``galerkin_point`` returns.
 _XY = np.array(GALERKIN_POINT_XY, dtype=np.int64)
@@ -556,7 +556,7 @@ def fixed_point_rows(P, c, Tn, tw, Q, U, tol, max_iter, tables, vtol, vmax, tau,
 LOOPS = (_derivative_rows, spd_solve_rows, _mean_abs_torque_rows, _converge_rows)
 
 
-def _compiled_functions() -> tuple:
+def compiled_functions() -> tuple:
     """Every compiled function a solve can call: the generated loops, these drivers and the mean |τ|."""
     return tuple(gen.LOOPS) + LOOPS + (_abs_integrals,)
 
@@ -590,12 +590,3 @@ def compile_all() -> None:
                      np.zeros(b, np.int64), hist, nhist, code, np.zeros(b, np.int64), np.zeros(b), np.empty((b, 4)),
                      np.full(b, PAUSED, np.int64))
     abs_integrals(np.ones((1, 1, 12)), np.ones((1, 1)))
-
-
-def kernels_cached() -> bool | None:
-    """True when every kernel is compiled in this process or has an entry in Numba's cache (loading
-    is then quick), False when some must be compiled; None if Numba does not say."""
-    try:
-        return all(f.signatures or bool(f._cache._cache_file._load_index()) for f in _compiled_functions())
-    except AttributeError:   # a Numba without these internals, or NUMBA_DISABLE_JIT=1
-        return None
