@@ -124,10 +124,6 @@ class Planner:
         # only via-point plans ask (the via-time optimization), and those come from the piecewise kernel
         return duration_gradient(plan.outcome.layout, plan.outcome.solution.u)
 
-    def samples(self, plan: Plan, n: int):
-        """t, theta, hand, speed, torque on n uniform samples (SI, time first), with the plan's B."""
-        return plan.trajectory.samples(n, plan.B)
-
 
 def solve_torque_change(prob: Problem, gomi_osu_rule: bool, opts: SolverOptions, warm=None):
     """The :class:`~armtraj._solvers.status.Outcome` of one torque-change problem through the core.

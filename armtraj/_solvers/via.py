@@ -41,8 +41,8 @@ from armtraj._model.criteria import criterion_viscosity
 from armtraj._solvers import frames
 from armtraj._solvers.options import SolverOptions, TimeOptions, resolve_options
 from armtraj._solvers.plan import Planner
-from armtraj._solvers.point_to_point import (LIMIT_SAMPLES, SolveResult, check_state, common_inputs, joint_limit_fields,
-                                            outcome_fields, solve)
+from armtraj._solvers.point_to_point import (LazySamples, SolveResult, check_state, common_inputs, outcome_fields,
+                                            solve, trajectory_limit_fields)
 from armtraj._solvers.status import Status
 from armtraj._trajectory import PiecewiseTrajectory
 from armtraj._validate import choice, positive_finite, shown
@@ -344,9 +344,8 @@ def solve_via(criterion: str, start=None, end=None, duration=None, via=None, *, 
         fields = outcome_fields(plan.outcome, opts)
         fields["cost"] = plan.cost
         grad = planner.duration_gradient(plan)
-        tt, theta, hand, speed, torque = planner.samples(plan, samples)
         traj = plan.trajectory
-        fields.update(joint_limit_fields(traj.derivatives(np.linspace(0.0, T, LIMIT_SAMPLES), 0)[0]))
+        fields.update(trajectory_limit_fields(traj))
         jumps = _knot_jumps(traj, plan.knots)
     fields["solve_status"] = fields["status"]
     if not t_ok:
@@ -361,7 +360,7 @@ def solve_via(criterion: str, start=None, end=None, duration=None, via=None, *, 
     request = dict(criterion=crit, plane=plane, arm=arm, viscosity=viscosity, method=opts.method, options=opts,
                    time_options=topts, joints=joints, hands=hands, end_state=s1, times=times)
     res = ViaResult(criterion=crit, plane=plane, duration=T, arm=arm, viscosity=np.asarray(plan.B, float),
-                    t=tt, theta=theta, hand=hand, speed=speed, torque=torque, trajectory=traj,
+                    **LazySamples(traj, np.asarray(plan.B, float), samples).fields(), trajectory=traj,
                     solve_time_s=elapsed, timings=timings, via_times=plan.knots[1:-1].copy(), via_hand=vh,
                     via_angles=vj, segment_costs=plan.segment_costs, times_method=times, initial_times=t0,
                     time_iterations=n_it, time_converged=t_ok, cost_history=hist, dt_std_history=std_hist,
