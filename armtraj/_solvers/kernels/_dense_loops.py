@@ -54,7 +54,7 @@ _XY = np.array(GALERKIN_POINT_XY, dtype=np.int64)
 
 #: What :func:`derivative_rows` assembles (COST: the cost alone, :func:`cost_rows`).
 GRADIENT, EXACT, GAUSS_NEWTON, COST = 0, 1, 2, 3
-_NO_GRADIENT, _NO_HESSIAN = np.empty((0, 0)), np.empty((0, 0, 0))
+_NO_COST, _NO_GRADIENT, _NO_HESSIAN = np.empty(0), np.empty((0, 0)), np.empty((0, 0, 0))
 
 
 @numba.njit(cache=True, nogil=True)
@@ -247,22 +247,14 @@ def _spd_solve_row(H, g, r, step, ok):
 
 def cost_rows(P, c, Tn, tw, Q, U, cost):
     """cost (b,) of every row, in place."""
-    _derivative_rows(P, c, Tn, tw, Q, U, COST, _XY, cost, _NO_GRADIENT, _NO_HESSIAN)
-
-
-@numba.njit(cache=True, nogil=True)
-def _derivative_rows(P, c, Tn, tw, Q, U, mode, XY, cost, grad, H):
-    for r in range(U.shape[0]):
-        if mode == COST:
-            _cost_row(P, c, Tn, tw, Q, U, r, cost, r)
-        else:
-            _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H, r)
+    derivative_rows(P, c, Tn, tw, Q, U, COST, cost, _NO_GRADIENT, _NO_HESSIAN)
 
 
 def derivative_rows(P, c, Tn, tw, Q, U, mode, cost, grad, H):
     """cost (b,), gradient (b, N) and, unless ``mode`` is GRADIENT, the Hessian (b, N, N)
-    (EXACT or GAUSS_NEWTON) of every row, in place."""
-    _derivative_rows(P, c, Tn, tw, Q, U, mode, _XY, cost, grad, H)
+    (EXACT or GAUSS_NEWTON) of every row, in place (COST: the cost alone)."""
+    U = np.require(U, dtype=float, requirements=["C", "W"])
+    _rows(DERIVATIVES, P, c, Tn, tw, Q, U, _XY, mode, cost, grad, H, 0.0, 0, False, False, *_NO_LEVEL)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -286,32 +278,34 @@ def _newton_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, Uc, its, c
     """Newton's method on row r, U[r] updated in place; True when it converged (see :func:`newton_rows`)."""
     K1 = U.shape[2]
     N = 2 * K1
-    cost, grad, H = np.empty(1), np.empty((1, N)), np.empty((1, N, N))
-    step, ok = np.empty((1, N)), np.empty(1, np.bool_)
-    c_gn, g_gn, H_gn, c_new = np.empty(1), np.empty((1, N)), np.empty((1, N, N)), np.empty(1)
+    cost, grad, H = np.empty(2), np.empty((2, N)), np.empty((2, N, N))
+    steps, ok = np.empty((2, N)), np.empty(2, np.bool_)
+    c_new = np.empty(1)
     for it in range(1, max_iter + 1):
-        _derivative_row(P, c, Tn, tw, Q, U, r, EXACT, XY, cost, grad, H, 0)
-        _spd_solve_row(H, grad, 0, step, ok)
-        gs = 0.0
-        for a in range(N):
-            gs += grad[0, a] * step[0, a]
-        if not (ok[0] and gs < 0.0):
-            # the Gauss-Newton matrix with a ridge of 1e-14 of its mean diagonal (the exact
-            # gradient is kept: the Gauss-Newton call recomputes it by other expressions)
-            _derivative_row(P, c, Tn, tw, Q, U, r, GAUSS_NEWTON, XY, c_gn, g_gn, H_gn, 0)
-            tr = 0.0
-            for a in range(N):
-                tr += H_gn[0, a, a]
-            ridge = 1e-14 * tr / N
-            for a in range(N):
-                H_gn[0, a, a] += ridge
-            _spd_solve_row(H_gn, grad, 0, step, ok)
-            if not ok[0]:
-                its[r], code[r] = it, SINGULAR
-                return False
+        # o = 0: the exact Hessian; o = 1, where that is not positive definite or its step does not
+        # descend: the Gauss-Newton matrix with a ridge of 1e-14 of its mean diagonal, with the exact
+        # gradient (the Gauss-Newton call recomputes it by other expressions). One call site for
+        # both: each call site inlines the whole assembly, seconds of first compile.
+        for o in range(2):
+            _derivative_row(P, c, Tn, tw, Q, U, r, EXACT if o == 0 else GAUSS_NEWTON, XY, cost, grad, H, o)
+            if o == 1:
+                tr = 0.0
+                for a in range(N):
+                    tr += H[1, a, a]
+                    grad[1, a] = grad[0, a]
+                ridge = 1e-14 * tr / N
+                for a in range(N):
+                    H[1, a, a] += ridge
+            _spd_solve_row(H, grad, o, steps, ok)
             gs = 0.0
             for a in range(N):
-                gs += grad[0, a] * step[0, a]
+                gs += grad[0, a] * steps[o, a]
+            if o == 1 or (ok[0] and gs < 0.0):
+                break
+        if not ok[o]:
+            its[r], code[r] = it, SINGULAR
+            return False
+        step = steps[o]
         base, dec = cost[0], -gs
         last = dec <= tol * max(base, 1e-300)
         if last and not final_step:
@@ -325,7 +319,7 @@ def _newton_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, Uc, its, c
         while True:
             for i in range(2):
                 for k in range(K1):
-                    Uc[r, i, k] = U[r, i, k] + lam * step[0, i * K1 + k]
+                    Uc[r, i, k] = U[r, i, k] + lam * step[i * K1 + k]
             _cost_row(P, c, Tn, tw, Q, Uc, r, c_new, 0)
             if c_new[0] <= base - 1e-4 * lam * dec or lam < 1e-10:
                 break
@@ -369,9 +363,9 @@ def newton_rows(P, c, Tn, tw, Q, U, tol, max_iter, final_step, its, done, code, 
     b = U.shape[0]
     stop = np.full(b, PAUSED, np.int64)
     its[:] = 0
-    _converge_rows(P, c, Tn, tw, Q, U, _XY, float(tol), int(max_iter), bool(final_step), False, _NO_TABLES, 0.0, 0,
-                   np.zeros((b, 2)), np.zeros((b, 6)), its, hist, nhist, code, np.zeros(b, np.int64), np.zeros(b),
-                   np.empty((b, 4)), stop)
+    _rows(CONVERGE, P, c, Tn, tw, Q, U, _XY, EXACT, _NO_COST, _NO_GRADIENT, _NO_HESSIAN, float(tol), int(max_iter),
+          bool(final_step), False, _NO_TABLES, 0.0, 0, np.zeros((b, 2)), np.zeros((b, 6)), its, hist, nhist, code,
+          np.zeros(b, np.int64), np.zeros(b), np.empty((b, 4)), stop)
     done[:] = stop == FIXED_POINT
 
 
@@ -450,6 +444,10 @@ def _readonly(a):
 #: types, read-only where the solvers' are: one specialization serves both).
 _NO_TABLES = (_readonly(np.zeros((3, 1, 6))), _readonly(np.zeros((3, 1, 1))), np.zeros((1, 6, 2)), np.ones(1),
               np.zeros(6), np.ones(1), _XL, _WL, _VANDER_INV, _INTEG)
+#: The arguments of :func:`_rows` from ``tables`` on, for a DERIVATIVES call (unused, the same types).
+_NO_LEVEL = (_NO_TABLES, 0.0, 0, np.zeros((0, 2)), np.zeros((0, 6)), np.zeros(0, np.int64), np.zeros((0, 1)),
+             np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros((0, 4)),
+             np.zeros(0, np.int64))
 
 (_B11, _S11), (_B12, _S12), (_B22, _S22) = GOMI_OSU
 
@@ -514,11 +512,24 @@ def _converge_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, gomi, ta
             return
 
 
-# One driver for Newton's method alone and for the fixed point around it: every driver links and
-# optimizes its own copy of the generated expressions, so each one more costs 10-15 s of first compile.
+#: The tasks of the one driver :func:`_rows`.
+DERIVATIVES, CONVERGE = 0, 1
+
+
+# One driver for the derivatives, Newton's method and the fixed point: every driver links and
+# optimizes its own copy of the generated expressions (10-15 s of first compile each), so the
+# stacked kernel has one, told by ``task`` what to do; the wrappers pass placeholders of the same
+# types for the arguments a task does not use, so that one specialization serves every call.
 @numba.njit(cache=True, nogil=True)
-def _converge_rows(P, c, Tn, tw, Q, U, XY, tol, max_iter, final_step, gomi, tables, vtol, vmax, tau, state, its,
-                   hist, nhist, code, v_its, v_change, solved, stop):
+def _rows(task, P, c, Tn, tw, Q, U, XY, mode, cost, grad, H, tol, max_iter, final_step, gomi, tables, vtol, vmax,
+          tau, state, its, hist, nhist, code, v_its, v_change, solved, stop):
+    if task == DERIVATIVES:
+        for r in range(U.shape[0]):
+            if mode == COST:
+                _cost_row(P, c, Tn, tw, Q, U, r, cost, r)
+            else:
+                _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H, r)
+        return
     Uc = np.empty_like(U)
     for r in range(U.shape[0]):
         if stop[r] != PAUSED:
@@ -547,13 +558,13 @@ def fixed_point_rows(P, c, Tn, tw, Q, U, tol, max_iter, tables, vtol, vmax, tau,
     arm_c and half of :func:`mean_abs_torque_rows`.
     """
     Hp, Qp, hw, T, arm_c, half = tables
-    _converge_rows(P, c, Tn, tw, Q, U, _XY, float(tol), int(max_iter), True, True,
-                   (Hp, Qp, hw, T, arm_c, half, _XL, _WL, _VANDER_INV, _INTEG), float(vtol), int(vmax), tau, state, its,
-                   hist, nhist, code, v_its, v_change, solved, stop)
+    _rows(CONVERGE, P, c, Tn, tw, Q, U, _XY, EXACT, _NO_COST, _NO_GRADIENT, _NO_HESSIAN, float(tol), int(max_iter),
+          True, True, (Hp, Qp, hw, T, arm_c, half, _XL, _WL, _VANDER_INV, _INTEG), float(vtol), int(vmax), tau, state,
+          its, hist, nhist, code, v_its, v_change, solved, stop)
 
 
 #: Every compiled driver.
-LOOPS = (_derivative_rows, spd_solve_rows, _mean_abs_torque_rows, _converge_rows)
+LOOPS = (_rows, spd_solve_rows, _mean_abs_torque_rows)
 
 
 def compiled_functions() -> tuple:
