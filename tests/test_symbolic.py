@@ -1,6 +1,9 @@
 """The generated Euler–Poisson code: reproducible from SymPy, and correct."""
 
 
+import os
+import sys
+
 import numpy as np
 import pytest
 from numpy.polynomial.legendre import leggauss
@@ -11,13 +14,29 @@ from armtraj._solvers.kernels.piecewise import segment_states as _states
 from armtraj._solvers.problem import Layout, Problem
 from armtraj._basis.jacobi import basis
 
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "golden"))
 
+import record_symbolic  # noqa: E402
+
+
+@pytest.mark.slow
 def test_committed_code_matches_a_fresh_derivation():
+    """Minutes of SymPy: with -m slow. The default suite runs the stamp test below instead."""
     pytest.importorskip("sympy")
     from armtraj._basis import symbolic as _symbolic
 
     assert _symbolic.OUTPUT.read_text() == _symbolic.generate(), \
-        "armtraj/_generated/euler_poisson.py is stale: run python -m armtraj._symbolic"
+        "armtraj/_basis/_generated/euler_poisson.py is stale: run python -m armtraj._basis.symbolic"
+    assert record_symbolic.digests() == record_symbolic.recorded(), \
+        "the derivation checks; record that: python tests/golden/record_symbolic.py"
+
+
+def test_generator_and_generated_code_are_those_last_checked_against_a_fresh_derivation():
+    """Neither symbolic.py nor the file it generates changed since the fresh derivation last equalled
+    the committed file (tests/golden/symbolic.json, written only then by tests/golden/record_symbolic.py)."""
+    changed = [f for f, h in record_symbolic.digests().items() if record_symbolic.recorded().get(f) != h]
+    assert not changed, (f"{changed} changed since the derivation was last checked: run "
+                         "python tests/golden/record_symbolic.py (minutes; it re-derives and re-stamps)")
 
 
 def _params(arm, B, g):
