@@ -586,14 +586,15 @@ def test_a_signal_stops_compare_and_its_workers_with_one_line(tmp_path, sig, cod
 
     from armtraj.analysis import compare as C, recordings as R
 
-    recs, arms = C.synthetic_movements("CTC", 60, seed=3)
+    # 120 movements: on a loaded machine (the suite runs on every core) 60 were done before the signal
+    recs, arms = C.synthetic_movements("CTC", 120, seed=3)
     (tmp_path / "m.csv").write_text(R.movements_csv_text(recs))
     (tmp_path / "a.toml").write_text(R.arms_toml_text(arms))
     out = tmp_path / "out"
     marker = f"{sig}-{time.time()}"
     p = _cli(["compare", str(tmp_path / "m.csv"), "--arms", str(tmp_path / "a.toml"), "--out", str(out),
               "--workers", "2", "--no-progress"], marker, stdout=subprocess.DEVNULL)
-    deadline = time.time() + 60
+    deadline = time.time() + 180   # generous: the machine may be loaded
     while len(_processes_with(marker)) < 3 and time.time() < deadline:     # the parent and its two workers
         time.sleep(0.2)
     assert len(_processes_with(marker)) >= 3, "the workers did not start"
