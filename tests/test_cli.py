@@ -556,12 +556,23 @@ def test_an_elbow_outside_its_range_is_said_and_strict_limits_make_it_an_error(t
 # --------------------------------------------------------------------------------------------
 # signals and a closed pipe: one line, a documented exit code, nothing half-done left behind
 
+def _as_a_shell_starts_it():
+    # A shell starts a command with SIGINT at its default and unblocked; a child inherits both from
+    # the test process, which need not have them so. Under pytest-xdist, compare twice ran to its end
+    # (exit 0, nothing on stderr) through the test's SIGINT, as it does when SIGINT is inherited
+    # ignored or blocked (the failure message below shows the test process's state).
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+
+
 def _cli(args, marker, **kw):
     import os
 
     env = dict(os.environ, ARMTRAJ_TEST_MARKER=marker)
     return subprocess.Popen([sys.executable, "-m", "armtraj.cli", *args], env=env, stderr=subprocess.PIPE,
-                            text=True, **kw)
+                            text=True, preexec_fn=_as_a_shell_starts_it, **kw)
 
 
 def _processes_with(marker) -> list:
@@ -601,7 +612,8 @@ def test_a_signal_stops_compare_and_its_workers_with_one_line(tmp_path, sig, cod
     time.sleep(1.0)
     p.send_signal(getattr(signal, sig))
     _, err = p.communicate(timeout=60)
-    assert p.returncode == code, err
+    here = (signal.getsignal(signal.SIGINT), signal.pthread_sigmask(signal.SIG_BLOCK, []))
+    assert p.returncode == code, f"{err!r}; the test process's SIGINT handler and blocked signals: {here}"
     assert err.count("\n") == 1 and word in err and "Traceback" not in err
     time.sleep(0.5)
     assert _processes_with(marker) == [], "workers outlived the command"
