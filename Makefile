@@ -21,13 +21,13 @@ $(VENV)/.installed-%: pyproject.toml $(VENV)/.created
 demo: $(VENV)/.installed-plot
 	$(BIN)/armtraj reproduce --out out --quick
 
-# pytest on every core (pytest-xdist); --dist loadfile keeps each test file on one worker, so that a
-# module's shared fixture (the reproduce run, the reference solves) is computed once, not per worker
+# pytest on every core (pytest-xdist); --dist loadgroup spreads the tests one by one except those
+# marked xdist_group, kept on one worker: a module whose shared fixture takes long (the reproduce run)
 test: $(VENV)/.installed-dev
 	$(BIN)/ruff check armtraj tests benchmarks docs
 	$(BIN)/mypy
 	$(BIN)/armtraj warmup
-	$(BIN)/python -m pytest -q -n auto --dist loadfile
+	$(BIN)/python -m pytest -q -n auto --dist loadgroup
 
 docs: $(VENV)/.installed-docs
 	$(BIN)/python -m sphinx -b html -W --keep-going -q docs/api docs/api/_build/html
