@@ -27,10 +27,6 @@ TINY = dataclasses.replace(
     reproduce.SIZES["quick"], name="tiny", fig1_K=(16, 40), fig2_iterations=20, fig3_movements=4, firm_n_grid=40,
     robustness_movements=1, robustness_factors=(0.0, 10.0), via_betas=(0.65,), handwriting_sets=0)
 
-# One worker for the whole module under pytest-xdist (make test: --dist loadgroup): the shrunken
-# run of the module fixture takes 20-30 s and must not be computed once per worker.
-pytestmark = pytest.mark.xdist_group("reproduce")
-
 FIGURES = ["fig1_ep_vs_K.png", "fig2_ep_vs_iteration.png", "fig3_workspace.png", "fig4_ep_along.png",
            "fig5_6_via_path_speed.png", "fig7_via_convergence.png"]
 
