@@ -283,6 +283,9 @@ def _worker_init() -> None:
     # Ctrl-C in a terminal reaches the whole process group: the parent stops the pool (and ends
     # its workers), so a worker ignores it instead of printing a KeyboardInterrupt traceback.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # A forked worker inherits the command's SIGTERM handler (which raises, to shut the command
+    # down cleanly); when the parent terminates its workers, each must simply end, without a traceback.
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _process(fn, chunks, batched, n_procs, tracker) -> list:
