@@ -372,7 +372,7 @@ def newton_rows(P, c, Tn, tw, Q, U, tol, max_iter, final_step, its, done, code, 
 @numba.njit(cache=True, nogil=True)
 def _mean_abs_torque_row(Hp, Qp, hw, T, U, r, arm_c, half, xl, wl, vinv, integ, out):
     """out (2,): the mean |τᵢ| of row r (see :func:`mean_abs_torque_rows`)."""
-    NP = Hp.shape[1]
+    NP = Hp.shape[2]
     P_, N_ = half.shape[0], xl.shape[0]
     K1 = U.shape[2]
     a, b, d, k1, k2, g = arm_c[0], arm_c[1], arm_c[2], arm_c[3], arm_c[4], arm_c[5]
@@ -380,17 +380,25 @@ def _mean_abs_torque_row(Hp, Qp, hw, T, U, r, arm_c, half, xl, wl, vinv, integ, 
     halves = np.empty((2, P_))
     x = np.empty((3, 2))
     inv = 1.0 / T[r]
+    # the Hermite and Jacobi sums of every node at once, the node the innermost index: each node's
+    # sums are added in the same order as one node at a time (the same bits), but the loop over the
+    # nodes vectorizes where a sum over one node's terms is a chain of dependent additions
+    zh, zj = np.zeros((3, 2, NP)), np.zeros((3, 2, NP))
+    for n in range(3):
+        for i in range(2):
+            for j in range(6):
+                w = hw[r, j, i]
+                for m in range(NP):
+                    zh[n, i, m] += Hp[n, j, m] * w
+            for k in range(K1):
+                u = U[r, i, k]
+                for m in range(NP):
+                    zj[n, i, m] += u * Qp[n, k, m]
     for m in range(NP):
         scale = 1.0
         for n in range(3):
             for i in range(2):
-                z = 0.0
-                for j in range(6):
-                    z += Hp[n, m, j] * hw[r, j, i]
-                zj = 0.0
-                for k in range(K1):
-                    zj += U[r, i, k] * Qp[n, m, k]
-                x[n, i] = (zj + z) * scale
+                x[n, i] = (zj[n, i, m] + zh[n, i, m]) * scale
             scale *= inv
         c2, s2 = math.cos(x[0, 1]), math.sin(x[0, 1])
         s1, s12 = math.sin(x[0, 0]), math.sin(x[0, 0] + x[0, 1])
@@ -421,7 +429,7 @@ def mean_abs_torque_rows(Hp, Qp, hw, T, U, arm_c, half, out):
     The torques of Eq. (7) without viscosity at the Gauss–Lobatto nodes of the panels of
     :func:`armtraj._model.viscosity.panel_times` on [0, 1], integrated by the rule of
     :func:`armtraj._model.viscosity.abs_integrals` (exact across sign changes), divided by T.
-    ``Hp`` (3, P·12, 6) and ``Qp`` (3, P·12, K1): the Hermite and Jacobi functions' derivatives
+    ``Hp`` (3, 6, P·12) and ``Qp`` (3, K1, P·12): the Hermite and Jacobi functions' derivatives
     0..2 (normalized time) at the nodes; ``hw`` (b, 6, 2) the Hermite weights (end angles,
     T·velocities, T²·accelerations); ``T`` (b,) durations (s); ``U`` (b, 2, K1); ``arm_c`` (6,)
     a, b, d of the mass matrix, :math:`M_1S_1 + M_2L_1`, :math:`M_2S_2` and g; ``half`` (P,) half
@@ -594,7 +602,7 @@ def compile_all() -> None:
     hist, nhist = np.empty((b, 1)), np.empty(b, np.int64)
     newton_rows(P, c, Tn, tw, Q, U, 1e-12, 1, True, its, done, code, hist, nhist)
     n_nodes = len(_XL)
-    Hp, Qp = _readonly(np.zeros((3, n_nodes, 6))), _readonly(np.zeros((3, n_nodes, K1)))
+    Hp, Qp = _readonly(np.zeros((3, 6, n_nodes))), _readonly(np.zeros((3, K1, n_nodes)))
     mean_abs_torque_rows(Hp, Qp, np.zeros((b, 6, 2)), np.ones(b), U, np.zeros(6), np.ones(1), np.empty((b, 2)))
     tables = (Hp, Qp, np.zeros((b, 6, 2)), np.ones(b), np.zeros(6), np.ones(1))
     fixed_point_rows(P, c, Tn, tw, Q, U, 1e-12, 1, tables, 1e-12, 1, np.zeros((b, 2)), np.zeros((b, 6)),

@@ -94,10 +94,11 @@ _PANEL_S, _PANEL_HALF = panel_times([0.0, 1.0])
 
 @lru_cache(maxsize=32)
 def _panel_tables(K: int):
-    """The Hermite (3, P·12, 6) and Jacobi (3, P·12, K+1) functions' derivatives 0..2 at the panel
-    nodes for basis size K (:func:`series_tables`; fixed for a whole solve)."""
+    """The Hermite (3, 6, P·12) and Jacobi (3, K+1, P·12) functions' derivatives 0..2 at the panel
+    nodes for basis size K (:func:`series_tables`; fixed for a whole solve), the nodes last."""
     Hb, Q = series_tables(_PANEL_S.ravel(), 2, K)
-    Hb, Q = np.ascontiguousarray(Hb.reshape(3, -1, 6)), np.ascontiguousarray(Q.reshape(3, -1, K + 1))
+    Hb = np.ascontiguousarray(Hb.reshape(3, -1, 6).transpose(0, 2, 1))
+    Q = np.ascontiguousarray(Q.reshape(3, -1, K + 1).transpose(0, 2, 1))
     Hb.setflags(write=False)
     Q.setflags(write=False)
     return Hb, Q
