@@ -147,13 +147,21 @@ def test_the_minimum_check_can_fail_either_way():
 @pytest.mark.parametrize("method", ["newton", "wada2001"])
 def test_no_converged_collocation_result_is_above_the_galerkin_optimum(method):
     rng = np.random.default_rng(11)
+    # 40 iterations per basis size, not 200: the third movement's Newton collocation climbs to
+    # K = 160 without converging either way (42 s with 200, 8 s with 40), and every verdict is the same
+    opts = armtraj.SolverOptions(max_iter=40)
+    converged = 0
     for _ in range(4):
         a = np.radians([rng.uniform(0, 90), rng.uniform(3, 12)])            # one end near a straight elbow
         b = np.radians([rng.uniform(0, 90), rng.uniform(30, 150)])
         kw = dict(start_angles=a, end_angles=b, duration=rng.uniform(0.4, 1.0))
         best = armtraj.solve("tc", **kw)
-        r = armtraj.solve("tc", method=method, throw=False, **kw)
+        r = armtraj.solve("tc", method=method, throw=False, options=opts, **kw)
         assert not r.converged or r.cost <= best.cost * (1 + 1e-8), (method, r.cost, best.cost)
+        converged += r.converged
+    # the Newton collocation converges on two of them (and stops at a saddle on one: not-a-minimum),
+    # so the bound is tested; wada2001's fixed-point iteration converges on none near a straight elbow
+    assert converged == {"newton": 2, "wada2001": 0}[method]
 
 
 # --------------------------------------------------------------------------------------------
