@@ -319,8 +319,9 @@ def _dask(fn, chunks, batched, scheduler, n_workers, tracker) -> list:
     own = cluster = None
     if scheduler is None:
         # silence_logs: workers that outlive a closing scheduler by a heartbeat log a
-        # harmless error each; a user's own cluster keeps its own logging
-        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None,
+        # harmless error each; a user's own cluster keeps its own logging. The dashboard on a free
+        # port (":0"): None still asks for 8787, and warns when another cluster holds it
+        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=":0",
                                silence_logs=logging.CRITICAL)
         try:
             client = own = Client(cluster)

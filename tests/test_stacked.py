@@ -158,7 +158,8 @@ def test_compiled_fixed_point_resumes_when_its_history_is_full():
     wide = stage.fixed_point(U0, tau0, 1e-11, 20, 1e-12, 50, np.zeros(3))
     narrow = stage.fixed_point(U0, tau0, 1e-11, 20, 1e-12, 50, np.zeros(3), history_room=20)
     assert (wide["updates"] > 2).all()          # several Newton solves per row, so the narrow run pauses
-    for key in ("U", "tau", "v_change", "B", "solved_B", "iterations", "updates", "stop"):
+    for key in ("U", "tau", "v_change", "B", "solved_B", "iterations", "updates", "converged", "newton_failed",
+                "updates_exhausted"):
         np.testing.assert_array_equal(narrow[key], wide[key], err_msg=key)
     assert narrow["histories"] == wide["histories"]
 

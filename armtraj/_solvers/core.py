@@ -46,7 +46,6 @@ import math
 import numpy as np
 
 from armtraj._model.viscosity import gomi_osu, mean_abs_torque
-from armtraj._solvers.kernels._dense_loops import FIXED_POINT, NEWTON_FAILED, UPDATES_EXHAUSTED
 from armtraj._solvers.kernels.collocation import ep_residual, newton_collocation, wada2001
 from armtraj._solvers.kernels.piecewise import PiecewiseStage, spline_start
 from armtraj._solvers.options import SolverOptions
@@ -362,16 +361,14 @@ def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int |
         tau[idx] = out["tau"]
         for j, r in enumerate(idx):
             book.history[r] += out["histories"][j]
-        stop = out["stop"]
-        failed = np.nonzero(stop == NEWTON_FAILED)[0]
-        for j in failed:
+        for j in np.nonzero(out["newton_failed"])[0]:
             record(idx[j], U[j], K, kernel.stage(idx[j:j + 1], K, book.solved_B[idx[j:j + 1]]).cost(U[j:j + 1])[0],
                    out["messages"][j], newton_ok=False)
-        for j in np.nonzero(stop == UPDATES_EXHAUSTED)[0]:
+        for j in np.nonzero(out["updates_exhausted"])[0]:
             book.v_ok[idx[j]] = False
             record(idx[j], U[j], K, kernel.stage(idx[j:j + 1], K, book.B[idx[j:j + 1]]).cost(U[j:j + 1])[0],
                    "viscosity fixed point not reached")
-        fin = stop == FIXED_POINT
+        fin = out["converged"]
         return idx[fin], U[fin]
 
     tol_gomi = 0.1 * opts.cost_tol if gomi_osu_rule else opts.cost_tol

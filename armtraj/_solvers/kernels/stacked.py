@@ -172,8 +172,8 @@ class StackedStage:
         coefficients U (b, 2, K+1), mixed mean torques ``tau`` (b, 2) and the last changes of B
         ``v_change`` (b,). Returns a dict: U, tau, v_change, B and solved_B (b, 2, 2) (after the
         last update; of the last Newton solve), iterations and updates (b,) added, histories,
-        stop (b,) (:data:`~armtraj._solvers.kernels._dense_loops.FIXED_POINT`, ``NEWTON_FAILED``
-        or ``UPDATES_EXHAUSTED``) and the Newton messages. ``history_room``: costs held per row
+        how each row ended (boolean masks ``converged``: at the fixed point, ``newton_failed``,
+        ``updates_exhausted``) and the Newton messages. ``history_room``: costs held per row
         between two compiled calls (default 4 ``max_iter``; at least ``max_iter``).
         """
         U = np.array(U, dtype=float, order="C")
@@ -205,7 +205,8 @@ class StackedStage:
             for j in active:
                 histories[j] += hist[j, :nhist[j]].tolist()
         return dict(U=U, tau=tau, v_change=v_change, B=P[:, 8:12].reshape(b, 2, 2), solved_B=solved.reshape(b, 2, 2),
-                    iterations=its, updates=v_its, histories=histories, stop=stop,
+                    iterations=its, updates=v_its, histories=histories, converged=stop == loops.FIXED_POINT,
+                    newton_failed=stop == loops.NEWTON_FAILED, updates_exhausted=stop == loops.UPDATES_EXHAUSTED,
                     messages=[_NEWTON_MESSAGES[k].format(max_iter=max_iter) for k in code])
 
     def derivatives(self, U, hessian=True, gauss_newton=False):
