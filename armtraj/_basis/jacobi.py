@@ -38,8 +38,8 @@ def gammaln(x) -> np.ndarray:
     return np.asarray(_lgamma(np.asarray(x, dtype=float)), dtype=float)
 
 
-__all__ = ["jacobi", "basis", "angle_jerk_profile", "gauss_legendre", "hermite_basis", "series_derivatives",
-           "series_tables"]
+__all__ = ["jacobi", "basis", "angle_jerk_profile", "gauss_legendre", "hermite_basis", "hermite_weights",
+           "series_derivatives", "series_tables"]
 
 ALPHA = 6
 
@@ -200,6 +200,15 @@ def series_tables(s, order: int, K: int):
     return Hb, Q
 
 
+def hermite_weights(start, end, h) -> np.ndarray:
+    r"""(b, 6, 2): the weights :math:`h^m a_m` and :math:`h^m b_m` (m = 0, 1, 2) of the six quintic
+    Hermite functions of :func:`series_derivatives`, from the knot states ``start``, ``end``
+    (b, 3, 2) (angle rad, velocity rad/s, acceleration rad/s²) and the durations ``h`` (b,), s."""
+    h = np.asarray(h, float)
+    hp = np.stack([np.ones_like(h), h, h * h], axis=1)[:, :, None]       # (b, 3, 1): h^m, exact products
+    return np.concatenate([np.asarray(start, float) * hp, np.asarray(end, float) * hp], axis=1)
+
+
 def series_derivatives(s, order: int, start, end, coeffs, h, tables=None) -> np.ndarray:
     r"""Time derivatives of segments represented as a quintic Hermite interpolant plus a Jacobi series.
 
@@ -239,8 +248,7 @@ def series_derivatives(s, order: int, start, end, coeffs, h, tables=None) -> np.
     a, b_, c = np.asarray(start, float), np.asarray(end, float), np.asarray(coeffs, float)
     h = np.asarray(h, float)
     n_seg, n_ord, m = len(h), int(order) + 1, len(s)
-    hp = h[:, None] ** np.arange(3.0)                                    # (b, 3): h^m
-    w = np.concatenate([a * hp[:, :, None], b_ * hp[:, :, None]], axis=1)   # (b, 6, 2)
+    w = hermite_weights(a, b_, h)                                        # (b, 6, 2)
     Hb, Q = tables if tables is not None else series_tables(s, order, c.shape[1] - 1)
     # matrix products (BLAS) over all segments and joints at once: (2b, 6) @ (6, n m)
     x = w.transpose(0, 2, 1).reshape(2 * n_seg, 6) @ Hb.T

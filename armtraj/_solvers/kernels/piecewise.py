@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from armtraj._basis.jacobi import basis, gauss_legendre, hermite_basis
+from armtraj._basis.jacobi import basis, gauss_legendre, hermite_basis, hermite_weights
 from armtraj._basis.splines import quintic_spline_states
 from armtraj._model.dynamics import torque_constants
 from armtraj._solvers.kernels import _piecewise_loops as loops
@@ -200,8 +200,7 @@ def mean_abs_torque(layout: Layout, u) -> np.ndarray:
     """
     coeffs, states = layout.unpack(np.asarray(u, dtype=float))
     h = np.ascontiguousarray(layout.h, dtype=float)
-    hp = h[:, None, None] ** np.arange(3.0)[None, :, None]                       # (S, 3, 1): h^m
-    hw = np.ascontiguousarray(np.concatenate([states[:-1] * hp, states[1:] * hp], axis=1))   # (S, 6, 2)
+    hw = hermite_weights(states[:-1], states[1:], h)                              # (S, 6, 2)
     K1 = max(coeffs.shape[1], 1)                 # the angle-jerk start has no Jacobi terms: zeros
     U = np.zeros((layout.n_seg, 2, K1))
     U[:, :, :coeffs.shape[1]] = coeffs.transpose(0, 2, 1)

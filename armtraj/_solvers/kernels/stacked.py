@@ -41,7 +41,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from armtraj._basis.jacobi import basis, gauss_legendre, hermite_basis, series_derivatives, series_tables
+from armtraj._basis.jacobi import (basis, gauss_legendre, hermite_basis, hermite_weights, series_derivatives,
+                                   series_tables)
 from armtraj._model.dynamics import torque_constants
 from armtraj._model.viscosity import panel_times
 from armtraj._solvers.kernels import _dense_loops as loops
@@ -65,14 +66,16 @@ def _tables(K: int):
     return s, w, Q, Hb
 
 
+def _knot_states(probs: StackedProblems, idx):
+    """(start, end), each (b, 3, 2): angle, velocity and acceleration at the ends of movements idx."""
+    start = np.concatenate([probs.theta_start[idx][:, None], probs.start_state[idx]], axis=1)
+    end = np.concatenate([probs.theta_end[idx][:, None], probs.end_state[idx]], axis=1)
+    return start, end
+
+
 def _hermite_weights(probs: StackedProblems, idx) -> np.ndarray:
     """(b, 6, 2): the weights of the six quintic Hermite functions (ends' angles, T·velocities, T²·accelerations)."""
-    T = probs.T[idx][:, None]
-    w = np.empty((len(T), 6, 2))
-    w[:, 0], w[:, 3] = probs.theta_start[idx], probs.theta_end[idx]
-    w[:, 1], w[:, 4] = T * probs.start_state[idx, 0], T * probs.end_state[idx, 0]
-    w[:, 2], w[:, 5] = T ** 2 * probs.start_state[idx, 1], T ** 2 * probs.end_state[idx, 1]
-    return w
+    return hermite_weights(*_knot_states(probs, idx), probs.T[idx])
 
 
 def sample(probs: StackedProblems, idx, U, s, order: int = 2, tables=None) -> np.ndarray:
@@ -82,10 +85,8 @@ def sample(probs: StackedProblems, idx, U, s, order: int = 2, tables=None) -> np
     angles (rad), velocities (rad/s), ... ``tables``: :func:`series_tables` of s.
     """
     idx = np.asarray(idx)
-    T = probs.T[idx]
-    start = np.concatenate([probs.theta_start[idx][:, None], probs.start_state[idx]], axis=1)   # (b, 3, 2)
-    end = np.concatenate([probs.theta_end[idx][:, None], probs.end_state[idx]], axis=1)
-    return series_derivatives(s, order, start, end, np.asarray(U).transpose(0, 2, 1), T, tables)
+    start, end = _knot_states(probs, idx)
+    return series_derivatives(s, order, start, end, np.asarray(U).transpose(0, 2, 1), probs.T[idx], tables)
 
 
 #: The panels of the mean absolute torque on [0, 1]: node times (P, N) and half widths (P,).
