@@ -122,14 +122,14 @@ class _Counting:
 
 @contextlib.contextmanager
 def python_loops():
-    """Within: the stacked kernel's Newton loop and Gomi–Osu fixed point run by the core's Python loops."""
-    newton, fixed = st.StackedStage.newton, st.StackedKernel.compiled_fixed_point
-    del st.StackedStage.newton
-    st.StackedKernel.compiled_fixed_point = False
+    """Within: the stacked kernel's certificate, Newton loop and Gomi–Osu fixed point run by the core's
+    Python loops (over the compiled cost, derivatives and solves)."""
+    certify, newton = st.StackedKernel.certify, st.StackedStage.newton
+    del st.StackedKernel.certify, st.StackedStage.newton
     try:
         yield
     finally:
-        st.StackedStage.newton, st.StackedKernel.compiled_fixed_point = newton, fixed
+        st.StackedKernel.certify, st.StackedStage.newton = certify, newton
 
 
 def count_flops(solve) -> float:

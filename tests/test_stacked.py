@@ -117,51 +117,92 @@ def test_the_compiled_newton_cases_reach_every_stop():
     assert not pd.all()
 
 
-def _outcomes_without_compiled_fixed_point(monkeypatch, probs, opts):
-    """certify_cost's outcomes with the stage's compiled fixed point, and with the core's reference loop."""
-    got = core.certify_cost(st.StackedKernel(probs), opts, True)
+def _outcomes_and_reference(monkeypatch, probs, opts, gomi, warm_K=None, start=None):
+    """certify_cost's outcomes with the kernel's compiled certificate, and with the core's Python loop
+    (the reference: Newton's method and the fixed point as batched NumPy loops too)."""
+    got = core.certify_cost(st.StackedKernel(probs, start), opts, gomi, warm_K)
     with monkeypatch.context() as m:
-        m.setattr(st.StackedKernel, "compiled_fixed_point", False)
-        ref = core.certify_cost(st.StackedKernel(probs), opts, True)
+        m.delattr(st.StackedKernel, "certify")
+        m.delattr(st.StackedStage, "newton")
+        ref = core.certify_cost(st.StackedKernel(probs, start), opts, gomi, warm_K)
     return got, ref
 
 
-@pytest.mark.parametrize("opts, status", [
-    (COST, "converged"),
-    (armtraj.SolverOptions(certificate="cost", viscosity_max_iter=2), "viscosity-not-converged"),  # out of updates
-    (armtraj.SolverOptions(certificate="cost", max_iter=2), "not-converged"),      # Newton fails inside it
-], ids=["default", "few-updates", "few-newton-iterations"])
-def test_compiled_fixed_point_is_the_reference_loop(monkeypatch, opts, status):
-    """The Gomi-Osu fixed point at each basis size, compiled (Newton, mean |tau|, Anderson mixing,
-    B update in one call), gives what the core's reference loop gives: every field of every outcome."""
-    probs = _problems(5, "sagittal", seed=11, moving=True)
-    got, ref = _outcomes_without_compiled_fixed_point(monkeypatch, probs, opts)
-    statuses = set()
-    for a, b in zip(got, ref):
-        statuses.add(a.status)
-        assert (a.status, a.message, a.K, a.iterations, a.viscosity_iterations) == \
-               (b.status, b.message, b.K, b.iterations, b.viscosity_iterations)
+def _assert_same_outcomes(got, ref):
+    for a, b in zip(got, ref, strict=True):
+        assert (a.status, a.message, a.K, a.iterations, a.viscosity_iterations, a.certificate) == \
+               (b.status, b.message, b.K, b.iterations, b.viscosity_iterations, b.certificate)
         assert a.cost == pytest.approx(b.cost, rel=1e-13)
+        assert np.isnan(a.cost_change) == np.isnan(b.cost_change)
+        if not np.isnan(b.cost_change):
+            assert a.cost_change == pytest.approx(b.cost_change, rel=1e-6, abs=1e-14)
         np.testing.assert_allclose(a.B, b.B, rtol=1e-13)
         assert a.viscosity_change == pytest.approx(b.viscosity_change, rel=1e-6, abs=1e-15)
+        assert len(a.history) == len(b.history)
         np.testing.assert_allclose(a.history, b.history, rtol=1e-13)
         np.testing.assert_allclose(a.coeffs, b.coeffs, rtol=1e-11, atol=1e-13)
-    assert statuses == {status}
 
 
-def test_compiled_fixed_point_resumes_when_its_history_is_full():
-    """A row whose history buffer fills pauses and resumes with its state: the same answer."""
-    probs = _problems(3, seed=12)
-    K = 10
-    stage = st.StackedStage(probs, np.arange(3), K, np.broadcast_to(ARM.B, (3, 2, 2)))
-    U0, tau0 = np.zeros((3, 2, K + 1)), np.full((3, 2), 2.0)
-    wide = stage.fixed_point(U0, tau0, 1e-11, 20, 1e-12, 50, np.zeros(3))
-    narrow = stage.fixed_point(U0, tau0, 1e-11, 20, 1e-12, 50, np.zeros(3), history_room=20)
-    assert (wide["updates"] > 2).all()          # several Newton solves per row, so the narrow run pauses
-    for key in ("U", "tau", "v_change", "B", "solved_B", "iterations", "updates", "converged", "newton_failed",
-                "updates_exhausted"):
-        np.testing.assert_array_equal(narrow[key], wide[key], err_msg=key)
-    assert narrow["histories"] == wide["histories"]
+@pytest.mark.parametrize("gomi", [False, True], ids=["constant-B", "gomi-osu"])
+@pytest.mark.parametrize("opts, statuses", [
+    (COST, {"converged"}),
+    (armtraj.SolverOptions(certificate="cost", viscosity_max_iter=2), None),       # out of updates (Gomi-Osu)
+    (armtraj.SolverOptions(certificate="cost", max_iter=2), {"not-converged"}),    # Newton fails
+    (armtraj.SolverOptions(certificate="cost", cost_sizes=(6, 8, 10)), None),      # at the largest size
+    (armtraj.SolverOptions(certificate="cost", basis_size=9), None),               # a fixed size: no enrichment
+    (armtraj.SolverOptions(certificate="cost", certify=False), {"cost-not-certified"}),
+], ids=["default", "few-updates", "few-newton-iterations", "small-sizes", "fixed-size", "certify-false"])
+def test_compiled_certificate_is_the_reference_loop(monkeypatch, gomi, opts, statuses):
+    """The whole certificate in one compiled call (Newton, the enrichment steps, with the Gomi-Osu
+    rule the fixed point at each size, the minimum check) gives what the core's Python loop gives:
+    every field of every outcome, in every way a row can end."""
+    probs = _problems(5, "sagittal", seed=11, moving=True, per_movement_B=not gomi)
+    got, ref = _outcomes_and_reference(monkeypatch, probs, opts, gomi)
+    _assert_same_outcomes(got, ref)
+    seen = {o.status.value for o in got}
+    if statuses is not None:
+        assert seen == statuses
+    if opts.viscosity_max_iter == 2 and gomi:
+        assert "viscosity-not-converged" in seen
+    if opts.cost_sizes == (6, 8, 10):
+        assert any("at the largest size" in o.message for o in got)
+
+
+def test_compiled_certificate_reaches_every_ending(monkeypatch):
+    """Together with the cases above: carried rows (Gomi-Osu, the enriched fixed point moved the
+    cost too much), steps that do not descend, warm starts from a larger basis, long histories
+    (the compiled loop's history buffer grows), and a row the minimum check rejects."""
+    probs = _problems(8, "horizontal", seed=3, moving=True)
+    rng = np.random.default_rng(2)
+    start = rng.normal(0, 0.5, (8, 2, 21))           # far from the optimum: long Newton histories
+    for gomi in (False, True):
+        got, ref = _outcomes_and_reference(monkeypatch, probs, COST, gomi, warm_K=20, start=start)
+        _assert_same_outcomes(got, ref)
+        assert sum(len(o.history) for o in got) > 64
+
+
+def test_compiled_minimum_check_is_the_minimum_check():
+    """The numbers the compiled certificate's minimum check returns are those of core.minimum_check
+    at the solution: the cost by the Hessian's expressions, positive definiteness, the angle-jerk bound."""
+    probs = _problems(4, "sagittal", seed=5, moving=True)
+    kern = st.StackedKernel(probs)
+    U0, _ = kern.initial(12, need_torque=False)
+    out = kern.certify((12, 16, 20), U0, np.zeros((4, 2)), probs.B, tol=1e-11, max_iter=50, gomi=False,
+                       certify=True, enrich=True, cost_tol=1e-9, tol_gomi=1e-9, viscosity_tol=1e-12,
+                       viscosity_max_iter=50)
+    for r in range(4):
+        K = int(out["K"][r])
+        stage = kern.stage(np.array([r]), K, probs.B[r:r + 1])
+        U = out["U"][r:r + 1, :, :K + 1]
+        cost, g, H = stage.derivatives(U)
+        _, pd = stage.spd_solve(H, g)
+        assert out["check_cost"][r] == cost[0] and out["positive_definite"][r] == pd[0]
+        assert out["bound"][r] == stage.cost(np.zeros_like(U))[0]
+        assert core.minimum_check(stage, U, np.zeros_like(U)) == [""]
+    # and its verdicts are the core's
+    assert core._not_a_minimum(1.0, True, 2.0) == ""
+    assert "not positive definite" in core._not_a_minimum(1.0, False, 2.0)
+    assert "is above" in core._not_a_minimum(3.0, True, 2.0)
 
 
 def test_stacked_optimum_is_the_layout_optimum():

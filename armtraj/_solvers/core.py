@@ -196,16 +196,17 @@ def minimum_check(stage, U, U_feasible) -> list:
     cost, g, H = stage.derivatives(U)
     _, pd = stage.spd_solve(H, g)
     bound = stage.cost(U_feasible)
-    why = []
-    for j in range(len(U)):
-        if not cost[j] <= bound[j] * (1 + 1e-9):
-            why.append(f"its cost {cost[j]:.10g} is above {bound[j]:.10g}, the cost of the minimum angle-jerk "
-                       "trajectory through the same points")
-        elif not pd[j]:
-            why.append("the Hessian of the discretized cost there is not positive definite")
-        else:
-            why.append("")
-    return why
+    return [_not_a_minimum(cost[j], bool(pd[j]), bound[j]) for j in range(len(U))]
+
+
+def _not_a_minimum(cost: float, positive_definite: bool, bound: float) -> str:
+    """The verdict of :func:`minimum_check` from its three numbers ("" for a minimum)."""
+    if not cost <= bound * (1 + 1e-9):
+        return (f"its cost {cost:.10g} is above {bound:.10g}, the cost of the minimum angle-jerk "
+                "trajectory through the same points")
+    if not positive_definite:
+        return "the Hessian of the discretized cost there is not positive definite"
+    return ""
 
 
 def anderson(G, tau, history: dict, idx, fin) -> np.ndarray:
@@ -288,6 +289,12 @@ def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int |
     if gomi_osu_rule:
         tau[:] = G0
         B[:] = gomi_osu(tau)
+    tol_gomi = 0.1 * opts.cost_tol if gomi_osu_rule else opts.cost_tol
+    if hasattr(kernel, "certify"):
+        out = kernel.certify(sizes, U0, tau, B, tol=ntol, max_iter=opts.max_iter, gomi=gomi_osu_rule,
+                             certify=opts.certify, enrich=enrich, cost_tol=opts.cost_tol, tol_gomi=tol_gomi,
+                             viscosity_tol=opts.viscosity_tol, viscosity_max_iter=opts.viscosity_max_iter)
+        return _compiled_outcomes(kernel, opts, sizes, out)
     book = _Book(n, B)
 
     def record(r, U, K, cost, message, newton_ok=True, change=math.nan):
@@ -318,8 +325,6 @@ def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int |
         if not gomi_osu_rule:
             U, ok = converge_newton(idx, U, K)
             return idx[ok], U[ok]
-        if getattr(kernel, "compiled_fixed_point", False) and len(idx):
-            return converge_compiled(kernel.stage(idx, K, book.B[idx]), idx, U, K)
         done_idx, done_U = [idx[:0]], [U[:0]]
         updates = np.zeros(n, int)                       # viscosity_max_iter bounds one fixed point
         history: dict = {}
@@ -347,31 +352,6 @@ def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int |
             idx, U = idx[keep], U[keep]
         return np.concatenate(done_idx), np.concatenate(done_U)
 
-    def converge_compiled(stage, idx, U, K):
-        """:func:`converge` with the Gomi–Osu rule, by the stage's compiled loop (the loop above is its
-        reference): the same book-keeping, from the loop's outputs."""
-        out = stage.fixed_point(U, tau[idx], ntol, opts.max_iter, opts.viscosity_tol, opts.viscosity_max_iter,
-                                book.v_change[idx])
-        U = out["U"]
-        book.iterations[idx] += out["iterations"]
-        book.v_its[idx] += out["updates"]
-        book.v_change[idx] = out["v_change"]
-        book.solved_B[idx] = out["solved_B"]
-        book.B[idx] = out["B"]
-        tau[idx] = out["tau"]
-        for j, r in enumerate(idx):
-            book.history[r] += out["histories"][j]
-        for j in np.nonzero(out["newton_failed"])[0]:
-            record(idx[j], U[j], K, kernel.stage(idx[j:j + 1], K, book.solved_B[idx[j:j + 1]]).cost(U[j:j + 1])[0],
-                   out["messages"][j], newton_ok=False)
-        for j in np.nonzero(out["updates_exhausted"])[0]:
-            book.v_ok[idx[j]] = False
-            record(idx[j], U[j], K, kernel.stage(idx[j:j + 1], K, book.B[idx[j:j + 1]]).cost(U[j:j + 1])[0],
-                   "viscosity fixed point not reached")
-        fin = out["converged"]
-        return idx[fin], U[fin]
-
-    tol_gomi = 0.1 * opts.cost_tol if gomi_osu_rule else opts.cost_tol
     with np.errstate(over="ignore", invalid="ignore"):
         idx, U = converge(np.arange(n), U0, sizes[0])
         if not opts.certify:
@@ -442,6 +422,41 @@ def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int |
                 idx, U = idx[keep], U[keep]
         _check_minima(kernel, book, opts)
     return book.final
+
+
+def _compiled_outcomes(kernel, opts: SolverOptions, sizes, out: dict) -> list:
+    """The :class:`Outcome` of every row of a kernel's compiled certificate (``kernel.certify``):
+    the statuses, messages and minimum checks that :func:`certify_cost`'s loop records."""
+    final = []
+    for r, how in enumerate(out["ended"]):
+        lev, K = int(out["level"][r]), int(out["K"][r])
+        change = float(out["change"][r])
+        if how == "newton":
+            detail = out["messages"][r]
+        elif how == "viscosity":
+            detail = "viscosity fixed point not reached"
+        elif how == "not-certified":
+            detail = "not certified (certify=False)"
+        elif how == "certified":
+            detail = f"cost certified by enriching the basis from K = {sizes[lev]} to {sizes[lev + 1]}"
+        else:
+            detail = f"enriching the basis from K = {sizes[lev]} to {sizes[lev + 1]} at the largest size"
+        v_its, v_change = int(out["updates"][r]), float(out["v_change"][r])
+        status, text = judge(opts, newton_ok=how != "newton", viscosity_ok=how != "viscosity", detail=detail, K=K,
+                             certificate="cost", cost_change=change, viscosity_iterations=v_its,
+                             viscosity_change=v_change)
+        if status is Status.CONVERGED:
+            why = _not_a_minimum(out["check_cost"][r], bool(out["positive_definite"][r]), out["bound"][r])
+            if why:
+                status, text = judge(opts, newton_ok=True, viscosity_ok=True, detail=text, K=K, certificate="cost",
+                                     cost_change=change, minimum=why)
+        B = out["B"][r].copy()
+        sol, coeffs, traj = kernel.solution(r, out["U"][r, :, :K + 1], K, B, out["solved_B"][r].copy())
+        final.append(Outcome(status=status, message=text, K=K, cost=float(out["cost"][r]),
+                             iterations=int(out["iterations"][r]), B=B, viscosity_iterations=v_its,
+                             viscosity_change=v_change, certificate="cost", cost_change=change,
+                             history=out["histories"][r], solution=sol, coeffs=coeffs, trajectory=traj))
+    return final
 
 
 def _check_minima(kernel, book, opts) -> None:

@@ -1,9 +1,11 @@
-r"""Compiled loops of the stacked kernel: cost, gradient, Hessian and the SPD solve, row by row.
+r"""Compiled loops of the stacked kernel: the cost certificate, row by row, and its parts.
 
-One Numba function per task, each a loop over the rows (movements) of a batch
-around a loop over the quadrature nodes; the expressions at a node are the generated ``*_loop`` functions of
-:mod:`armtraj._basis._generated.euler_poisson`. The same functions run as
-plain Python under ``NUMBA_DISABLE_JIT=1`` (what the coverage run sees).
+One compiled driver (:func:`_rows`) runs either the cost, gradient and Hessian of every row
+(a loop over the rows around a loop over the quadrature nodes; the expressions at a node are
+the generated ``*_loop`` functions of :mod:`armtraj._basis._generated.euler_poisson`), or the
+whole cost certificate of every row (:func:`certify_rows`: Newton's method, the Gomi–Osu fixed
+point, the enrichment steps and the minimum check; a solve is one call). The same functions run
+as plain Python under ``NUMBA_DISABLE_JIT=1`` (what the coverage run sees).
 
 Shapes (b rows, K1 = K + 1 Jacobi functions per joint, N = 2 K1, M nodes):
 
@@ -46,8 +48,8 @@ from armtraj._basis._generated.euler_poisson import (
 )
 from armtraj._model.viscosity import GOMI_OSU, _INTEG, _VANDER_INV, _WL, _XL, _abs_integrals, abs_integrals
 
-__all__ = ["cost_rows", "derivative_rows", "spd_solve_rows", "newton_rows", "mean_abs_torque_rows",
-           "fixed_point_rows", "LOOPS", "compile_all", "compiled_functions"]
+__all__ = ["cost_rows", "derivative_rows", "spd_solve_rows", "certify_rows", "mean_abs_torque_rows", "LOOPS",
+           "compile_all", "compiled_functions"]
 
 #: (36, 2): the (row, column) in the 8 x 8 point matrix of each entry ``galerkin_point`` returns.
 _XY = np.array(GALERKIN_POINT_XY, dtype=np.int64)
@@ -254,7 +256,7 @@ def derivative_rows(P, c, Tn, tw, Q, U, mode, cost, grad, H):
     """cost (b,), gradient (b, N) and, unless ``mode`` is GRADIENT, the Hessian (b, N, N)
     (EXACT or GAUSS_NEWTON) of every row, in place (COST: the cost alone)."""
     U = np.require(U, dtype=float, requirements=["C", "W"])
-    _rows(DERIVATIVES, P, c, Tn, tw, Q, U, _XY, mode, cost, grad, H, 0.0, 0, False, False, *_NO_LEVEL)
+    _rows(DERIVATIVES, P, c, Tn, tw, Q, U, _XY, mode, cost, grad, H, *_NO_CERTIFY)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -268,60 +270,90 @@ def spd_solve_rows(H, g, step, ok):
         _spd_solve_row(H, g, r, step, ok)
 
 
-#: Why a row's Newton iteration stopped (:func:`newton_rows`; the messages are in
+#: Why a row's Newton iteration stopped (:func:`_newton_row`; the messages are in
 #: :mod:`armtraj._solvers.kernels.stacked`).
 CONVERGED, SINGULAR, LINE_SEARCH, MAX_ITER = 0, 1, 2, 3
 
 
+#: What :func:`_newton_row` does: Newton's method (SOLVE); or, for the certificate, one step
+#: without line search (STEP: the enrichment step), the minimum check (CHECK: is the exact Hessian
+#: positive definite, and the cost of the angle-jerk trajectory, U = 0) or the cost alone (COST).
+SOLVE, STEP, CHECK, COST_ONLY = 0, 1, 2, 3
+
+
 @numba.njit(cache=True, nogil=True)
-def _newton_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, Uc, its, code, hist, nhist):
-    """Newton's method on row r, U[r] updated in place; True when it converged (see :func:`newton_rows`)."""
+def _newton_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, Uc, its, code, hist, nhist, kind, info):
+    r"""Newton's method on row r, U[r] updated in place; True when it converged.
+
+    The algorithm of :func:`armtraj._solvers.core.newton` (its docstring has the rules): per
+    iteration the exact Hessian's step where the Hessian is positive definite and the step
+    descends, else the Gauss–Newton step with a ridge of 1e-14 of its mean diagonal; a
+    backtracking (Armijo) line search; the row stops when the Newton decrement :math:`-g^\top p`
+    is at most ``tol`` times the cost (the step then taken too if ``final_step``). Sets
+    ``its[r]`` (iterations), ``code[r]`` (CONVERGED, SINGULAR, LINE_SEARCH, MAX_ITER) and appends
+    the cost after each iteration to ``hist[r]`` (``nhist[r]`` of them set).
+
+    ``kind`` other than SOLVE (see above; one routine so that the assembly has one call site):
+    ``info[r]`` gets (cost, decrement, cost after the full step, True if no step) for STEP, the
+    trial point in Uc[r]; (cost, True if positive definite, cost at U = 0, 0) for CHECK; (cost,
+    0, 0, 0) for COST_ONLY.
+    """
     K1 = U.shape[2]
     N = 2 * K1
     cost, grad, H = np.empty(2), np.empty((2, N)), np.empty((2, N, N))
     steps, ok = np.empty((2, N)), np.empty(2, np.bool_)
     c_new = np.empty(1)
+    o, gs, base, dec, last = 0, 0.0, 0.0, 0.0, False
+    zero = np.int64(0)                # not the literal 0: one specialization of the cost
+    step = steps[0]
     for it in range(1, max_iter + 1):
-        # o = 0: the exact Hessian; o = 1, where that is not positive definite or its step does not
-        # descend: the Gauss-Newton matrix with a ridge of 1e-14 of its mean diagonal, with the exact
-        # gradient (the Gauss-Newton call recomputes it by other expressions). One call site for
-        # both: each call site inlines the whole assembly, seconds of first compile.
-        for o in range(2):
-            _derivative_row(P, c, Tn, tw, Q, U, r, EXACT if o == 0 else GAUSS_NEWTON, XY, cost, grad, H, o)
-            if o == 1:
-                tr = 0.0
+        if kind != COST_ONLY:
+            # o = 0: the exact Hessian; o = 1, where that is not positive definite or its step does
+            # not descend: the Gauss-Newton matrix with a ridge of 1e-14 of its mean diagonal, with
+            # the exact gradient (the Gauss-Newton call recomputes it by other expressions). One call
+            # site for both: each call site inlines the whole assembly, seconds of first compile.
+            for o in range(2):
+                _derivative_row(P, c, Tn, tw, Q, U, r, EXACT if o == 0 else GAUSS_NEWTON, XY, cost, grad, H, o)
+                if o == 1:
+                    tr = 0.0
+                    for a in range(N):
+                        tr += H[1, a, a]
+                        grad[1, a] = grad[0, a]
+                    ridge = 1e-14 * tr / N
+                    for a in range(N):
+                        H[1, a, a] += ridge
+                _spd_solve_row(H, grad, o, steps, ok)
+                gs = 0.0
                 for a in range(N):
-                    tr += H[1, a, a]
-                    grad[1, a] = grad[0, a]
-                ridge = 1e-14 * tr / N
-                for a in range(N):
-                    H[1, a, a] += ridge
-            _spd_solve_row(H, grad, o, steps, ok)
-            gs = 0.0
-            for a in range(N):
-                gs += grad[0, a] * steps[o, a]
-            if o == 1 or (ok[0] and gs < 0.0):
-                break
-        if not ok[o]:
-            its[r], code[r] = it, SINGULAR
-            return False
-        step = steps[o]
-        base, dec = cost[0], -gs
-        last = dec <= tol * max(base, 1e-300)
-        if last and not final_step:
-            its[r], code[r] = it - 1, CONVERGED
-            hist[r, nhist[r]] = base
-            nhist[r] += 1
-            return True
+                    gs += grad[0, a] * steps[o, a]
+                if o == 1 or (ok[0] and gs < 0.0) or kind == CHECK:
+                    break
+            step = steps[o]
+        if kind == SOLVE:
+            if not ok[o]:
+                its[r], code[r] = it, SINGULAR
+                return False
+            base, dec = cost[0], -gs
+            last = dec <= tol * max(base, 1e-300)
+            if last and not final_step:
+                its[r], code[r] = it - 1, CONVERGED
+                hist[r, nhist[r]] = base
+                nhist[r] += 1
+                return True
         # backtracking (Armijo) line search on the cost; a final step is taken unless it raises
-        # the cost beyond rounding (its decrement is tiny, so the Armijo test is at rounding's mercy)
+        # the cost beyond rounding (its decrement is tiny, so the Armijo test is at rounding's mercy).
+        # The other kinds evaluate one cost here: of the full step (STEP), of U = 0 (CHECK), of U.
+        # (One call site of the cost, for the same reason as above.)
         lam = 1.0
         while True:
             for i in range(2):
                 for k in range(K1):
-                    Uc[r, i, k] = U[r, i, k] + lam * step[i * K1 + k]
-            _cost_row(P, c, Tn, tw, Q, Uc, r, c_new, 0)
-            if c_new[0] <= base - 1e-4 * lam * dec or lam < 1e-10:
+                    if kind == SOLVE or kind == STEP:
+                        Uc[r, i, k] = U[r, i, k] + lam * step[i * K1 + k]
+                    else:
+                        Uc[r, i, k] = U[r, i, k] if kind == COST_ONLY else 0.0
+            _cost_row(P, c, Tn, tw, Q, Uc, r, c_new, zero)
+            if kind != SOLVE or c_new[0] <= base - 1e-4 * lam * dec or lam < 1e-10:
                 break
             if last:
                 if c_new[0] <= base * (1 + 1e-13):
@@ -329,6 +361,14 @@ def _newton_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, Uc, its, c
                 lam = 0.0                    # give up: the final step is not taken
                 break
             lam *= 0.5
+        if kind != SOLVE:
+            if kind == COST_ONLY:
+                info[r, 0], info[r, 1], info[r, 2], info[r, 3] = c_new[0], 0.0, 0.0, 0.0
+            elif kind == STEP:
+                info[r, 0], info[r, 1], info[r, 2], info[r, 3] = cost[0], -gs, c_new[0], 0.0 if ok[o] else 1.0
+            else:
+                info[r, 0], info[r, 1], info[r, 2], info[r, 3] = cost[0], 1.0 if ok[0] else 0.0, c_new[0], 0.0
+            return True
         if lam < 1e-10 and not last:
             its[r], code[r] = it, LINE_SEARCH
             return False
@@ -346,27 +386,6 @@ def _newton_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, Uc, its, c
             return True
     code[r] = MAX_ITER
     return False
-
-
-def newton_rows(P, c, Tn, tw, Q, U, tol, max_iter, final_step, its, done, code, hist, nhist):
-    r"""Newton's method with a backtracking line search on every row, U (b, 2, K1) updated in place.
-
-    The algorithm of :func:`armtraj._solvers.core.newton` (its docstring has the rules), one row
-    at a time in one compiled call: per iteration the exact Hessian's step where the Hessian is
-    positive definite and the step descends, else the Gauss–Newton step with a ridge of 1e-14 of
-    its mean diagonal; the row stops when the Newton decrement :math:`-g^\top p` is at most
-    ``tol`` times the cost (the step then taken too if ``final_step``). Outputs per row:
-    ``its`` (b,) iterations, ``done`` (b,) converged, ``code`` (b,) why it stopped (CONVERGED,
-    SINGULAR, LINE_SEARCH, MAX_ITER), ``hist`` (b, max_iter) the cost after each iteration, of
-    which the first ``nhist`` (b,) are set.
-    """
-    b = U.shape[0]
-    stop = np.full(b, PAUSED, np.int64)
-    its[:] = 0
-    _rows(CONVERGE, P, c, Tn, tw, Q, U, _XY, EXACT, _NO_COST, _NO_GRADIENT, _NO_HESSIAN, float(tol), int(max_iter),
-          bool(final_step), False, _NO_TABLES, 0.0, 0, np.zeros((b, 2)), np.zeros((b, 6)), its, hist, nhist, code,
-          np.zeros(b, np.int64), np.zeros(b), np.empty((b, 4)), stop)
-    done[:] = stop == FIXED_POINT
 
 
 @numba.njit(cache=True, nogil=True)
@@ -438,24 +457,10 @@ def mean_abs_torque_rows(Hp, Qp, hw, T, U, arm_c, half, out):
     _mean_abs_torque_rows(Hp, Qp, hw, T, U, arm_c, half, _XL, _WL, _VANDER_INV, _INTEG, out)
 
 
-#: How a row's Gomi–Osu fixed point ended (:func:`fixed_point_rows`).
+#: How a row's Gomi–Osu fixed point ended (:func:`_converge_row`; PAUSED: its history buffer was full).
 FIXED_POINT, NEWTON_FAILED, UPDATES_EXHAUSTED, PAUSED = 0, 1, 2, 3
 
 
-
-def _readonly(a):
-    a.setflags(write=False)
-    return a
-
-
-#: The tables of :func:`fixed_point_rows` for Newton's method alone (unused then, but of the same
-#: types, read-only where the solvers' are: one specialization serves both).
-_NO_TABLES = (_readonly(np.zeros((3, 1, 6))), _readonly(np.zeros((3, 1, 1))), np.zeros((1, 6, 2)), np.ones(1),
-              np.zeros(6), np.ones(1), _XL, _WL, _VANDER_INV, _INTEG)
-#: The arguments of :func:`_rows` from ``tables`` on, for a DERIVATIVES call (unused, the same types).
-_NO_LEVEL = (_NO_TABLES, 0.0, 0, np.zeros((0, 2)), np.zeros((0, 6)), np.zeros(0, np.int64), np.zeros((0, 1)),
-             np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros((0, 4)),
-             np.zeros(0, np.int64))
 
 (_B11, _S11), (_B12, _S12), (_B22, _S22) = GOMI_OSU
 
@@ -470,19 +475,38 @@ def _set_gomi_osu(P, r, t1, t2):
 
 @numba.njit(cache=True, nogil=True)
 def _converge_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, gomi, tables, vtol, vmax, tau, state, Uc,
-                  its, hist, nhist, code, v_its, v_change, solved, stop):
-    """Row r converged at this basis size: Newton's method, and with ``gomi`` the Gomi–Osu fixed
-    point around it (see :func:`fixed_point_rows`)."""
+                  its, hist, nhist, code, v_its, v_change, solved, stop, kind, info):
+    r"""Row r converged at this basis size: Newton's method, and with ``gomi`` the Gomi–Osu fixed point.
+
+    The loop of :func:`armtraj._solvers.core.certify_cost` at one basis size: converge U[r] by
+    :func:`_newton_row` at the row's B (``P[r, 8:12]``); with ``gomi`` take the mean |τ| of the
+    result (:func:`_mean_abs_torque_row`), stop if B(τ) differs from B by at most ``vtol``
+    (N·m·s/rad), else mix τ (Anderson, depth 1, as :func:`armtraj._solvers.core.anderson`) and
+    set B = B(τ), at most ``vmax`` updates. In place: U, P's B, ``tau`` (b, 2) the mixed mean
+    torques, ``state`` (b, 6) (has a previous update, updates so far, its G (2) and residual
+    (2)), ``its`` (b,) Newton iterations added, ``hist`` (b, H) / ``nhist`` the costs after each
+    iteration, ``code`` (b,) the last Newton stop, ``v_its`` (b,) updates added, ``v_change``
+    (b,) the last change, ``solved`` (b, 4) the B of the last Newton solve, ``stop`` (b,)
+    FIXED_POINT, NEWTON_FAILED, UPDATES_EXHAUSTED, or PAUSED when the history has no room for
+    another Newton solve (read it, and call again with the same state). ``tables``: Hp, Qp, hw,
+    T, arm_c, half and the rule's tables of :func:`_mean_abs_torque_row`. A ``kind`` other than
+    SOLVE does that one task of :func:`_newton_row` instead.
+    """
     Hp, Qp, hw, T, arm_c, half, xl, wl, vinv, integ = tables
     its1 = np.zeros(U.shape[0], np.int64)
     G = np.empty(2)
     while True:
-        if nhist[r] + max_iter > hist.shape[1] and nhist[r] > 0:
+        if kind == SOLVE and nhist[r] + max_iter > hist.shape[1] and nhist[r] > 0:
             stop[r] = PAUSED                 # no room for another Newton history: the caller resumes
             return
-        for e in range(4):
-            solved[r, e] = P[r, 8 + e]
-        ok = _newton_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, Uc, its1, code, hist, nhist)
+        if kind == SOLVE:
+            for e in range(4):
+                solved[r, e] = P[r, 8 + e]
+        ok = _newton_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, Uc, its1, code, hist, nhist, kind,
+                         info)
+        if kind != SOLVE:
+            stop[r] = FIXED_POINT
+            return
         its[r] += its1[r]
         if not ok:
             stop[r] = NEWTON_FAILED
@@ -520,55 +544,285 @@ def _converge_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, gomi, ta
             return
 
 
-#: The tasks of the one driver :func:`_rows`.
-DERIVATIVES, CONVERGE = 0, 1
+#: How a row of :func:`certify_rows` ended (the core turns these into statuses and messages):
+#: Newton's method failed, the viscosity updates ran out, not certified (``certify`` off),
+#: certified, enriched at the largest size without meeting the tolerance, converged (a plan that
+#: only converges: :meth:`armtraj._solvers.kernels.stacked.StackedStage.newton`).
+END_NEWTON, END_VISCOSITY, END_NOT_CERTIFIED, END_CERTIFIED, END_AT_LARGEST, END_CONVERGED = 0, 1, 2, 3, 4, 5
+
+#: The entries of the ``plan`` of :func:`certify_rows` (one float array, so one type).
+PLAN = ("tol", "max_iter", "final_step", "gomi", "certify", "enrich", "converge_only", "cost_tol", "tol_gomi",
+        "viscosity_tol", "viscosity_max_iter")
+
+# the phases of one row's certificate (see _certify_row)
+_CONVERGE, _STEP, _CONVERGE_ENRICHED, _COST, _CHECK, _DONE = 0, 1, 2, 3, 4, 5
 
 
-# One driver for the derivatives, Newton's method and the fixed point: every driver links and
-# optimizes its own copy of the generated expressions (10-15 s of first compile each), so the
-# stacked kernel has one, told by ``task`` what to do; the wrappers pass placeholders of the same
-# types for the arguments a task does not use, so that one specialization serves every call.
 @numba.njit(cache=True, nogil=True)
-def _rows(task, P, c, Tn, tw, Q, U, XY, mode, cost, grad, H, tol, max_iter, final_step, gomi, tables, vtol, vmax,
-          tau, state, its, hist, nhist, code, v_its, v_change, solved, stop):
+def _append(buf, n, hist, nh):
+    """buf[n:n + nh] = hist[0, :nh], buf grown (doubled) when full; returns (buf, n + nh)."""
+    if n + nh > buf.shape[0]:
+        new = np.empty(max(2 * buf.shape[0], n + nh))
+        new[:n] = buf[:n]
+        buf = new
+    for j in range(nh):
+        buf[n + j] = hist[0, j]
+    return buf, n + nh
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _certify_row(r, P, hw, T, Tn, U0, tau, lv, plan, XY, mt, out_i, out_f, Uout, solved_out, buf, nbuf):
+    """The cost certificate of row r (see :func:`certify_rows`); returns (buf, nbuf), its history appended.
+
+    A loop over phases, each one call of :func:`_converge_row` (the one call site of the Newton
+    loop and, through it, of the assembly) at the basis size it needs: converge at the level's
+    size (Newton's method, with the Gomi–Osu rule the fixed point around it), take the enrichment
+    step to the next size, converge the enriched solution (Gomi–Osu), evaluate a cost, check that
+    the result is a minimum. The row works on one-row copies of its data.
+    """
+    sizes, off, Qf, Hbf, wf, Hpf, Qpf = lv
+    arm_c, half, xl, wl, vinv, integ = mt
+    tol, max_iter, final_step = plan[0], int(plan[1]), plan[2] != 0.0
+    gomi, certify, enrich, only = plan[3] != 0.0, plan[4] != 0.0, plan[5] != 0.0, plan[6] != 0.0
+    cost_tol, tol_gomi, vtol, vmax = plan[7], plan[8], plan[9], int(plan[10])
+    L = sizes.shape[0]
+    P1 = np.empty((1, P.shape[1]))
+    P1[0, :] = P[r, :]
+    hw1 = np.empty((1, 6, 2))
+    hw1[0] = hw[r]
+    T1 = np.empty(1)
+    T1[0] = T[r]
+    Tn1 = np.empty((1, 4))
+    Tn1[0, :] = Tn[r, :]
+    tau1 = np.empty((1, 2))
+    tau1[0, :] = tau[r, :]
+    state1 = np.zeros((1, 6))
+    its1, v_its1, code1, stop1 = np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(1, np.int64), \
+        np.zeros(1, np.int64)
+    v_ch1 = np.empty(1)
+    v_ch1[0] = out_f[r, 2]
+    solved1 = np.empty((1, 4))
+    for e in range(4):
+        solved1[0, e] = P[r, 8 + e]
+    hist1 = np.empty((1, max(4 * max_iter, 64)))
+    nhist1 = np.zeros(1, np.int64)
+    info = np.zeros((1, 4))
+    U1 = np.empty((1, 2, U0.shape[2]))
+    U1[0] = U0[r]
+    U2 = U1
+    # the row of the one-row arrays: an int64, not the literal 0 (a literal argument would be
+    # another specialization of every routine below, compiled again)
+    row = np.int64(0)
+    lev, at = 0, 0          # the level of the loop (K = sizes[lev], K2 = sizes[lev + 1]); U1's level
+    phase, first, resume, enriched_cost = _CONVERGE, True, False, False
+    end, rec_cost, rec_change, c_K, ch = END_NEWTON, math.nan, math.nan, 0.0, 0.0
+    cur = -1
+    # placeholders of the types the level's tables have, set at the first pass
+    Q = Qf[0:0].reshape((4, 0, 1))
+    Hp, Qp = Hpf[0:0].reshape((3, 6, 0)), Qpf[0:0].reshape((3, 1, 0))
+    c1, tw1, Uc1 = np.empty((1, 4, 2, 0)), np.empty((1, 0)), np.empty((1, 2, 1))
+    while phase != _DONE:
+        want = lev + 1 if phase == _STEP else at
+        if want != cur:
+            # the basis tables of this size and the row's fixed (Hermite) part at its nodes
+            K1 = sizes[want] + 1
+            o0, o1, o2, o3, o4 = off[want, 0], off[want, 1], off[want, 2], off[want, 3], off[want, 4]
+            e0, e1, e2, e3, e4 = off[want + 1, 0], off[want + 1, 1], off[want + 1, 2], off[want + 1, 3], \
+                off[want + 1, 4]
+            M = e2 - o2
+            Q = Qf[o0:e0].reshape((4, M, K1))
+            Hb = Hbf[o1:e1].reshape((4, M, 6))
+            NPn = (e3 - o3) // 18
+            Hp, Qp = Hpf[o3:e3].reshape((3, 6, NPn)), Qpf[o4:e4].reshape((3, K1, NPn))
+            c1, tw1, Uc1 = np.empty((1, 4, 2, M)), np.empty((1, M)), np.empty((1, 2, K1))
+            for n in range(4):
+                for i in range(2):
+                    for m in range(M):
+                        z = 0.0
+                        for j in range(6):
+                            z += Hb[n, m, j] * hw[r, j, i]
+                        c1[0, n, i, m] = z * Tn[r, n]
+            for m in range(M):
+                tw1[0, m] = T[r] * wf[o2 + m]
+            cur = want
+        tables = (Hp, Qp, hw1, T1, arm_c, half, xl, wl, vinv, integ)
+        kind = SOLVE
+        Uw = U1
+        if phase == _STEP:
+            kind = STEP
+            U2 = np.zeros((1, 2, sizes[lev + 1] + 1))
+            for i in range(2):
+                for k in range(min(U1.shape[2], U2.shape[2])):
+                    U2[0, i, k] = U1[0, i, k]
+            Uw = U2
+        elif phase == _COST:
+            kind = COST_ONLY
+        elif phase == _CHECK:
+            kind = CHECK
+        elif not resume:
+            state1[0, :] = 0.0            # a new fixed point: no Anderson history, no updates yet
+        nhist1[0] = 0
+        stop1[0] = PAUSED
+        _converge_row(P1, c1, Tn1, tw1, Q, Uw, row, XY, tol, max_iter, final_step, gomi, tables, vtol, vmax, tau1,
+                      state1, Uc1, its1, hist1, nhist1, code1, v_its1, v_ch1, solved1, stop1, kind, info)
+        buf, nbuf = _append(buf, nbuf, hist1, nhist1[0])
+        resume = stop1[0] == PAUSED       # the history buffer was full: go on where it stopped
+        if resume:
+            continue
+        if phase == _CONVERGE or phase == _CONVERGE_ENRICHED:
+            if stop1[0] == NEWTON_FAILED or stop1[0] == UPDATES_EXHAUSTED:
+                end = END_NEWTON if stop1[0] == NEWTON_FAILED else END_VISCOSITY
+                phase, enriched_cost = _COST, False
+            elif phase == _CONVERGE_ENRICHED:
+                phase, enriched_cost = _COST, True
+            elif first and not certify:
+                end, phase, enriched_cost = END_NOT_CERTIFIED, _COST, False
+            elif only:
+                end, phase = END_CONVERGED, _DONE
+            else:
+                phase = _STEP
+            first = False
+        elif phase == _STEP:
+            its1[0] += 1
+            c0, dec, c1v, failed = info[0, 0], info[0, 1], info[0, 2], info[0, 3] != 0.0
+            predicted, drop = 0.5 * dec, c0 - c1v
+            big = math.nan if math.isnan(predicted) or math.isnan(drop) else max(predicted, drop)
+            change = big / (math.nan if math.isnan(c1v) else max(c1v, 1e-300))
+            # a step that changes the cost only at rounding level counts as descending
+            good = (not failed) and c1v <= c0 * (1 + 1e-13) and math.isfinite(c1v)
+            last = lev == L - 2
+            cert = good and change <= cost_tol
+            if cert or last:
+                end = END_CERTIFIED if cert else END_AT_LARGEST
+                if not enrich or not gomi:
+                    if enrich and good:
+                        U1, at, rec_cost, rec_change = Uc1.copy(), lev + 1, c1v, change
+                    else:
+                        rec_cost, rec_change = c0, change if good else math.nan
+                    phase = _CHECK
+                elif not good:
+                    end, rec_cost, rec_change, phase = END_AT_LARGEST, c0, math.nan, _CHECK
+                else:
+                    # B moves with K: bring the enriched solution to its own fixed point; the cost
+                    # change counts that move too
+                    c_K, ch = c0, change
+                    U1, at, phase = Uc1.copy(), lev + 1, _CONVERGE_ENRICHED
+            else:
+                U1 = Uc1.copy() if good else U2
+                lev += 1
+                at = lev
+                phase = _CONVERGE if gomi or not good else _STEP
+        elif phase == _COST:
+            rec_cost = info[0, 0]
+            phase = _DONE
+            if enriched_cost:
+                t2 = abs(rec_cost - c_K) / max(rec_cost, 1e-300)
+                total = t2 if t2 > ch else ch
+                if total <= tol_gomi or lev == L - 2:
+                    end = END_CERTIFIED if total <= cost_tol else END_AT_LARGEST
+                    rec_change, phase = total, _CHECK
+                else:
+                    lev += 1              # carried: the next level re-converges it at this size
+                    phase = _CONVERGE
+        else:                             # _CHECK
+            out_f[r, 3], out_f[r, 4], out_f[r, 5] = info[0, 0], info[0, 1], info[0, 2]
+            phase = _DONE
+    out_i[r, 0], out_i[r, 1], out_i[r, 2], out_i[r, 3], out_i[r, 4] = end, lev, at, its1[0], v_its1[0]
+    out_i[r, 5] = code1[0]
+    out_f[r, 0], out_f[r, 1], out_f[r, 2] = rec_cost, rec_change, v_ch1[0]
+    for i in range(2):
+        for k in range(Uout.shape[2]):
+            Uout[r, i, k] = U1[0, i, k] if k < U1.shape[2] else 0.0
+    for e in range(4):
+        P[r, 8 + e] = P1[0, 8 + e]
+        solved_out[r, e] = solved1[0, e]
+    tau[r, 0], tau[r, 1] = tau1[0, 0], tau1[0, 1]
+    return buf, nbuf
+
+
+#: The tasks of the one driver :func:`_rows`.
+DERIVATIVES, CERTIFY = 0, 1
+
+
+# One driver for the derivatives and the certificate (and Newton's method, a plan of it): every
+# driver links and optimizes its own copy of the generated expressions (10-15 s of first compile
+# each), so the stacked kernel has one, told by ``task`` what to do; the wrappers pass
+# placeholders of the same types for the arguments a task does not use, so that one
+# specialization serves every call.
+@numba.njit(cache=True, nogil=True)
+def _rows(task, P, c, Tn, tw, Q, U, XY, mode, cost, grad, H, hw, T, tau, lv, plan, mt, out_i, out_f, Uout,
+          solved_out, hoff):
+    buf = np.empty(64)
     if task == DERIVATIVES:
         for r in range(U.shape[0]):
             if mode == COST:
                 _cost_row(P, c, Tn, tw, Q, U, r, cost, r)
             else:
                 _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H, r)
-        return
-    Uc = np.empty_like(U)
+        return buf[:0]
+    nbuf = 0
+    hoff[0] = 0
     for r in range(U.shape[0]):
-        if stop[r] != PAUSED:
-            continue
-        nhist[r] = 0
-        _converge_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, gomi, tables, vtol, vmax, tau, state, Uc,
-                      its, hist, nhist, code, v_its, v_change, solved, stop)
+        buf, nbuf = _certify_row(r, P, hw, T, Tn, U, tau, lv, plan, XY, mt, out_i, out_f, Uout, solved_out, buf,
+                                 nbuf)
+        hoff[r + 1] = nbuf
+    return buf[:nbuf]
 
 
-def fixed_point_rows(P, c, Tn, tw, Q, U, tol, max_iter, tables, vtol, vmax, tau, state, its, hist, nhist, code,
-                     v_its, v_change, solved, stop):
-    r"""Newton's method and the Gomi–Osu update :math:`B \leftarrow B(\tau^{ma})` to the fixed point, every row.
+def _readonly(a):
+    a.setflags(write=False)
+    return a
 
-    The loop of :func:`armtraj._solvers.core.certify_cost` at one basis size, row by row in one
-    compiled call: converge U[r] by :func:`newton_rows` at the row's B (``P[r, 8:12]``), take the
-    mean |τ| of the result (:func:`mean_abs_torque_rows`), stop if B(τ) differs from B by at most
-    ``vtol`` (N·m·s/rad), else mix τ (Anderson, depth 1, as :func:`armtraj._solvers.core.anderson`)
-    and set B = B(τ), at most ``vmax`` updates. In place: U, P's B, ``tau`` (b, 2) the mixed mean
-    torques, ``state`` (b, 6) (has a previous update, updates so far, its G (2) and residual (2)),
-    ``its`` (b,) Newton iterations added, ``hist`` (b, H) / ``nhist`` the costs after each
-    iteration, ``code`` (b,) the last Newton stop, ``v_its`` (b,) updates added, ``v_change`` (b,)
-    the last change, ``solved`` (b, 4) the B of the last Newton solve, ``stop`` (b,) FIXED_POINT,
-    NEWTON_FAILED, UPDATES_EXHAUSTED or PAUSED. Only rows whose ``stop`` is PAUSED on entry are
-    worked on (so set it so); a row whose history has no room for another Newton iteration stops
-    PAUSED again: read its history and call again with the same state. ``tables``: Hp, Qp, hw, T,
-    arm_c and half of :func:`mean_abs_torque_rows`.
+
+#: The arguments c, tw and Q of :func:`_rows` for a CERTIFY call (unused, the same types).
+_NO_C, _NO_TW, _NO_Q = np.zeros((0, 4, 2, 1)), np.zeros((0, 1)), _readonly(np.zeros((4, 1, 1)))
+#: The arguments of :func:`_rows` from ``hw`` on, for a DERIVATIVES call (unused, the same types).
+_E = _readonly(np.zeros(0))
+_NO_CERTIFY = (np.zeros((0, 6, 2)), np.zeros(0), np.zeros((0, 2)),
+               (_readonly(np.zeros(1, np.int64)), _readonly(np.zeros((2, 5), np.int64)), _E, _E, _E, _E, _E),
+               np.zeros(len(PLAN)), (np.zeros(6), np.zeros(1), _XL, _WL, _VANDER_INV, _INTEG),
+               np.zeros((0, 6), np.int64), np.zeros((0, 6)), np.zeros((0, 2, 1)), np.zeros((0, 4)),
+               np.zeros(1, np.int64))
+
+
+def certify_rows(P, hw, T, Tn, U0, tau, lv, plan, arm_c, half, K_max):
+    r"""The cost certificate by basis enrichment, every row in one compiled call.
+
+    The algorithm of :func:`armtraj._solvers.core.certify_cost` (its docstring has the rules;
+    its Python loop is the reference, tests/test_stacked.py checks that the two agree), row by
+    row: Newton's method at the first size (with the Gomi–Osu rule, the viscosity fixed point
+    around it, Anderson-mixed), then per level the enrichment step to the next size, until the
+    step changes the cost by at most ``cost_tol``; then the minimum check.
+
+    Inputs (b rows): ``P`` (b, 13) the parameters with each row's (starting) B, updated in place
+    to the final B; ``hw`` (b, 6, 2) Hermite weights; ``T`` (b,) durations (s); ``Tn`` (b, 4)
+    :math:`T^{-n}`; ``U0`` (b, 2, K0 + 1) the start at the first size; ``tau`` (b, 2) the mean
+    torques B is made of (Gomi–Osu), updated in place; ``lv`` the basis tables of the sizes
+    (:func:`armtraj._solvers.kernels.stacked.level_tables`); ``plan`` (see :data:`PLAN`);
+    ``arm_c``, ``half`` as for :func:`mean_abs_torque_rows`; ``K_max`` the largest size.
+
+    Returns ``(ints, floats, U, solved_B, history, offsets)``: ``ints`` (b, 6) how the row ended
+    (END_*), its level, the level of its solution, Newton iterations (enrichment steps count one
+    each), viscosity updates, the last Newton stop code; ``floats`` (b, 6) the cost, the relative
+    cost change of the certificate (NaN if none), the last change of B, and of the minimum check
+    the cost by the Hessian's expressions, 1 if the Hessian is positive definite (else 0) and the
+    cost of the angle-jerk trajectory (NaN where not checked); ``U`` (b, 2, K_max + 1) the solution,
+    zero-padded; ``solved_B`` (b, 4) the B of the last Newton solve; the costs after each Newton
+    iteration, row j's ``history[offsets[j]:offsets[j + 1]]``.
     """
-    Hp, Qp, hw, T, arm_c, half = tables
-    _rows(CONVERGE, P, c, Tn, tw, Q, U, _XY, EXACT, _NO_COST, _NO_GRADIENT, _NO_HESSIAN, float(tol), int(max_iter),
-          True, True, (Hp, Qp, hw, T, arm_c, half, _XL, _WL, _VANDER_INV, _INTEG), float(vtol), int(vmax), tau, state,
-          its, hist, nhist, code, v_its, v_change, solved, stop)
+    b = len(U0)
+    out_i = np.zeros((b, 6), np.int64)
+    out_f = np.full((b, 6), math.nan)
+    out_f[:, 2] = 0.0
+    Uout = np.empty((b, 2, int(K_max) + 1))
+    solved = np.empty((b, 4))
+    hoff = np.zeros(b + 1, np.int64)
+    U0 = np.require(U0, dtype=float, requirements=["C", "W"])
+    # writable, as mean_abs_torque_rows passes them: one specialization of the mean |tau| serves both
+    mt = (np.require(arm_c, float, ["C", "W"]), np.require(half, float, ["C", "W"]), _XL, _WL, _VANDER_INV, _INTEG)
+    hist = _rows(CERTIFY, P, _NO_C, Tn, _NO_TW, _NO_Q, U0, _XY, EXACT, _NO_COST, _NO_GRADIENT, _NO_HESSIAN, hw,
+                 T, tau, lv, plan, mt, out_i, out_f, Uout, solved, hoff)
+    return out_i, out_f, Uout, solved, hist, hoff
 
 
 #: Every compiled driver.
@@ -598,14 +852,18 @@ def compile_all() -> None:
     cost_rows(P, c, Tn, tw, Q, U, cost)
     derivative_rows(P, c, Tn, tw, Q, U, EXACT, cost, grad, H)
     spd_solve_rows(np.eye(2 * K1)[None].copy(), grad, step, ok)
-    its, done, code = np.empty(b, np.int64), np.empty(b, bool), np.empty(b, np.int64)
-    hist, nhist = np.empty((b, 1)), np.empty(b, np.int64)
-    newton_rows(P, c, Tn, tw, Q, U, 1e-12, 1, True, its, done, code, hist, nhist)
     n_nodes = len(_XL)
     Hp, Qp = _readonly(np.zeros((3, 6, n_nodes))), _readonly(np.zeros((3, K1, n_nodes)))
     mean_abs_torque_rows(Hp, Qp, np.zeros((b, 6, 2)), np.ones(b), U, np.zeros(6), np.ones(1), np.empty((b, 2)))
-    tables = (Hp, Qp, np.zeros((b, 6, 2)), np.ones(b), np.zeros(6), np.ones(1))
-    fixed_point_rows(P, c, Tn, tw, Q, U, 1e-12, 1, tables, 1e-12, 1, np.zeros((b, 2)), np.zeros((b, 6)),
-                     np.zeros(b, np.int64), hist, nhist, code, np.zeros(b, np.int64), np.zeros(b), np.empty((b, 4)),
-                     np.full(b, PAUSED, np.int64))
+    # one level of K = 1 with M nodes, and the certificate run on it to the first enrichment step
+    w = np.full(M, 1.0 / M)
+    flats = (Q.ravel(), np.zeros(4 * M * 6), w, Hp.ravel(), Qp.ravel())
+    off = np.zeros((3, 5), np.int64)
+    off[1] = [len(f) for f in flats]
+    off[2] = 2 * off[1]
+    lv = (_readonly(np.array([K1 - 1, K1 - 1], np.int64)), _readonly(off),
+          *(_readonly(np.concatenate([f, f])) for f in flats))
+    plan = np.array([1e-12, 1, 1, 1, 1, 1, 0, 1e-9, 1e-10, 1e-12, 1], float)
+    certify_rows(P, np.zeros((b, 6, 2)), np.ones(b), Tn, U, np.zeros((b, 2)), lv, plan, np.zeros(6), np.ones(1),
+                 K1 - 1)
     abs_integrals(np.ones((1, 1, 12)), np.ones((1, 1)))

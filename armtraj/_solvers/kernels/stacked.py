@@ -66,6 +66,29 @@ def _tables(K: int):
     return s, w, Q, Hb
 
 
+@lru_cache(maxsize=32)
+def level_tables(sizes: tuple, panels: bool):
+    """The basis tables of the sizes ``sizes`` for :func:`armtraj._solvers.kernels._dense_loops.certify_rows`.
+
+    ``(sizes (L,), offsets (L + 1, 5), Q, Hb, w, Hp, Qp)``: of each size its :func:`_tables`' Q
+    (4, M, K+1), Hb (4, M, 6), w (M,) and, with ``panels`` (the Gomi–Osu rule), its
+    :func:`_panel_tables` Hp (3, 6, P·12) and Qp (3, K+1, P·12), each flattened and the sizes'
+    concatenated, level l's at ``offsets[l]`` to ``offsets[l + 1]``; all read-only.
+    """
+    parts: list = [[], [], [], [], []]
+    for K in sizes:
+        _, w, Q, Hb = _tables(K)
+        Hp, Qp = _panel_tables(K) if panels else (np.zeros(0), np.zeros(0))
+        for part, a in zip(parts, (Q, Hb, w, Hp, Qp)):
+            part.append(a.ravel())
+    off = np.zeros((len(sizes) + 1, 5), np.int64)
+    off[1:] = np.cumsum([[len(a) for a in level] for level in zip(*parts)], axis=0)
+    out = (np.array(sizes, np.int64), off) + tuple(np.concatenate(p) for p in parts)
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
 def _knot_states(probs: StackedProblems, idx):
     """(start, end), each (b, 3, 2): angle, velocity and acceleration at the ends of movements idx."""
     start = np.concatenate([probs.theta_start[idx][:, None], probs.start_state[idx]], axis=1)
@@ -154,61 +177,17 @@ class StackedStage:
         return cost
 
     def newton(self, U, tol: float, max_iter: int, final_step: bool = True):
-        """:func:`armtraj._solvers.core.newton` on every row in one compiled call (the same results)."""
-        U = np.array(U, dtype=float, order="C")
+        """:func:`armtraj._solvers.core.newton` on every row in one compiled call (the same results):
+        :func:`armtraj._solvers.kernels._dense_loops.certify_rows` with a plan that only converges."""
         b = len(U)
-        its, done, code = np.empty(b, np.int64), np.empty(b, bool), np.empty(b, np.int64)
-        hist, nhist = np.empty((b, max(int(max_iter), 1))), np.empty(b, np.int64)
-        loops.newton_rows(self.P, self.c, self.Tn, self.tw, self.Q, U, tol, max_iter, final_step, its, done, code,
-                          hist, nhist)
-        msg = [_NEWTON_MESSAGES[k].format(max_iter=max_iter) for k in code]
-        return U, its, done, msg, [hist[j, :nhist[j]].tolist() for j in range(b)]
-
-    def fixed_point(self, U, tau, tol: float, max_iter: int, viscosity_tol: float, viscosity_max_iter: int,
-                    v_change, history_room: int | None = None):
-        """Newton's method and Gomi–Osu updates to the viscosity fixed point on every row, compiled.
-
-        The loop of :func:`armtraj._solvers.core.certify_cost` at this basis size (its Python
-        form there is the reference; tests/test_stacked.py checks that the two agree), from
-        coefficients U (b, 2, K+1), mixed mean torques ``tau`` (b, 2) and the last changes of B
-        ``v_change`` (b,). Returns a dict: U, tau, v_change, B and solved_B (b, 2, 2) (after the
-        last update; of the last Newton solve), iterations and updates (b,) added, histories,
-        how each row ended (boolean masks ``converged``: at the fixed point, ``newton_failed``,
-        ``updates_exhausted``) and the Newton messages. ``history_room``: costs held per row
-        between two compiled calls (default 4 ``max_iter``; at least ``max_iter``).
-        """
-        U = np.array(U, dtype=float, order="C")
-        tau = np.array(tau, dtype=float, order="C")
-        v_change = np.array(v_change, dtype=float)
-        b = len(U)
+        plan = _plan(tol=tol, max_iter=max_iter, final_step=final_step, certify=True, converge_only=True)
         P = self.P.copy()
-        idx = self.idx
-        Hp, Qp = _panel_tables(self.K)
-        probs = self._probs
-        tables = (Hp, Qp, _hermite_weights(probs, idx), self.T, torque_constants(probs.arm, probs.plane), _PANEL_HALF)
-        state = np.zeros((b, 6))
-        its, v_its = np.zeros(b, np.int64), np.zeros(b, np.int64)
-        code, nhist = np.zeros(b, np.int64), np.zeros(b, np.int64)
-        room = max(4 * int(max_iter), 64) if history_room is None else int(history_room)
-        if room < max_iter:
-            raise ValueError(f"history_room must be at least max_iter ({max_iter}), not {room}")
-        hist = np.empty((b, room))
-        solved = np.empty((b, 4))
-        stop = np.full(b, loops.PAUSED, np.int64)
-        histories: list = [[] for _ in range(b)]
-        while True:
-            active = np.nonzero(stop == loops.PAUSED)[0]
-            if not len(active):
-                break
-            loops.fixed_point_rows(P, self.c, self.Tn, self.tw, self.Q, U, tol, max_iter, tables, viscosity_tol,
-                                   viscosity_max_iter, tau, state, its, hist, nhist, code, v_its, v_change, solved,
-                                   stop)
-            for j in active:
-                histories[j] += hist[j, :nhist[j]].tolist()
-        return dict(U=U, tau=tau, v_change=v_change, B=P[:, 8:12].reshape(b, 2, 2), solved_B=solved.reshape(b, 2, 2),
-                    iterations=its, updates=v_its, histories=histories, converged=stop == loops.FIXED_POINT,
-                    newton_failed=stop == loops.NEWTON_FAILED, updates_exhausted=stop == loops.UPDATES_EXHAUSTED,
-                    messages=[_NEWTON_MESSAGES[k].format(max_iter=max_iter) for k in code])
+        ints, _, Uout, _, hist, off = loops.certify_rows(
+            P, np.require(_hermite_weights(self._probs, self.idx), float, ["C", "W"]), self.T, self.Tn, U,
+            np.zeros((b, 2)), level_tables((self.K,), False), plan, np.zeros(6), _PANEL_HALF, self.K)
+        msg = [_NEWTON_MESSAGES[k].format(max_iter=max_iter) for k in ints[:, 5]]
+        return (Uout, ints[:, 3].copy(), ints[:, 0] == loops.END_CONVERGED, msg,
+                [hist[off[j]:off[j + 1]].tolist() for j in range(b)])
 
     def derivatives(self, U, hessian=True, gauss_newton=False):
         """cost (b,), gradient (b, N) and Hessian (b, N, N) (exact, or Gauss–Newton), N = 2(K+1)."""
@@ -234,10 +213,31 @@ def _param_rows(probs: StackedProblems, idx, B=None) -> np.ndarray:
 def _fixed_part(probs: StackedProblems, K: int):
     """Tn (n, 4), c (n, 4, 2, M), tw (n, M) of every movement at basis size K (see :class:`StackedStage`)."""
     s, w, _, Hb = _tables(K)
-    idx = np.arange(len(probs))
-    Tn = probs.T[:, None] ** -np.arange(4.0)                                   # T^-n
-    c = np.ascontiguousarray(np.einsum("nmr,bri->bnim", Hb, _hermite_weights(probs, idx)) * Tn[:, :, None, None])
-    return Tn, c, probs.T[:, None] * w
+    hw = _hermite_weights(probs, np.arange(len(probs)))
+    Tn = _inverse_powers(probs.T)
+    # summed over the six Hermite functions in order, as the compiled certificate does
+    c = Hb[None, :, None, :, 0] * hw[:, None, 0, :, None]
+    for j in range(1, 6):
+        c = c + Hb[None, :, None, :, j] * hw[:, None, j, :, None]
+    return Tn, np.ascontiguousarray(c * Tn[:, :, None, None]), probs.T[:, None] * w
+
+
+def _inverse_powers(T) -> np.ndarray:
+    """T^-n, n = 0..3: (n, 4)."""
+    return T[:, None] ** -np.arange(4.0)
+
+
+def _plan(**given) -> np.ndarray:
+    """The ``plan`` array of :func:`armtraj._solvers.kernels._dense_loops.certify_rows` (unnamed entries 0)."""
+    plan = np.zeros(len(loops.PLAN))
+    for k, v in given.items():
+        plan[loops.PLAN.index(k)] = float(v)
+    return plan
+
+
+#: How a row of the compiled certificate ended, by its END_* code.
+_ENDED = {loops.END_NEWTON: "newton", loops.END_VISCOSITY: "viscosity", loops.END_NOT_CERTIFIED: "not-certified",
+          loops.END_CERTIFIED: "certified", loops.END_AT_LARGEST: "at-largest", loops.END_CONVERGED: "converged"}
 
 
 def stacked_mean_abs_torque(probs: StackedProblems, idx, U) -> np.ndarray:
@@ -264,8 +264,6 @@ class StackedKernel:
     """
 
     n_seg = 1
-    #: Its stages run the Gomi–Osu fixed point compiled (:meth:`StackedStage.fixed_point`).
-    compiled_fixed_point = True
 
     def __init__(self, probs: StackedProblems, start=None):
         self.probs = probs
@@ -284,6 +282,39 @@ class StackedKernel:
             U = self.pad(U_start, U_start.shape[-1] - 1, K)
         G = stacked_mean_abs_torque(self.probs, np.arange(self.n), U_start) if need_torque else None
         return U, G
+
+    def certify(self, sizes, U0, tau, B, *, tol, max_iter, gomi, certify, enrich, cost_tol, tol_gomi,
+                viscosity_tol, viscosity_max_iter) -> dict:
+        """The cost certificate of every movement in one compiled call (:func:`armtraj._solvers.core.certify_cost`
+        with this kernel; its Python loop is the reference).
+
+        From U0 (n, 2, sizes[0] + 1), the mean torques ``tau`` (n, 2) and the viscosities B
+        (n, 2, 2) to start from, through the basis sizes ``sizes``. Returns a dict of arrays per
+        movement: ``ended`` (how: "newton", "viscosity", "not-certified", "certified",
+        "at-largest"), ``level`` (of the certificate's loop), ``K`` (of the solution), ``U`` (n, 2,
+        max(sizes) + 1; a movement's first K + 1 columns), ``cost``, ``change``, ``iterations``,
+        ``updates``, ``v_change``, ``B`` and ``solved_B`` (n, 2, 2), ``messages`` (Newton's),
+        ``histories``, and of the minimum check ``check_cost``, ``positive_definite``, ``bound``
+        (NaN where not checked).
+        """
+        n = self.n
+        sizes = tuple(int(k) for k in sizes)
+        P = _param_rows(self.probs, np.arange(n), B)
+        plan = _plan(tol=tol, max_iter=max_iter, final_step=True, gomi=gomi, certify=certify, enrich=enrich,
+                     cost_tol=cost_tol, tol_gomi=tol_gomi, viscosity_tol=viscosity_tol,
+                     viscosity_max_iter=viscosity_max_iter)
+        tau = np.array(tau, dtype=float, order="C")
+        p = self.probs
+        hw = np.require(_hermite_weights(p, np.arange(n)), float, ["C", "W"])
+        ints, floats, U, solved, hist, off = loops.certify_rows(
+            P, hw, np.array(p.T, float), _inverse_powers(p.T), U0, tau, level_tables(sizes, bool(gomi)), plan,
+            torque_constants(p.arm, p.plane), _PANEL_HALF, max(sizes))
+        return dict(ended=[_ENDED[k] for k in ints[:, 0]], level=ints[:, 1], K=np.array(sizes)[ints[:, 2]], U=U,
+                    cost=floats[:, 0], change=floats[:, 1], iterations=ints[:, 3], updates=ints[:, 4],
+                    v_change=floats[:, 2], B=P[:, 8:12].reshape(n, 2, 2), solved_B=solved.reshape(n, 2, 2),
+                    messages=[_NEWTON_MESSAGES[k].format(max_iter=max_iter) for k in ints[:, 5]],
+                    histories=[hist[off[j]:off[j + 1]].tolist() for j in range(n)], check_cost=floats[:, 3],
+                    positive_definite=floats[:, 4] == 1.0, bound=floats[:, 5])
 
     def stage(self, idx, K: int, B) -> StackedStage:
         if K not in self._fixed:
