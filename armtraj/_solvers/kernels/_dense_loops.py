@@ -145,8 +145,9 @@ def _hessian_row(out, tw, Tn, Q, r, mode, XY, H, o):
 
     With Qs the (4M, K1) matrix of the Jacobi functions' derivatives stacked by order, the block of
     joints (i, i') is :math:`Q_s^\top Z_{i'}` with :math:`Z_{i'}[(n, m), k] = \sum_{n'}
-    P_{(n,i),(n',i')}(m)\, Q^{(n')}_{mk}`: a small loop builds Z, one matrix product (BLAS) per
-    joint does the bulk of the arithmetic (three times the speed of the rank-8 updates it replaced).
+    P_{(n,i),(n',i')}(m)\, Q^{(n')}_{mk}`: a small loop builds Z for the blocks (0, 0), (0, 1) and
+    (1, 1), one matrix product (BLAS) does the bulk of the arithmetic (three times the speed of the
+    rank-8 updates it replaced; the block (1, 0) is the transpose of (0, 1), not computed).
     """
     K1 = Q.shape[2]
     M = Q.shape[1]
@@ -168,21 +169,27 @@ def _hessian_row(out, tw, Tn, Q, r, mode, XY, H, o):
                     Pm[m, x, z] = v
                     Pm[m, z, x] = v
     Qs = Q.reshape(4 * M, K1)
-    Z = np.empty((4 * M, N))
+    # the columns of Z: joint 0's rows against both joints (N), then joint 1's against joint 1
+    # (K1): the block (1, 0) is the transpose of (0, 1), so one product of 3/4 the work does all
+    Z = np.empty((4 * M, N + K1))
     for i in range(2):
         for n in range(4):
             for m in range(M):
                 row = n * M + m
-                for i2 in range(2):
+                for i2 in range(i, 2):
                     p0, p1 = Pm[m, 2 * n + i, i2], Pm[m, 2 * n + i, 2 + i2]
                     p2, p3 = Pm[m, 2 * n + i, 4 + i2], Pm[m, 2 * n + i, 6 + i2]
+                    col = i2 * K1 if i == 0 else N
                     for k in range(K1):
-                        Z[row, i2 * K1 + k] = p0 * Q[0, m, k] + p1 * Q[1, m, k] + p2 * Q[2, m, k] + p3 * Q[3, m, k]
-        Hi = np.dot(Qs.T, Z)                         # (K1, N): the rows of joint i
-        for a in range(K1):
-            for b in range(i * K1 + a, N):           # the upper triangle, mirrored below
-                H[o, i * K1 + a, b] = Hi[a, b]
-                H[o, b, i * K1 + a] = Hi[a, b]
+                        Z[row, col + k] = p0 * Q[0, m, k] + p1 * Q[1, m, k] + p2 * Q[2, m, k] + p3 * Q[3, m, k]
+    Hc = np.dot(Qs.T, Z)                             # (K1, N + K1)
+    for a in range(K1):
+        for b in range(a, N):                        # joint 0's rows: the upper triangle, mirrored below
+            H[o, a, b] = Hc[a, b]
+            H[o, b, a] = Hc[a, b]
+        for b in range(a, K1):                       # joint 1's diagonal block
+            H[o, K1 + a, K1 + b] = Hc[a, N + b]
+            H[o, K1 + b, K1 + a] = Hc[a, N + b]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -571,7 +578,7 @@ def _append(buf, n, hist, nh):
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _certify_row(r, P, hw, T, Tn, U0, tau, lv, plan, XY, mt, out_i, out_f, Uout, solved_out, buf, nbuf):
+def _certify_row(r, P, knots, T, Tn, U0, tau, lv, plan, XY, mt, out_i, out_f, Uout, solved_out, buf, nbuf):
     """The cost certificate of row r (see :func:`certify_rows`); returns (buf, nbuf), its history appended.
 
     A loop over phases, each one call of :func:`_converge_row` (the one call site of the Newton
@@ -588,8 +595,12 @@ def _certify_row(r, P, hw, T, Tn, U0, tau, lv, plan, XY, mt, out_i, out_f, Uout,
     L = sizes.shape[0]
     P1 = np.empty((1, P.shape[1]))
     P1[0, :] = P[r, :]
+    # the Hermite weights: the knot states times T^m, as _basis.jacobi.hermite_weights makes them
     hw1 = np.empty((1, 6, 2))
-    hw1[0] = hw[r]
+    for j in range(6):
+        scale = 1.0 if j % 3 == 0 else T[r] if j % 3 == 1 else T[r] * T[r]
+        for i in range(2):
+            hw1[0, j, i] = knots[r, j, i] if j % 3 == 0 else knots[r, j, i] * scale
     T1 = np.empty(1)
     T1[0] = T[r]
     Tn1 = np.empty((1, 4))
@@ -640,7 +651,7 @@ def _certify_row(r, P, hw, T, Tn, U0, tau, lv, plan, XY, mt, out_i, out_f, Uout,
                     for m in range(M):
                         z = 0.0
                         for j in range(6):
-                            z += Hb[n, m, j] * hw[r, j, i]
+                            z += Hb[n, m, j] * hw1[0, j, i]
                         c1[0, n, i, m] = z * Tn[r, n]
             for m in range(M):
                 tw1[0, m] = T[r] * wf[o2 + m]
@@ -750,7 +761,7 @@ DERIVATIVES, CERTIFY = 0, 1
 # placeholders of the same types for the arguments a task does not use, so that one
 # specialization serves every call.
 @numba.njit(cache=True, nogil=True)
-def _rows(task, P, c, Tn, tw, Q, U, XY, mode, cost, grad, H, hw, T, tau, lv, plan, mt, out_i, out_f, Uout,
+def _rows(task, P, c, Tn, tw, Q, U, XY, mode, cost, grad, H, knots, T, tau, lv, plan, mt, out_i, out_f, Uout,
           solved_out, hoff):
     buf = np.empty(64)
     if task == DERIVATIVES:
@@ -763,7 +774,7 @@ def _rows(task, P, c, Tn, tw, Q, U, XY, mode, cost, grad, H, hw, T, tau, lv, pla
     nbuf = 0
     hoff[0] = 0
     for r in range(U.shape[0]):
-        buf, nbuf = _certify_row(r, P, hw, T, Tn, U, tau, lv, plan, XY, mt, out_i, out_f, Uout, solved_out, buf,
+        buf, nbuf = _certify_row(r, P, knots, T, Tn, U, tau, lv, plan, XY, mt, out_i, out_f, Uout, solved_out, buf,
                                  nbuf)
         hoff[r + 1] = nbuf
     return buf[:nbuf]
@@ -785,7 +796,7 @@ _NO_CERTIFY = (np.zeros((0, 6, 2)), np.zeros(0), np.zeros((0, 2)),
                np.zeros(1, np.int64))
 
 
-def certify_rows(P, hw, T, Tn, U0, tau, lv, plan, arm_c, half, K_max):
+def certify_rows(P, knots, T, Tn, U0, tau, lv, plan, arm_c, half, K_max):
     r"""The cost certificate by basis enrichment, every row in one compiled call.
 
     The algorithm of :func:`armtraj._solvers.core.certify_cost` (its docstring has the rules;
@@ -795,7 +806,8 @@ def certify_rows(P, hw, T, Tn, U0, tau, lv, plan, arm_c, half, K_max):
     step changes the cost by at most ``cost_tol``; then the minimum check.
 
     Inputs (b rows): ``P`` (b, 13) the parameters with each row's (starting) B, updated in place
-    to the final B; ``hw`` (b, 6, 2) Hermite weights; ``T`` (b,) durations (s); ``Tn`` (b, 4)
+    to the final B; ``knots`` (b, 6, 2) the angles, velocities and accelerations at the start and
+    at the end (rad, rad/s, rad/s²); ``T`` (b,) durations (s); ``Tn`` (b, 4)
     :math:`T^{-n}`; ``U0`` (b, 2, K0 + 1) the start at the first size; ``tau`` (b, 2) the mean
     torques B is made of (Gomi–Osu), updated in place; ``lv`` the basis tables of the sizes
     (:func:`armtraj._solvers.kernels.stacked.level_tables`); ``plan`` (see :data:`PLAN`);
@@ -817,11 +829,13 @@ def certify_rows(P, hw, T, Tn, U0, tau, lv, plan, arm_c, half, K_max):
     Uout = np.empty((b, 2, int(K_max) + 1))
     solved = np.empty((b, 4))
     hoff = np.zeros(b + 1, np.int64)
-    U0 = np.require(U0, dtype=float, requirements=["C", "W"])
+    # C-contiguous and writable, whatever the caller's layout (np.concatenate keeps its inputs'
+    # order): another layout would be another specialization, compiled inside a solve
+    U0, knots, T, Tn = (np.require(a, dtype=float, requirements=["C", "W"]) for a in (U0, knots, T, Tn))
     # writable, as mean_abs_torque_rows passes them: one specialization of the mean |tau| serves both
     mt = (np.require(arm_c, float, ["C", "W"]), np.require(half, float, ["C", "W"]), _XL, _WL, _VANDER_INV, _INTEG)
-    hist = _rows(CERTIFY, P, _NO_C, Tn, _NO_TW, _NO_Q, U0, _XY, EXACT, _NO_COST, _NO_GRADIENT, _NO_HESSIAN, hw,
-                 T, tau, lv, plan, mt, out_i, out_f, Uout, solved, hoff)
+    hist = _rows(CERTIFY, P, _NO_C, Tn, _NO_TW, _NO_Q, U0, _XY, EXACT, _NO_COST, _NO_GRADIENT, _NO_HESSIAN,
+                 knots, T, tau, lv, plan, mt, out_i, out_f, Uout, solved, hoff)
     return out_i, out_f, Uout, solved, hist, hoff
 
 

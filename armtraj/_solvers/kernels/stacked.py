@@ -96,6 +96,12 @@ def _knot_states(probs: StackedProblems, idx):
     return start, end
 
 
+def _knots(probs: StackedProblems, idx) -> np.ndarray:
+    """(b, 6, 2): angle, velocity and acceleration at the start, then at the end, of movements idx."""
+    return np.concatenate([probs.theta_start[idx][:, None], probs.start_state[idx], probs.theta_end[idx][:, None],
+                           probs.end_state[idx]], axis=1)
+
+
 def _hermite_weights(probs: StackedProblems, idx) -> np.ndarray:
     """(b, 6, 2): the weights of the six quintic Hermite functions (ends' angles, T·velocities, T²·accelerations)."""
     return hermite_weights(*_knot_states(probs, idx), probs.T[idx])
@@ -183,8 +189,8 @@ class StackedStage:
         plan = _plan(tol=tol, max_iter=max_iter, final_step=final_step, certify=True, converge_only=True)
         P = self.P.copy()
         ints, _, Uout, _, hist, off = loops.certify_rows(
-            P, np.require(_hermite_weights(self._probs, self.idx), float, ["C", "W"]), self.T, self.Tn, U,
-            np.zeros((b, 2)), level_tables((self.K,), False), plan, np.zeros(6), _PANEL_HALF, self.K)
+            P, _knots(self._probs, self.idx), self.T, self.Tn, U, np.zeros((b, 2)), level_tables((self.K,), False),
+            plan, np.zeros(6), _PANEL_HALF, self.K)
         msg = [_NEWTON_MESSAGES[k].format(max_iter=max_iter) for k in ints[:, 5]]
         return (Uout, ints[:, 3].copy(), ints[:, 0] == loops.END_CONVERGED, msg,
                 [hist[off[j]:off[j + 1]].tolist() for j in range(b)])
@@ -231,8 +237,11 @@ def _plan(**given) -> np.ndarray:
     """The ``plan`` array of :func:`armtraj._solvers.kernels._dense_loops.certify_rows` (unnamed entries 0)."""
     plan = np.zeros(len(loops.PLAN))
     for k, v in given.items():
-        plan[loops.PLAN.index(k)] = float(v)
+        plan[_PLAN_INDEX[k]] = v
     return plan
+
+
+_PLAN_INDEX = {k: j for j, k in enumerate(loops.PLAN)}
 
 
 #: How a row of the compiled certificate ended, by its END_* code.
@@ -305,10 +314,9 @@ class StackedKernel:
                      viscosity_max_iter=viscosity_max_iter)
         tau = np.array(tau, dtype=float, order="C")
         p = self.probs
-        hw = np.require(_hermite_weights(p, np.arange(n)), float, ["C", "W"])
         ints, floats, U, solved, hist, off = loops.certify_rows(
-            P, hw, np.array(p.T, float), _inverse_powers(p.T), U0, tau, level_tables(sizes, bool(gomi)), plan,
-            torque_constants(p.arm, p.plane), _PANEL_HALF, max(sizes))
+            P, _knots(p, slice(None)), np.array(p.T, float), _inverse_powers(p.T), U0, tau,
+            level_tables(sizes, bool(gomi)), plan, torque_constants(p.arm, p.plane), _PANEL_HALF, max(sizes))
         return dict(ended=[_ENDED[k] for k in ints[:, 0]], level=ints[:, 1], K=np.array(sizes)[ints[:, 2]], U=U,
                     cost=floats[:, 0], change=floats[:, 1], iterations=ints[:, 3], updates=ints[:, 4],
                     v_change=floats[:, 2], B=P[:, 8:12].reshape(n, 2, 2), solved_B=solved.reshape(n, 2, 2),
