@@ -10,6 +10,15 @@ Backends
 --------
 ``"serial"``
     In this process, item after item.
+``"thread"``
+    A :class:`concurrent.futures.ThreadPoolExecutor` with ``workers``
+    threads (default: the machine's cores, never more than there are
+    chunks), for work that releases the GIL: the solvers' compiled kernels
+    do (``nogil``), so a batch of stacked movements runs on every core with
+    nothing pickled and no process started. The Python parts of the work
+    (building results) still take turns. An interrupted run returns at once;
+    the chunks already running finish in the background (compiled code
+    cannot be stopped) and their results are dropped.
 ``"process"``
     A :class:`concurrent.futures.ProcessPoolExecutor` with ``workers``
     processes (default: the machine's cores, never more than there are
@@ -42,7 +51,8 @@ import math
 import numbers
 import os
 import signal
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+import sys
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from typing import Any, Callable, Iterable, Iterator, Sequence
 
 from threadpoolctl import ThreadpoolController
@@ -53,7 +63,7 @@ from armtraj._errors import InputError, MissingDependencyError, require
 __all__ = ["BACKENDS", "MissingDependencyError", "map_chunks", "resolve_workers", "single_thread_blas"]
 
 #: The backends of :func:`map_chunks`.
-BACKENDS = ("serial", "process", "dask")
+BACKENDS = ("serial", "thread", "process", "dask")
 
 
 
@@ -61,15 +71,23 @@ BACKENDS = ("serial", "process", "dask")
 
 _controller = None
 _blas_libraries: list = []
+#: Whether SciPy's BLAS (the one the compiled kernels call, through ``scipy.linalg.cython_blas``) was
+#: loaded when the controller scanned the libraries.
+_scanned_with_scipy_blas = False
 
 
 def _blas_controller() -> ThreadpoolController:
     """The process's ``threadpoolctl.ThreadpoolController``, created at the first use
-    (it scans the loaded libraries), and its BLAS libraries in ``_blas_libraries``."""
-    global _controller
-    if _controller is None:
+    (it scans the loaded libraries), and its BLAS libraries in ``_blas_libraries``.
+
+    Scanned again once SciPy's BLAS has been loaded: the compiled kernels load it at their first
+    call (NumPy's is another library), so a controller made before would not limit it."""
+    global _controller, _scanned_with_scipy_blas
+    with_scipy = "scipy.linalg.cython_blas" in sys.modules
+    if _controller is None or (with_scipy and not _scanned_with_scipy_blas):
         _controller = ThreadpoolController()
         _blas_libraries[:] = _controller.select(user_api="blas").lib_controllers
+        _scanned_with_scipy_blas = with_scipy
     return _controller
 
 
@@ -191,11 +209,11 @@ def map_chunks(fn: Callable, items: Iterable, *, backend: str | None = None, wor
         :func:`functools.partial` of one.
     items : iterable
         The inputs (picklable for ``process`` and ``dask``).
-    backend : {"serial", "process", "dask"}, optional
+    backend : {"serial", "thread", "process", "dask"}, optional
         Default ``"process"`` when more than one worker would get a chunk
         (``min(workers, number of chunks) > 1``), else ``"serial"``.
     workers : int, optional
-        Processes (``process``), or worker processes of the local Dask cluster
+        Threads (``thread``), processes (``process``), or worker processes of the local Dask cluster
         (``dask`` without ``scheduler``); default ``os.cpu_count()``. Never
         more are started than there are chunks. Ignored by ``serial``.
     chunk_size : int, optional
@@ -258,6 +276,8 @@ def map_chunks(fn: Callable, items: Iterable, *, backend: str | None = None, wor
     try:
         if backend == "serial":
             return _serial(fn, chunks, batched, tracker)
+        if backend == "thread":
+            return _thread(fn, chunks, batched, min(n_workers, len(chunks)), tracker)
         if backend == "process":
             return _process(fn, chunks, batched, min(n_workers, len(chunks)), tracker)
         return _dask(fn, chunks, batched, scheduler, min(n_workers, len(chunks)), tracker)
@@ -286,6 +306,29 @@ def _worker_init() -> None:
     # A forked worker inherits the command's SIGTERM handler (which raises, to shut the command
     # down cleanly); when the parent terminates its workers, each must simply end, without a traceback.
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _thread(fn, chunks, batched, n_threads, tracker) -> list:
+    parts: list = [None] * len(chunks)
+    finished = False
+    # one BLAS limit for the whole pool (threadpoolctl's limits are the process's, not a thread's)
+    with single_thread_blas():
+        pool = ThreadPoolExecutor(max_workers=n_threads)
+        try:
+            index = {pool.submit(_apply, fn, c, batched): k for k, c in enumerate(chunks)}
+            tracker.start()
+            pending = set(index)
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in sorted(done, key=index.__getitem__):   # raise the earliest chunk's error
+                    parts[index[fut]] = fut.result()
+                    tracker.advance(len(chunks[index[fut]]))
+            finished = True
+        finally:
+            # an error, Ctrl-C or SIGTERM: queued chunks are dropped, and the caller does not wait
+            # for the running ones (a thread cannot be stopped; they end on their own)
+            pool.shutdown(wait=finished, cancel_futures=True)
+    return [r for p in parts for r in p]
 
 
 def _process(fn, chunks, batched, n_procs, tracker) -> list:

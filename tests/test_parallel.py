@@ -53,8 +53,8 @@ def _drop_one(chunk):
     return chunk[1:]
 
 
-@pytest.mark.parametrize("backend,chunk", [("serial", None), ("serial", 3), ("process", 1), ("process", 3),
-                                           ("process", None)])
+@pytest.mark.parametrize("backend,chunk", [("serial", None), ("serial", 3), ("thread", 1), ("thread", 3),
+                                           ("process", 1), ("process", 3), ("process", None)])
 def test_results_in_input_order(backend, chunk):
     items = list(range(11))
     out = map_chunks(_slow_square, items, backend=backend, workers=2, chunk_size=chunk)
@@ -70,9 +70,39 @@ def test_serial_equals_process_bit_for_bit():
         np.testing.assert_array_equal(x, y)
 
 
+def test_serial_equals_thread_bit_for_bit():
+    seeds = list(range(12))
+    a = map_chunks(_solve, seeds, backend="serial")
+    b = map_chunks(_solve, seeds, backend="thread", workers=2, chunk_size=2)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_threads_run_chunks_at_once_and_the_kernels_release_the_gil():
+    """The thread backend runs its chunks at the same time (each waits at a barrier for the other:
+    one after the other would break it), and is for work that releases the GIL, as the compiled
+    kernels do."""
+    import threading
+
+    import armtraj
+    from armtraj._solvers.kernels import compiled_functions
+
+    barrier = threading.Barrier(2, timeout=60)
+
+    def chunk(items):
+        barrier.wait()
+        res = armtraj.solve_many("tc", start_angles=[(0.3, 1.6)] * len(items), end_angles=[(0.9, 1.2)] * len(items),
+                                 durations=0.6, backend="serial")
+        return [r.cost for r in res]
+
+    out = map_chunks(chunk, range(8), backend="thread", workers=2, chunk_size=4, batched=True)
+    assert len(out) == 8 and len(set(out)) == 1
+    assert all(f.targetoptions.get("nogil") for f in compiled_functions())
+
+
 def test_batched_chunks():
     items = [(k, 10 * k) for k in range(7)]
-    for backend in ("serial", "process"):
+    for backend in ("serial", "thread", "process"):
         assert map_chunks(_pair_sums, items, backend=backend, workers=2, chunk_size=3,
                           batched=True) == [11 * k for k in range(7)]
     with pytest.raises(ValueError, match="returned 2 results for a chunk of 3"):
@@ -89,7 +119,7 @@ def test_default_backend_follows_workers_and_chunks():
 
 
 @pytest.mark.parametrize("backend,chunk,expected_steps", [("serial", None, [1] * 7), ("serial", 3, [1] * 7),
-                                                           ("process", 3, [3, 3, 1])])
+                                                           ("thread", 3, [3, 3, 1]), ("process", 3, [3, 3, 1])])
 def test_progress_callback(backend, chunk, expected_steps):
     calls = []
     out = map_chunks(_slow_square, range(7), backend=backend, workers=2, chunk_size=chunk,
@@ -139,7 +169,7 @@ def test_bad_arguments():
         map_chunks(abs, [1], progress="yes")
 
 
-@pytest.mark.parametrize("backend,chunk", [("serial", None), ("process", 1), ("process", 4)])
+@pytest.mark.parametrize("backend,chunk", [("serial", None), ("thread", 1), ("process", 1), ("process", 4)])
 def test_a_worker_error_propagates_and_the_pool_is_shut_down(backend, chunk):
     with pytest.raises(ValueError, match="item 5 is bad"):
         map_chunks(_fail_on_five, range(12), backend=backend, workers=2, chunk_size=chunk)
@@ -237,3 +267,30 @@ def test_dask_worker_error_propagates(dask_client):
         map_chunks(math.sqrt, [1.0, 4.0, -1.0, 9.0], backend="dask", scheduler=dask_client, chunk_size=1)
     assert dask_client.status == "running"
     assert map_chunks(math.sqrt, [4.0], backend="dask", scheduler=dask_client) == [2.0]
+
+
+_BLAS_AFTER_A_SOLVE = """
+import threadpoolctl, armtraj
+from armtraj._parallel import single_thread_blas
+with single_thread_blas():          # the controller is made before the kernels load SciPy's BLAS
+    pass
+armtraj.solve("tc", start_angles=(0.3, 1.6), end_angles=(0.9, 1.2), duration=0.6)
+blas = [i for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"]
+with single_thread_blas():
+    inside = {i["num_threads"] for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"}
+print(len(blas), sorted(inside))
+"""
+
+
+def test_single_thread_blas_limits_the_blas_the_kernels_load():
+    """The compiled kernels call SciPy's BLAS, loaded at their first call; single_thread_blas
+    limits it too, although its controller was made before (it scans again)."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="2")
+    res = subprocess.run([sys.executable, "-c", _BLAS_AFTER_A_SOLVE], capture_output=True, text=True, timeout=300,
+                         env=env)
+    assert res.returncode == 0, res.stderr[-2000:]
+    n, inside = res.stdout.split(maxsplit=1)
+    assert int(n) >= 2 and inside.strip() == "[1]"

@@ -181,6 +181,20 @@ def test_compiled_certificate_reaches_every_ending(monkeypatch):
         assert sum(len(o.history) for o in got) > 64
 
 
+@pytest.mark.parametrize("gomi", [False, True], ids=["constant-B", "gomi-osu"])
+def test_rows_beyond_the_first_tables_are_run_again_with_all(monkeypatch, gomi):
+    """The compiled certificate gets the tables of the first sizes only; a row that needs a larger
+    one ends unfinished and is run again from the start with all of them: the same outcomes."""
+    monkeypatch.setattr(st, "_FIRST_SIZES", 2)
+    probs = _problems(6, "horizontal", seed=9, moving=True)
+    got, ref = _outcomes_and_reference(monkeypatch, probs, COST, gomi)
+    _assert_same_outcomes(got, ref)
+    sizes = COST.levels(1)
+    assert {o.K for o in got} & set(sizes[2:])          # some rows went beyond the first two sizes
+    if not gomi:
+        assert {o.K for o in got} - set(sizes[2:])      # and some did not (one call was enough for them)
+
+
 def test_compiled_minimum_check_is_the_minimum_check():
     """The numbers the compiled certificate's minimum check returns are those of core.minimum_check
     at the solution: the cost by the Hessian's expressions, positive definiteness, the angle-jerk bound."""

@@ -554,12 +554,14 @@ def _converge_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, gomi, ta
 #: How a row of :func:`certify_rows` ended (the core turns these into statuses and messages):
 #: Newton's method failed, the viscosity updates ran out, not certified (``certify`` off),
 #: certified, enriched at the largest size without meeting the tolerance, converged (a plan that
-#: only converges: :meth:`armtraj._solvers.kernels.stacked.StackedStage.newton`).
-END_NEWTON, END_VISCOSITY, END_NOT_CERTIFIED, END_CERTIFIED, END_AT_LARGEST, END_CONVERGED = 0, 1, 2, 3, 4, 5
+#: only converges: :meth:`armtraj._solvers.kernels.stacked.StackedStage.newton`), or not finished
+#: because it needs a size beyond the tables given (the caller runs it again with more).
+END_NEWTON, END_VISCOSITY, END_NOT_CERTIFIED, END_CERTIFIED, END_AT_LARGEST, END_CONVERGED, END_MORE_SIZES = \
+    0, 1, 2, 3, 4, 5, 6
 
 #: The entries of the ``plan`` of :func:`certify_rows` (one float array, so one type).
 PLAN = ("tol", "max_iter", "final_step", "gomi", "certify", "enrich", "converge_only", "cost_tol", "tol_gomi",
-        "viscosity_tol", "viscosity_max_iter")
+        "viscosity_tol", "viscosity_max_iter", "sizes")
 
 # the phases of one row's certificate (see _certify_row)
 _CONVERGE, _STEP, _CONVERGE_ENRICHED, _COST, _CHECK, _DONE = 0, 1, 2, 3, 4, 5
@@ -592,7 +594,9 @@ def _certify_row(r, P, knots, T, Tn, U0, tau, lv, plan, XY, mt, out_i, out_f, Uo
     tol, max_iter, final_step = plan[0], int(plan[1]), plan[2] != 0.0
     gomi, certify, enrich, only = plan[3] != 0.0, plan[4] != 0.0, plan[5] != 0.0, plan[6] != 0.0
     cost_tol, tol_gomi, vtol, vmax = plan[7], plan[8], plan[9], int(plan[10])
-    L = sizes.shape[0]
+    # the sizes of the certificate; the tables may hold only the first few (the rest are built
+    # when a row needs them: their tables cost more than most solves)
+    L = int(plan[11])
     P1 = np.empty((1, P.shape[1]))
     P1[0, :] = P[r, :]
     # the Hermite weights: the knot states times T^m, as _basis.jacobi.hermite_weights makes them
@@ -634,6 +638,9 @@ def _certify_row(r, P, knots, T, Tn, U0, tau, lv, plan, XY, mt, out_i, out_f, Uo
     c1, tw1, Uc1 = np.empty((1, 4, 2, 0)), np.empty((1, 0)), np.empty((1, 2, 1))
     while phase != _DONE:
         want = lev + 1 if phase == _STEP else at
+        if want >= sizes.shape[0]:
+            end = END_MORE_SIZES
+            break
         if want != cur:
             # the basis tables of this size and the row's fixed (Hermite) part at its nodes
             K1 = sizes[want] + 1
@@ -877,7 +884,7 @@ def compile_all() -> None:
     off[2] = 2 * off[1]
     lv = (_readonly(np.array([K1 - 1, K1 - 1], np.int64)), _readonly(off),
           *(_readonly(np.concatenate([f, f])) for f in flats))
-    plan = np.array([1e-12, 1, 1, 1, 1, 1, 0, 1e-9, 1e-10, 1e-12, 1], float)
+    plan = np.array([1e-12, 1, 1, 1, 1, 1, 0, 1e-9, 1e-10, 1e-12, 1, 2], float)
     certify_rows(P, np.zeros((b, 6, 2)), np.ones(b), Tn, U, np.zeros((b, 2)), lv, plan, np.zeros(6), np.ones(1),
                  K1 - 1)
     abs_integrals(np.ones((1, 1, 12)), np.ones((1, 1)))

@@ -186,7 +186,7 @@ class StackedStage:
         """:func:`armtraj._solvers.core.newton` on every row in one compiled call (the same results):
         :func:`armtraj._solvers.kernels._dense_loops.certify_rows` with a plan that only converges."""
         b = len(U)
-        plan = _plan(tol=tol, max_iter=max_iter, final_step=final_step, certify=True, converge_only=True)
+        plan = _plan(tol=tol, max_iter=max_iter, final_step=final_step, certify=True, converge_only=True, sizes=1)
         P = self.P.copy()
         ints, _, Uout, _, hist, off = loops.certify_rows(
             P, _knots(self._probs, self.idx), self.T, self.Tn, U, np.zeros((b, 2)), level_tables((self.K,), False),
@@ -242,6 +242,9 @@ def _plan(**given) -> np.ndarray:
 
 
 _PLAN_INDEX = {k: j for j, k in enumerate(loops.PLAN)}
+
+#: The sizes whose tables the compiled certificate gets at first (the default levels up to K = 32).
+_FIRST_SIZES = 5
 
 
 #: How a row of the compiled certificate ended, by its END_* code.
@@ -308,20 +311,35 @@ class StackedKernel:
         """
         n = self.n
         sizes = tuple(int(k) for k in sizes)
-        P = _param_rows(self.probs, np.arange(n), B)
+        P0 = _param_rows(self.probs, np.arange(n), B)
         plan = _plan(tol=tol, max_iter=max_iter, final_step=True, gomi=gomi, certify=certify, enrich=enrich,
                      cost_tol=cost_tol, tol_gomi=tol_gomi, viscosity_tol=viscosity_tol,
-                     viscosity_max_iter=viscosity_max_iter)
-        tau = np.array(tau, dtype=float, order="C")
+                     viscosity_max_iter=viscosity_max_iter, sizes=len(sizes))
+        tau0 = np.array(tau, dtype=float, order="C")
         p = self.probs
+        knots, T, Tn, arm_c = _knots(p, slice(None)), np.array(p.T, float), _inverse_powers(p.T), \
+            torque_constants(p.arm, p.plane)
+        # the tables of the first sizes first: the larger ones take longer to build than most solves
+        # need, so only the rows that reach them are run again, from the start, with all of them
+        P, tau = P0.copy(), tau0.copy()
         ints, floats, U, solved, hist, off = loops.certify_rows(
-            P, _knots(p, slice(None)), np.array(p.T, float), _inverse_powers(p.T), U0, tau,
-            level_tables(sizes, bool(gomi)), plan, torque_constants(p.arm, p.plane), _PANEL_HALF, max(sizes))
+            P, knots, T, Tn, U0, tau, level_tables(sizes[:_FIRST_SIZES], bool(gomi)), plan, arm_c, _PANEL_HALF,
+            max(sizes))
+        histories = [hist[off[j]:off[j + 1]].tolist() for j in range(n)]
+        more = np.nonzero(ints[:, 0] == loops.END_MORE_SIZES)[0]
+        if len(more):
+            P2, tau2 = P0[more], tau0[more]
+            i2, f2, U2, s2, h2, o2 = loops.certify_rows(
+                P2, knots[more], T[more], Tn[more], np.asarray(U0)[more], tau2, level_tables(sizes, bool(gomi)),
+                plan, arm_c, _PANEL_HALF, max(sizes))
+            ints[more], floats[more], U[more], solved[more], P[more], tau[more] = i2, f2, U2, s2, P2, tau2
+            for j, r in enumerate(more):
+                histories[r] = h2[o2[j]:o2[j + 1]].tolist()
         return dict(ended=[_ENDED[k] for k in ints[:, 0]], level=ints[:, 1], K=np.array(sizes)[ints[:, 2]], U=U,
                     cost=floats[:, 0], change=floats[:, 1], iterations=ints[:, 3], updates=ints[:, 4],
                     v_change=floats[:, 2], B=P[:, 8:12].reshape(n, 2, 2), solved_B=solved.reshape(n, 2, 2),
                     messages=[_NEWTON_MESSAGES[k].format(max_iter=max_iter) for k in ints[:, 5]],
-                    histories=[hist[off[j]:off[j + 1]].tolist() for j in range(n)], check_cost=floats[:, 3],
+                    histories=histories, check_cost=floats[:, 3],
                     positive_definite=floats[:, 4] == 1.0, bound=floats[:, 5])
 
     def stage(self, idx, K: int, B) -> StackedStage:
