@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import armtraj
+from armtraj._solvers import batch
 from armtraj import InputError
 
 STARTS = np.array([[-0.15, 0.30], [0.0, 0.35], [0.10, 0.25], [-0.05, 0.45], [0.2, 0.4]])
@@ -88,7 +89,7 @@ def stacked_one_by_one():
             for s, e, d in zip(STARTS, ENDS, DUR)]
 
 
-@pytest.mark.parametrize("backend,chunk", [("serial", None), ("serial", 2), ("process", 2), ("dask", 2)])
+@pytest.mark.parametrize("backend,chunk", [("serial", None), ("serial", 2), ("thread", 2), ("process", 2), ("dask", 2)])
 def test_stacked_batch_equals_one_by_one(stacked_one_by_one, backend, chunk):
     if backend == "dask":
         pytest.importorskip("distributed")
@@ -98,6 +99,33 @@ def test_stacked_batch_equals_one_by_one(stacked_one_by_one, backend, chunk):
     for a, b in zip(res, stacked_one_by_one):
         _close(a, b)
         np.testing.assert_allclose(a.hand[[0, -1]], [b.hand[0], b.hand[-1]], atol=1e-12)
+
+
+def test_a_large_stacked_batch_runs_on_threads_by_default(monkeypatch):
+    """From 32 movements on, a stacked batch runs on a thread per core (the default backend), and
+    gives, field for field, what one thread gives."""
+    from armtraj._parallel import map_chunks as real
+
+    used = []
+
+    def spy(*a, **kw):
+        used.append((kw["backend"], kw["chunk_size"]))
+        return real(*a, **kw)
+
+    monkeypatch.setattr(batch, "map_chunks", spy)
+    rng = np.random.default_rng(4)
+    a = np.radians(np.stack([rng.uniform(0, 90, 40), rng.uniform(30, 140, 40)], -1))
+    b = np.radians(np.stack([rng.uniform(0, 90, 40), rng.uniform(30, 140, 40)], -1))
+    T = rng.uniform(0.3, 1.2, 40)
+    many = armtraj.solve_many("ctc", start_angles=a, end_angles=b, durations=T, workers=2, samples=5)
+    one = armtraj.solve_many("ctc", start_angles=a, end_angles=b, durations=T, backend="serial", samples=5)
+    few = armtraj.solve_many("ctc", start_angles=a[:31], end_angles=b[:31], durations=T[:31], workers=2, samples=5)
+    assert used[0] == ("thread", 10) and used[1] == ("serial", 40) and used[2] == ("serial", 31)
+    for x, y in zip(many, one, strict=True):
+        assert (x.status, x.iterations, x.basis_size, x.cost) == (y.status, y.iterations, y.basis_size, y.cost)
+        np.testing.assert_array_equal(x.theta, y.theta)
+        np.testing.assert_array_equal(x.viscosity, y.viscosity)
+    assert len(few) == 31
 
 
 def test_stacked_batch_with_angles_states_and_failures():

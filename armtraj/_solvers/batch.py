@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from armtraj._parallel import BACKENDS, map_chunks, single_thread_blas
+from armtraj._parallel import BACKENDS, map_chunks, resolve_workers, single_thread_blas
 from armtraj._errors import ConvergenceError, InputError
 from armtraj._model.arm import get_arm
 from armtraj._model.kinematics import ELBOW_RANGE, check_elbows, check_plane, forward_kinematics, inverse_kinematics
@@ -303,6 +303,10 @@ def _solve_chunk(criterion, jobs, options, setup=None):
     return [solve(criterion, **{k: v for k, v in job.items() if k != "index"}, **options) for job in jobs]
 
 
+#: Stacked batches of at least this many movements run on a thread per core by default.
+_THREAD_BATCH = 32
+
+
 def solve_many(criterion: str, starts=None, ends=None, durations=None, *, start_angles=None, end_angles=None,
                backend: str | None = None, workers: int | None = None, chunk_size: int | None = None,
                scheduler: Any = None, progress: bool | Callable[[int, int], Any] = False, throw: bool = False,
@@ -318,15 +322,20 @@ def solve_many(criterion: str, starts=None, ends=None, durations=None, *, start_
         A single (2,) row for one side is used for every movement.
     durations : float or array_like (n,)
         Movement times (s): one for all, or one per movement.
-    backend : {"serial", "process", "dask"}, optional
-        Default ``"process"`` when there is more than one movement and more
-        than one core, else ``"serial"``.
+    backend : {"serial", "thread", "process", "dask"}, optional
+        Default: movements the stacked kernel solves together (the cost
+        certificate, the default) run in this process, on one thread per core
+        (``"thread"``: the compiled kernels release the GIL) when there are at
+        least 32 of them and more than one core, else ``"serial"``; movements
+        solved one by one (the residual certificate) over ``"process"`` when
+        there is more than one movement and more than one core. The results
+        are the same whichever backend runs them.
     workers : int, optional
-        Processes (``process``) or local Dask workers (``dask`` without a
-        scheduler); default the machine's cores.
+        Threads (``thread``), processes (``process``) or local Dask workers
+        (``dask`` without a scheduler); default the machine's cores.
     chunk_size : int, optional
         Movements per task; default about four tasks per worker (stacked
-        batches in this process: up to 2,000 movements per chunk).
+        batches: up to 2,000 movements per chunk, two chunks per thread).
     scheduler : str or distributed.Client, optional
         ``dask`` only: an existing scheduler's address or a client; default a
         local cluster, closed afterwards.
@@ -368,10 +377,15 @@ def solve_many(criterion: str, starts=None, ends=None, durations=None, *, start_
         return BatchResult(())
     setup = _batch_setup(criterion, {k: v for k, v in options.items() if k != "throw"})
     if backend is None:
-        # batched movements are vectorised in this process; a pool pays off only for per-movement solves
-        backend = "serial" if setup is not None else None
+        # stacked movements are solved in this process (a pool pays off only for per-movement solves),
+        # on every core when the batch is large enough to pay for the threads
+        threads = n >= _THREAD_BATCH and resolve_workers(workers) > 1
+        backend = ("thread" if threads else "serial") if setup is not None else None
     if chunk_size is None and setup is not None and backend == "serial":
         chunk_size = min(n, 2000)
+    if chunk_size is None and setup is not None and backend == "thread":
+        # two chunks per thread: the movements differ in cost, and a thread that is done takes the next
+        chunk_size = min(2000, -(-n // (2 * resolve_workers(workers))))
     return BatchResult(tuple(map_chunks(functools.partial(_solve_chunk, criterion, options=options, setup=setup), jobs,
                                         backend=backend, workers=workers, chunk_size=chunk_size,
                                         scheduler=scheduler,
