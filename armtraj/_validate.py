@@ -35,8 +35,29 @@ def positive_finite(name: str, value: Any) -> float:
     return x
 
 
+#: The element types whose float() is what ``np.asarray(..., dtype=float)`` makes of them (bool excluded,
+#: so that the checks below see exactly the values the general path would).
+_PLAIN_NUMBERS = (float, int, np.float64)
+
+
 def vector2(name: str, value: Any, unit: str = "") -> np.ndarray:
     """Return ``value`` as a finite float array of shape (2,)."""
+    # the common cases first, without np.asarray/np.isfinite (a few microseconds each on two numbers):
+    # a float array of shape (2,) is returned as np.asarray returns it (itself), two plain numbers as a
+    # new array; anything else, valid or not, takes the general path below (same values, same messages)
+    if type(value) is np.ndarray:
+        if value.dtype == np.float64 and value.shape == (2,) and math.isfinite(value[0]) and math.isfinite(value[1]):
+            return value
+    elif type(value) in (tuple, list) and len(value) == 2:
+        a, b = value
+        if type(a) in _PLAIN_NUMBERS and type(b) in _PLAIN_NUMBERS:
+            try:
+                fa, fb = float(a), float(b)
+            except OverflowError:   # an int beyond float: the general path says so
+                pass
+            else:
+                if math.isfinite(fa) and math.isfinite(fb):
+                    return np.array((fa, fb))
     try:
         a = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
