@@ -294,6 +294,26 @@ class PiecewiseTrajectory(Trajectory):
         return series_derivatives(s, order, self.states[:1], self.states[1:], self.segment_coeffs,
                                   np.array([self.duration]), tables)[:, 0]
 
+    def uniform_elbow(self, n: int) -> np.ndarray | None:
+        """The elbow angles (n,) of :meth:`uniform_derivatives` ``(n, 0)[0][:, 1]``, rad, for one segment.
+
+        The same basis tables and matrix products, bit for bit, without the joint and the
+        reshaping the joint-limit verdict of every result does not need; None for several
+        segments (call :meth:`uniform_derivatives` then).
+        """
+        n = int(n)
+        K1 = self.basis_size
+        if len(self.knots) != 2 or n * (K1 + 6) > _TABLE_NUMBERS:
+            return None
+        _, (Hb, Q) = _uniform_tables(n, 0, K1 - 1)
+        h = self.duration
+        # the Hermite weights h^m a_m, h^m b_m (exact products), one row per joint, as series_derivatives lays them out
+        w = (self.states * np.array((1.0, h, h * h))[:, None]).transpose(2, 0, 1).reshape(2, 6)
+        x = w @ Hb.T
+        if K1:
+            x = self.segment_coeffs.transpose(0, 2, 1).reshape(2, K1) @ Q.T + x
+        return x[1]                                   # times h^0 = 1 there: the values themselves
+
     def _derivs(self, t, order):
         if len(self.knots) == 2:
             # one segment (every point-to-point movement): no search for the segments of the times

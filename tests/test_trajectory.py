@@ -143,3 +143,21 @@ def test_uniform_derivatives_past_the_kept_tables_and_at_every_order():
 def test_hand_path_through_the_unreachable_disc_is_rejected():
     with pytest.raises(InputError, match="unreachable disc"):
         armtraj.solve("hj", (-0.2, 0.05), (0.2, 0.05), 0.5)
+
+
+def test_uniform_elbow_is_that_of_uniform_derivatives():
+    # the joint-limit verdict of every point-to-point result reads the elbow alone: the same numbers, bit for bit
+    from armtraj._trajectory import PiecewiseTrajectory, SpectralTrajectory
+    rng = np.random.default_rng(7)
+    arm = armtraj.Arm()
+    for _ in range(200):
+        K = int(rng.integers(-1, 60))
+        coeffs = None if K < 0 else rng.normal(size=(K + 1, 2)) * 10.0 ** rng.integers(-8, 2)
+        states = [rng.normal(size=(2, 2)) if rng.random() < 0.5 else None for _ in range(2)]
+        traj = SpectralTrajectory(arm, "sagittal", float(rng.uniform(0.05, 3.0)), rng.uniform(-3, 3, 2),
+                                  rng.uniform(0.1, 3, 2), coeffs, None, *states)
+        for n in (2, 101, 401):
+            elbow = traj.uniform_elbow(n)
+            assert elbow.tobytes() == traj.uniform_derivatives(n, 0)[0][:, 1].tobytes()
+    via = PiecewiseTrajectory(arm, "horizontal", [0.0, 0.3, 0.7], np.zeros((3, 3, 2)) + 0.5)
+    assert via.uniform_elbow(401) is None
