@@ -140,3 +140,107 @@ def test_batch_construction_stores_every_field_once(result):
                 dict(fields, plane="horizontal")):
         with pytest.raises(TypeError, match="missing, unknown or given twice"):
             SolveResult._batch(common, [bad])
+
+
+# -- the fast paths of solve give what the general paths give, bit for bit ------------------------
+
+def _public(r) -> dict:
+    """Every field of r but the timings, arrays as bytes (bitwise comparison)."""
+    out = {}
+    for f in dataclasses.fields(r):
+        if f.name in ("solve_time_s", "timings"):
+            continue
+        v = getattr(r, f.name)
+        out[f.name] = (v.dtype.str, v.shape, v.tobytes()) if isinstance(v, np.ndarray) else v
+    return out
+
+
+@pytest.mark.parametrize("crit, kw", [
+    ("tc", dict(start_angles=(0.3, 1.6), end_angles=(0.9, 1.2), duration=0.6)),
+    ("ctc", dict(start_angles=(0.3, 1.6), end_angles=(0.9, 1.2), duration=0.6, plane="sagittal")),
+    ("ctc", dict(H_MOVE, start_state=[[0.3, -0.2], [1.0, 0.5]])),
+    ("ctc", dict(start=(-0.1, 0.35), end=(0.2, 0.45), duration=0.5, viscosity=[[0.5, 0.1], [0.1, 0.6]])),
+])
+def test_a_point_to_point_solve_is_the_planners(crit, kw):
+    from armtraj._solvers.plan import Planner
+    from armtraj._solvers.point_to_point import (check_state, common_inputs, criterion_viscosity, outcome_fields,
+                                                plan_cost, trajectory_limit_fields, resolve_options)
+    from armtraj._model.kinematics import elbow_range
+    r = armtraj.solve(crit, samples=11, **kw)
+    # the planner's solve, as solve ran it before it called the stacked kernel itself
+    kw = dict(kw)
+    crit_, plane, arm, T, n, (ths, thf, ps, pf) = common_inputs(
+        crit, kw.pop("plane", "horizontal"), None, kw.pop("duration"), 11, kw.pop("start", None),
+        kw.pop("end", None), kw.pop("start_angles", None), kw.pop("end_angles", None))
+    kind, B = criterion_viscosity(crit_, kw.pop("viscosity", None), arm)
+    s0 = check_state("start_state", kw.pop("start_state", None))
+    opts = resolve_options(None, None, None)
+    plan = Planner(crit_, arm, plane, np.stack([ths, thf]), np.stack([ps, pf]), s0, np.zeros((2, 2)), kind, B,
+                   opts).solve(np.array([0.0, T]))
+    lo, hi, within = elbow_range(plan.trajectory.uniform_derivatives(401, 0)[0])
+    ref = SolveResult(criterion=crit_, plane=plane, duration=T, arm=arm, viscosity=np.asarray(plan.B, float),
+                      trajectory=plan.trajectory, solve_time_s=0.0, cost=plan_cost(crit_, plan),
+                      elbow_range=(lo, hi), within_joint_limits=within,
+                      **dict(zip(SAMPLE_FIELDS, plan.trajectory.samples(11, plan.B))), **outcome_fields(plan.outcome, opts))
+    assert trajectory_limit_fields(plan.trajectory) == dict(elbow_range=(lo, hi), within_joint_limits=within)
+    got, want = _public(r), _public(ref)
+    got.pop("trajectory"), want.pop("trajectory")
+    assert got == want
+    assert type(r.elbow_range[0]) is float and type(r.within_joint_limits) is bool
+    np.testing.assert_array_equal(r.trajectory.coeffs, plan.trajectory.coeffs)
+
+
+def test_one_stacked_problem_is_the_stack_of_one():
+    from armtraj._solvers.problem import Problem, StackedProblems
+    arm = armtraj.get_arm(None)
+    B, s0, s1 = np.array([[0.5, 0.1], [0.1, 0.6]]), np.array([[0.3, -0.2], [1.0, 0.5]]), np.zeros((2, 2))
+    one = StackedProblems.single(arm, "sagittal", 0.7, np.array([0.3, 1.6]), (0.9, 1.2), B, s0, s1)
+    prob = Problem.point_to_point(arm, "sagittal", 0.7, [0.3, 1.6], [0.9, 1.2], B, s0, s1)
+    ref = StackedProblems.of([prob, prob])
+    for name in ("T", "theta_start", "theta_end", "B", "start_state", "end_state"):
+        a, b = getattr(one, name), getattr(ref, name)[:1]
+        assert a.dtype == b.dtype and a.shape == b.shape and a.flags.c_contiguous and a.tobytes() == b.tobytes(), name
+        assert not np.shares_memory(a, B) and not np.shares_memory(a, s0)
+    assert vars(StackedProblems.of([prob])).keys() == vars(one).keys()
+
+
+def test_make_checks_the_fields(result):
+    fields = {f.name: vars(result)[f.name] for f in dataclasses.fields(SolveResult)}
+    made = SolveResult._make({}, **fields)
+    assert vars(made) == vars(result) and _unmade(made) == set(SAMPLE_FIELDS)
+    defaults = {f.name for f in dataclasses.fields(SolveResult)
+                if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING}
+    required = {k: v for k, v in fields.items() if k not in defaults}
+    short, other = SolveResult._make({}, **required), SolveResult._make(required)
+    assert short.method is None and short.basis_size is None and short.viscosity_iterations == 0
+    assert short.residual_history == [] and short.timings == {} and short.within_joint_limits is True
+    assert short.timings is not other.timings and short.residual_history is not other.residual_history
+    with pytest.raises(TypeError, match="given twice"):
+        SolveResult._make({"cost": 1.0}, **fields)
+    with pytest.raises(TypeError, match="missing or unknown"):
+        SolveResult._make({"colour": "red"}, **fields)
+    with pytest.raises(TypeError, match="missing or unknown"):
+        SolveResult._make({}, **{k: v for k, v in fields.items() if k != "cost"})
+
+
+@pytest.mark.parametrize("value", [(0.3, 1.6), [0, 2], (np.float64(0.3), 1), np.array([0.3, 1.6]),
+                                   (True, 1.0), ("0.3", "1.6"), np.array([0.3, 1.6], np.float32), [10**30, 1],
+                                   np.array([[0.3, 1.6]]), (0.3, float("inf")), (0.3,), [0.3 + 1j, 1.6], "ab",
+                                   [10**400, 1], {0.3, 1.6}, (0.3, None)])
+def test_two_numbers_are_read_as_numpy_reads_them(value):
+    from armtraj._validate import vector2
+    try:
+        ref = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError) as e:
+        ref = e
+    if isinstance(ref, OverflowError):
+        with pytest.raises(OverflowError):
+            vector2("v", value)
+        return
+    if isinstance(ref, Exception) or ref.shape != (2,) or not np.all(np.isfinite(ref)):
+        with pytest.raises(armtraj.InputError, match="^v: expected"):
+            vector2("v", value)
+        return
+    got = vector2("v", value)
+    assert got.dtype == np.float64 and got.shape == (2,) and got.tobytes() == ref.tobytes()
+    assert (got is value) == (ref is value)

@@ -147,6 +147,24 @@ def solve_torque_change(prob: Problem, gomi_osu_rule: bool, opts: SolverOptions,
     return certify_cost(kernel, opts, gomi_osu_rule, warm_K)[0]
 
 
+def certify_point(arm, plane, T: float, theta_start, theta_end, B, start_state, end_state, gomi_osu_rule: bool,
+                  opts: SolverOptions) -> Outcome:
+    """The :class:`Outcome` of one point-to-point torque-change movement with the cost certificate.
+
+    What :meth:`Planner.solve` runs for it (:func:`solve_torque_change` on the stacked kernel,
+    without a warm start), on the same arrays, without the :class:`Problem` and the planner
+    around it: :func:`armtraj.solve` calls this once per solve. ``B`` (2, 2), or None (zero;
+    the Gomi–Osu rule starts from its own).
+    """
+    probs = StackedProblems.single(arm, plane, T, theta_start, theta_end, _ZERO_B if B is None else B,
+                                   start_state, end_state)
+    return certify_cost(StackedKernel(probs, None), opts, gomi_osu_rule, None)[0]
+
+
+_ZERO_B = np.zeros((2, 2))
+_ZERO_B.setflags(write=False)        # copied into the problem, never written
+
+
 def _coefficients(o) -> np.ndarray:
     """Jacobi coefficients (2, K+1) of a one-segment outcome from either kernel."""
     if o.coeffs is not None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -11,13 +12,14 @@ import numpy as np
 from armtraj._model.arm import Arm, get_arm
 from armtraj._parallel import single_thread_blas
 from armtraj._errors import ConvergenceError, InputError
-from armtraj._model.kinematics import check_elbow, check_plane, elbow_range, forward_kinematics, inverse_kinematics
-from armtraj._trajectory import Trajectory
+from armtraj._model.kinematics import (ELBOW_RANGE, check_elbow, check_plane, elbow_range, forward_kinematics,
+                                       inverse_kinematics)
+from armtraj._trajectory import PiecewiseTrajectory, Trajectory
 from armtraj._validate import positive_finite, vector2, shown
-from armtraj._model.criteria import COST_UNITS, canonical_criterion, criterion_viscosity
+from armtraj._model.criteria import COST_UNITS, CRITERION_INFO, canonical_criterion, criterion_viscosity
 from armtraj._solvers import frames
 from armtraj._solvers.options import SolverOptions, resolve_options
-from armtraj._solvers.plan import Planner
+from armtraj._solvers.plan import Planner, certify_point
 from armtraj._solvers.status import MESSAGES, Outcome, Status
 
 __all__ = ["solve", "SolveResult", "SolverOptions"]
@@ -142,6 +144,27 @@ class SolveResult:
             out.append(r)
         return out
 
+    @classmethod
+    def _make(cls, fields: dict, **named) -> "SolveResult":
+        """One result of the fields ``named`` and ``fields``, the rest their defaults, stored as :meth:`_batch`
+        stores them (:func:`solve` makes one per call; the frozen ``__init__`` takes 8 µs).
+
+        Between them ``named`` and ``fields`` give every field without a default, and no field
+        twice or unknown (checked).
+        """
+        d = named | fields
+        if len(d) != len(named) + len(fields):
+            raise TypeError(f"{cls.__name__}._make: fields given twice: {sorted(named.keys() & fields.keys())}")
+        for name, make in _defaults(cls):
+            if name not in d:
+                d[name] = make()
+        if d.keys() != cls.__dataclass_fields__.keys():
+            raise TypeError(f"{cls.__name__}._make: fields missing or unknown: "
+                            f"{sorted(set(cls.__dataclass_fields__) ^ set(d))}")
+        r = object.__new__(cls)
+        r.__dict__.update(d)
+        return r
+
     def to_dict(self, orient: str = "document") -> Any:
         """JSON-ready dict of plain Python values.
 
@@ -205,6 +228,24 @@ class SolveResult:
 
     def _repr_html_(self) -> str:
         return frames.solve_html(self)
+
+
+_DEFAULTS: dict = {}
+
+
+def _defaults(cls) -> tuple:
+    """(name, maker) of the fields of dataclass ``cls`` that have a default, as its ``__init__`` fills them."""
+    try:
+        return _DEFAULTS[cls]
+    except KeyError:
+        out = []
+        for f in dataclasses.fields(cls):
+            if f.default_factory is not dataclasses.MISSING:
+                out.append((f.name, f.default_factory))
+            elif f.default is not dataclasses.MISSING:
+                out.append((f.name, lambda v=f.default: v))
+        _DEFAULTS[cls] = tuple(out)
+        return _DEFAULTS[cls]
 
 
 #: The sample fields of a result, in the order :meth:`~armtraj.Trajectory.samples` returns them.
@@ -275,7 +316,7 @@ for _name in SAMPLE_FIELDS:
 del _name
 
 
-def _endpoints(arm, plane, start, end, start_angles, end_angles):
+def _endpoints(arm, plane, start, end, start_angles, end_angles, hand: bool = True):
     if start_angles is not None or end_angles is not None:
         if start is not None or end is not None:
             raise InputError("give either start/end hand positions or start_angles/end_angles, not both")
@@ -283,9 +324,9 @@ def _endpoints(arm, plane, start, end, start_angles, end_angles):
             raise InputError("start_angles and end_angles must be given together")
         ths = check_elbow(start_angles, "start_angles")
         thf = check_elbow(end_angles, "end_angles")
-        # both postures in one call: the kinematics of two points is NumPy overhead, once instead of twice
-        ps, pf = forward_kinematics(arm, np.stack([ths, thf]), plane)
-        return ths, thf, ps, pf
+        if not hand:
+            return ths, thf, None, None
+        return (ths, thf, *hand_positions(arm, plane, ths, thf))
     if start is None or end is None:
         raise InputError("start and end hand positions (m) are required (or start_angles/end_angles in rad)")
     ps = vector2("start", start, " (m)")
@@ -300,16 +341,27 @@ def _endpoints(arm, plane, start, end, start_angles, end_angles):
     return ths, thf, ps, pf
 
 
+def hand_positions(arm, plane, ths, thf) -> np.ndarray:
+    """The hand positions (2, 2) of the postures ``ths``, ``thf`` (m): what :func:`common_inputs` gives
+    for postures given as angles."""
+    # both postures in one call: the kinematics of two points is NumPy overhead, once instead of twice
+    return forward_kinematics(arm, np.stack([ths, thf]), plane)
+
+
 def common_inputs(criterion, plane, arm, duration, samples, start, end, start_angles,
-                  end_angles) -> tuple[str, str, Arm, float, int, tuple]:
+                  end_angles, hand: bool = True) -> tuple[str, str, Arm, float, int, tuple]:
     """The arguments every planning entry point validates the same way: (criterion, plane, arm,
-    duration, samples, (start angles, end angles, start hand, end hand))."""
+    duration, samples, (start angles, end angles, start hand, end hand)).
+
+    ``hand=False``: postures given as angles come without their hand positions (None, None), for
+    a caller that may not need them (:func:`hand_positions` makes them).
+    """
     crit = canonical_criterion(criterion)
     plane = check_plane(plane)
     arm = get_arm(arm)
     T = positive_finite("duration", duration)
     samples = _check_samples(samples)
-    return crit, plane, arm, T, samples, _endpoints(arm, plane, start, end, start_angles, end_angles)
+    return crit, plane, arm, T, samples, _endpoints(arm, plane, start, end, start_angles, end_angles, hand)
 
 
 def check_state(name, value) -> np.ndarray:
@@ -351,6 +403,12 @@ def joint_limit_fields(theta) -> dict:
 
 def trajectory_limit_fields(trajectory: Trajectory) -> dict:
     """:func:`joint_limit_fields` of a trajectory on :data:`LIMIT_SAMPLES` uniform samples (angles only)."""
+    if type(trajectory).uniform_derivatives is PiecewiseTrajectory.uniform_derivatives:
+        # one segment (every point-to-point solve): the elbow alone, the same numbers
+        elbow = trajectory.uniform_elbow(LIMIT_SAMPLES)
+        if elbow is not None:
+            lo, hi = float(elbow.min()), float(elbow.max())
+            return dict(elbow_range=(lo, hi), within_joint_limits=ELBOW_RANGE[0] < lo and hi < ELBOW_RANGE[1])
     return joint_limit_fields(trajectory.uniform_derivatives(LIMIT_SAMPLES, 0)[0])
 
 
@@ -363,6 +421,10 @@ def plan_cost(crit: str, plan) -> float:
     if plan.outcome is not None and plan.outcome.certificate == "cost":
         return float(plan.cost)
     return plan.trajectory.cost(crit, viscosity=plan.B)
+
+
+#: The criteria of the Euler–Poisson solver core (the others have closed forms).
+_EULER_POISSON = frozenset(name for name, info in CRITERION_INFO.items() if info.euler_poisson)
 
 
 def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=None, end_angles=None,
@@ -423,8 +485,9 @@ def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=N
     (:mod:`armtraj._spectral`), whose certificate is reported.
     """
     t_start = time.perf_counter()
+    # validated in this order, before any work (the hand positions of angles only if a solve needs them)
     crit, plane, arm, T, samples, (ths, thf, ps, pf) = common_inputs(
-        criterion, plane, arm, duration, samples, start, end, start_angles, end_angles)
+        criterion, plane, arm, duration, samples, start, end, start_angles, end_angles, hand=False)
     s0, s1 = check_state("start_state", start_state), check_state("end_state", end_state)
     opts = resolve_options(options, method, basis_size)
     kind, B = criterion_viscosity(crit, viscosity, arm)
@@ -432,18 +495,28 @@ def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=N
     timings: dict[str, float] = {}
     # a diverged solve is reported by its status, not by warnings
     with single_thread_blas(), np.errstate(over="ignore", invalid="ignore"):
-        planner = Planner(crit, arm, plane, np.stack([ths, thf]), np.stack([ps, pf]), s0, s1, kind, B, opts)
-        plan = planner.solve(np.array([0.0, T]))
+        if opts.certificate == "cost" and crit in _EULER_POISSON:
+            # the planner's path for this movement (the stacked kernel), without the planner
+            o = certify_point(arm, plane, T, ths, thf, B, s0, s1, kind == "gomi-osu", opts)
+            traj, B_used, cost = o.trajectory, o.B, float(o.cost)
+        else:
+            if ps is None:
+                ps, pf = hand_positions(arm, plane, ths, thf)
+            planner = Planner(crit, arm, plane, np.stack([ths, thf]), np.stack([ps, pf]), s0, s1, kind, B, opts)
+            plan = planner.solve(np.array([0.0, T]))
+            o, traj, B_used, cost = plan.outcome, plan.trajectory, plan.B, None
         timings["solve"] = time.perf_counter() - t_start
-        fields = outcome_fields(plan.outcome, opts)
-        fields["cost"] = plan_cost(crit, plan)
-        fields.update(trajectory_limit_fields(plan.trajectory))
-    B = np.asarray(plan.B, float)
+        if cost is None:
+            cost = plan_cost(crit, plan)
+        fields = outcome_fields(o, opts)
+        fields.update(trajectory_limit_fields(traj))
+    B = np.asarray(B_used, float)
     elapsed = time.perf_counter() - t_start
     timings["total"] = elapsed
-    res = SolveResult(criterion=crit, plane=plane, duration=T, arm=arm, viscosity=B,
-                      trajectory=plan.trajectory, solve_time_s=elapsed, timings=timings,
-                      **LazySamples(plan.trajectory, B, samples).fields(), **fields)
+    lazy = LazySamples(traj, B, samples)
+    res = SolveResult._make(fields, criterion=crit, plane=plane, duration=T, cost=cost, solve_time_s=elapsed,
+                            arm=arm, viscosity=B, t=lazy, theta=lazy, hand=lazy, speed=lazy, torque=lazy,
+                            trajectory=traj, timings=timings)
     if throw and not res.converged:
         raise ConvergenceError(f"{crit} solve did not converge ({res.status}): {res.message}", res)
     return res

@@ -118,9 +118,23 @@ class StackedProblems:
         return len(self.T)
 
     @classmethod
+    def single(cls, arm, plane, T: float, theta_start, theta_end, B, start_state, end_state) -> "StackedProblems":
+        """One point-to-point movement (duration T s; angles (2,), B, end states (2, 2)), stacked.
+
+        The arrays of :meth:`of` of its :class:`Problem` (the same values, shapes and types, new
+        arrays), without building the Problem: :func:`armtraj.solve` makes one per call.
+        """
+        return cls(arm, plane, np.array((float(T),)), np.array(theta_start, float, ndmin=2),
+                   np.array(theta_end, float, ndmin=2), np.array(B, float, ndmin=3),
+                   np.array(start_state, float, ndmin=3), np.array(end_state, float, ndmin=3))
+
+    @classmethod
     def of(cls, problems) -> "StackedProblems":
         """Point-to-point :class:`Problem` objects of one arm and plane, stacked."""
         p0 = problems[0]
+        if len(problems) == 1:
+            return cls.single(p0.arm, p0.plane, p0.T, p0.positions[0], p0.positions[1], p0.B, p0.start_state,
+                              p0.end_state)
         return cls(p0.arm, p0.plane, np.array([p.T for p in problems]),
                    np.stack([p.positions[0] for p in problems]), np.stack([p.positions[1] for p in problems]),
                    np.stack([np.asarray(p.B, float) for p in problems]),
