@@ -164,3 +164,31 @@ def test_an_elbow_outside_its_range_is_judged_per_movement():
     for r in res:
         elbow = r.theta[:, 1]                               # 101 samples: inside the 401 samples' range
         assert r.elbow_range[0] <= elbow.min() + 1e-12 and elbow.max() <= r.elbow_range[1] + 1e-12
+
+
+def test_the_elbow_verdict_of_a_batch_is_that_of_its_samples():
+    # the batch reads the elbow's row of the sampling's matrix products: the same numbers, bit for bit
+    from armtraj._solvers.batch import _uniform_elbows
+    from armtraj._solvers.kernels.stacked import sample
+    from armtraj._solvers.point_to_point import LIMIT_SAMPLES
+    from armtraj._solvers.problem import StackedProblems
+    rng = np.random.default_rng(3)
+    n = 9
+    ths, thf = rng.uniform([-1, 0.3], [1, 2.5], (n, 2)), rng.uniform([-1, 0.3], [1, 2.5], (n, 2))
+    probs = StackedProblems(armtraj.get_arm(None), "sagittal", rng.uniform(0.3, 1.5, n), ths, thf,
+                            np.zeros((n, 2, 2)), rng.normal(size=(n, 2, 2)), np.zeros((n, 2, 2)))
+    rows = np.array([0, 2, 3, 7, 8])
+    for K in (4, 16, 33):
+        U = rng.normal(size=(len(rows), 2, K + 1)) * 0.1
+        want = sample(probs, rows, U, np.linspace(0.0, 1.0, LIMIT_SAMPLES), 0)[0][..., 1]
+        assert _uniform_elbows(probs, rows, U).tobytes() == np.ascontiguousarray(want).tobytes()
+
+
+def test_stacked_results_hold_what_results_hold():
+    res = armtraj.solve_many("ctc", STARTS, ENDS, DUR, viscosity="table", backend="serial", samples=5,
+                             options=armtraj.SolverOptions(certificate="cost"))
+    one = armtraj.solve("ctc", STARTS[0], ENDS[0], DUR[0], viscosity="table", samples=5)
+    for r in res:
+        assert list(vars(r)) == list(vars(one))              # every field, in the order of the fields
+        assert type(r.duration) is float and type(r.elbow_range[0]) is float and type(r.within_joint_limits) is bool
+        assert r.timings.keys() == {"solve", "total"} and r.timings is not res[0].timings or r is res[0]

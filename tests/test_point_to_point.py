@@ -215,12 +215,13 @@ def test_make_checks_the_fields(result):
     assert short.method is None and short.basis_size is None and short.viscosity_iterations == 0
     assert short.residual_history == [] and short.timings == {} and short.within_joint_limits is True
     assert short.timings is not other.timings and short.residual_history is not other.residual_history
-    with pytest.raises(TypeError, match="given twice"):
+    assert list(vars(short)) == list(fields)                 # in the order of the fields
+    with pytest.raises(TypeError, match=r"given twice: \['cost'\]"):
         SolveResult._make({"cost": 1.0}, **fields)
-    with pytest.raises(TypeError, match="missing or unknown"):
+    with pytest.raises(TypeError, match=r"unknown or given twice: \['colour'\]"):
         SolveResult._make({"colour": "red"}, **fields)
-    with pytest.raises(TypeError, match="missing or unknown"):
-        SolveResult._make({}, **{k: v for k, v in fields.items() if k != "cost"})
+    with pytest.raises(TypeError, match=r"missing: \['cost', 'theta'\]"):
+        SolveResult._make({}, **{k: v for k, v in fields.items() if k not in ("cost", "theta")})
 
 
 @pytest.mark.parametrize("value", [(0.3, 1.6), [0, 2], (np.float64(0.3), 1), np.array([0.3, 1.6]),

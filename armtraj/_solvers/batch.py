@@ -48,15 +48,17 @@ import numpy as np
 from armtraj._parallel import BACKENDS, map_chunks, single_thread_blas
 from armtraj._errors import ConvergenceError, InputError
 from armtraj._model.arm import get_arm
-from armtraj._model.kinematics import ELBOW_RANGE, check_elbows, check_plane, forward_kinematics, inverse_kinematics
+from armtraj._basis.jacobi import hermite_weights
+from armtraj._model.kinematics import ELBOW_RANGE, check_elbows, check_plane, inverse_kinematics
 from armtraj._model.criteria import canonical_criterion, criterion_viscosity, solved_by_euler_poisson
 from armtraj._solvers import frames
 from armtraj._solvers.core import certify_cost
-from armtraj._solvers.kernels.stacked import StackedKernel, sample
+from armtraj._solvers.kernels.stacked import StackedKernel
 from armtraj._solvers.options import SolverOptions, resolve_options
 from armtraj._solvers.point_to_point import (LIMIT_SAMPLES, LazySamples, SolveResult, _check_samples, check_state,
                                             outcome_fields, solve)
 from armtraj._solvers.problem import StackedProblems
+from armtraj._trajectory import _uniform_tables
 from armtraj._validate import shown
 
 __all__ = ["solve_many", "BatchResult", "BACKENDS"]
@@ -163,6 +165,8 @@ def _as_pairs(name, value, n=None):
 
 
 def _jobs(criterion, starts, ends, durations, start_angles, end_angles):
+    """The movements, validated: (keys, a, b, d), ``keys`` the keywords of :func:`solve` that ``a`` and ``b``
+    (n, 2) are (angles or hand positions), ``d`` (n,) the durations."""
     if (start_angles is None) != (end_angles is None):
         raise InputError("start_angles and end_angles must be given together")
     if start_angles is not None:
@@ -183,7 +187,18 @@ def _jobs(criterion, starts, ends, durations, start_angles, end_angles):
         d = np.full(n, float(d))
     if d.shape != (n,):
         raise InputError(f"durations: expected one duration or {n} (one per movement), got shape {d.shape}")
-    return [{keys[0]: a[k], keys[1]: b[k], "duration": float(d[k]), "index": k} for k in range(n)]
+    return keys, a, b, d
+
+
+def _job_dicts(keys, a, b, d) -> list:
+    """One job per movement solved one by one: the keywords of :func:`solve` and its index."""
+    return [{keys[0]: a[k], keys[1]: b[k], "duration": float(d[k]), "index": k} for k in range(len(a))]
+
+
+def _job_rows(a, b, d) -> list:
+    """One job per movement solved together: a row (a₀, a₁, b₀, b₁, duration, index) of one array (a
+    chunk gathers its rows with one ``np.array``; the numbers are the movements' own)."""
+    return list(np.concatenate([a, b, d[:, None], np.arange(len(a), dtype=float)[:, None]], axis=1))
 
 
 # the keywords of armtraj.solve that apply to every movement of a batch
@@ -203,7 +218,7 @@ def batched(crit: str, opts: SolverOptions) -> bool:
 def batch_results(crit, plane, arm, T, ths, thf, ps, pf, s0, s1, kind, B, opts, samples) -> list:
     """SolveResults of point-to-point tc/ctc movements, solved together by the core.
 
-    ``T`` (n,), ``ths``/``thf`` (n, 2) rad, ``ps``/``pf`` (n, 2) m, ``s0``/``s1``
+    ``T`` (n,), ``ths``/``thf`` (n, 2) rad, ``ps``/``pf`` (n, 2) m (not used; None will do), ``s0``/``s1``
     (n, 2, 2) end states; ``kind``, ``B`` the viscosity (``"gomi-osu"`` or a
     constant (2, 2)). :func:`armtraj._solvers.core.certify_cost` on the stacked
     kernel, then the joint-limit verdict of all movements at once; the samples of
@@ -219,13 +234,17 @@ def batch_results(crit, plane, arm, T, ths, thf, ps, pf, s0, s1, kind, B, opts, 
     t_solve = time.perf_counter() - t0
     lo, hi, within = _elbow_ranges(probs, outcomes)
     elapsed = time.perf_counter() - t0
-    timings = {"solve": t_solve / n, "total": elapsed / n}
-    common = dict(criterion=crit, plane=plane, arm=arm, solve_time_s=elapsed / n)
-    return SolveResult._batch(common, [
-        dict(duration=float(T[r]), cost=o.cost, viscosity=o.B, trajectory=o.trajectory, timings=dict(timings),
-             **LazySamples(o.trajectory, o.B, samples).fields(), **outcome_fields(o, opts),
-             elbow_range=(lo[r], hi[r]), within_joint_limits=within[r])
-        for r, o in enumerate(outcomes)])
+    solve_s, total_s = t_solve / n, elapsed / n
+    durations = probs.T.tolist()
+    make = SolveResult._make
+    out = []
+    for r, o in enumerate(outcomes):
+        lazy = LazySamples(o.trajectory, o.B, samples)
+        out.append(make(outcome_fields(o, opts), criterion=crit, plane=plane, duration=durations[r], cost=o.cost,
+                        solve_time_s=total_s, arm=arm, viscosity=o.B, t=lazy, theta=lazy, hand=lazy, speed=lazy,
+                        torque=lazy, trajectory=o.trajectory, timings={"solve": solve_s, "total": total_s},
+                        elbow_range=(lo[r], hi[r]), within_joint_limits=within[r]))
+    return out
 
 
 def _elbow_ranges(probs: StackedProblems, outcomes) -> tuple[list, list, list]:
@@ -237,14 +256,32 @@ def _elbow_ranges(probs: StackedProblems, outcomes) -> tuple[list, list, list]:
     """
     n = len(outcomes)
     lo, hi = np.empty(n), np.empty(n)
-    s_lim = np.linspace(0.0, 1.0, LIMIT_SAMPLES)
     Ks = np.array([o.K for o in outcomes])
     for K in np.unique(Ks):
         rows = np.nonzero(Ks == K)[0]
-        elbow = sample(probs, rows, np.stack([outcomes[r].coeffs.T for r in rows]), s_lim, 0)[0][..., 1]
+        elbow = _uniform_elbows(probs, rows, np.stack([outcomes[r].coeffs.T for r in rows]))
         lo[rows], hi[rows] = elbow.min(axis=1), elbow.max(axis=1)
     within = (ELBOW_RANGE[0] < lo) & (hi < ELBOW_RANGE[1])
     return lo.tolist(), hi.tolist(), within.tolist()
+
+
+def _uniform_elbows(probs: StackedProblems, rows, U) -> np.ndarray:
+    """Elbow angles (b, LIMIT_SAMPLES) of movements ``rows`` with coefficients U (b, 2, K+1) at uniform times, rad.
+
+    ``sample(probs, rows, U, s, 0)[0][..., 1]`` (``s`` the uniform times), bit for bit: the same
+    Hermite weights, tables and matrix products (:func:`armtraj._basis.jacobi.series_derivatives`
+    with order 0) for both joints, of which the elbow's row is read without making the rest
+    (the times h⁰ = 1 and the reordering of the samples).
+    """
+    b, K1 = len(rows), U.shape[-1]
+    _, (Hb, Q) = _uniform_tables(LIMIT_SAMPLES, 0, K1 - 1)
+    start = np.concatenate([probs.theta_start[rows][:, None], probs.start_state[rows]], axis=1)
+    end = np.concatenate([probs.theta_end[rows][:, None], probs.end_state[rows]], axis=1)
+    w = hermite_weights(start, end, probs.T[rows])                     # (b, 6, 2)
+    x = w.transpose(0, 2, 1).reshape(2 * b, 6) @ Hb.T
+    y = np.ascontiguousarray(U, float).reshape(2 * b, K1) @ Q.T
+    y += x                                                             # (Jacobi part) + (Hermite part), in place
+    return y.reshape(b, 2, -1)[:, 1]
 
 
 def _batch_setup(criterion, options: dict):
@@ -266,22 +303,24 @@ def _batch_setup(criterion, options: dict):
 
 
 def _batch_chunk(setup, jobs, throw):
-    """Solve a chunk of movements together (see :func:`batch_results`); validates the rows."""
+    """Solve a chunk of movements together (see :func:`batch_results`); validates the rows
+    (:func:`_job_rows`; ``setup["angles"]``: they hold angles, else hand positions)."""
     arm, plane = setup["arm"], setup["plane"]
-    n = len(jobs)
-    T = np.array([j["duration"] for j in jobs])
+    rows = np.array(jobs)                          # (n, 6); the columns are copied out, contiguous
+    n = len(rows)
+    T = rows[:, 4].copy()
     bad = np.nonzero(~(np.isfinite(T) & (T > 0)))[0]
     if len(bad):
         raise InputError(f"durations: expected positive finite times (s), got {shown(T[bad[0]])} for movement "
-                         f"{jobs[bad[0]]['index']}")
-    if "start_angles" in jobs[0]:
-        labels = [j["index"] for j in jobs]
-        ths = check_elbows([j["start_angles"] for j in jobs], "start_angles", labels)
-        thf = check_elbows([j["end_angles"] for j in jobs], "end_angles", labels)
-        ps, pf = forward_kinematics(arm, ths, plane), forward_kinematics(arm, thf, plane)
+                         f"{int(rows[bad[0], 5])}")
+    a, b = rows[:, 0:2].copy(), rows[:, 2:4].copy()
+    if setup["angles"]:
+        labels = rows[:, 5].astype(int).tolist()
+        ths = check_elbows(a, "start_angles", labels)
+        thf = check_elbows(b, "end_angles", labels)
+        ps = pf = None          # the hand positions: not needed by the solve or the results
     else:
-        ps = np.array([j["start"] for j in jobs])
-        pf = np.array([j["end"] for j in jobs])
+        ps, pf = a, b
         ths, thf = inverse_kinematics(arm, ps, plane, "starts"), inverse_kinematics(arm, pf, plane, "ends")
     s0 = np.broadcast_to(setup["s0"], (n, 2, 2))
     s1 = np.broadcast_to(setup["s1"], (n, 2, 2))
@@ -361,12 +400,17 @@ def solve_many(criterion: str, starts=None, ends=None, durations=None, *, start_
     ...                          options=opts)                      # doctest: +SKIP
     """
     canonical_criterion(criterion)
-    jobs = _jobs(criterion, starts, ends, durations, start_angles, end_angles)
+    keys, a, b, d = _jobs(criterion, starts, ends, durations, start_angles, end_angles)
     options = dict(options, throw=throw)
-    n = len(jobs)
+    n = len(a)
     if n == 0:
         return BatchResult(())
     setup = _batch_setup(criterion, {k: v for k, v in options.items() if k != "throw"})
+    if setup is None:
+        jobs = _job_dicts(keys, a, b, d)
+    else:
+        setup["angles"] = keys[0] == "start_angles"
+        jobs = _job_rows(a, b, d)
     if backend is None:
         # batched movements are vectorised in this process; a pool pays off only for per-movement solves
         backend = "serial" if setup is not None else None

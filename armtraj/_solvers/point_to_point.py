@@ -147,20 +147,26 @@ class SolveResult:
     @classmethod
     def _make(cls, fields: dict, **named) -> "SolveResult":
         """One result of the fields ``named`` and ``fields``, the rest their defaults, stored as :meth:`_batch`
-        stores them (:func:`solve` makes one per call; the frozen ``__init__`` takes 8 µs).
+        stores them (:func:`solve` makes one per call, :func:`armtraj.solve_many` one per movement; the
+        frozen ``__init__`` takes 8 µs), in the order of the fields as ``__init__`` sets them.
 
         Between them ``named`` and ``fields`` give every field without a default, and no field
         twice or unknown (checked).
         """
-        d = named | fields
-        if len(d) != len(named) + len(fields):
-            raise TypeError(f"{cls.__name__}._make: fields given twice: {sorted(named.keys() & fields.keys())}")
-        for name, make in _defaults(cls):
-            if name not in d:
+        template, required, factories = _layout(cls)
+        d = template.copy()                  # every field in order: its default, or a marker
+        d.update(named)
+        d.update(fields)
+        if len(d) != len(template) or not named.keys().isdisjoint(fields):
+            raise TypeError(f"{cls.__name__}._make: fields unknown or given twice: "
+                            f"{sorted((d.keys() - template.keys()) | (named.keys() & fields.keys()))}")
+        for name in required:
+            if d[name] is _REQUIRED:
+                raise TypeError(f"{cls.__name__}._make: fields missing: "
+                                f"{sorted(k for k in required if d[k] is _REQUIRED)}")
+        for name, make in factories:
+            if d[name] is _REQUIRED:
                 d[name] = make()
-        if d.keys() != cls.__dataclass_fields__.keys():
-            raise TypeError(f"{cls.__name__}._make: fields missing or unknown: "
-                            f"{sorted(set(cls.__dataclass_fields__) ^ set(d))}")
         r = object.__new__(cls)
         r.__dict__.update(d)
         return r
@@ -230,22 +236,28 @@ class SolveResult:
         return frames.solve_html(self)
 
 
-_DEFAULTS: dict = {}
+_LAYOUTS: dict = {}
+_REQUIRED = object()      # the marker of a field without a value yet in SolveResult._make
 
 
-def _defaults(cls) -> tuple:
-    """(name, maker) of the fields of dataclass ``cls`` that have a default, as its ``__init__`` fills them."""
+def _layout(cls) -> tuple:
+    """For :meth:`SolveResult._make` of dataclass ``cls``: ``{field: default or a marker}`` in the order of the
+    fields, the names of the fields without a default, and (name, factory) of those with a default factory."""
     try:
-        return _DEFAULTS[cls]
+        return _LAYOUTS[cls]
     except KeyError:
-        out = []
+        template, required, factories = {}, [], []
         for f in dataclasses.fields(cls):
-            if f.default_factory is not dataclasses.MISSING:
-                out.append((f.name, f.default_factory))
-            elif f.default is not dataclasses.MISSING:
-                out.append((f.name, lambda v=f.default: v))
-        _DEFAULTS[cls] = tuple(out)
-        return _DEFAULTS[cls]
+            if f.default is not dataclasses.MISSING:
+                template[f.name] = f.default
+            else:
+                template[f.name] = _REQUIRED
+                if f.default_factory is not dataclasses.MISSING:
+                    factories.append((f.name, f.default_factory))
+                else:
+                    required.append(f.name)
+        _LAYOUTS[cls] = template, tuple(required), tuple(factories)
+        return _LAYOUTS[cls]
 
 
 #: The sample fields of a result, in the order :meth:`~armtraj.Trajectory.samples` returns them.
