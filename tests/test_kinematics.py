@@ -91,3 +91,17 @@ def test_ik_picks_human_elbow_branch(arm, rng):
         th = armtraj.inverse_kinematics(arm, p, plane)
         assert np.all((th[:, 1] > 0) & (th[:, 1] < np.pi))
         np.testing.assert_allclose(armtraj.forward_kinematics(arm, th, plane), p, atol=1e-12)
+
+
+def test_check_plane_takes_every_spelling_choice_takes():
+    from armtraj._model.kinematics import PLANES, check_plane
+    from armtraj._validate import choice
+    assert all(k == k.strip().lower() for k in PLANES)      # what the lookup of the spelling as given relies on
+    for value in [*PLANES, " Horizontal", "SAGITTAL ", "S", "vertical", "", 3, None, ["h"]]:
+        try:
+            want = choice("plane", value, PLANES)
+        except armtraj.InputError as e:
+            with pytest.raises(armtraj.InputError, match=str(e).replace("[", r"\[").replace("]", r"\]")):
+                check_plane(value)
+        else:
+            assert check_plane(value) == want

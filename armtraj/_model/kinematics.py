@@ -43,6 +43,12 @@ GRAVITY = {"horizontal": 0.0, "sagittal": 9.8}
 
 def check_plane(plane: str) -> str:
     """Canonical plane name, or :class:`InputError`."""
+    # an accepted spelling as it is (PLANES' keys are stripped and lower case): what choice() gives, at a
+    # dict lookup (trajectories and the kernels' tables ask for every solve)
+    if type(plane) is str:
+        canonical = PLANES.get(plane)
+        if canonical is not None:
+            return canonical
     return choice("plane", plane, PLANES)
 
 

@@ -50,11 +50,14 @@ MESSAGES = {
                            "(K = {K}); the galerkin method finds the minimum"),
     Status.TIMES_NOT_CONVERGED: "via-time optimization ({times}) did not converge in {iterations} iterations",
 }
+#: The default of the list fields of :class:`Outcome` (each gets a new list).
+_NEW_LIST = type("NewList", (), {"__repr__": lambda self: "<a new list>"})()
+
 _COST_NOT_RESOLVED = "the cost was not certified at K = {K}: {detail}"
 _RESIDUAL_CONVERGED = "{method}: Euler-Poisson residual {ep_rel:.2g} relative (|E|max {ep_max:.3g}) at K = {K}"
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class Outcome:
     """Everything one torque-change solve found, whichever kernel and certificate ran it.
 
@@ -106,6 +109,21 @@ class Outcome:
     coeffs: np.ndarray | None = None
     trajectory: object = None
 
+    def __init__(self, status: Status, message: str, K: int, cost: float, iterations: int, B: np.ndarray,
+                 viscosity_iterations: int = 0, viscosity_change: float = 0.0, certificate: str = "cost",
+                 cost_change: float = math.nan, ep_max: float = math.nan, ep_rel: float = math.nan,
+                 ep_segments: list = _NEW_LIST, history: list = _NEW_LIST, solution: object = None,
+                 coeffs: np.ndarray | None = None, trajectory: object = None):
+        # the dataclass __init__ of a frozen class sets the 17 fields one by one through
+        # object.__setattr__ (3.5 µs; the core makes one per movement): stored at once here, the
+        # same fields, defaults and new lists (tests/test_point_to_point.py checks them against the fields)
+        self.__dict__.update(
+            status=status, message=message, K=K, cost=cost, iterations=iterations, B=B,
+            viscosity_iterations=viscosity_iterations, viscosity_change=viscosity_change, certificate=certificate,
+            cost_change=cost_change, ep_max=ep_max, ep_rel=ep_rel,
+            ep_segments=[] if ep_segments is _NEW_LIST else ep_segments,
+            history=[] if history is _NEW_LIST else history, solution=solution, coeffs=coeffs, trajectory=trajectory)
+
     @property
     def converged(self) -> bool:
         return self.status.converged
@@ -129,13 +147,6 @@ def judge(opts, *, newton_ok: bool, viscosity_ok: bool, detail: str, K: int, cer
     (``certify=False``, NaN certificate values) never counts as converged.
     """
     cost_cert = certificate == "cost"
-    if cost_cert:
-        where = f"(relative cost change {cost_change:.3g} on enriching the basis, K = {K})"
-    else:
-        where = f"(|E|max {ep_max:.3g}, relative {ep_rel:.3g}, K = {K})"
-    fill = dict(method=opts.method, detail=detail, where=where, K=K, cost_change=cost_change,
-                cost_tol=opts.cost_tol, ep_max=ep_max, ep_rel=ep_rel, ep_tol=opts.ep_tol,
-                viscosity_iterations=viscosity_iterations, viscosity_change=viscosity_change, minimum=minimum)
     if not newton_ok:
         status = Status.NOT_CONVERGED
     elif not viscosity_ok:
@@ -143,7 +154,7 @@ def judge(opts, *, newton_ok: bool, viscosity_ok: bool, detail: str, K: int, cer
     elif cost_cert and not cost_change <= opts.cost_tol:
         status = Status.COST_NOT_CERTIFIED
         if math.isnan(cost_change):
-            return status, _COST_NOT_RESOLVED.format(**fill)
+            return status, _COST_NOT_RESOLVED.format(K=K, detail=detail)
     elif not cost_cert and not ep_rel <= opts.ep_tol:
         status = Status.RESIDUAL_TOO_LARGE
     elif minimum:
@@ -151,5 +162,15 @@ def judge(opts, *, newton_ok: bool, viscosity_ok: bool, detail: str, K: int, cer
     elif cost_cert:
         status = Status.CONVERGED
     else:
-        return Status.CONVERGED, _RESIDUAL_CONVERGED.format(**fill)
-    return status, MESSAGES[status].format(**fill)
+        return Status.CONVERGED, _RESIDUAL_CONVERGED.format(method=opts.method, ep_rel=ep_rel, ep_max=ep_max, K=K)
+    # each template filled with what it names (the core judges every movement)
+    if status is Status.CONVERGED or status is Status.NOT_CONVERGED:
+        if cost_cert:
+            where = f"(relative cost change {cost_change:.3g} on enriching the basis, K = {K})"
+        else:
+            where = f"(|E|max {ep_max:.3g}, relative {ep_rel:.3g}, K = {K})"
+        return status, MESSAGES[status].format(method=opts.method, detail=detail, where=where)
+    return status, MESSAGES[status].format(method=opts.method, detail=detail, K=K, cost_change=cost_change,
+                                           cost_tol=opts.cost_tol, ep_max=ep_max, ep_rel=ep_rel, ep_tol=opts.ep_tol,
+                                           viscosity_iterations=viscosity_iterations,
+                                           viscosity_change=viscosity_change, minimum=minimum)
