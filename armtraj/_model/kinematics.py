@@ -182,17 +182,19 @@ def inverse_kinematics(arm, hand, plane: str = "horizontal", name: str = "hand p
         ``|L1 - L2| < r < L1 + L2`` (where the elbow would be at 0 or π or
         the point is out of reach). ``name`` labels the argument in the message.
     """
+    # the same ufuncs on the same arrays as ever (the values bit for bit), with the method forms of the
+    # reductions and no np.stack: a solve from hand positions spends its validation here
     p = np.asarray(hand, dtype=float)
     if p.shape[-1:] != (2,):
         raise InputError(f"{name}: expected (x, y) pairs, got shape {p.shape}")
-    if not np.all(np.isfinite(p)):
+    if not np.isfinite(p).all():
         raise InputError(f"{name}: expected finite coordinates, got {p.tolist()}")
-    r2 = np.sum(p**2, axis=-1)
-    rmin, rmax = abs(arm.L1 - arm.L2), arm.L1 + arm.L2
+    r2 = np.square(p).sum(axis=-1)
     c2 = (r2 - arm.L1**2 - arm.L2**2) / (2 * arm.L1 * arm.L2)
-    bad = ~((c2 > -1.0) & (c2 < 1.0))
-    if np.any(bad):
-        first = p[bad][0] if p.ndim > 1 else p
+    inside = (c2 > -1.0) & (c2 < 1.0)
+    if not inside.all():
+        rmin, rmax = abs(arm.L1 - arm.L2), arm.L1 + arm.L2
+        first = p[~inside][0] if p.ndim > 1 else p
         r = float(np.hypot(*first))
         raise InputError(
             f"{name}: {np.round(first, 6).tolist()} m (distance {r:.4g} m from the shoulder) is "
@@ -200,8 +202,10 @@ def inverse_kinematics(arm, hand, plane: str = "horizontal", name: str = "hand p
     th2 = np.arccos(c2)
     off = plane_offset(plane)
     th1 = np.arctan2(p[..., 1], p[..., 0]) - np.arctan2(arm.L2 * np.sin(th2), arm.L1 + arm.L2 * np.cos(th2)) - off
-    th1 = (th1 + np.pi) % (2 * np.pi) - np.pi
-    return np.stack([th1, th2], axis=-1)
+    out = np.empty(p.shape)
+    out[..., 0] = (th1 + np.pi) % (2 * np.pi) - np.pi
+    out[..., 1] = th2
+    return out
 
 
 def _elbow_error(name: str, elbow: float, where: str = "") -> InputError:
