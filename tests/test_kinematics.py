@@ -105,3 +105,24 @@ def test_check_plane_takes_every_spelling_choice_takes():
                 check_plane(value)
         else:
             assert check_plane(value) == want
+
+
+def test_inverse_kinematics_is_the_formula_bit_for_bit():
+    from armtraj._model.kinematics import inverse_kinematics, plane_offset
+
+    def reference(arm, p, plane):        # the formula as first written (np.sum, np.stack)
+        p = np.asarray(p, dtype=float)
+        th2 = np.arccos((np.sum(p**2, axis=-1) - arm.L1**2 - arm.L2**2) / (2 * arm.L1 * arm.L2))
+        th1 = (np.arctan2(p[..., 1], p[..., 0]) - np.arctan2(arm.L2 * np.sin(th2), arm.L1 + arm.L2 * np.cos(th2))
+               - plane_offset(plane))
+        return np.stack([(th1 + np.pi) % (2 * np.pi) - np.pi, th2], axis=-1)
+
+    rng = np.random.default_rng(11)
+    arm = armtraj.get_arm(None)
+    for shape in [(2,), (1, 2), (2, 2), (50, 2), (3, 4, 2)]:
+        r = rng.uniform(0.09, 0.62, shape[:-1])
+        phi = rng.uniform(-np.pi, np.pi, shape[:-1])
+        p = np.stack([r * np.cos(phi), r * np.sin(phi)], -1)
+        for plane in ("horizontal", "sagittal"):
+            got, want = inverse_kinematics(arm, p, plane), reference(arm, p, plane)
+            assert got.shape == want.shape and got.tobytes() == want.tobytes()
