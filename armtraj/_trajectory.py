@@ -309,9 +309,10 @@ class PiecewiseTrajectory(Trajectory):
         h = self.duration
         # the Hermite weights h^m a_m, h^m b_m (exact products), one row per joint, as series_derivatives lays them out
         w = (self.states * np.array((1.0, h, h * h))[:, None]).transpose(2, 0, 1).reshape(2, 6)
-        x = w @ Hb.T
+        # np.dot: the same BLAS product as @ (bit for bit, tested), at half the call's cost on these sizes
+        x = np.dot(w, Hb.T)
         if K1:
-            x = self.segment_coeffs.transpose(0, 2, 1).reshape(2, K1) @ Q.T + x
+            x = np.dot(self.segment_coeffs.transpose(0, 2, 1).reshape(2, K1), Q.T) + x
         return x[1]                                   # times h^0 = 1 there: the values themselves
 
     def _derivs(self, t, order):
