@@ -245,3 +245,27 @@ def test_two_numbers_are_read_as_numpy_reads_them(value):
     got = vector2("v", value)
     assert got.dtype == np.float64 and got.shape == (2,) and got.tobytes() == ref.tobytes()
     assert (got is value) == (ref is value)
+
+
+def test_a_cost_certified_result_is_made_of_its_outcome_fields():
+    from armtraj._solvers.plan import certify_point
+    from armtraj._solvers.point_to_point import cost_certified_result, outcome_fields, resolve_options
+    arm, opts = armtraj.get_arm(None), resolve_options(None, None, None)
+    o = certify_point(arm, "horizontal", 0.6, np.array([0.3, 1.6]), np.array([0.9, 1.2]), arm.B, np.zeros((2, 2)),
+                      np.zeros((2, 2)), False, opts)
+    timings = {"solve": 1.0, "total": 2.0}
+    r = cost_certified_result(o, opts, "commanded-torque-change", "horizontal", arm, 0.6, 2.0, timings, (0.5, 1.5),
+                              True, 11)
+    lazy = vars(r)["t"]
+    want = SolveResult._make(outcome_fields(o, opts), criterion="commanded-torque-change", plane="horizontal",
+                             duration=0.6, cost=o.cost, solve_time_s=2.0, arm=arm, viscosity=o.B, t=lazy, theta=lazy,
+                             hand=lazy, speed=lazy, torque=lazy, trajectory=o.trajectory, timings=timings,
+                             elbow_range=(0.5, 1.5), within_joint_limits=True)
+    assert list(vars(r)) == [f.name for f in dataclasses.fields(SolveResult)]
+    assert all(vars(r)[k] is vars(want)[k] for k in vars(want))
+    assert _unmade(r) == set(SAMPLE_FIELDS) and isinstance(lazy, LazySamples) and lazy.n == 11
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        r.cost = 1.0
+    with pytest.raises(ValueError, match="residual"):
+        cost_certified_result(dataclasses.replace(o, certificate="residual"), opts, "tc", "horizontal", arm, 0.6,
+                              2.0, timings, (0.5, 1.5), True, 11)

@@ -55,8 +55,8 @@ from armtraj._solvers import frames
 from armtraj._solvers.core import certify_cost
 from armtraj._solvers.kernels.stacked import StackedKernel
 from armtraj._solvers.options import SolverOptions, resolve_options
-from armtraj._solvers.point_to_point import (LIMIT_SAMPLES, LazySamples, SolveResult, _check_samples, check_state,
-                                            outcome_fields, solve)
+from armtraj._solvers.point_to_point import (LIMIT_SAMPLES, SolveResult, _check_samples, check_state,
+                                            cost_certified_result, solve)
 from armtraj._solvers.problem import StackedProblems
 from armtraj._trajectory import _uniform_tables
 from armtraj._validate import shown
@@ -235,16 +235,9 @@ def batch_results(crit, plane, arm, T, ths, thf, ps, pf, s0, s1, kind, B, opts, 
     lo, hi, within = _elbow_ranges(probs, outcomes)
     elapsed = time.perf_counter() - t0
     solve_s, total_s = t_solve / n, elapsed / n
-    durations = probs.T.tolist()
-    make = SolveResult._make
-    out = []
-    for r, o in enumerate(outcomes):
-        lazy = LazySamples(o.trajectory, o.B, samples)
-        out.append(make(outcome_fields(o, opts), criterion=crit, plane=plane, duration=durations[r], cost=o.cost,
-                        solve_time_s=total_s, arm=arm, viscosity=o.B, t=lazy, theta=lazy, hand=lazy, speed=lazy,
-                        torque=lazy, trajectory=o.trajectory, timings={"solve": solve_s, "total": total_s},
-                        elbow_range=(lo[r], hi[r]), within_joint_limits=within[r]))
-    return out
+    return [cost_certified_result(o, opts, crit, plane, arm, d, total_s, {"solve": solve_s, "total": total_s},
+                                  (a, b), w, samples)
+            for o, d, a, b, w in zip(outcomes, probs.T.tolist(), lo, hi, within, strict=True)]
 
 
 def _elbow_ranges(probs: StackedProblems, outcomes) -> tuple[list, list, list]:

@@ -505,33 +505,61 @@ def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=N
     kind, B = criterion_viscosity(crit, viscosity, arm)
 
     timings: dict[str, float] = {}
+    stacked = opts.certificate == "cost" and crit in _EULER_POISSON
     # a diverged solve is reported by its status, not by warnings
     with single_thread_blas(), np.errstate(over="ignore", invalid="ignore"):
-        if opts.certificate == "cost" and crit in _EULER_POISSON:
+        if stacked:
             # the planner's path for this movement (the stacked kernel), without the planner
             o = certify_point(arm, plane, T, ths, thf, B, s0, s1, kind == "gomi-osu", opts)
-            traj, B_used, cost = o.trajectory, o.B, float(o.cost)
+            timings["solve"] = time.perf_counter() - t_start
+            limits = trajectory_limit_fields(o.trajectory)
         else:
             if ps is None:
                 ps, pf = hand_positions(arm, plane, ths, thf)
             planner = Planner(crit, arm, plane, np.stack([ths, thf]), np.stack([ps, pf]), s0, s1, kind, B, opts)
             plan = planner.solve(np.array([0.0, T]))
-            o, traj, B_used, cost = plan.outcome, plan.trajectory, plan.B, None
-        timings["solve"] = time.perf_counter() - t_start
-        if cost is None:
-            cost = plan_cost(crit, plan)
-        fields = outcome_fields(o, opts)
-        fields.update(trajectory_limit_fields(traj))
-    B = np.asarray(B_used, float)
+            timings["solve"] = time.perf_counter() - t_start
+            fields = outcome_fields(plan.outcome, opts)
+            fields["cost"] = plan_cost(crit, plan)
+            fields.update(trajectory_limit_fields(plan.trajectory))
     elapsed = time.perf_counter() - t_start
     timings["total"] = elapsed
-    lazy = LazySamples(traj, B, samples)
-    res = SolveResult._make(fields, criterion=crit, plane=plane, duration=T, cost=cost, solve_time_s=elapsed,
-                            arm=arm, viscosity=B, t=lazy, theta=lazy, hand=lazy, speed=lazy, torque=lazy,
-                            trajectory=traj, timings=timings)
+    if stacked:
+        res = cost_certified_result(o, opts, crit, plane, arm, T, elapsed, timings, limits["elbow_range"],
+                                    limits["within_joint_limits"], samples)
+    else:
+        B = np.asarray(plan.B, float)
+        lazy = LazySamples(plan.trajectory, B, samples)
+        res = SolveResult._make(fields, criterion=crit, plane=plane, duration=T, solve_time_s=elapsed, arm=arm,
+                                viscosity=B, t=lazy, theta=lazy, hand=lazy, speed=lazy, torque=lazy,
+                                trajectory=plan.trajectory, timings=timings)
     if throw and not res.converged:
         raise ConvergenceError(f"{crit} solve did not converge ({res.status}): {res.message}", res)
     return res
+
+
+def cost_certified_result(o: Outcome, opts: SolverOptions, criterion: str, plane: str, arm: Arm, duration: float,
+                          solve_time_s: float, timings: dict, elbow_range: tuple, within_joint_limits: bool,
+                          samples: int) -> SolveResult:
+    """The :class:`SolveResult` of a point-to-point movement from its cost-certificate :class:`Outcome` (stacked
+    kernel): :func:`outcome_fields` and the rest, samples made when first read.
+
+    What :meth:`SolveResult._make` stores for these fields, written at once in the order of the
+    fields (:func:`solve` makes one per call, :func:`armtraj.solve_many` one per movement).
+    """
+    if o.certificate != "cost":
+        raise ValueError(f"cost_certified_result: an outcome of the {o.certificate!r} certificate")
+    lazy = LazySamples(o.trajectory, o.B, samples)
+    r = object.__new__(SolveResult)
+    object.__setattr__(r, "__dict__", {
+        "criterion": criterion, "plane": plane, "duration": duration, "cost": o.cost, "converged": o.converged,
+        "status": o.status, "message": o.message, "iterations": o.iterations, "solve_time_s": solve_time_s,
+        "arm": arm, "viscosity": o.B, "t": lazy, "theta": lazy, "hand": lazy, "speed": lazy, "torque": lazy,
+        "trajectory": o.trajectory, "method": opts.method, "basis_size": o.K, "ep_residual_max": None,
+        "ep_residual_rel": None, "cost_change": o.cost_change, "residual_history": o.history,
+        "viscosity_iterations": o.viscosity_iterations, "timings": timings, "elbow_range": elbow_range,
+        "within_joint_limits": within_joint_limits})
+    return r
 
 
 def outcome_fields(o: Outcome | None, opts: SolverOptions) -> dict:
