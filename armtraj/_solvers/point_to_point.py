@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -11,13 +12,14 @@ import numpy as np
 from armtraj._model.arm import Arm, get_arm
 from armtraj._parallel import single_thread_blas
 from armtraj._errors import ConvergenceError, InputError
-from armtraj._model.kinematics import check_elbow, check_plane, elbow_range, forward_kinematics, inverse_kinematics
-from armtraj._trajectory import Trajectory
+from armtraj._model.kinematics import (ELBOW_RANGE, check_elbow, check_plane, elbow_range, forward_kinematics,
+                                       inverse_kinematics)
+from armtraj._trajectory import PiecewiseTrajectory, Trajectory
 from armtraj._validate import positive_finite, vector2, shown
-from armtraj._model.criteria import COST_UNITS, canonical_criterion, criterion_viscosity
+from armtraj._model.criteria import COST_UNITS, CRITERION_INFO, canonical_criterion, criterion_viscosity
 from armtraj._solvers import frames
 from armtraj._solvers.options import SolverOptions, resolve_options
-from armtraj._solvers.plan import Planner
+from armtraj._solvers.plan import Planner, certify_point
 from armtraj._solvers.status import MESSAGES, Outcome, Status
 
 __all__ = ["solve", "SolveResult", "SolverOptions"]
@@ -142,6 +144,33 @@ class SolveResult:
             out.append(r)
         return out
 
+    @classmethod
+    def _make(cls, fields: dict, **named) -> "SolveResult":
+        """One result of the fields ``named`` and ``fields``, the rest their defaults, stored as :meth:`_batch`
+        stores them (:func:`solve` makes one per call, :func:`armtraj.solve_many` one per movement; the
+        frozen ``__init__`` takes 8 µs), in the order of the fields as ``__init__`` sets them.
+
+        Between them ``named`` and ``fields`` give every field without a default, and no field
+        twice or unknown (checked).
+        """
+        template, required, factories = _layout(cls)
+        d = template.copy()                  # every field in order: its default, or a marker
+        d.update(named)
+        d.update(fields)
+        if len(d) != len(template) or not named.keys().isdisjoint(fields):
+            raise TypeError(f"{cls.__name__}._make: fields unknown or given twice: "
+                            f"{sorted((d.keys() - template.keys()) | (named.keys() & fields.keys()))}")
+        for name in required:
+            if d[name] is _REQUIRED:
+                raise TypeError(f"{cls.__name__}._make: fields missing: "
+                                f"{sorted(k for k in required if d[k] is _REQUIRED)}")
+        for name, make in factories:
+            if d[name] is _REQUIRED:
+                d[name] = make()
+        r = object.__new__(cls)
+        r.__dict__.update(d)
+        return r
+
     def to_dict(self, orient: str = "document") -> Any:
         """JSON-ready dict of plain Python values.
 
@@ -205,6 +234,30 @@ class SolveResult:
 
     def _repr_html_(self) -> str:
         return frames.solve_html(self)
+
+
+_LAYOUTS: dict = {}
+_REQUIRED = object()      # the marker of a field without a value yet in SolveResult._make
+
+
+def _layout(cls) -> tuple:
+    """For :meth:`SolveResult._make` of dataclass ``cls``: ``{field: default or a marker}`` in the order of the
+    fields, the names of the fields without a default, and (name, factory) of those with a default factory."""
+    try:
+        return _LAYOUTS[cls]
+    except KeyError:
+        template, required, factories = {}, [], []
+        for f in dataclasses.fields(cls):
+            if f.default is not dataclasses.MISSING:
+                template[f.name] = f.default
+            else:
+                template[f.name] = _REQUIRED
+                if f.default_factory is not dataclasses.MISSING:
+                    factories.append((f.name, f.default_factory))
+                else:
+                    required.append(f.name)
+        _LAYOUTS[cls] = template, tuple(required), tuple(factories)
+        return _LAYOUTS[cls]
 
 
 #: The sample fields of a result, in the order :meth:`~armtraj.Trajectory.samples` returns them.
@@ -275,7 +328,7 @@ for _name in SAMPLE_FIELDS:
 del _name
 
 
-def _endpoints(arm, plane, start, end, start_angles, end_angles):
+def _endpoints(arm, plane, start, end, start_angles, end_angles, hand: bool = True):
     if start_angles is not None or end_angles is not None:
         if start is not None or end is not None:
             raise InputError("give either start/end hand positions or start_angles/end_angles, not both")
@@ -283,9 +336,9 @@ def _endpoints(arm, plane, start, end, start_angles, end_angles):
             raise InputError("start_angles and end_angles must be given together")
         ths = check_elbow(start_angles, "start_angles")
         thf = check_elbow(end_angles, "end_angles")
-        # both postures in one call: the kinematics of two points is NumPy overhead, once instead of twice
-        ps, pf = forward_kinematics(arm, np.stack([ths, thf]), plane)
-        return ths, thf, ps, pf
+        if not hand:
+            return ths, thf, None, None
+        return (ths, thf, *hand_positions(arm, plane, ths, thf))
     if start is None or end is None:
         raise InputError("start and end hand positions (m) are required (or start_angles/end_angles in rad)")
     ps = vector2("start", start, " (m)")
@@ -300,16 +353,27 @@ def _endpoints(arm, plane, start, end, start_angles, end_angles):
     return ths, thf, ps, pf
 
 
+def hand_positions(arm, plane, ths, thf) -> np.ndarray:
+    """The hand positions (2, 2) of the postures ``ths``, ``thf`` (m): what :func:`common_inputs` gives
+    for postures given as angles."""
+    # both postures in one call: the kinematics of two points is NumPy overhead, once instead of twice
+    return forward_kinematics(arm, np.stack([ths, thf]), plane)
+
+
 def common_inputs(criterion, plane, arm, duration, samples, start, end, start_angles,
-                  end_angles) -> tuple[str, str, Arm, float, int, tuple]:
+                  end_angles, hand: bool = True) -> tuple[str, str, Arm, float, int, tuple]:
     """The arguments every planning entry point validates the same way: (criterion, plane, arm,
-    duration, samples, (start angles, end angles, start hand, end hand))."""
+    duration, samples, (start angles, end angles, start hand, end hand)).
+
+    ``hand=False``: postures given as angles come without their hand positions (None, None), for
+    a caller that may not need them (:func:`hand_positions` makes them).
+    """
     crit = canonical_criterion(criterion)
     plane = check_plane(plane)
     arm = get_arm(arm)
     T = positive_finite("duration", duration)
     samples = _check_samples(samples)
-    return crit, plane, arm, T, samples, _endpoints(arm, plane, start, end, start_angles, end_angles)
+    return crit, plane, arm, T, samples, _endpoints(arm, plane, start, end, start_angles, end_angles, hand)
 
 
 def check_state(name, value) -> np.ndarray:
@@ -351,6 +415,12 @@ def joint_limit_fields(theta) -> dict:
 
 def trajectory_limit_fields(trajectory: Trajectory) -> dict:
     """:func:`joint_limit_fields` of a trajectory on :data:`LIMIT_SAMPLES` uniform samples (angles only)."""
+    if type(trajectory).uniform_derivatives is PiecewiseTrajectory.uniform_derivatives:
+        # one segment (every point-to-point solve): the elbow alone, the same numbers
+        elbow = trajectory.uniform_elbow(LIMIT_SAMPLES)
+        if elbow is not None:
+            lo, hi = float(elbow.min()), float(elbow.max())
+            return dict(elbow_range=(lo, hi), within_joint_limits=ELBOW_RANGE[0] < lo and hi < ELBOW_RANGE[1])
     return joint_limit_fields(trajectory.uniform_derivatives(LIMIT_SAMPLES, 0)[0])
 
 
@@ -363,6 +433,10 @@ def plan_cost(crit: str, plan) -> float:
     if plan.outcome is not None and plan.outcome.certificate == "cost":
         return float(plan.cost)
     return plan.trajectory.cost(crit, viscosity=plan.B)
+
+
+#: The criteria of the Euler–Poisson solver core (the others have closed forms).
+_EULER_POISSON = frozenset(name for name, info in CRITERION_INFO.items() if info.euler_poisson)
 
 
 def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=None, end_angles=None,
@@ -423,30 +497,69 @@ def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=N
     (:mod:`armtraj._spectral`), whose certificate is reported.
     """
     t_start = time.perf_counter()
+    # validated in this order, before any work (the hand positions of angles only if a solve needs them)
     crit, plane, arm, T, samples, (ths, thf, ps, pf) = common_inputs(
-        criterion, plane, arm, duration, samples, start, end, start_angles, end_angles)
+        criterion, plane, arm, duration, samples, start, end, start_angles, end_angles, hand=False)
     s0, s1 = check_state("start_state", start_state), check_state("end_state", end_state)
     opts = resolve_options(options, method, basis_size)
     kind, B = criterion_viscosity(crit, viscosity, arm)
 
     timings: dict[str, float] = {}
+    stacked = opts.certificate == "cost" and crit in _EULER_POISSON
     # a diverged solve is reported by its status, not by warnings
     with single_thread_blas(), np.errstate(over="ignore", invalid="ignore"):
-        planner = Planner(crit, arm, plane, np.stack([ths, thf]), np.stack([ps, pf]), s0, s1, kind, B, opts)
-        plan = planner.solve(np.array([0.0, T]))
-        timings["solve"] = time.perf_counter() - t_start
-        fields = outcome_fields(plan.outcome, opts)
-        fields["cost"] = plan_cost(crit, plan)
-        fields.update(trajectory_limit_fields(plan.trajectory))
-    B = np.asarray(plan.B, float)
+        if stacked:
+            # the planner's path for this movement (the stacked kernel), without the planner
+            o = certify_point(arm, plane, T, ths, thf, B, s0, s1, kind == "gomi-osu", opts)
+            timings["solve"] = time.perf_counter() - t_start
+            limits = trajectory_limit_fields(o.trajectory)
+        else:
+            if ps is None:
+                ps, pf = hand_positions(arm, plane, ths, thf)
+            planner = Planner(crit, arm, plane, np.stack([ths, thf]), np.stack([ps, pf]), s0, s1, kind, B, opts)
+            plan = planner.solve(np.array([0.0, T]))
+            timings["solve"] = time.perf_counter() - t_start
+            fields = outcome_fields(plan.outcome, opts)
+            fields["cost"] = plan_cost(crit, plan)
+            fields.update(trajectory_limit_fields(plan.trajectory))
     elapsed = time.perf_counter() - t_start
     timings["total"] = elapsed
-    res = SolveResult(criterion=crit, plane=plane, duration=T, arm=arm, viscosity=B,
-                      trajectory=plan.trajectory, solve_time_s=elapsed, timings=timings,
-                      **LazySamples(plan.trajectory, B, samples).fields(), **fields)
+    if stacked:
+        res = cost_certified_result(o, opts, crit, plane, arm, T, elapsed, timings, limits["elbow_range"],
+                                    limits["within_joint_limits"], samples)
+    else:
+        B = np.asarray(plan.B, float)
+        lazy = LazySamples(plan.trajectory, B, samples)
+        res = SolveResult._make(fields, criterion=crit, plane=plane, duration=T, solve_time_s=elapsed, arm=arm,
+                                viscosity=B, t=lazy, theta=lazy, hand=lazy, speed=lazy, torque=lazy,
+                                trajectory=plan.trajectory, timings=timings)
     if throw and not res.converged:
         raise ConvergenceError(f"{crit} solve did not converge ({res.status}): {res.message}", res)
     return res
+
+
+def cost_certified_result(o: Outcome, opts: SolverOptions, criterion: str, plane: str, arm: Arm, duration: float,
+                          solve_time_s: float, timings: dict, elbow_range: tuple, within_joint_limits: bool,
+                          samples: int) -> SolveResult:
+    """The :class:`SolveResult` of a point-to-point movement from its cost-certificate :class:`Outcome` (stacked
+    kernel): :func:`outcome_fields` and the rest, samples made when first read.
+
+    What :meth:`SolveResult._make` stores for these fields, written at once in the order of the
+    fields (:func:`solve` makes one per call, :func:`armtraj.solve_many` one per movement).
+    """
+    if o.certificate != "cost":
+        raise ValueError(f"cost_certified_result: an outcome of the {o.certificate!r} certificate")
+    lazy = LazySamples(o.trajectory, o.B, samples)
+    r = object.__new__(SolveResult)
+    object.__setattr__(r, "__dict__", {
+        "criterion": criterion, "plane": plane, "duration": duration, "cost": o.cost, "converged": o.converged,
+        "status": o.status, "message": o.message, "iterations": o.iterations, "solve_time_s": solve_time_s,
+        "arm": arm, "viscosity": o.B, "t": lazy, "theta": lazy, "hand": lazy, "speed": lazy, "torque": lazy,
+        "trajectory": o.trajectory, "method": opts.method, "basis_size": o.K, "ep_residual_max": None,
+        "ep_residual_rel": None, "cost_change": o.cost_change, "residual_history": o.history,
+        "viscosity_iterations": o.viscosity_iterations, "timings": timings, "elbow_range": elbow_range,
+        "within_joint_limits": within_joint_limits})
+    return r
 
 
 def outcome_fields(o: Outcome | None, opts: SolverOptions) -> dict:
