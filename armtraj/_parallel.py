@@ -98,23 +98,27 @@ def single_thread_blas() -> Iterator[None]:
     The solvers' matrices are small (~100 x 400); multi-threaded BLAS spends
     more time synchronising than computing on them (10-100x slower when the
     other cores are busy, e.g. with other workers). The previous limits are
-    restored on exit. When every BLAS library runs one thread already (inside
-    a worker of :func:`map_chunks`, or with ``OPENBLAS_NUM_THREADS=1``) the
-    block runs as it is: asking each library costs about a microsecond, setting
-    and restoring the limits through threadpoolctl 20-50 µs, which every
-    :func:`armtraj.solve` would pay.
+    restored on exit. Only the libraries that run more than one thread are
+    set, each through its own setter (asking a library costs about a
+    microsecond; threadpoolctl's ``limit()`` took 20-50 µs, which every
+    :func:`armtraj.solve` would pay).
 
     Examples
     --------
     >>> with single_thread_blas():
     ...     x = np.linalg.solve(A, b)                         # doctest: +SKIP
     """
-    controller = _blas_controller()
-    if all(lib.get_num_threads() == 1 for lib in _blas_libraries):
+    _blas_controller()
+    # each library's own setter, not threadpoolctl's limit(): the same effect for about 2 µs
+    # instead of 40, which every solve pays when BLAS runs threads (the default)
+    saved = [(lib, n) for lib in _blas_libraries if (n := lib.get_num_threads()) != 1]
+    for lib, _ in saved:
+        lib.set_num_threads(1)
+    try:
         yield
-        return
-    with controller.limit(limits=1, user_api="blas"):
-        yield
+    finally:
+        for lib, n in saved:
+            lib.set_num_threads(n)
 
 
 # -- validation -------------------------------------------------------------------------------

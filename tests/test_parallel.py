@@ -211,13 +211,16 @@ def test_single_thread_blas_leaves_a_single_threaded_blas_alone(monkeypatch):
     if not blas() - {1}:
         pytest.skip("BLAS runs one thread already: the outer block would not limit either")
     calls = []
-    limit = _parallel._blas_controller().limit
-    monkeypatch.setattr(_parallel._controller, "limit", lambda **kw: calls.append(kw) or limit(**kw))
+    _parallel._blas_controller()
+    for lib in _parallel._blas_libraries:
+        setter = lib.set_num_threads
+        monkeypatch.setattr(lib, "set_num_threads", lambda n, setter=setter: calls.append(n) or setter(n))
     with single_thread_blas():
+        set_once = len(calls)
         with single_thread_blas():                     # already one thread: not limited again
             assert blas() == {1}
-        assert blas() == {1} and len(calls) == 1
-    assert blas() - {1} and len(calls) == 1
+        assert blas() == {1} and len(calls) == set_once > 0 and set(calls) == {1}
+    assert blas() - {1} and len(calls) == 2 * set_once    # and restored
 
 
 def test_dask_missing_names_the_extra(monkeypatch):

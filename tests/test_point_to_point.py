@@ -181,7 +181,8 @@ def test_a_point_to_point_solve_is_the_planners(crit, kw):
     ref = SolveResult(criterion=crit_, plane=plane, duration=T, arm=arm, viscosity=np.asarray(plan.B, float),
                       trajectory=plan.trajectory, solve_time_s=0.0, cost=plan_cost(crit_, plan),
                       elbow_range=(lo, hi), within_joint_limits=within,
-                      **dict(zip(SAMPLE_FIELDS, plan.trajectory.samples(11, plan.B))), **outcome_fields(plan.outcome, opts))
+                      **dict(zip(SAMPLE_FIELDS, plan.trajectory.samples(11, plan.B))),
+                      **outcome_fields(plan.outcome, opts))
     assert trajectory_limit_fields(plan.trajectory) == dict(elbow_range=(lo, hi), within_joint_limits=within)
     got, want = _public(r), _public(ref)
     got.pop("trajectory"), want.pop("trajectory")
