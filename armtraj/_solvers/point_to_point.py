@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -415,7 +415,8 @@ def joint_limit_fields(theta) -> dict:
 
 def trajectory_limit_fields(trajectory: Trajectory) -> dict:
     """:func:`joint_limit_fields` of a trajectory on :data:`LIMIT_SAMPLES` uniform samples (angles only)."""
-    if type(trajectory).uniform_derivatives is PiecewiseTrajectory.uniform_derivatives:
+    if isinstance(trajectory, PiecewiseTrajectory) and \
+            type(trajectory).uniform_derivatives is PiecewiseTrajectory.uniform_derivatives:
         # one segment (every point-to-point solve): the elbow alone, the same numbers
         elbow = trajectory.uniform_elbow(LIMIT_SAMPLES)
         if elbow is not None:
@@ -512,7 +513,7 @@ def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=N
             # the planner's path for this movement (the stacked kernel), without the planner
             o = certify_point(arm, plane, T, ths, thf, B, s0, s1, kind == "gomi-osu", opts)
             timings["solve"] = time.perf_counter() - t_start
-            limits = trajectory_limit_fields(o.trajectory)
+            limits = trajectory_limit_fields(cast(Trajectory, o.trajectory))
         else:
             if ps is None:
                 ps, pf = hand_positions(arm, plane, ths, thf)
@@ -549,7 +550,7 @@ def cost_certified_result(o: Outcome, opts: SolverOptions, criterion: str, plane
     """
     if o.certificate != "cost":
         raise ValueError(f"cost_certified_result: an outcome of the {o.certificate!r} certificate")
-    lazy = LazySamples(o.trajectory, o.B, samples)
+    lazy = LazySamples(cast(Trajectory, o.trajectory), o.B, samples)
     r = object.__new__(SolveResult)
     object.__setattr__(r, "__dict__", {
         "criterion": criterion, "plane": plane, "duration": duration, "cost": o.cost, "converged": o.converged,
