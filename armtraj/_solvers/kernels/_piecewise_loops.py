@@ -1,7 +1,10 @@
 r"""Compiled loops of the piecewise kernel: cost, gradient, Hessian, banded SPD solve and duration gradient.
 
-One movement through via points, segment by segment: each Newton iteration is one compiled call
-for the cost, gradient and Hessian, one for the step, and one per line-search trial for the cost.
+One movement through via points, segment by segment. The whole Newton iteration of
+:func:`armtraj._solvers.core.newton` (exact Hessian, Gauss–Newton fallback, banded solve, line
+search, the final-step rule) is one compiled call, :func:`newton_loop`; the cost, the derivatives
+and the banded solve are also called on their own (the cost certificate's enrichment step, the
+minimum check, the collocation polish).
 The expressions at a node are the generated ``*_loop`` functions of
 :mod:`armtraj._basis._generated.euler_poisson`; the Hessian of one segment is assembled by the
 stacked kernel's :func:`armtraj._solvers.kernels._dense_loops._hessian_row` (the same sum over
@@ -42,10 +45,21 @@ import numpy as np
 
 from armtraj._basis._generated import euler_poisson as gen
 from armtraj._basis._generated.euler_poisson import galerkin_point_loop, taudot_grad_loop, taudot_loop
-from armtraj._solvers.kernels._dense_loops import _XY, EXACT, GAUSS_NEWTON, GRADIENT, _hessian_row
+from armtraj._solvers.kernels._dense_loops import (
+    _XY,
+    CONVERGED,
+    EXACT,
+    GAUSS_NEWTON,
+    GRADIENT,
+    LINE_SEARCH,
+    MAX_ITER,
+    SINGULAR,
+    _hessian_row,
+)
 
 __all__ = ["segment_cost_loop", "derivative_loop", "spd_solve_band", "duration_gradient_loop", "derivatives",
-           "LOOPS", "compile_all", "EXACT", "GAUSS_NEWTON", "GRADIENT"]
+           "newton_loop", "newton", "total", "LOOPS", "compile_all", "EXACT", "GAUSS_NEWTON", "GRADIENT",
+           "CONVERGED", "SINGULAR", "LINE_SEARCH", "MAX_ITER"]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -250,8 +264,204 @@ def duration_gradient_loop(P, Q, Hb, w, h, coeffs, states, out):
         out[j] = 0.5 * s0 + hj * s1
 
 
+@numba.njit(cache=True, nogil=True)
+def _pairwise_block(a, lo, n):
+    """a[lo:lo + n], n <= 128, summed as NumPy's pairwise summation sums a block: below 8 terms in
+    sequence, else eight interleaved partial sums added pairwise, then the remainder in sequence."""
+    if n < 8:
+        s = 0.0
+        for i in range(lo, lo + n):
+            s += a[i]
+        return s
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - n % 8:
+        j = lo + i
+        r0 += a[j]
+        r1 += a[j + 1]
+        r2 += a[j + 2]
+        r3 += a[j + 3]
+        r4 += a[j + 4]
+        r5 += a[j + 5]
+        r6 += a[j + 6]
+        r7 += a[j + 7]
+        i += 8
+    s = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        s += a[lo + i]
+        i += 1
+    return s
+
+
+@numba.njit(cache=True, nogil=True)
+def total(seg):
+    """The sum of seg (S,), bit for bit NumPy's ``seg.sum()`` (the cost the reference loop compares).
+
+    NumPy's pairwise summation: blocks of at most 128 terms (:func:`_pairwise_block`); a longer
+    range is split in two at a multiple of 8 below its half and the halves' sums added. The
+    recursion runs on an explicit stack (Numba's cache does not load a self-recursive function).
+    """
+    n = seg.shape[0]
+    if n <= 128:
+        return 0.0 + _pairwise_block(seg, 0, n)
+    los, ns = np.empty(64, np.int64), np.empty(64, np.int64)
+    state, left = np.zeros(64, np.int64), np.empty(64)   # 0: split, 1: left half summed, 2: both
+    sp = 0
+    los[0], ns[0] = 0, n
+    ret = 0.0
+    while True:
+        m = ns[sp]
+        if m <= 128 or state[sp] == 2:
+            ret = _pairwise_block(seg, los[sp], m) if m <= 128 else left[sp] + ret
+            sp -= 1
+            if sp < 0:
+                return 0.0 + ret
+            continue
+        half = m // 2
+        half -= half % 8
+        if state[sp] == 0:
+            state[sp] = 1
+            los[sp + 1], ns[sp + 1], state[sp + 1] = los[sp], half, 0
+        else:
+            left[sp] = ret
+            state[sp] = 2
+            los[sp + 1], ns[sp + 1], state[sp + 1] = los[sp] + half, m - half, 0
+        sp += 1
+
+
+@numba.njit(cache=True, nogil=True)
+def _dot(g, s):
+    """g · s (N,), bit for bit the reference's ``np.einsum("bi,bi->b", g, s)`` of one row.
+
+    NumPy's loop for it: two lanes (its baseline SIMD width), each summing its own terms, taken eight
+    at a time last pair first (multiply, then add: no fused multiply-add), then the remaining pairs,
+    the two lanes added at the end; the iterator hands it at most 8192 terms at a time, added to the
+    output in turn. The Newton decrement decides when a row stops: summed in another order, a
+    decrement at the tolerance could end the compiled loop one iteration before or after the reference.
+    """
+    n = g.shape[0]
+    out = 0.0
+    for lo in range(0, n, 8192):
+        hi = min(n, lo + 8192)
+        a0 = 0.0
+        a1 = 0.0
+        i = lo
+        while hi - i >= 8:
+            for k in (6, 4, 2, 0):
+                a0 = g[i + k] * s[i + k] + a0
+                a1 = g[i + k + 1] * s[i + k + 1] + a1
+            i += 8
+        while i < hi:
+            a0 = g[i] * s[i] + a0
+            if i + 1 < hi:
+                a1 = g[i + 1] * s[i + 1] + a1
+            else:
+                a1 = a1 + 0.0
+            i += 2
+        out = out + (0.0 + (a0 + a1))
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def newton_loop(P, c, F, nf, G, tw, u, XY, perm, bw, tol, max_iter, final_step, hist, res):
+    r"""Newton's method on the unknowns u (N,), in place: :func:`armtraj._solvers.core.newton_batched`
+    for the piecewise stage (b = 1), in one call.
+
+    Per iteration the exact Hessian's step where the Hessian is positive definite (banded
+    Cholesky, :func:`spd_solve_band` in the order ``perm`` with half bandwidth ``bw``) and the step
+    descends, else the Gauss–Newton step with a ridge of 1e-14 of its mean diagonal (with the
+    exact call's gradient); stop when the Newton decrement :math:`-g^\top p` is at most ``tol``
+    times the cost (with ``final_step`` that step taken too unless it raises the cost beyond
+    rounding), else a backtracking (Armijo) line search. The same arithmetic as the reference,
+    sums included (:func:`total`, :func:`_dot`), so the same iterates bit for bit. Outputs:
+    ``hist`` (max_iter,) the cost after each iteration, ``res`` (3,) int: the iterations, why it
+    stopped (CONVERGED, SINGULAR, LINE_SEARCH, MAX_ITER) and how many costs ``hist`` holds.
+
+    One call site for the derivatives (exact, then Gauss–Newton in the same loop) and one for the
+    cost: each inlines the generated expressions, seconds of first compile.
+    """
+    S, N = F.shape[0], u.shape[0]
+    seg = np.empty((2, S))
+    grad = np.empty((2, N))
+    H = np.empty((N, N))
+    steps = np.empty((2, N))
+    uc = np.empty(N)
+    cseg = np.empty(S)
+    res[0], res[1], res[2] = 0, MAX_ITER, 0
+    nh = 0
+    for it in range(1, max_iter + 1):
+        base = 0.0
+        gs = 0.0
+        ok = False
+        o = 0
+        for o in range(2):
+            derivative_loop(P, c, F, nf, G, tw, u, EXACT if o == 0 else GAUSS_NEWTON, XY, seg[o], grad[o], H)
+            if o == 0:
+                base = total(seg[0])
+            else:
+                tr = 0.0
+                for a in range(N):
+                    tr += H[a, a]
+                ridge = 1e-14 * tr / N
+                for a in range(N):          # H + ridge I, as the reference adds it
+                    for b in range(N):
+                        H[a, b] = H[a, b] + ridge * (1.0 if a == b else 0.0)
+            ok = spd_solve_band(H, grad[0], perm, bw, steps[o])
+            gs = _dot(grad[0], steps[o])
+            if o == 1 or (ok and gs < 0.0):
+                break
+        if not ok:
+            res[0], res[1], res[2] = it, SINGULAR, nh
+            return
+        step = steps[o]
+        dec = -gs
+        last = dec <= tol * (1e-300 if base < 1e-300 else base)      # np.maximum: a NaN cost stays NaN
+        if last and not final_step:
+            hist[nh] = base
+            res[0], res[1], res[2] = it - 1, CONVERGED, nh + 1
+            return
+        lam = 1.0
+        c_new = 0.0
+        while True:
+            for a in range(N):
+                uc[a] = u[a] + lam * step[a]
+            segment_cost_loop(P, c, F, nf, G, tw, uc, cseg)
+            c_new = total(cseg)
+            if c_new <= base - 1e-4 * lam * dec or lam < 1e-10:
+                break
+            if last:
+                # a final step is taken unless it raises the cost beyond rounding
+                if c_new <= base * (1 + 1e-13):
+                    break
+                lam = 0.0                   # give up: the final step is not taken
+                break
+            lam *= 0.5
+        if lam < 1e-10 and not last:
+            res[0], res[1], res[2] = it, LINE_SEARCH, nh
+            return
+        res[0] = it
+        if last and lam < 1e-10:
+            hist[nh] = base
+        else:
+            for a in range(N):
+                u[a] = uc[a]
+            hist[nh] = c_new
+        nh += 1
+        if last:
+            res[1], res[2] = CONVERGED, nh
+            return
+    res[2] = nh
+
+
+def newton(P, c, F, nf, G, tw, u, perm, bw, tol, max_iter, final_step, hist, res):
+    """:func:`newton_loop` with the point matrix's index table (the types the solvers pass: float
+    ``tol``, int ``bw`` and ``max_iter``, bool ``final_step``)."""
+    newton_loop(P, c, F, nf, G, tw, u, _XY, perm, int(bw), float(tol), int(max_iter), bool(final_step), hist, res)
+
+
 #: Every compiled driver.
-LOOPS = (segment_cost_loop, derivative_loop, spd_solve_band, duration_gradient_loop)
+LOOPS = (segment_cost_loop, derivative_loop, spd_solve_band, duration_gradient_loop, newton_loop)
 
 
 def compile_all() -> None:
@@ -270,5 +480,7 @@ def compile_all() -> None:
     segment_cost_loop(P, c, F, nf, G, tw, u, seg)
     derivatives(P, c, F, nf, G, tw, u, EXACT, seg, grad, H)
     spd_solve_band(np.eye(N), grad, np.arange(N, dtype=np.int64), N - 1, step)
+    newton(P, c, F, nf, G, tw, u, np.arange(N, dtype=np.int64), N - 1, 1e-12, 1, True, np.empty(1),
+           np.empty(3, np.int64))
     duration_gradient_loop(P, np.zeros((4, M, K1)), np.zeros((4, M, 6)), np.ones(M), np.ones(S),
                            np.zeros((S, K1, 2)), np.zeros((S + 1, 3, 2)), seg)

@@ -11,8 +11,9 @@ Hessian is exact (gradient and Hessian of :math:`\dot\tau` with respect to
 :math:`(\theta,\dot\theta,\ddot\theta,\dddot\theta)` come from the generated
 code). Each segment couples only with its two knots, so ordered segment by
 segment the Hessian is banded and a banded Cholesky factorization solves
-the Newton systems. The cost, gradient, Hessian, the banded solve and the
-duration gradient are compiled loops over the segments and nodes
+the Newton systems. The cost, gradient, Hessian, the banded solve, the duration
+gradient and the whole Newton iteration (:meth:`PiecewiseStage.newton`) are
+compiled loops over the segments and nodes
 (:mod:`armtraj._solvers.kernels._piecewise_loops`) on tables built once per
 layout (:func:`_tables`). :class:`PiecewiseStage` and :class:`PiecewiseKernel`
 are this kernel's side of the interface of :mod:`armtraj._solvers.core`.
@@ -27,7 +28,7 @@ from armtraj._basis.splines import quintic_spline_states
 from armtraj._model.dynamics import torque_constants
 from armtraj._solvers.kernels import _piecewise_loops as loops
 from armtraj._solvers.kernels._dense_loops import mean_abs_torque_rows
-from armtraj._solvers.kernels.stacked import _PANEL_HALF, _panel_tables
+from armtraj._solvers.kernels.stacked import _NEWTON_MESSAGES, _PANEL_HALF, _panel_tables
 from armtraj._solvers.problem import Layout, Problem, SpectralSolution
 
 __all__ = ["PiecewiseStage", "PiecewiseKernel", "segment_costs", "duration_gradient", "spline_start",
@@ -175,18 +176,23 @@ def spd_solve_banded(H, g, layout: Layout | None = None, knot_rows: bool = False
     """
     H = np.ascontiguousarray(H, dtype=float)
     N = len(H)
+    perm, bw = _band(layout, N)
+    if knot_rows and layout is not None and layout.n_seg > 2:
+        bw = 2 * layout.nc + 11
+    step = np.empty(N)
+    ok = loops.spd_solve_band(H, np.ascontiguousarray(g, dtype=float), perm, bw, step)
+    return step if ok else None
+
+
+def _band(layout: Layout | None, N: int):
+    """(perm, bw) of :func:`_piecewise_loops.spd_solve_band` for the Hessian of ``layout`` (N, N):
+    the layout's band order beyond two segments (built once), else the dense factorization."""
     if layout is not None and layout.n_seg > 2:
         if "band" not in layout._cache:
             perm, bw = layout.band_order()
             layout._cache["band"] = (perm.astype(np.int64), int(bw))
-        perm, bw = layout._cache["band"]
-        if knot_rows:
-            bw = 2 * layout.nc + 11
-    else:
-        perm, bw = np.arange(N, dtype=np.int64), N - 1
-    step = np.empty(N)
-    ok = loops.spd_solve_band(H, np.ascontiguousarray(g, dtype=float), perm, bw, step)
-    return step if ok else None
+        return layout._cache["band"]
+    return np.arange(N, dtype=np.int64), N - 1
 
 
 def mean_abs_torque(layout: Layout, u) -> np.ndarray:
@@ -221,8 +227,8 @@ def spline_start(prob: Problem) -> SpectralSolution:
 class PiecewiseStage:
     """One problem's layout at one basis size, as a stage of :mod:`armtraj._solvers.core` (b = 1, U (1, N)).
 
-    Its tables (:func:`_tables`, and the band order) are the layout's, built once; a Newton
-    iteration is one compiled call for the derivatives, one for the step and one per trial cost.
+    Its tables (:func:`_tables`, and the band order) are the layout's, built once; Newton's
+    method is one compiled call (:meth:`newton`), which the core runs in place of its batched loop.
     """
 
     def __init__(self, layout: Layout):
@@ -250,6 +256,20 @@ class PiecewiseStage:
         loops.derivatives(self._P, *self._tabs, np.ascontiguousarray(U, dtype=float).reshape(-1), mode, self._seg,
                           grad, H)
         return np.array([self._seg.sum()]), grad[None], (H[None] if hessian else None)
+
+    def newton(self, U, tol: float, max_iter: int, final_step: bool = True):
+        """:func:`armtraj._solvers.core.newton` on the row in one compiled call
+        (:func:`_piecewise_loops.newton_loop`): the same iterations, stops, messages, histories
+        and iterates as the core's batched loop :func:`~armtraj._solvers.core.newton_batched`,
+        its reference (tests/test_piecewise_newton.py)."""
+        U = np.array(U, dtype=float, order="C")
+        u = U.reshape(-1)
+        hist, res = np.empty(max(int(max_iter), 1)), np.empty(3, np.int64)
+        perm, bw = _band(self.layout, len(u))
+        loops.newton(self._P, *self._tabs, u, perm, bw, tol, max_iter, final_step, hist, res)
+        its, code, nh = (int(v) for v in res)
+        return (U, np.array([its]), np.array([code == loops.CONVERGED]),
+                [_NEWTON_MESSAGES[code].format(max_iter=max_iter)], [hist[:nh].tolist()])
 
     def spd_solve(self, H, g):
         step = spd_solve_banded(H[0], g[0], self.layout)
