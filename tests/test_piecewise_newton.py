@@ -1,4 +1,4 @@
-"""The piecewise kernel's compiled Newton loop (PiecewiseStage.newton, _piecewise_loops.newton_loop)
+"""The piecewise kernel's compiled Newton loop (PiecewiseStage.newton, _piecewise_loops.newton)
 against the core's batched Python loop (core.newton_batched), its reference."""
 
 import numpy as np

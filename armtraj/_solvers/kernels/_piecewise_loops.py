@@ -2,7 +2,7 @@ r"""Compiled loops of the piecewise kernel: cost, gradient, Hessian, banded SPD 
 
 One movement through via points, segment by segment. The whole Newton iteration of
 :func:`armtraj._solvers.core.newton` (exact Hessian, Gauss–Newton fallback, banded solve, line
-search, the final-step rule) is one compiled call, :func:`newton_loop`; the cost, the derivatives
+search, the final-step rule) is one compiled call, :func:`newton`; the cost, the derivatives
 and the banded solve are also called on their own (the cost certificate's enrichment step, the
 minimum check, the collocation polish).
 The expressions at a node are the generated ``*_loop`` functions of
@@ -58,7 +58,7 @@ from armtraj._solvers.kernels._dense_loops import (
 )
 
 __all__ = ["segment_cost_loop", "derivative_loop", "spd_solve_band", "duration_gradient_loop", "derivatives",
-           "newton_loop", "newton", "total", "LOOPS", "compile_all", "EXACT", "GAUSS_NEWTON", "GRADIENT",
+           "newton", "total", "LOOPS", "compile_all", "EXACT", "GAUSS_NEWTON", "GRADIENT",
            "CONVERGED", "SINGULAR", "LINE_SEARCH", "MAX_ITER"]
 
 
@@ -96,13 +96,16 @@ def segment_cost_loop(P, c, F, nf, G, tw, u, seg):
         seg[j] = _segment_cost(td, tw, j)
 
 
-@numba.njit(cache=True, nogil=True)
+# Inlined (Numba IR) at its one call site, in :func:`_driver`: compiled on its own and again inside
+# the driver that calls it, the assembly cost its optimization twice (6-7 s of first compile each).
+@numba.njit(inline="always")
 def derivative_loop(P, c, F, nf, G, tw, u, mode, XY, seg, grad, H):
     """seg (S,), grad (N,) and, unless ``mode`` is GRADIENT, H (N, N) (EXACT or GAUSS_NEWTON), in place.
 
     grad and H are overwritten. Each segment's Hessian block (its 2F local unknowns) is assembled
     by ``_hessian_row`` and added at u's positions: a knot's unknowns receive the blocks of both
-    segments it joins, in segment order, so H is exactly symmetric.
+    segments it joins, in segment order, so H is exactly symmetric. Called by :func:`_driver`
+    (:func:`derivatives`, :func:`newton`).
     """
     S, M, Fm = F.shape[0], F.shape[2], F.shape[3]
     for a in range(grad.shape[0]):
@@ -156,8 +159,8 @@ def derivative_loop(P, c, F, nf, G, tw, u, mode, XY, seg, grad, H):
 
 
 def derivatives(P, c, F, nf, G, tw, u, mode, seg, grad, H):
-    """:func:`derivative_loop` with the point matrix's index table."""
-    derivative_loop(P, c, F, nf, G, tw, u, mode, _XY, seg, grad, H)
+    """:func:`derivative_loop` (seg (S,), grad (N,), H (N, N) or (0, 0) for GRADIENT, in place), by the driver."""
+    _driver(False, P, c, F, nf, G, tw, u, mode, _XY, seg.reshape(1, -1), grad.reshape(1, -1), H, *_NO_NEWTON)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -264,7 +267,7 @@ def duration_gradient_loop(P, Q, Hb, w, h, coeffs, states, out):
         out[j] = 0.5 * s0 + hj * s1
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(inline="always")
 def _pairwise_block(a, lo, n):
     """a[lo:lo + n], n <= 128, summed as NumPy's pairwise summation sums a block: below 8 terms in
     sequence, else eight interleaved partial sums added pairwise, then the remainder in sequence."""
@@ -302,18 +305,18 @@ def total(seg):
     range is split in two at a multiple of 8 below its half and the halves' sums added. The
     recursion runs on an explicit stack (Numba's cache does not load a self-recursive function).
     """
-    n = seg.shape[0]
-    if n <= 128:
-        return 0.0 + _pairwise_block(seg, 0, n)
     los, ns = np.empty(64, np.int64), np.empty(64, np.int64)
     state, left = np.zeros(64, np.int64), np.empty(64)   # 0: split, 1: left half summed, 2: both
     sp = 0
-    los[0], ns[0] = 0, n
+    los[0], ns[0] = 0, seg.shape[0]
     ret = 0.0
     while True:
         m = ns[sp]
         if m <= 128 or state[sp] == 2:
-            ret = _pairwise_block(seg, los[sp], m) if m <= 128 else left[sp] + ret
+            if m <= 128:
+                ret = _pairwise_block(seg, los[sp], m)
+            else:
+                ret = left[sp] + ret
             sp -= 1
             if sp < 0:
                 return 0.0 + ret
@@ -330,7 +333,7 @@ def total(seg):
         sp += 1
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(inline="always")
 def _dot(g, s):
     """g · s (N,), bit for bit the reference's ``np.einsum("bi,bi->b", g, s)`` of one row.
 
@@ -364,9 +367,12 @@ def _dot(g, s):
 
 
 @numba.njit(cache=True, nogil=True)
-def newton_loop(P, c, F, nf, G, tw, u, XY, perm, bw, tol, max_iter, final_step, hist, res):
-    r"""Newton's method on the unknowns u (N,), in place: :func:`armtraj._solvers.core.newton_batched`
-    for the piecewise stage (b = 1), in one call.
+def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, bw, tol, max_iter, final_step, hist, res):
+    r"""The piecewise kernel's one driver of the derivative assembly: with ``newton`` False,
+    :func:`derivative_loop` once in ``mode`` into seg[0] (S,), grad[0] (N,) and H (the arguments
+    from ``perm`` on unused); with ``newton``, Newton's method on the unknowns u (N,), in place:
+    :func:`armtraj._solvers.core.newton_batched` for the piecewise stage (b = 1), in one call,
+    with seg (2, S), grad (2, N) and H (N, N) its work space (``mode`` unused).
 
     Per iteration the exact Hessian's step where the Hessian is positive definite (banded
     Cholesky, :func:`spd_solve_band` in the order ``perm`` with half bandwidth ``bw``) and the step
@@ -378,25 +384,28 @@ def newton_loop(P, c, F, nf, G, tw, u, XY, perm, bw, tol, max_iter, final_step, 
     ``hist`` (max_iter,) the cost after each iteration, ``res`` (3,) int: the iterations, why it
     stopped (CONVERGED, SINGULAR, LINE_SEARCH, MAX_ITER) and how many costs ``hist`` holds.
 
-    One call site for the derivatives (exact, then Gauss–Newton in the same loop) and one for the
-    cost: each inlines the generated expressions, seconds of first compile.
+    One call site for the derivatives (the derivatives alone, the exact Hessian and the Gauss–Newton
+    matrix of an iteration) and one for the cost: each inlines the assembly and the generated
+    expressions, seconds of first compile.
     """
     S, N = F.shape[0], u.shape[0]
-    seg = np.empty((2, S))
-    grad = np.empty((2, N))
-    H = np.empty((N, N))
-    steps = np.empty((2, N))
-    uc = np.empty(N)
-    cseg = np.empty(S)
-    res[0], res[1], res[2] = 0, MAX_ITER, 0
+    n = N if newton else 0
+    steps = np.empty((2, n))
+    uc = np.empty(n)
+    cseg = np.empty(S if newton else 0)
     nh = 0
-    for it in range(1, max_iter + 1):
+    if newton:
+        res[0], res[1], res[2] = 0, MAX_ITER, 0
+    for it in range(1, (max_iter if newton else 1) + 1):
         base = 0.0
         gs = 0.0
         ok = False
         o = 0
         for o in range(2):
-            derivative_loop(P, c, F, nf, G, tw, u, EXACT if o == 0 else GAUSS_NEWTON, XY, seg[o], grad[o], H)
+            derivative_loop(P, c, F, nf, G, tw, u, (EXACT if o == 0 else GAUSS_NEWTON) if newton else mode, XY,
+                            seg[o], grad[o], H)
+            if not newton:
+                return
             if o == 0:
                 base = total(seg[0])
             else:
@@ -455,13 +464,20 @@ def newton_loop(P, c, F, nf, G, tw, u, XY, perm, bw, tol, max_iter, final_step, 
 
 
 def newton(P, c, F, nf, G, tw, u, perm, bw, tol, max_iter, final_step, hist, res):
-    """:func:`newton_loop` with the point matrix's index table (the types the solvers pass: float
-    ``tol``, int ``bw`` and ``max_iter``, bool ``final_step``)."""
-    newton_loop(P, c, F, nf, G, tw, u, _XY, perm, int(bw), float(tol), int(max_iter), bool(final_step), hist, res)
+    r"""Newton's method on the unknowns u (N,), in place (:func:`_driver`): ``perm``, ``bw`` the band
+    order of :func:`spd_solve_band`, stop at a Newton decrement of ``tol`` times the cost or after
+    ``max_iter`` iterations, ``final_step`` the core's rule; ``hist`` (max(max_iter, 1),) and
+    ``res`` (3,) int64 receive the history and (iterations, stop code, costs in hist)."""
+    S, N = F.shape[0], u.shape[0]
+    _driver(True, P, c, F, nf, G, tw, u, GRADIENT, _XY, np.empty((2, S)), np.empty((2, N)), np.empty((N, N)), perm,
+            int(bw), float(tol), int(max_iter), bool(final_step), hist, res)
 
+
+#: The arguments of :func:`_driver` from ``perm`` on, for the derivatives alone (unused, the same types).
+_NO_NEWTON = (np.zeros(0, np.int64), 0, 0.0, 1, False, np.empty(1), np.empty(3, np.int64))
 
 #: Every compiled driver.
-LOOPS = (segment_cost_loop, derivative_loop, spd_solve_band, duration_gradient_loop, newton_loop)
+LOOPS = (segment_cost_loop, _driver, spd_solve_band, duration_gradient_loop)
 
 
 def compile_all() -> None:

@@ -259,7 +259,7 @@ class PiecewiseStage:
 
     def newton(self, U, tol: float, max_iter: int, final_step: bool = True):
         """:func:`armtraj._solvers.core.newton` on the row in one compiled call
-        (:func:`_piecewise_loops.newton_loop`): the same iterations, stops, messages, histories
+        (:func:`_piecewise_loops.newton`): the same iterations, stops, messages, histories
         and iterates as the core's batched loop :func:`~armtraj._solvers.core.newton_batched`,
         its reference (tests/test_piecewise_newton.py)."""
         U = np.array(U, dtype=float, order="C")
