@@ -48,6 +48,7 @@ from armtraj._basis._generated.euler_poisson import galerkin_point_loop, taudot_
 from armtraj._solvers.kernels._dense_loops import (
     _XY,
     CONVERGED,
+    COST,
     EXACT,
     GAUSS_NEWTON,
     GRADIENT,
@@ -84,33 +85,29 @@ def _segment_cost(td, tw, j):
     return 0.5 * s
 
 
-@numba.njit(cache=True, nogil=True)
 def segment_cost_loop(P, c, F, nf, G, tw, u, seg):
-    """seg (S,): the cost of every segment (N²·m²/s), in place."""
-    M = F.shape[2]
-    q = np.empty((4, 2, 1, M))
-    td = np.empty((2, 1, M))
-    for j in range(F.shape[0]):
-        _states(c, F, nf, G, u, j, q)
-        taudot_loop(P, q, td)
-        seg[j] = _segment_cost(td, tw, j)
+    """seg (S,): the cost of every segment (N²·m²/s), in place (:func:`derivative_loop` in COST mode)."""
+    _driver(False, P, c, F, nf, G, tw, u, COST, _XY, seg.reshape(1, -1), _NO_GRADIENT, _NO_HESSIAN, *_NO_NEWTON)
 
 
 # Inlined (Numba IR) at its one call site, in :func:`_driver`: compiled on its own and again inside
 # the driver that calls it, the assembly cost its optimization twice (6-7 s of first compile each).
 @numba.njit(inline="always")
 def derivative_loop(P, c, F, nf, G, tw, u, mode, XY, seg, grad, H):
-    """seg (S,), grad (N,) and, unless ``mode`` is GRADIENT, H (N, N) (EXACT or GAUSS_NEWTON), in place.
+    """seg (S,), unless ``mode`` is COST grad (N,), and if it is EXACT or GAUSS_NEWTON H (N, N), in place.
 
-    grad and H are overwritten. Each segment's Hessian block (its 2F local unknowns) is assembled
-    by ``_hessian_row`` and added at u's positions: a knot's unknowns receive the blocks of both
-    segments it joins, in segment order, so H is exactly symmetric. Called by :func:`_driver`
-    (:func:`derivatives`, :func:`newton`).
+    grad and H are overwritten (COST: neither is touched; GRADIENT: H is not). The cost alone is
+    the first part of the others' work, so all share one assembly (and its one call site). Each
+    segment's Hessian block (its 2F local unknowns) is assembled by ``_hessian_row`` and added at
+    u's positions: a knot's unknowns receive the blocks of both segments it joins, in segment
+    order, so H is exactly symmetric. Called by :func:`_driver` (:func:`segment_cost_loop`,
+    :func:`derivatives`, :func:`newton`).
     """
     S, M, Fm = F.shape[0], F.shape[2], F.shape[3]
-    for a in range(grad.shape[0]):
-        grad[a] = 0.0
-    if mode != GRADIENT:
+    if mode != COST:
+        for a in range(grad.shape[0]):
+            grad[a] = 0.0
+    if mode == EXACT or mode == GAUSS_NEWTON:
         for a in range(H.shape[0]):
             for b in range(H.shape[1]):
                 H[a, b] = 0.0
@@ -124,12 +121,15 @@ def derivative_loop(P, c, F, nf, G, tw, u, mode, XY, seg, grad, H):
     Hl = np.empty((1, 2 * Fm, 2 * Fm))
     for j in range(S):
         _states(c, F, nf, G, u, j, q)
-        # cost and gradient from taudot and its gradient whatever the mode: the cost is then
-        # segment_cost_loop's bit for bit (the line search compares the two), and the gradient does
-        # not depend on which Hessian is asked for (core keeps the exact call's with a Gauss-Newton step)
+        # cost and gradient from taudot and its gradient whatever the mode: the cost is then the
+        # same bits in every mode (the line search compares the cost alone with the exact call's),
+        # and the gradient does not depend on which Hessian is asked for (core keeps the exact
+        # call's with a Gauss-Newton step)
         taudot_loop(P, q, td)
-        taudot_grad_loop(P, q, gr)
         seg[j] = _segment_cost(td, tw, j)
+        if mode == COST:
+            continue
+        taudot_grad_loop(P, q, gr)
         for m in range(M):
             t0, t1 = td[0, 0, m], td[1, 0, m]
             for e in range(8):
@@ -369,8 +369,9 @@ def _dot(g, s):
 @numba.njit(cache=True, nogil=True)
 def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, bw, tol, max_iter, final_step, hist, res):
     r"""The piecewise kernel's one driver of the derivative assembly: with ``newton`` False,
-    :func:`derivative_loop` once in ``mode`` into seg[0] (S,), grad[0] (N,) and H (the arguments
-    from ``perm`` on unused); with ``newton``, Newton's method on the unknowns u (N,), in place:
+    :func:`derivative_loop` once in ``mode`` (COST, GRADIENT, EXACT or GAUSS_NEWTON) into seg[0]
+    (S,), grad[0] (N,) and H (the arguments from ``perm`` on unused: :func:`segment_cost_loop`,
+    :func:`derivatives`); with ``newton``, Newton's method on the unknowns u (N,), in place:
     :func:`armtraj._solvers.core.newton_batched` for the piecewise stage (b = 1), in one call,
     with seg (2, S), grad (2, N) and H (N, N) its work space (``mode`` unused).
 
@@ -385,28 +386,30 @@ def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, bw, tol
     stopped (CONVERGED, SINGULAR, LINE_SEARCH, MAX_ITER) and how many costs ``hist`` holds.
 
     One call site for the derivatives (the derivatives alone, the exact Hessian and the Gauss–Newton
-    matrix of an iteration) and one for the cost: each inlines the assembly and the generated
-    expressions, seconds of first compile.
+    matrix of an iteration, the line search's costs): each call site inlines the assembly and the
+    generated expressions, seconds of first compile.
     """
-    S, N = F.shape[0], u.shape[0]
+    N = u.shape[0]
     n = N if newton else 0
     steps = np.empty((2, n))
     uc = np.empty(n)
-    cseg = np.empty(S if newton else 0)
-    nh = 0
     if newton:
         res[0], res[1], res[2] = 0, MAX_ITER, 0
-    for it in range(1, (max_iter if newton else 1) + 1):
-        base = 0.0
-        gs = 0.0
-        ok = False
-        o = 0
-        for o in range(2):
-            derivative_loop(P, c, F, nf, G, tw, u, (EXACT if o == 0 else GAUSS_NEWTON) if newton else mode, XY,
-                            seg[o], grad[o], H)
-            if not newton:
-                return
-            if o == 0:
+        if max_iter < 1:
+            return
+    # One evaluation per pass, at x (u, or the trial point uc): ``phase`` EXACT (an iteration's
+    # first), GAUSS_NEWTON (where the exact step is refused) or COST (a line-search trial).
+    phase = EXACT if newton else mode
+    x = u
+    it, nh, o = 1, 0, 0
+    base, dec, lam = 0.0, 0.0, 1.0
+    last = False
+    while True:
+        derivative_loop(P, c, F, nf, G, tw, x, phase, XY, seg[o], grad[o], H)
+        if not newton:
+            return
+        if phase != COST:
+            if phase == EXACT:
                 base = total(seg[0])
             else:
                 tr = 0.0
@@ -418,34 +421,33 @@ def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, bw, tol
                         H[a, b] = H[a, b] + ridge * (1.0 if a == b else 0.0)
             ok = spd_solve_band(H, grad[0], perm, bw, steps[o])
             gs = _dot(grad[0], steps[o])
-            if o == 1 or (ok and gs < 0.0):
-                break
-        if not ok:
-            res[0], res[1], res[2] = it, SINGULAR, nh
-            return
-        step = steps[o]
-        dec = -gs
-        last = dec <= tol * (1e-300 if base < 1e-300 else base)      # np.maximum: a NaN cost stays NaN
-        if last and not final_step:
-            hist[nh] = base
-            res[0], res[1], res[2] = it - 1, CONVERGED, nh + 1
-            return
-        lam = 1.0
-        c_new = 0.0
-        while True:
+            if phase == EXACT and not (ok and gs < 0.0):
+                phase, o = GAUSS_NEWTON, 1   # the Gauss-Newton matrix, with the exact call's gradient
+                continue
+            if not ok:
+                res[0], res[1], res[2] = it, SINGULAR, nh
+                return
+            dec = -gs
+            last = dec <= tol * (1e-300 if base < 1e-300 else base)      # np.maximum: a NaN cost stays NaN
+            if last and not final_step:
+                hist[nh] = base
+                res[0], res[1], res[2] = it - 1, CONVERGED, nh + 1
+                return
+            # backtracking (Armijo) line search on the cost, from the full step; steps[o] is the step
             for a in range(N):
-                uc[a] = u[a] + lam * step[a]
-            segment_cost_loop(P, c, F, nf, G, tw, uc, cseg)
-            c_new = total(cseg)
-            if c_new <= base - 1e-4 * lam * dec or lam < 1e-10:
-                break
-            if last:
-                # a final step is taken unless it raises the cost beyond rounding
-                if c_new <= base * (1 + 1e-13):
-                    break
+                uc[a] = u[a] + steps[o, a]
+            lam, phase, x = 1.0, COST, uc
+            continue
+        c_new = total(seg[o])
+        if not (c_new <= base - 1e-4 * lam * dec or lam < 1e-10):
+            if not last:
+                lam *= 0.5
+                for a in range(N):
+                    uc[a] = u[a] + lam * steps[o, a]
+                continue
+            # a final step is taken unless it raises the cost beyond rounding
+            if not c_new <= base * (1 + 1e-13):
                 lam = 0.0                   # give up: the final step is not taken
-                break
-            lam *= 0.5
         if lam < 1e-10 and not last:
             res[0], res[1], res[2] = it, LINE_SEARCH, nh
             return
@@ -460,7 +462,10 @@ def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, bw, tol
         if last:
             res[1], res[2] = CONVERGED, nh
             return
-    res[2] = nh
+        if it == max_iter:
+            res[2] = nh
+            return
+        it, phase, o, x = it + 1, EXACT, 0, u
 
 
 def newton(P, c, F, nf, G, tw, u, perm, bw, tol, max_iter, final_step, hist, res):
@@ -475,9 +480,11 @@ def newton(P, c, F, nf, G, tw, u, perm, bw, tol, max_iter, final_step, hist, res
 
 #: The arguments of :func:`_driver` from ``perm`` on, for the derivatives alone (unused, the same types).
 _NO_NEWTON = (np.zeros(0, np.int64), 0, 0.0, 1, False, np.empty(1), np.empty(3, np.int64))
+#: grad and H of :func:`_driver` for the cost alone (untouched, the same types).
+_NO_GRADIENT, _NO_HESSIAN = np.empty((1, 0)), np.empty((0, 0))
 
 #: Every compiled driver.
-LOOPS = (segment_cost_loop, _driver, spd_solve_band, duration_gradient_loop)
+LOOPS = (_driver, spd_solve_band, duration_gradient_loop)
 
 
 def compile_all() -> None:
