@@ -297,7 +297,7 @@ def _pairwise_block(a, lo, n):
     return s
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(inline="always")
 def total(seg):
     """The sum of seg (S,), bit for bit NumPy's ``seg.sum()`` (the cost the reference loop compares).
 
@@ -408,9 +408,10 @@ def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, bw, tol
         derivative_loop(P, c, F, nf, G, tw, x, phase, XY, seg[o], grad[o], H)
         if not newton:
             return
+        cost = total(seg[o]) if phase != GAUSS_NEWTON else 0.0     # the cost at x (the reference's sum)
         if phase != COST:
             if phase == EXACT:
-                base = total(seg[0])
+                base = cost
             else:
                 tr = 0.0
                 for a in range(N):
@@ -438,7 +439,7 @@ def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, bw, tol
                 uc[a] = u[a] + steps[o, a]
             lam, phase, x = 1.0, COST, uc
             continue
-        c_new = total(seg[o])
+        c_new = cost
         if not (c_new <= base - 1e-4 * lam * dec or lam < 1e-10):
             if not last:
                 lam *= 0.5
