@@ -1,7 +1,10 @@
 r"""Compiled loops of the piecewise kernel: cost, gradient, Hessian, banded SPD solve and duration gradient.
 
-One movement through via points, segment by segment: each Newton iteration is one compiled call
-for the cost, gradient and Hessian, one for the step, and one per line-search trial for the cost.
+One movement through via points, segment by segment. The whole Newton iteration of
+:func:`armtraj._solvers.core.newton` (exact Hessian, Gauss–Newton fallback, banded solve, line
+search, the final-step rule) is one compiled call, :func:`newton`; the cost, the derivatives
+and the banded solve are also called on their own (the cost certificate's enrichment step, the
+minimum check, the collocation polish).
 The expressions at a node are the generated ``*_loop`` functions of
 :mod:`armtraj._basis._generated.euler_poisson`; the Hessian of one segment is assembled by the
 stacked kernel's :func:`armtraj._solvers.kernels._dense_loops._hessian_row` (the same sum over
@@ -42,10 +45,22 @@ import numpy as np
 
 from armtraj._basis._generated import euler_poisson as gen
 from armtraj._basis._generated.euler_poisson import galerkin_point_loop, taudot_grad_loop, taudot_loop
-from armtraj._solvers.kernels._dense_loops import _XY, EXACT, GAUSS_NEWTON, GRADIENT, _hessian_row
+from armtraj._solvers.kernels._dense_loops import (
+    _XY,
+    CONVERGED,
+    COST,
+    EXACT,
+    GAUSS_NEWTON,
+    GRADIENT,
+    LINE_SEARCH,
+    MAX_ITER,
+    SINGULAR,
+    _hessian_row,
+)
 
 __all__ = ["segment_cost_loop", "derivative_loop", "spd_solve_band", "duration_gradient_loop", "derivatives",
-           "LOOPS", "compile_all", "EXACT", "GAUSS_NEWTON", "GRADIENT"]
+           "newton", "total", "LOOPS", "compile_all", "EXACT", "GAUSS_NEWTON", "GRADIENT",
+           "CONVERGED", "SINGULAR", "LINE_SEARCH", "MAX_ITER"]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -70,30 +85,29 @@ def _segment_cost(td, tw, j):
     return 0.5 * s
 
 
-@numba.njit(cache=True, nogil=True)
 def segment_cost_loop(P, c, F, nf, G, tw, u, seg):
-    """seg (S,): the cost of every segment (N²·m²/s), in place."""
-    M = F.shape[2]
-    q = np.empty((4, 2, 1, M))
-    td = np.empty((2, 1, M))
-    for j in range(F.shape[0]):
-        _states(c, F, nf, G, u, j, q)
-        taudot_loop(P, q, td)
-        seg[j] = _segment_cost(td, tw, j)
+    """seg (S,): the cost of every segment (N²·m²/s), in place (:func:`derivative_loop` in COST mode)."""
+    _driver(False, P, c, F, nf, G, tw, u, COST, _XY, seg.reshape(1, -1), _NO_GRADIENT, _NO_HESSIAN, *_NO_NEWTON)
 
 
-@numba.njit(cache=True, nogil=True)
+# Inlined (Numba IR) at its one call site, in :func:`_driver`: compiled on its own and again inside
+# the driver that calls it, the assembly cost its optimization twice (6-7 s of first compile each).
+@numba.njit(inline="always")
 def derivative_loop(P, c, F, nf, G, tw, u, mode, XY, seg, grad, H):
-    """seg (S,), grad (N,) and, unless ``mode`` is GRADIENT, H (N, N) (EXACT or GAUSS_NEWTON), in place.
+    """seg (S,), unless ``mode`` is COST grad (N,), and if it is EXACT or GAUSS_NEWTON H (N, N), in place.
 
-    grad and H are overwritten. Each segment's Hessian block (its 2F local unknowns) is assembled
-    by ``_hessian_row`` and added at u's positions: a knot's unknowns receive the blocks of both
-    segments it joins, in segment order, so H is exactly symmetric.
+    grad and H are overwritten (COST: neither is touched; GRADIENT: H is not). The cost alone is
+    the first part of the others' work, so all share one assembly (and its one call site). Each
+    segment's Hessian block (its 2F local unknowns) is assembled by ``_hessian_row`` and added at
+    u's positions: a knot's unknowns receive the blocks of both segments it joins, in segment
+    order, so H is exactly symmetric. Called by :func:`_driver` (:func:`segment_cost_loop`,
+    :func:`derivatives`, :func:`newton`).
     """
     S, M, Fm = F.shape[0], F.shape[2], F.shape[3]
-    for a in range(grad.shape[0]):
-        grad[a] = 0.0
-    if mode != GRADIENT:
+    if mode != COST:
+        for a in range(grad.shape[0]):
+            grad[a] = 0.0
+    if mode == EXACT or mode == GAUSS_NEWTON:
         for a in range(H.shape[0]):
             for b in range(H.shape[1]):
                 H[a, b] = 0.0
@@ -107,12 +121,15 @@ def derivative_loop(P, c, F, nf, G, tw, u, mode, XY, seg, grad, H):
     Hl = np.empty((1, 2 * Fm, 2 * Fm))
     for j in range(S):
         _states(c, F, nf, G, u, j, q)
-        # cost and gradient from taudot and its gradient whatever the mode: the cost is then
-        # segment_cost_loop's bit for bit (the line search compares the two), and the gradient does
-        # not depend on which Hessian is asked for (core keeps the exact call's with a Gauss-Newton step)
+        # cost and gradient from taudot and its gradient whatever the mode: the cost is then the
+        # same bits in every mode (the line search compares the cost alone with the exact call's),
+        # and the gradient does not depend on which Hessian is asked for (core keeps the exact
+        # call's with a Gauss-Newton step)
         taudot_loop(P, q, td)
-        taudot_grad_loop(P, q, gr)
         seg[j] = _segment_cost(td, tw, j)
+        if mode == COST:
+            continue
+        taudot_grad_loop(P, q, gr)
         for m in range(M):
             t0, t1 = td[0, 0, m], td[1, 0, m]
             for e in range(8):
@@ -142,8 +159,8 @@ def derivative_loop(P, c, F, nf, G, tw, u, mode, XY, seg, grad, H):
 
 
 def derivatives(P, c, F, nf, G, tw, u, mode, seg, grad, H):
-    """:func:`derivative_loop` with the point matrix's index table."""
-    derivative_loop(P, c, F, nf, G, tw, u, mode, _XY, seg, grad, H)
+    """:func:`derivative_loop` (seg (S,), grad (N,), H (N, N) or (0, 0) for GRADIENT, in place), by the driver."""
+    _driver(False, P, c, F, nf, G, tw, u, mode, _XY, seg.reshape(1, -1), grad.reshape(1, -1), H, *_NO_NEWTON)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -250,8 +267,225 @@ def duration_gradient_loop(P, Q, Hb, w, h, coeffs, states, out):
         out[j] = 0.5 * s0 + hj * s1
 
 
+@numba.njit(inline="always")
+def _pairwise_block(a, lo, n):
+    """a[lo:lo + n], n <= 128, summed as NumPy's pairwise summation sums a block: below 8 terms in
+    sequence, else eight interleaved partial sums added pairwise, then the remainder in sequence."""
+    if n < 8:
+        s = 0.0
+        for i in range(lo, lo + n):
+            s += a[i]
+        return s
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - n % 8:
+        j = lo + i
+        r0 += a[j]
+        r1 += a[j + 1]
+        r2 += a[j + 2]
+        r3 += a[j + 3]
+        r4 += a[j + 4]
+        r5 += a[j + 5]
+        r6 += a[j + 6]
+        r7 += a[j + 7]
+        i += 8
+    s = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        s += a[lo + i]
+        i += 1
+    return s
+
+
+@numba.njit(inline="always")
+def total(seg):
+    """The sum of seg (S,), bit for bit NumPy's ``seg.sum()`` (the cost the reference loop compares).
+
+    NumPy's pairwise summation: blocks of at most 128 terms (:func:`_pairwise_block`); a longer
+    range is split in two at a multiple of 8 below its half and the halves' sums added. The
+    recursion runs on an explicit stack (Numba's cache does not load a self-recursive function).
+    """
+    los, ns = np.empty(64, np.int64), np.empty(64, np.int64)
+    state, left = np.zeros(64, np.int64), np.empty(64)   # 0: split, 1: left half summed, 2: both
+    sp = 0
+    los[0], ns[0] = 0, seg.shape[0]
+    ret = 0.0
+    while True:
+        m = ns[sp]
+        if m <= 128 or state[sp] == 2:
+            if m <= 128:
+                ret = _pairwise_block(seg, los[sp], m)
+            else:
+                ret = left[sp] + ret
+            sp -= 1
+            if sp < 0:
+                return 0.0 + ret
+            continue
+        half = m // 2
+        half -= half % 8
+        if state[sp] == 0:
+            state[sp] = 1
+            los[sp + 1], ns[sp + 1], state[sp + 1] = los[sp], half, 0
+        else:
+            left[sp] = ret
+            state[sp] = 2
+            los[sp + 1], ns[sp + 1], state[sp + 1] = los[sp] + half, m - half, 0
+        sp += 1
+
+
+@numba.njit(inline="always")
+def _dot(g, s):
+    """g · s (N,), bit for bit the reference's ``np.einsum("bi,bi->b", g, s)`` of one row.
+
+    NumPy's loop for it: two lanes (its baseline SIMD width), each summing its own terms, taken eight
+    at a time last pair first (multiply, then add: no fused multiply-add), then the remaining pairs,
+    the two lanes added at the end; the iterator hands it at most 8192 terms at a time, added to the
+    output in turn. The Newton decrement decides when a row stops: summed in another order, a
+    decrement at the tolerance could end the compiled loop one iteration before or after the reference.
+    """
+    n = g.shape[0]
+    out = 0.0
+    for lo in range(0, n, 8192):
+        hi = min(n, lo + 8192)
+        a0 = 0.0
+        a1 = 0.0
+        i = lo
+        while hi - i >= 8:
+            for k in (6, 4, 2, 0):
+                a0 = g[i + k] * s[i + k] + a0
+                a1 = g[i + k + 1] * s[i + k + 1] + a1
+            i += 8
+        while i < hi:
+            a0 = g[i] * s[i] + a0
+            if i + 1 < hi:
+                a1 = g[i + 1] * s[i + 1] + a1
+            else:
+                a1 = a1 + 0.0
+            i += 2
+        out = out + (0.0 + (a0 + a1))
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, bw, tol, max_iter, final_step, hist, res):
+    r"""The piecewise kernel's one driver of the derivative assembly: with ``newton`` False,
+    :func:`derivative_loop` once in ``mode`` (COST, GRADIENT, EXACT or GAUSS_NEWTON) into seg[0]
+    (S,), grad[0] (N,) and H (the arguments from ``perm`` on unused: :func:`segment_cost_loop`,
+    :func:`derivatives`); with ``newton``, Newton's method on the unknowns u (N,), in place:
+    :func:`armtraj._solvers.core.newton_batched` for the piecewise stage (b = 1), in one call,
+    with seg (2, S), grad (2, N) and H (N, N) its work space (``mode`` unused).
+
+    Per iteration the exact Hessian's step where the Hessian is positive definite (banded
+    Cholesky, :func:`spd_solve_band` in the order ``perm`` with half bandwidth ``bw``) and the step
+    descends, else the Gauss–Newton step with a ridge of 1e-14 of its mean diagonal (with the
+    exact call's gradient); stop when the Newton decrement :math:`-g^\top p` is at most ``tol``
+    times the cost (with ``final_step`` that step taken too unless it raises the cost beyond
+    rounding), else a backtracking (Armijo) line search. The same arithmetic as the reference,
+    sums included (:func:`total`, :func:`_dot`), so the same iterates bit for bit. Outputs:
+    ``hist`` (max_iter,) the cost after each iteration, ``res`` (3,) int: the iterations, why it
+    stopped (CONVERGED, SINGULAR, LINE_SEARCH, MAX_ITER) and how many costs ``hist`` holds.
+
+    One call site for the derivatives (the derivatives alone, the exact Hessian and the Gauss–Newton
+    matrix of an iteration, the line search's costs): each call site inlines the assembly and the
+    generated expressions, seconds of first compile.
+    """
+    N = u.shape[0]
+    n = N if newton else 0
+    steps = np.empty((2, n))
+    uc = np.empty(n)
+    if newton:
+        res[0], res[1], res[2] = 0, MAX_ITER, 0
+        if max_iter < 1:
+            return
+    # One evaluation per pass, at x (u, or the trial point uc): ``phase`` EXACT (an iteration's
+    # first), GAUSS_NEWTON (where the exact step is refused) or COST (a line-search trial).
+    phase = EXACT if newton else mode
+    x = u
+    it, nh, o = 1, 0, 0
+    base, dec, lam = 0.0, 0.0, 1.0
+    last = False
+    while True:
+        derivative_loop(P, c, F, nf, G, tw, x, phase, XY, seg[o], grad[o], H)
+        if not newton:
+            return
+        cost = total(seg[o]) if phase != GAUSS_NEWTON else 0.0     # the cost at x (the reference's sum)
+        if phase != COST:
+            if phase == EXACT:
+                base = cost
+            else:
+                tr = 0.0
+                for a in range(N):
+                    tr += H[a, a]
+                ridge = 1e-14 * tr / N
+                for a in range(N):          # H + ridge I, as the reference adds it
+                    for b in range(N):
+                        H[a, b] = H[a, b] + ridge * (1.0 if a == b else 0.0)
+            ok = spd_solve_band(H, grad[0], perm, bw, steps[o])
+            gs = _dot(grad[0], steps[o])
+            if phase == EXACT and not (ok and gs < 0.0):
+                phase, o = GAUSS_NEWTON, 1   # the Gauss-Newton matrix, with the exact call's gradient
+                continue
+            if not ok:
+                res[0], res[1], res[2] = it, SINGULAR, nh
+                return
+            dec = -gs
+            last = dec <= tol * (1e-300 if base < 1e-300 else base)      # np.maximum: a NaN cost stays NaN
+            if last and not final_step:
+                hist[nh] = base
+                res[0], res[1], res[2] = it - 1, CONVERGED, nh + 1
+                return
+            # backtracking (Armijo) line search on the cost, from the full step; steps[o] is the step
+            for a in range(N):
+                uc[a] = u[a] + steps[o, a]
+            lam, phase, x = 1.0, COST, uc
+            continue
+        c_new = cost
+        if not (c_new <= base - 1e-4 * lam * dec or lam < 1e-10):
+            if not last:
+                lam *= 0.5
+                for a in range(N):
+                    uc[a] = u[a] + lam * steps[o, a]
+                continue
+            # a final step is taken unless it raises the cost beyond rounding
+            if not c_new <= base * (1 + 1e-13):
+                lam = 0.0                   # give up: the final step is not taken
+        if lam < 1e-10 and not last:
+            res[0], res[1], res[2] = it, LINE_SEARCH, nh
+            return
+        res[0] = it
+        if last and lam < 1e-10:
+            hist[nh] = base
+        else:
+            for a in range(N):
+                u[a] = uc[a]
+            hist[nh] = c_new
+        nh += 1
+        if last:
+            res[1], res[2] = CONVERGED, nh
+            return
+        if it == max_iter:
+            res[2] = nh
+            return
+        it, phase, o, x = it + 1, EXACT, 0, u
+
+
+def newton(P, c, F, nf, G, tw, u, perm, bw, tol, max_iter, final_step, hist, res):
+    r"""Newton's method on the unknowns u (N,), in place (:func:`_driver`): ``perm``, ``bw`` the band
+    order of :func:`spd_solve_band`, stop at a Newton decrement of ``tol`` times the cost or after
+    ``max_iter`` iterations, ``final_step`` the core's rule; ``hist`` (max(max_iter, 1),) and
+    ``res`` (3,) int64 receive the history and (iterations, stop code, costs in hist)."""
+    S, N = F.shape[0], u.shape[0]
+    _driver(True, P, c, F, nf, G, tw, u, GRADIENT, _XY, np.empty((2, S)), np.empty((2, N)), np.empty((N, N)), perm,
+            int(bw), float(tol), int(max_iter), bool(final_step), hist, res)
+
+
+#: The arguments of :func:`_driver` from ``perm`` on, for the derivatives alone (unused, the same types).
+_NO_NEWTON = (np.zeros(0, np.int64), 0, 0.0, 1, False, np.empty(1), np.empty(3, np.int64))
+#: grad and H of :func:`_driver` for the cost alone (untouched, the same types).
+_NO_GRADIENT, _NO_HESSIAN = np.empty((1, 0)), np.empty((0, 0))
+
 #: Every compiled driver.
-LOOPS = (segment_cost_loop, derivative_loop, spd_solve_band, duration_gradient_loop)
+LOOPS = (_driver, spd_solve_band, duration_gradient_loop)
 
 
 def compile_all() -> None:
@@ -270,5 +504,7 @@ def compile_all() -> None:
     segment_cost_loop(P, c, F, nf, G, tw, u, seg)
     derivatives(P, c, F, nf, G, tw, u, EXACT, seg, grad, H)
     spd_solve_band(np.eye(N), grad, np.arange(N, dtype=np.int64), N - 1, step)
+    newton(P, c, F, nf, G, tw, u, np.arange(N, dtype=np.int64), N - 1, 1e-12, 1, True, np.empty(1),
+           np.empty(3, np.int64))
     duration_gradient_loop(P, np.zeros((4, M, K1)), np.zeros((4, M, 6)), np.ones(M), np.ones(S),
                            np.zeros((S, K1, 2)), np.zeros((S + 1, 3, 2)), seg)
