@@ -312,43 +312,43 @@ def _worker_init() -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-def _thread(fn, chunks, batched, n_threads, tracker) -> list:
+def _gather(index: dict, chunks, tracker) -> list:
+    """The results of the futures ``index`` (future -> chunk number), in the chunks' order, taken
+    as they finish (the earliest chunk's error raised first)."""
     parts: list = [None] * len(chunks)
+    tracker.start()
+    pending = set(index)
+    while pending:
+        done, pending = wait(pending, return_when=FIRST_COMPLETED)
+        for fut in sorted(done, key=index.__getitem__):
+            parts[index[fut]] = fut.result()
+            tracker.advance(len(chunks[index[fut]]))
+    return [r for p in parts for r in p]
+
+
+def _thread(fn, chunks, batched, n_threads, tracker) -> list:
     finished = False
     # one BLAS limit for the whole pool (threadpoolctl's limits are the process's, not a thread's)
     with single_thread_blas():
         pool = ThreadPoolExecutor(max_workers=n_threads)
         try:
-            index = {pool.submit(_apply, fn, c, batched): k for k, c in enumerate(chunks)}
-            tracker.start()
-            pending = set(index)
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in sorted(done, key=index.__getitem__):   # raise the earliest chunk's error
-                    parts[index[fut]] = fut.result()
-                    tracker.advance(len(chunks[index[fut]]))
+            out = _gather({pool.submit(_apply, fn, c, batched): k for k, c in enumerate(chunks)}, chunks, tracker)
             finished = True
+            return out
         finally:
             # an error, Ctrl-C or SIGTERM: queued chunks are dropped, and the caller does not wait
             # for the running ones (a thread cannot be stopped; they end on their own)
             pool.shutdown(wait=finished, cancel_futures=True)
-    return [r for p in parts for r in p]
 
 
 def _process(fn, chunks, batched, n_procs, tracker) -> list:
-    parts: list = [None] * len(chunks)
     pool = ProcessPoolExecutor(max_workers=n_procs, initializer=_worker_init)
     finished = False
     try:
-        index = {pool.submit(_worker_chunk, fn, c, batched): k for k, c in enumerate(chunks)}
-        tracker.start()
-        pending = set(index)
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in sorted(done, key=index.__getitem__):   # raise the earliest chunk's error
-                parts[index[fut]] = fut.result()
-                tracker.advance(len(chunks[index[fut]]))
+        out = _gather({pool.submit(_worker_chunk, fn, c, batched): k for k, c in enumerate(chunks)}, chunks,
+                      tracker)
         finished = True
+        return out
     finally:
         if not finished:
             # an error, Ctrl-C or SIGTERM: stop now. Queued chunks are dropped below; the running
@@ -357,7 +357,6 @@ def _process(fn, chunks, batched, n_procs, tracker) -> list:
             for proc in list((getattr(pool, "_processes", None) or {}).values()):
                 proc.terminate()
         pool.shutdown(wait=True, cancel_futures=True)
-    return [r for p in parts for r in p]
 
 
 def _dask(fn, chunks, batched, scheduler, n_workers, tracker) -> list:
