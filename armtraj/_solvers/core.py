@@ -104,9 +104,9 @@ def newton(stage, U, tol: float, max_iter: int, final_step: bool = True):
     Returns (U, iterations (b,), converged (b,), messages, histories), the
     history of a row being its cost after each iteration.
 
-    A stage may run this algorithm itself, compiled (``stage.newton``, the stacked kernel's:
-    one call for all rows); this batched loop is then its reference (tests/test_stacked.py
-    checks that the two agree) and the implementation for the other stages.
+    A stage may run this algorithm itself, compiled (``stage.newton``: both kernels' stages do,
+    in one call for all rows); :func:`newton_batched` is then its reference
+    (tests/test_stacked.py and tests/test_piecewise_newton.py check that they agree).
     """
     if hasattr(stage, "newton"):
         return stage.newton(U, tol, max_iter, final_step)
