@@ -235,6 +235,18 @@ def anderson(G, tau, history: dict, idx, fin) -> np.ndarray:
     return new
 
 
+#: The details of the cost certificate's outcomes (the Python loop's and the compiled one's).
+_NO_FIXED_POINT = "viscosity fixed point not reached"
+_NOT_CERTIFIED = "not certified (certify=False)"
+
+
+def _enriched(K: int, K2: int, certified: bool) -> str:
+    """The detail of an outcome whose enrichment step from K to K2 ended the certificate."""
+    if certified:
+        return f"cost certified by enriching the basis from K = {K} to {K2}"
+    return f"enriching the basis from K = {K} to {K2} at the largest size"
+
+
 class _Book:
     """The running record of a batch: per row what :class:`Outcome` will hold."""
 
@@ -347,7 +359,7 @@ def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int |
             for j in np.nonzero(over)[0]:
                 book.v_ok[idx[j]] = False
                 record(idx[j], U[j], K, kernel.stage(idx[j:j + 1], K, book.B[idx[j:j + 1]]).cost(U[j:j + 1])[0],
-                       "viscosity fixed point not reached")
+                       _NO_FIXED_POINT)
             keep = ~fin & ~over
             idx, U = idx[keep], U[keep]
         return np.concatenate(done_idx), np.concatenate(done_U)
@@ -357,7 +369,7 @@ def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int |
         if not opts.certify:
             for j, r in enumerate(idx):
                 record(r, U[j], sizes[0], kernel.stage(idx[j:j + 1], sizes[0], book.B[idx[j:j + 1]]).cost(
-                    U[j:j + 1])[0], "not certified (certify=False)")
+                    U[j:j + 1])[0], _NOT_CERTIFIED)
             return book.final
         for level in range(len(sizes) - 1):
             if not len(idx):
@@ -379,8 +391,7 @@ def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int |
             good = ~failed & (c1 <= c0 * (1 + 1e-13)) & np.isfinite(c1)
             last = level == len(sizes) - 2
             cert = good & (change <= opts.cost_tol)
-            message = f"cost certified by enriching the basis from K = {K} to {K2}"
-            at_largest = f"enriching the basis from K = {K} to {K2} at the largest size"
+            message, at_largest = _enriched(K, K2, True), _enriched(K, K2, False)
             ends = cert | last
             carry_idx, carry_U = idx[:0], U2[:0]
             if not enrich or not gomi_osu_rule:
@@ -434,13 +445,11 @@ def _compiled_outcomes(kernel, opts: SolverOptions, sizes, out: dict) -> list:
         if how == "newton":
             detail = out["messages"][r]
         elif how == "viscosity":
-            detail = "viscosity fixed point not reached"
+            detail = _NO_FIXED_POINT
         elif how == "not-certified":
-            detail = "not certified (certify=False)"
-        elif how == "certified":
-            detail = f"cost certified by enriching the basis from K = {sizes[lev]} to {sizes[lev + 1]}"
+            detail = _NOT_CERTIFIED
         else:
-            detail = f"enriching the basis from K = {sizes[lev]} to {sizes[lev + 1]} at the largest size"
+            detail = _enriched(sizes[lev], sizes[lev + 1], how == "certified")
         v_its, v_change = int(out["updates"][r]), float(out["v_change"][r])
         status, text = judge(opts, newton_ok=how != "newton", viscosity_ok=how != "viscosity", detail=detail, K=K,
                              certificate="cost", cost_change=change, viscosity_iterations=v_its,
@@ -632,13 +641,13 @@ def _certify_residual(prob: Problem, gomi_osu_rule: bool, opts: SolverOptions, s
                 break
             v_it += 1
             if v_it >= opts.viscosity_max_iter:
-                return done(sol, True, "viscosity fixed point not reached", False)
+                return done(sol, True, _NO_FIXED_POINT, False)
             trial = run(K, sol, B, polish=False)
             if not trial.converged:
                 return done(trial, False, trial.message, False)
             sol = trial
         if not opts.certify:
-            return done(sol, True, "not certified (certify=False)", True, (math.nan, math.nan, []))
+            return done(sol, True, _NOT_CERTIFIED, True, (math.nan, math.nan, []))
         # phase 3: certificate
         while True:
             trial = run(K, sol, B, polish=True)

@@ -98,8 +98,7 @@ def _knot_states(probs: StackedProblems, idx):
 
 def _knots(probs: StackedProblems, idx) -> np.ndarray:
     """(b, 6, 2): angle, velocity and acceleration at the start, then at the end, of movements idx."""
-    return np.concatenate([probs.theta_start[idx][:, None], probs.start_state[idx], probs.theta_end[idx][:, None],
-                           probs.end_state[idx]], axis=1)
+    return np.concatenate(_knot_states(probs, idx), axis=1)
 
 
 def _hermite_weights(probs: StackedProblems, idx) -> np.ndarray:
