@@ -7,6 +7,11 @@ before a command runs, and telling whether that will be quick (``armtraj warmup`
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 from armtraj._solvers.kernels import _dense_loops, _piecewise_loops
 
 __all__ = ["compile_all", "kernels_cached", "compiled_functions"]
@@ -18,10 +23,53 @@ def compiled_functions() -> tuple:
     return tuple(dict.fromkeys(_dense_loops.compiled_functions() + _piecewise_loops.LOOPS))
 
 
-def compile_all() -> None:
-    """Compile every kernel now, or load it from Numba's cache (see :func:`_dense_loops.compile_all`)."""
-    _dense_loops.compile_all()
+#: What a second process compiles while this one compiles the stacked kernel: the piecewise kernel
+#: (about a third of the first compile). Before it starts, this process has compiled what both
+#: kernels call (``_dense_loops.compile_shared``): the two never compile one function at the same
+#: moment, which Numba's cache index (read, add the new signature, write back) does not guard.
+_ELSEWHERE = "from armtraj._solvers.kernels import _piecewise_loops\n_piecewise_loops.compile_all()\n"
+
+
+def compile_all(parallel: bool = True) -> None:
+    """Compile every kernel now, or load it from Numba's cache (see :func:`_dense_loops.compile_all`).
+
+    With ``parallel`` (the default), nothing cached yet and more than one core, a second Python
+    process compiles the piecewise kernel while this one compiles the stacked kernel, and this
+    process then loads what the other compiled from the cache: the first compile's wall time is
+    then about that of the stacked kernel alone. Whatever the other process did not finish (it
+    failed, or could not be started) is compiled here afterwards, so the result is the same
+    either way; the other process is stopped if this one is interrupted.
+    """
+    _dense_loops.compile_shared()
+    helper = _start_elsewhere() if parallel and _cores() > 1 and kernels_cached() is False else None
+    try:
+        _dense_loops.compile_rest()
+        if helper is not None:
+            helper.wait()
+    finally:
+        if helper is not None and helper.poll() is None:   # interrupted: no process outlives the call
+            helper.kill()
+            helper.wait()
     _piecewise_loops.compile_all()
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:   # not on Linux
+        return os.cpu_count() or 1
+
+
+def _start_elsewhere() -> subprocess.Popen | None:
+    # the child imports this very package (its parent folder first on the path), whatever this
+    # process's sys.path; its output is discarded: anything it fails to compile is compiled here
+    root = str(Path(__file__).resolve().parents[3])
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([root, *filter(None, [os.environ.get("PYTHONPATH")])]))
+    try:
+        return subprocess.Popen([sys.executable, "-c", _ELSEWHERE], env=env, stdin=subprocess.DEVNULL,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    except OSError:
+        return None
 
 
 def kernels_cached() -> bool | None:

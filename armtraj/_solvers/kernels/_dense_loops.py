@@ -49,7 +49,7 @@ from armtraj._basis._generated.euler_poisson import (
 from armtraj._model.viscosity import GOMI_OSU, _INTEG, _VANDER_INV, _WL, _XL, _abs_integrals, abs_integrals
 
 __all__ = ["cost_rows", "derivative_rows", "spd_solve_rows", "certify_rows", "mean_abs_torque_rows", "LOOPS",
-           "compile_all", "compiled_functions"]
+           "compile_all", "compile_shared", "compile_rest", "compiled_functions"]
 
 #: (36, 2): the (row, column) in the 8 x 8 point matrix of each entry ``galerkin_point`` returns.
 _XY = np.array(GALERKIN_POINT_XY, dtype=np.int64)
@@ -114,8 +114,12 @@ def _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H, o):
         taudot_loop(Pr, q, td)
         taudot_grad_loop(Pr, q, gr)
         out = np.empty((18, 1, M))
-        out[:2] = td
-        out[2:] = gr
+        # element loops, not slice assignment: an array-to-array slice compiles Numba's shape-error
+        # message (string formatting), seconds of first compile for nothing
+        for m in range(M):
+            out[0, 0, m], out[1, 0, m] = td[0, 0, m], td[1, 0, m]
+            for e in range(16):
+                out[2 + e, 0, m] = gr[e, 0, m]
     y = np.zeros((8, M))               # sum_l tau'_l grad tau'_l, scaled by T w_m T^-n
     s = 0.0
     for m in range(M):
@@ -572,7 +576,8 @@ def _append(buf, n, hist, nh):
     """buf[n:n + nh] = hist[0, :nh], buf grown (doubled) when full; returns (buf, n + nh)."""
     if n + nh > buf.shape[0]:
         new = np.empty(max(2 * buf.shape[0], n + nh))
-        new[:n] = buf[:n]
+        for j in range(n):             # a loop, not new[:n] = buf[:n] (see _derivative_row)
+            new[j] = buf[j]
         buf = new
     for j in range(nh):
         buf[n + j] = hist[0, j]
@@ -597,8 +602,10 @@ def _certify_row(r, P, knots, T, Tn, U0, tau, lv, plan, XY, mt, out_i, out_f, Uo
     # the sizes of the certificate; the tables may hold only the first few (the rest are built
     # when a row needs them: their tables cost more than most solves)
     L = int(plan[11])
+    # copies by element loops, not slices (see _derivative_row)
     P1 = np.empty((1, P.shape[1]))
-    P1[0, :] = P[r, :]
+    for j in range(P.shape[1]):
+        P1[0, j] = P[r, j]
     # the Hermite weights: the knot states times T^m, as _basis.jacobi.hermite_weights makes them
     hw1 = np.empty((1, 6, 2))
     for j in range(6):
@@ -608,9 +615,10 @@ def _certify_row(r, P, knots, T, Tn, U0, tau, lv, plan, XY, mt, out_i, out_f, Uo
     T1 = np.empty(1)
     T1[0] = T[r]
     Tn1 = np.empty((1, 4))
-    Tn1[0, :] = Tn[r, :]
+    for j in range(4):
+        Tn1[0, j] = Tn[r, j]
     tau1 = np.empty((1, 2))
-    tau1[0, :] = tau[r, :]
+    tau1[0, 0], tau1[0, 1] = tau[r, 0], tau[r, 1]
     state1 = np.zeros((1, 6))
     its1, v_its1, code1, stop1 = np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(1, np.int64), \
         np.zeros(1, np.int64)
@@ -623,7 +631,9 @@ def _certify_row(r, P, knots, T, Tn, U0, tau, lv, plan, XY, mt, out_i, out_f, Uo
     nhist1 = np.zeros(1, np.int64)
     info = np.zeros((1, 4))
     U1 = np.empty((1, 2, U0.shape[2]))
-    U1[0] = U0[r]
+    for i in range(2):
+        for k in range(U0.shape[2]):
+            U1[0, i, k] = U0[r, i, k]
     U2 = U1
     # the row of the one-row arrays: an int64, not the literal 0 (a literal argument would be
     # another specialization of every routine below, compiled again)
@@ -778,7 +788,7 @@ def _rows(task, P, c, Tn, tw, Q, U, XY, mode, cost, grad, H, knots, T, tau, lv, 
             else:
                 _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H, r)
         return buf[:0]
-    nbuf = 0
+    nbuf = np.int64(0)          # not a literal 0: that would compile _append a second time
     hoff[0] = 0
     for r in range(U.shape[0]):
         buf, nbuf = _certify_row(r, P, knots, T, Tn, U, tau, lv, plan, XY, mt, out_i, out_f, Uout, solved_out, buf,
@@ -864,18 +874,44 @@ def compile_all() -> None:
     first solve; tests/test_dense_loops.py checks that a solve adds none). A no-op cost under
     ``NUMBA_DISABLE_JIT=1``.
     """
+    compile_shared()
+    compile_rest()
+
+
+def compile_shared() -> None:
+    """Compile (or load) what the piecewise kernel's driver calls too: the generated expressions
+    and :func:`_hessian_row` with this kernel's types. Apart from :func:`compile_rest` so that
+    another process can compile the piecewise kernel meanwhile without compiling either of these
+    at the same moment (:func:`armtraj._solvers.kernels.compile_all`)."""
     gen.compile_all()
+    M, K1 = 3, 2
+    _hessian_row(np.zeros((54, 1, M)), np.ones((1, M)), np.ones((1, 4)), _readonly(np.zeros((4, M, K1))), 0, EXACT,
+                 _XY, np.empty((1, 2 * K1, 2 * K1)), 0)
+
+
+def compile_rest() -> None:
+    """Compile (or load) the driver :func:`_rows` (most of the first compile), the batched SPD
+    solve, the mean |τ| and the |τ| integration rule."""
+    _compile_driver()
+    b, K1 = 1, 2
+    U, grad = np.zeros((b, 2, K1)), np.empty((b, 2 * K1))
+    spd_solve_rows(np.eye(2 * K1)[None].copy(), grad, np.empty((b, 2 * K1)), np.empty(b, bool))
+    n_nodes = len(_XL)
+    Hp, Qp = _readonly(np.zeros((3, 6, n_nodes))), _readonly(np.zeros((3, K1, n_nodes)))
+    mean_abs_torque_rows(Hp, Qp, np.zeros((b, 6, 2)), np.ones(b), U, np.zeros(6), np.ones(1), np.empty((b, 2)))
+    abs_integrals(np.ones((1, 1, 12)), np.ones((1, 1)))
+
+
+def _compile_driver() -> None:
+    # one call of _rows's each task: the cost, the derivatives, the certificate (one specialization)
     b, K1, M = 1, 2, 3
     P, c, Tn = np.ones((b, 13)), np.zeros((b, 4, 2, M)), np.ones((b, 4))
     tw, Q, U = np.ones((b, M)), _readonly(np.zeros((4, M, K1))), np.zeros((b, 2, K1))
     cost, grad, H = np.empty(b), np.empty((b, 2 * K1)), np.empty((b, 2 * K1, 2 * K1))
-    step, ok = np.empty((b, 2 * K1)), np.empty(b, bool)
     cost_rows(P, c, Tn, tw, Q, U, cost)
     derivative_rows(P, c, Tn, tw, Q, U, EXACT, cost, grad, H)
-    spd_solve_rows(np.eye(2 * K1)[None].copy(), grad, step, ok)
     n_nodes = len(_XL)
     Hp, Qp = _readonly(np.zeros((3, 6, n_nodes))), _readonly(np.zeros((3, K1, n_nodes)))
-    mean_abs_torque_rows(Hp, Qp, np.zeros((b, 6, 2)), np.ones(b), U, np.zeros(6), np.ones(1), np.empty((b, 2)))
     # one level of K = 1 with M nodes, and the certificate run on it to the first enrichment step
     w = np.full(M, 1.0 / M)
     flats = (Q.ravel(), np.zeros(4 * M * 6), w, Hp.ravel(), Qp.ravel())
@@ -887,4 +923,3 @@ def compile_all() -> None:
     plan = np.array([1e-12, 1, 1, 1, 1, 1, 0, 1e-9, 1e-10, 1e-12, 1, 2], float)
     certify_rows(P, np.zeros((b, 6, 2)), np.ones(b), Tn, U, np.zeros((b, 2)), lv, plan, np.zeros(6), np.ones(1),
                  K1 - 1)
-    abs_integrals(np.ones((1, 1, 12)), np.ones((1, 1)))

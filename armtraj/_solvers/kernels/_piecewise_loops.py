@@ -146,7 +146,9 @@ def derivative_loop(P, c, F, nf, G, tw, u, mode, XY, seg, grad, H):
         if mode == EXACT:
             galerkin_point_loop(P, q, out)
         else:
-            out[2:18] = gr
+            for e in range(16):        # a loop, not a slice (see _dense_loops._derivative_row)
+                for m in range(M):
+                    out[2 + e, 0, m] = gr[e, 0, m]
         for m in range(M):
             tw1[0, m] = tw[j, m]
         _hessian_row(out, tw1, ones, F[j], 0, mode, XY, Hl, 0)
