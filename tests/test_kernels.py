@@ -47,7 +47,8 @@ def test_the_second_process_starts_after_the_shared_part_and_is_waited_for(steps
     """What both kernels call is compiled before the other process starts (the two never compile
     one function at once); this process waits for it, then loads the piecewise kernel."""
     mark = tmp_path / "child"
-    started = _child(monkeypatch, f"import time, pathlib\ntime.sleep(0.3)\npathlib.Path({str(mark)!r}).write_text('x')\n")
+    code = f"import time, pathlib\ntime.sleep(0.3)\npathlib.Path({str(mark)!r}).write_text('x')\n"
+    started = _child(monkeypatch, code)
     kernels.compile_all()
     assert steps == ["shared", "rest", "piecewise"]
     assert len(started) == 1 and started[0].returncode == 0
