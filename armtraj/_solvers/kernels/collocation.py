@@ -32,6 +32,7 @@ size of the terms that fails to cancel.
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg
 
 from armtraj._basis._generated import euler_poisson as gen
 from armtraj._solvers.kernels.piecewise import all_states, segment_states, spd_solve_banded
@@ -77,6 +78,17 @@ def ep_values(layout: Layout, u, t) -> np.ndarray:
     return out
 
 
+def _pinv_solve(A, b, rcond=None):
+    """x = A⁺b, the minimum-norm least-squares solution, by a QR factorization with column
+    pivoting (LAPACK ``gelsy``). Where A has full column rank (the collocated systems here: more
+    points than unknowns) it is the same solution as the SVD's, in a third of the time or less;
+    where A is rank deficient the numerical rank is the largest leading block of the pivoted R
+    whose estimated condition stays below 1/rcond (default ε·max(A.shape), NumPy's cutoff for
+    ``lstsq``), where the SVD would count the singular values above rcond times the largest."""
+    cond = np.finfo(float).eps * max(A.shape) if rcond is None else rcond
+    return scipy.linalg.lstsq(A, b, cond=cond, lapack_driver="gelsy", check_finite=False)[0]
+
+
 def _uniform(M: int):
     return np.linspace(0.0, 1.0, M + 1)
 
@@ -103,7 +115,7 @@ def wada2001(layout: Layout, u, tol, max_iter, M, rcond=None):
         # magnitude across k, and an unscaled pseudo-inverse discards the large-k columns.
         col = np.linalg.norm(H, axis=0)
         col[col == 0] = 1.0
-        u_new = -np.linalg.lstsq(H / col, J, rcond=rcond)[0] / col
+        u_new = -_pinv_solve(H / col, J, rcond) / col
         change = np.max(np.abs(u_new - u))
         u = u_new
         if change <= tol * max(1.0, np.max(np.abs(u))):
@@ -178,7 +190,7 @@ def newton_collocation(layout: Layout, u, tol, max_iter, M):
         d = np.sqrt(np.maximum(np.diag(A), 1e-300))
         full = np.vstack([_scatter(Jb, layout.index(j), N) for j, Jb in enumerate(JE)] + [wJ * JJ])
         r = np.concatenate([rE, wJ * rJ])
-        return -np.linalg.lstsq(full / d, r, rcond=None)[0] / d
+        return -_pinv_solve(full / d, r) / d
 
     def size(u):
         return max(1.0, np.max(np.abs(u[: layout.n_coef])))
