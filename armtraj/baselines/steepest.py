@@ -137,23 +137,31 @@ def steepest_descent(arm, plane, theta_start, theta_end, duration, B, *, n_grid:
     lump = np.full(N + 1, T / N)
     lump[[0, -1]] /= 2
 
+    # The generated loops called directly, on arrays laid out once: thousands of evaluations per
+    # solve, where the general wrappers' argument handling cost more than the arithmetic
+    m = len(tq)
+    P13 = np.array([p], dtype=float)                               # (1, 13)
+    q = np.empty((4, 2, 1, m))                                     # θ..θ''' at the quadrature points
+    td_out, G_out = np.empty((2, 1, m)), np.empty((16, 1, m))
+    td, dtd = td_out[:, 0], G_out.reshape(2, 8, m)                 # (2, m) and (2, 8, m) views
+
     def states(u):
-        """q[n, joint, point] (θ..θ''') at the quadrature points."""
-        q = np.stack([Pq[3] @ u, Pq[2] @ u, Pq[1] @ u, Pq[0] @ u])     # (4, m, 2)
-        q[0] += ths
-        return np.moveaxis(q, 1, 2)
+        """q[n, joint, 0, point] (θ..θ''') at the quadrature points, in place."""
+        for n in range(4):
+            q[n, :, 0] = (Pq[3 - n] @ u).T
+        q[0, :, 0] += ths[:, None]
 
     def cost_grad(u, need_grad=True):
-        q = states(u)
-        td = gen.taudot(p, q)                                       # (2, m)
+        states(u)
+        gen.taudot_loop(P13, q, td_out)
         C = 0.5 * float(np.sum(wq * np.sum(td**2, axis=0)))
         r = Aw @ u - bw                                             # (3, 2)
         F = C + 0.5 * mu * float(np.sum(r**2))
         if not need_grad:
             return F, C
-        G = gen.taudot_grad(p, q)                                   # (2, 8, m)
+        gen.taudot_grad_loop(P13, q, G_out)
         wt = wq * td                                                # (2, m)
-        dx = np.einsum("im,ikm->km", wt, G)                          # dC/dx_k at each point, (8, m)
+        dx = np.einsum("im,ikm->km", wt, dtd)                        # dC/dx_k at each point, (8, m)
         g = np.zeros_like(u)
         for n, P in ((0, Pq[3]), (1, Pq[2]), (2, Pq[1]), (3, Pq[0])):
             g += P.T @ dx[2 * n:2 * n + 2].T
