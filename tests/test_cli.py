@@ -426,7 +426,8 @@ def _fake_reproduce(monkeypatch):
                 "handwriting": {"skipped": True, "reason": "no LASA data"}, "_handwriting_result": None}
 
     monkeypatch.setattr(pipeline, "run", run)
-    monkeypatch.setattr(pipeline, "render_pngs", lambda res, hw, dpi=None: {"fig1_ep_vs_K.png": PNG_MAGIC})
+    monkeypatch.setattr(pipeline, "draw_figures",
+                        lambda res, hw, dpi=None, workers=None: {"fig1_ep_vs_K.png": PNG_MAGIC})
     monkeypatch.setattr(pipeline, "report_markdown", lambda res, figures: f"report {sorted(figures)}\n")
     return pipeline
 

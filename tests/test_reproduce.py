@@ -224,3 +224,16 @@ def test_cli_options_and_bad_out(tmp_path):
         run_reproduce(tmp_path / "missing" / "out", TINY, progress=False)
     with pytest.raises(SystemExit):
         p.parse_args(["reproduce"])                                      # --out is required
+
+
+def test_figures_drawn_on_two_processes_are_the_same_bytes_as_drawn_here(run):
+    """draw_figures shares the figures among processes; every PNG is the same as render_pngs's,
+    and the same as the file the run wrote."""
+    from armtraj.plotting.reproduce import figure_makers, render_pngs
+    from armtraj.reproduce.pipeline import draw_figures
+
+    out, res, _ = run
+    here = render_pngs(res)
+    there = draw_figures(res, workers=2)
+    assert list(there) == list(here) == [f"{stem}.png" for stem in figure_makers(res)] == FIGURES
+    assert all(there[k] == here[k] == (out / k).read_bytes() for k in FIGURES)

@@ -10,6 +10,8 @@ of Wada & Kawato (2004); they take the computed results
 
 from __future__ import annotations
 
+import functools
+
 import os
 
 import numpy as np
@@ -19,7 +21,8 @@ from armtraj.io.results import write_files
 from armtraj.plotting._figure import (equal_axes, legend_below, log_ticks, new_figure, png_bytes, wrap_title,
                                      write_figure)
 
-__all__ = ["build_extraction_figure", "plot_extraction", "handwriting_figures", "write_handwriting_figures",
+__all__ = ["build_extraction_figure", "plot_extraction", "handwriting_figures", "handwriting_figure_makers",
+           "write_handwriting_figures",
            "fig8_random_times", "fig9_10_optimized", "fig11_convergence", "fig12_half_duration"]
 
 
@@ -188,11 +191,16 @@ def handwriting_figures(res) -> dict:
     if the result has a half-duration regeneration, ``fig12_half_duration``:
     the functions of those names, each of which also draws on a given ``fig=``.
     """
-    figs = {"fig8_random_times": fig8_random_times(res), "fig9_10_optimized": fig9_10_optimized(res),
-            "fig11_convergence": fig11_convergence(res)}
+    return {stem: make() for stem, make in handwriting_figure_makers(res).items()}
+
+
+def handwriting_figure_makers(res) -> dict:
+    """What makes each figure of :func:`handwriting_figures`, by file stem (nothing drawn yet)."""
+    makers = {"fig8_random_times": fig8_random_times, "fig9_10_optimized": fig9_10_optimized,
+              "fig11_convergence": fig11_convergence}
     if res.half is not None:
-        figs["fig12_half_duration"] = fig12_half_duration(res)
-    return figs
+        makers["fig12_half_duration"] = fig12_half_duration
+    return {stem: functools.partial(f, res) for stem, f in makers.items()}
 
 
 def write_handwriting_figures(res, out_dir) -> list[str]:

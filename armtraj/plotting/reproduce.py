@@ -16,9 +16,10 @@ from __future__ import annotations
 import numpy as np
 
 from armtraj.plotting._figure import log_ticks, new_figure, png_bytes, target_axes, wrap_title
-from armtraj.plotting.handwriting import build_extraction_figure, handwriting_figures
+from armtraj.plotting.handwriting import build_extraction_figure, handwriting_figure_makers
 
-__all__ = ["reproduce_figures", "render_pngs", "fig1", "fig2", "fig3", "fig4", "fig5_6", "fig7", "REPORT_KEYS"]
+__all__ = ["reproduce_figures", "figure_makers", "render_pngs", "fig1", "fig2", "fig3", "fig4", "fig5_6", "fig7",
+           "REPORT_KEYS"]
 
 _E_UNITS = "N²·m²/(s²·rad)"
 _COST_UNITS = "N²·m²/s"
@@ -244,17 +245,22 @@ def fig7(d, fig=None):
     return fig
 
 
+def figure_makers(res: dict, handwriting_result=None) -> dict:
+    """What makes each figure of :func:`reproduce_figures`, by file stem (nothing drawn yet)."""
+    make = {"fig1_ep_vs_K": lambda: fig1(res["fig1"]), "fig2_ep_vs_iteration": lambda: fig2(res["fig2"]),
+            "fig3_workspace": lambda: fig3(res["fig3"]), "fig4_ep_along": lambda: fig4(res["fig4"]),
+            "fig5_6_via_path_speed": lambda: fig5_6(res["via"]), "fig7_via_convergence": lambda: fig7(res["via"])}
+    if handwriting_result is not None:
+        hw = handwriting_result
+        make["handwriting_extraction"] = lambda: build_extraction_figure(hw.extraction, title=f"{hw.name}: extraction")
+        for stem, f in handwriting_figure_makers(hw).items():
+            make[f"handwriting_{stem}"] = f
+    return make
+
+
 def reproduce_figures(res: dict, handwriting_result=None) -> dict:
     """The figures of a :func:`armtraj.reproduce.compute` result, by file stem (matplotlib Figures)."""
-    figs = {"fig1_ep_vs_K": fig1(res["fig1"]), "fig2_ep_vs_iteration": fig2(res["fig2"]),
-            "fig3_workspace": fig3(res["fig3"]), "fig4_ep_along": fig4(res["fig4"]),
-            "fig5_6_via_path_speed": fig5_6(res["via"]), "fig7_via_convergence": fig7(res["via"])}
-    if handwriting_result is not None:
-        figs["handwriting_extraction"] = build_extraction_figure(handwriting_result.extraction,
-                                                                 title=f"{handwriting_result.name}: extraction")
-        for stem, f in handwriting_figures(handwriting_result).items():
-            figs[f"handwriting_{stem}"] = f
-    return figs
+    return {stem: make() for stem, make in figure_makers(res, handwriting_result).items()}
 
 
 #: report keys of the figure stems
@@ -262,6 +268,11 @@ REPORT_KEYS = {"fig1_ep_vs_K": "fig1", "fig2_ep_vs_iteration": "fig2", "fig3_wor
                "fig4_ep_along": "fig4", "fig5_6_via_path_speed": "fig5_6", "fig7_via_convergence": "fig7"}
 
 
-def render_pngs(res: dict, handwriting_result=None, dpi: float | None = None) -> dict:
-    """PNG bytes by file name (``stem.png``), at ``dpi`` dots per inch (default 150)."""
-    return {f"{stem}.png": png_bytes(f, dpi) for stem, f in reproduce_figures(res, handwriting_result).items()}
+def render_pngs(res: dict, handwriting_result=None, dpi: float | None = None, stems=None) -> dict:
+    """PNG bytes by file name (``stem.png``), at ``dpi`` dots per inch (default 150).
+
+    ``stems``: only these figures (default all of :func:`reproduce_figures`), each drawn on its
+    own (``armtraj reproduce`` draws shares of them on several processes).
+    """
+    make = figure_makers(res, handwriting_result)
+    return {f"{stem}.png": png_bytes(make[stem](), dpi) for stem in (make if stems is None else stems)}

@@ -10,13 +10,15 @@ Every file is written at the end, together and atomically
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 import time
 from typing import Callable
 
 from armtraj._errors import InputError, MissingDependencyError
+from armtraj._parallel import map_chunks
 from armtraj.io.results import check_out_dir, json_text, make_out_dir, write_files
-from armtraj.plotting.reproduce import REPORT_KEYS, render_pngs
+from armtraj.plotting.reproduce import REPORT_KEYS, figure_makers, render_pngs
 from armtraj.plotting.solve import require_matplotlib
 from armtraj.reproduce.compute import SIZES, Size, report_markdown, run, work_units
 
@@ -35,6 +37,22 @@ def resolve_size(size: Size | str = "quick", workers: int | None = None) -> Size
     if workers is not None:
         size = dataclasses.replace(size, workers=workers)
     return size
+
+
+def draw_figures(res: dict, handwriting_result=None, dpi: float | None = None, workers: int | None = None) -> dict:
+    """:func:`~armtraj.plotting.reproduce.render_pngs` on ``workers`` processes (default one per
+    core; 1: here), a contiguous share of the figures each: drawing them (Agg) is seconds of a
+    quick run, and each figure is independent of the others. The bytes are the same either way."""
+    stems = list(figure_makers(res, handwriting_result))
+    n = max(1, min(len(stems), workers or os.cpu_count() or 1))
+    shares = map_chunks(functools.partial(_draw, res, handwriting_result, dpi), stems, workers=n,
+                        chunk_size=-(-len(stems) // n), batched=True)
+    return dict(zip((f"{stem}.png" for stem in stems), shares, strict=True))
+
+
+def _draw(res, handwriting_result, dpi, stems) -> list:
+    """The PNG bytes of the figures ``stems``, in order (a task of :func:`draw_figures`)."""
+    return list(render_pngs(res, handwriting_result, dpi, stems=stems).values())
 
 
 def run_reproduce(out: str | os.PathLike, size: Size | str = "quick", progress: Progress | None = None,
@@ -94,7 +112,7 @@ def run_reproduce(out: str | os.PathLike, size: Size | str = "quick", progress: 
         report("figures", 0, total)
     hw = res.pop("_handwriting_result")
     t1 = time.perf_counter()
-    pngs = render_pngs(res, hw, dpi)
+    pngs = draw_figures(res, hw, dpi, sz.workers)
     res["timings"]["figures"] = time.perf_counter() - t1
     res["timings"]["total"] = time.perf_counter() - t0
     figures = {REPORT_KEYS.get(fname[:-4], fname[:-4]): fname for fname in pngs}
