@@ -215,3 +215,30 @@ def test_random_initial_times_are_seeded_and_ordered():
 def test_bad_via_input(kw, match):
     with pytest.raises(InputError, match=match):
         armtraj.solve_via("aj", START, END, T1, **kw)
+
+
+def test_knot_jumps_and_joint_limits_are_made_when_first_read(monkeypatch):
+    """A search (extraction) reads neither of a trial's knot jumps nor its joint-limit verdict:
+    they are made on first reading, once, with the numbers an eager computation gives; an unread
+    result pickles (results cross process boundaries) and reads the same afterwards."""
+    import pickle
+
+    from armtraj._solvers import via as via_module
+    from armtraj._solvers.point_to_point import trajectory_limit_fields
+
+    calls = []
+    real = via_module._knot_jumps
+    monkeypatch.setattr(via_module, "_knot_jumps", lambda *a: calls.append(1) or real(*a))
+    r = armtraj.solve_via("ctc", start=(-0.1, 0.35), end=(0.2, 0.45), via=[(0.05, 0.5)], via_times=[0.5],
+                          duration=1.0)
+    assert calls == []
+    again = pickle.loads(pickle.dumps(r))
+    limits = trajectory_limit_fields(r.trajectory)
+    assert r.elbow_range == limits["elbow_range"] and r.within_joint_limits == limits["within_joint_limits"]
+    np.testing.assert_array_equal(r.knot_jumps, real(r.trajectory, np.r_[0.0, r.via_times, r.duration]))
+    assert len(calls) == 1
+    r.knot_jumps
+    assert len(calls) == 1                       # kept, not made again
+    assert again.elbow_range == r.elbow_range and again.within_joint_limits == r.within_joint_limits
+    np.testing.assert_array_equal(again.knot_jumps, r.knot_jumps)
+    assert r.to_dict()["knot_jumps"] == np.asarray(r.knot_jumps).tolist()

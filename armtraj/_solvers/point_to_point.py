@@ -328,6 +328,55 @@ for _name in SAMPLE_FIELDS:
 del _name
 
 
+class Deferred:
+    """Result fields made together from one call when the first of them is read.
+
+    Give ``**Deferred(make, names).fields()`` to a result class whose fields ``names`` are
+    :class:`_DeferredField` descriptors (:func:`defer_fields`); ``make()`` returns a dict of
+    those names' values, and is called at most once. For fields a solve inside a search never
+    reads (the joint-limit verdict and knot jumps of every trial of an extraction).
+    """
+
+    def __init__(self, make, names):
+        self.make, self.names, self.values = make, tuple(names), None
+
+    def fields(self) -> dict:
+        return dict.fromkeys(self.names, self)
+
+    def value(self, name: str):
+        if self.values is None:
+            self.values = self.make()
+        return self.values[name]
+
+
+class _DeferredField:
+    """The descriptor of a field that may hold a :class:`Deferred`: hands out the value, making
+    it first (and storing it in place of the placeholder) if it is still deferred."""
+
+    def __init__(self, name: str, default):
+        self.name, self.default = name, default
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self.default     # the dataclass machinery reads the class attribute as the default
+        value = obj.__dict__.get(self.name, self.default)
+        if isinstance(value, Deferred):
+            value = obj.__dict__[self.name] = value.value(self.name)
+        return value
+
+    def __set__(self, obj, value) -> None:
+        obj.__dict__[self.name] = value   # the dataclass __init__ only (frozen assignment raises first)
+
+
+def defer_fields(cls, names) -> None:
+    """Let the dataclass ``cls``'s fields ``names`` (each with a default) hold a :class:`Deferred`."""
+    for name in names:
+        setattr(cls, name, _DeferredField(name, cls.__dataclass_fields__[name].default))
+
+
+defer_fields(SolveResult, ("elbow_range", "within_joint_limits"))
+
+
 def _endpoints(arm, plane, start, end, start_angles, end_angles, hand: bool = True):
     if start_angles is not None or end_angles is not None:
         if start is not None or end is not None:

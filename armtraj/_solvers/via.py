@@ -28,6 +28,7 @@ optimized with the total duration fixed:
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -41,8 +42,8 @@ from armtraj._model.criteria import criterion_viscosity
 from armtraj._solvers import frames
 from armtraj._solvers.options import SolverOptions, TimeOptions, resolve_options
 from armtraj._solvers.plan import Planner
-from armtraj._solvers.point_to_point import (LazySamples, SolveResult, check_state, common_inputs, outcome_fields,
-                                            solve, trajectory_limit_fields)
+from armtraj._solvers.point_to_point import (Deferred, LazySamples, SolveResult, check_state, common_inputs,
+                                            defer_fields, outcome_fields, solve, trajectory_limit_fields)
 from armtraj._solvers.status import Status
 from armtraj._trajectory import PiecewiseTrajectory
 from armtraj._validate import choice, positive_finite, shown
@@ -183,6 +184,9 @@ class ViaResult(SolveResult):
         return frames.solve_html(self)
 
 
+defer_fields(ViaResult, ("knot_jumps",))
+
+
 def _via_points(arm, plane, via, via_angles):
     """(joint (n, 2), hand (n, 2)) of the via points given in hand or joint space."""
     if via is not None and via_angles is not None:
@@ -302,12 +306,14 @@ def solve_via(criterion: str, start=None, end=None, duration=None, via=None, *, 
         raise InputError("via: at least one via point is needed (use solve() for point-to-point movements)")
     joints = np.concatenate([ths[None], vj, thf[None]])
     hands = np.concatenate([ps[None], vh, pf[None]])
-    for k in range(n_via + 1):
-        if np.allclose(hands[k], hands[k + 1], rtol=0, atol=1e-9) or np.allclose(joints[k], joints[k + 1],
-                                                                                  rtol=0, atol=1e-9):
-            names = ["start"] + [f"via point {i + 1}" for i in range(n_via)] + ["end"]
-            raise InputError(f"via: {names[k]} and {names[k + 1]} are at the same place "
-                             f"({hands[k].round(6).tolist()} m); consecutive points must differ")
+    # consecutive points within 1e-9 (m or rad) in every coordinate, all pairs at once
+    same = (np.all(np.abs(np.diff(hands, axis=0)) <= 1e-9, axis=1)
+            | np.all(np.abs(np.diff(joints, axis=0)) <= 1e-9, axis=1))
+    if same.any():
+        k = int(np.argmax(same))
+        names = ["start"] + [f"via point {i + 1}" for i in range(n_via)] + ["end"]
+        raise InputError(f"via: {names[k]} and {names[k + 1]} are at the same place "
+                         f"({hands[k].round(6).tolist()} m); consecutive points must differ")
     times = choice("times", times if times is not None else ("given" if via_times is not None else "optimal"),
                    TIMES)
     if times == "given":
@@ -345,8 +351,11 @@ def solve_via(criterion: str, start=None, end=None, duration=None, via=None, *, 
         fields["cost"] = plan.cost
         grad = planner.duration_gradient(plan)
         traj = plan.trajectory
-        fields.update(trajectory_limit_fields(traj))
-        jumps = _knot_jumps(traj, plan.knots)
+        # made when first read: a search (extraction) solves many trials and reads neither
+        # (partials of module functions, not lambdas: results cross process boundaries unread)
+        fields.update(Deferred(functools.partial(trajectory_limit_fields, traj),
+                               ("elbow_range", "within_joint_limits")).fields())
+        jumps = Deferred(functools.partial(_knot_jump_fields, traj, plan.knots), ("knot_jumps",))
     fields["solve_status"] = fields["status"]
     if not t_ok:
         # the solve's own failure, if any, is the more basic one and keeps the status
@@ -364,10 +373,14 @@ def solve_via(criterion: str, start=None, end=None, duration=None, via=None, *, 
                     solve_time_s=elapsed, timings=timings, via_times=plan.knots[1:-1].copy(), via_hand=vh,
                     via_angles=vj, segment_costs=plan.segment_costs, times_method=times, initial_times=t0,
                     time_iterations=n_it, time_converged=t_ok, cost_history=hist, dt_std_history=std_hist,
-                    duration_gradient=grad, knot_jumps=jumps, request=request, **fields)
+                    duration_gradient=grad, request=request, **jumps.fields(), **fields)
     if throw and not res.converged:
         raise ConvergenceError(f"{crit} via-point solve did not converge ({res.status}): {res.message}", res)
     return res
+
+
+def _knot_jump_fields(traj, knots) -> dict:
+    return {"knot_jumps": _knot_jumps(traj, knots)}
 
 
 def _knot_jumps(traj, knots) -> np.ndarray:
