@@ -218,3 +218,14 @@ def test_extract_files_record_the_arm(tmp_path):
     for prov in (read_provenance(tmp_path / "e.json"), read_provenance(tmp_path / "e.csv")):
         assert prov["version"] == armtraj.__version__ and prov["criterion"] == "angle-jerk"
         assert prov["arm"]["name"] == "wada2004" and prov["options"]["tolerance"] == 0.003
+
+
+def test_import_leaves_the_heavy_optional_parts_unloaded():
+    """`import armtraj` stays quick: SciPy's linalg and special, pandas, matplotlib and the peers are
+    loaded by the functions that use them (scipy.linalg alone was a fifth of the import)."""
+    heavy = ("scipy.linalg", "scipy.special", "scipy.integrate", "scipy.sparse", "pandas", "matplotlib",
+             "casadi", "dask")
+    code = f"import sys, armtraj; print([m for m in {heavy!r} if m in sys.modules])"
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.strip() == "[]"

@@ -24,7 +24,7 @@ def add(sub) -> argparse.ArgumentParser:
 def ensure_compiled(err) -> None:
     """Compile (or load) the kernels before a command runs, saying so on ``err`` when it will take a while."""
     if kernels.kernels_cached() is False:
-        print("armtraj: compiling the solver kernels for this installation (once; about a minute) ...",
+        print("armtraj: compiling the solver kernels for this installation (once; under a minute) ...",
               file=err, flush=True)
     kernels.compile_all()
 

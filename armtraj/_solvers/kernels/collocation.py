@@ -32,7 +32,6 @@ size of the terms that fails to cancel.
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
 from armtraj._basis._generated import euler_poisson as gen
 from armtraj._solvers.kernels.piecewise import all_states, segment_states, spd_solve_banded
@@ -85,8 +84,11 @@ def _pinv_solve(A, b, rcond=None):
     where A is rank deficient the numerical rank is the largest leading block of the pivoted R
     whose estimated condition stays below 1/rcond (default ε·max(A.shape), NumPy's cutoff for
     ``lstsq``), where the SVD would count the singular values above rcond times the largest."""
+    # imported here: scipy.linalg is a fifth of `import armtraj`, and only these methods need it
+    from scipy.linalg import lstsq
+
     cond = np.finfo(float).eps * max(A.shape) if rcond is None else rcond
-    return scipy.linalg.lstsq(A, b, cond=cond, lapack_driver="gelsy", check_finite=False)[0]
+    return lstsq(A, b, cond=cond, lapack_driver="gelsy", check_finite=False)[0]
 
 
 def _uniform(M: int):
