@@ -413,17 +413,22 @@ def _mean_abs_torque_row(Hp, Qp, hw, T, U, r, arm_c, half, xl, wl, vinv, integ, 
     # the Hermite and Jacobi sums of every node at once, the node the innermost index: each node's
     # sums are added in the same order as one node at a time (the same bits), but the loop over the
     # nodes vectorizes where a sum over one node's terms is a chain of dependent additions
+    # (both joints in one pass over a table row: each row is read once, and every sum still adds
+    # its terms in the same order)
     zh, zj = np.zeros((3, 2, NP)), np.zeros((3, 2, NP))
     for n in range(3):
-        for i in range(2):
-            for j in range(6):
-                w = hw[r, j, i]
-                for m in range(NP):
-                    zh[n, i, m] += Hp[n, j, m] * w
-            for k in range(K1):
-                u = U[r, i, k]
-                for m in range(NP):
-                    zj[n, i, m] += u * Qp[n, k, m]
+        for j in range(6):
+            w0, w1 = hw[r, j, 0], hw[r, j, 1]
+            for m in range(NP):
+                h = Hp[n, j, m]
+                zh[n, 0, m] += h * w0
+                zh[n, 1, m] += h * w1
+        for k in range(K1):
+            u0, u1 = U[r, 0, k], U[r, 1, k]
+            for m in range(NP):
+                q = Qp[n, k, m]
+                zj[n, 0, m] += u0 * q
+                zj[n, 1, m] += u1 * q
     for m in range(NP):
         scale = 1.0
         for n in range(3):
