@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import dataclasses
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -160,6 +161,14 @@ def lean_nodes(K: int) -> int:
     return int(K) + 10
 
 
+#: Segment maps of :meth:`Layout.affine` by what they depend on, oldest first, at most
+#: :data:`_AFFINE_MAX_BYTES` of them (an extraction's are a few tens of kB each).
+_AFFINE: dict = {}
+_AFFINE_BYTES = [0]
+_AFFINE_MAX_BYTES = 64 * 2**20
+_AFFINE_LOCK = threading.Lock()
+
+
 class Layout:
     r"""The affine map from the unknown vector u to the joint derivatives on each segment.
 
@@ -195,7 +204,32 @@ class Layout:
         return np.concatenate(idx)
 
     def affine(self, j: int, s: np.ndarray, order: int):
-        """(c, X) of segment j at normalized times s, shapes (m, 2(order+1)) and (m, 2(order+1), n_local)."""
+        """(c, X) of segment j at normalized times s, shapes (m, 2(order+1)) and (m, 2(order+1), n_local).
+
+        Read-only, and shared with every layout whose segment has the same duration, end
+        positions, free or given end states and basis size (:data:`_AFFINE`): an extraction
+        tries layouts that differ from each other in a segment or two.
+        """
+        left, right = j > 0, j < self.n_seg - 1
+        prob = self.prob
+        key = (self.K, order, np.asarray(s, float).tobytes(), float(self.h[j]), left, right,
+               prob.positions[j].tobytes(), prob.positions[j + 1].tobytes(),
+               None if left else np.asarray(prob.start_state, float).tobytes(),
+               None if right else np.asarray(prob.end_state, float).tobytes())
+        made = _AFFINE.get(key)
+        if made is None:
+            made = self._affine(j, s, order)
+            for a in made:
+                a.setflags(write=False)
+            with _AFFINE_LOCK:        # solves may run on threads (solve_many)
+                _AFFINE[key] = made
+                _AFFINE_BYTES[0] += made[0].nbytes + made[1].nbytes
+                while _AFFINE_BYTES[0] > _AFFINE_MAX_BYTES and len(_AFFINE) > 1:
+                    old = _AFFINE.pop(next(iter(_AFFINE)))    # the oldest entry
+                    _AFFINE_BYTES[0] -= old[0].nbytes + old[1].nbytes
+        return made
+
+    def _affine(self, j: int, s: np.ndarray, order: int):
         prob, K, h = self.prob, self.K, self.h[j]
         n_ord = order + 1
         Q = basis(s, K, order)                                     # (n_ord, m, K+1)
