@@ -104,3 +104,19 @@ def test_one_row_equals_the_same_row_in_a_batch(rng, K):
     np.testing.assert_array_equal(c1, c[1:2])
     np.testing.assert_array_equal(g1, g[1:2])
     np.testing.assert_array_equal(H1, H[1:2])
+
+
+def test_the_helpers_and_the_driver_share_one_specialization_of_what_both_call():
+    """kernels.compile_all compiles the helpers (batched SPD solve, mean |τ|) in a second process
+    while this one compiles the driver: safe only because the functions both call are compiled
+    with one signature (two processes adding different signatures to one cache index at once
+    could lose one). After compile_all each has one entry in Numba's cache."""
+    from armtraj._model import viscosity
+
+    kernels.compile_all()
+    shared = (loops._mean_abs_torque_row, loops._spd_solve_row, loops._cholesky, viscosity._abs_integrals)
+    if not all(hasattr(f, "_cache") for f in shared):
+        pytest.skip("Numba's JIT is disabled")
+    for f in shared:
+        index = f._cache._cache_file._load_index()
+        assert len(index) == 1, (f.__name__, list(index))

@@ -23,7 +23,8 @@ def steps(monkeypatch):
     """Record the compile steps instead of running them; the kernels count as not cached."""
     done: list[str] = []
     monkeypatch.setattr(kernels._dense_loops, "compile_shared", lambda: done.append("shared"))
-    monkeypatch.setattr(kernels._dense_loops, "compile_rest", lambda: done.append("rest"))
+    monkeypatch.setattr(kernels._dense_loops, "compile_driver", lambda: done.append("driver"))
+    monkeypatch.setattr(kernels._dense_loops, "compile_helpers", lambda: done.append("helpers"))
     monkeypatch.setattr(kernels._piecewise_loops, "compile_all", lambda: done.append("piecewise"))
     monkeypatch.setattr(kernels, "kernels_cached", lambda: False)
     monkeypatch.setattr(kernels, "_cores", lambda: 2)
@@ -50,7 +51,7 @@ def test_the_second_process_starts_after_the_shared_part_and_is_waited_for(steps
     code = f"import time, pathlib\ntime.sleep(0.3)\npathlib.Path({str(mark)!r}).write_text('x')\n"
     started = _child(monkeypatch, code)
     kernels.compile_all()
-    assert steps == ["shared", "rest", "piecewise"]
+    assert steps == ["shared", "driver", "helpers", "piecewise"]
     assert len(started) == 1 and started[0].returncode == 0
     assert mark.read_text() == "x"       # waited for: the child had finished before compile_all returned
 
@@ -71,14 +72,14 @@ def test_no_second_process_when_it_would_not_help(steps, monkeypatch, why):
         monkeypatch.setattr(kernels, "_cores", lambda: 1)
     kernels.compile_all(parallel=why != "not asked")
     assert started == []
-    assert steps == ["shared", "rest", "piecewise"]
+    assert steps == ["shared", "driver", "helpers", "piecewise"]
 
 
 def test_a_failing_second_process_changes_nothing_but_the_time(steps, monkeypatch):
     started = _child(monkeypatch, "raise SystemExit(3)")
     kernels.compile_all()
     assert started[0].returncode == 3
-    assert steps == ["shared", "rest", "piecewise"]   # the piecewise kernel compiled here instead
+    assert steps == ["shared", "driver", "helpers", "piecewise"]   # the piecewise kernel compiled here instead
 
 
 def test_a_second_process_that_cannot_start_changes_nothing_but_the_time(steps, monkeypatch):
@@ -87,7 +88,7 @@ def test_a_second_process_that_cannot_start_changes_nothing_but_the_time(steps, 
 
     monkeypatch.setattr(kernels.subprocess, "Popen", no_python)
     kernels.compile_all()
-    assert steps == ["shared", "rest", "piecewise"]
+    assert steps == ["shared", "driver", "helpers", "piecewise"]
 
 
 def test_an_interrupted_compile_leaves_no_process_behind(steps, monkeypatch):
@@ -96,19 +97,20 @@ def test_an_interrupted_compile_leaves_no_process_behind(steps, monkeypatch):
     def interrupted():
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(kernels._dense_loops, "compile_rest", interrupted)
+    monkeypatch.setattr(kernels._dense_loops, "compile_driver", interrupted)
     t0 = time.perf_counter()
     with pytest.raises(KeyboardInterrupt):
         kernels.compile_all()
     assert time.perf_counter() - t0 < 30
     assert started[0].poll() is not None          # ended and reaped, not left running
-    assert "piecewise" not in steps
+    assert "piecewise" not in steps and "helpers" not in steps
 
 
-def test_the_real_child_script_compiles_the_piecewise_kernel_alone():
+def test_the_real_child_script_names_what_exists():
     """The script the second process runs imports and names what exists (a rename would otherwise
     only make the first compile slower, silently)."""
-    code = kernels._ELSEWHERE.replace("_piecewise_loops.compile_all()", "print(_piecewise_loops.compile_all)")
+    code = (kernels._ELSEWHERE.replace("_piecewise_loops.compile_all()", "print(_piecewise_loops.compile_all)")
+            .replace("_dense_loops.compile_helpers()", "print(_dense_loops.compile_helpers)"))
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr[-2000:]
-    assert "compile_all" in res.stdout
+    assert "compile_all" in res.stdout and "compile_helpers" in res.stdout

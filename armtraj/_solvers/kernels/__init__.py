@@ -23,33 +23,40 @@ def compiled_functions() -> tuple:
     return tuple(dict.fromkeys(_dense_loops.compiled_functions() + _piecewise_loops.LOOPS))
 
 
-#: What a second process compiles while this one compiles the stacked kernel: the piecewise kernel
-#: (about a third of the first compile). Before it starts, this process has compiled what both
-#: kernels call (``_dense_loops.compile_shared``): the two never compile one function at the same
-#: moment, which Numba's cache index (read, add the new signature, write back) does not guard.
-_ELSEWHERE = "from armtraj._solvers.kernels import _piecewise_loops\n_piecewise_loops.compile_all()\n"
+#: What a second process compiles while this one compiles the stacked kernel's driver: the
+#: piecewise kernel and the stacked kernel's helpers (about two fifths of the first compile).
+#: Before it starts, this process has compiled what both kernels call with other types
+#: (``_dense_loops.compile_shared``); after that, the two processes compile no function with
+#: different signatures at the same moment, which Numba's cache index (read, add the new
+#: signature, write back) does not guard. (A function both compile with the same signature is
+#: written twice with the same content.)
+_ELSEWHERE = ("from armtraj._solvers.kernels import _dense_loops, _piecewise_loops\n"
+              "_piecewise_loops.compile_all()\n"
+              "_dense_loops.compile_helpers()\n")
 
 
 def compile_all(parallel: bool = True) -> None:
     """Compile every kernel now, or load it from Numba's cache (see :func:`_dense_loops.compile_all`).
 
     With ``parallel`` (the default), nothing cached yet and more than one core, a second Python
-    process compiles the piecewise kernel while this one compiles the stacked kernel, and this
-    process then loads what the other compiled from the cache: the first compile's wall time is
-    then about that of the stacked kernel alone. Whatever the other process did not finish (it
-    failed, or could not be started) is compiled here afterwards, so the result is the same
-    either way; the other process is stopped if this one is interrupted.
+    process compiles the piecewise kernel and the stacked kernel's helpers while this one compiles
+    the stacked kernel's driver, and this process then loads what the other compiled from the
+    cache: the first compile's wall time is then about that of the driver alone. Whatever the
+    other process did not finish (it failed, or could not be started) is compiled here
+    afterwards, so the result is the same either way; the other process is stopped if this one
+    is interrupted.
     """
     _dense_loops.compile_shared()
     helper = _start_elsewhere() if parallel and _cores() > 1 and kernels_cached() is False else None
     try:
-        _dense_loops.compile_rest()
+        _dense_loops.compile_driver()
         if helper is not None:
             helper.wait()
     finally:
         if helper is not None and helper.poll() is None:   # interrupted: no process outlives the call
             helper.kill()
             helper.wait()
+    _dense_loops.compile_helpers()
     _piecewise_loops.compile_all()
 
 

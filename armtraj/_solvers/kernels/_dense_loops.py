@@ -49,7 +49,8 @@ from armtraj._basis._generated.euler_poisson import (
 from armtraj._model.viscosity import GOMI_OSU, _INTEG, _VANDER_INV, _WL, _XL, _abs_integrals, abs_integrals
 
 __all__ = ["cost_rows", "derivative_rows", "spd_solve_rows", "certify_rows", "mean_abs_torque_rows", "LOOPS",
-           "compile_all", "compile_shared", "compile_rest", "compiled_functions"]
+           "compile_all", "compile_shared", "compile_driver", "compile_helpers",
+           "compiled_functions"]
 
 #: (36, 2): the (row, column) in the 8 x 8 point matrix of each entry ``galerkin_point`` returns.
 _XY = np.array(GALERKIN_POINT_XY, dtype=np.int64)
@@ -880,24 +881,26 @@ def compile_all() -> None:
     ``NUMBA_DISABLE_JIT=1``.
     """
     compile_shared()
-    compile_rest()
+    compile_driver()
+    compile_helpers()
 
 
 def compile_shared() -> None:
     """Compile (or load) what the piecewise kernel's driver calls too: the generated expressions
-    and :func:`_hessian_row` with this kernel's types. Apart from :func:`compile_rest` so that
+    and :func:`_hessian_row` with this kernel's types. Apart from :func:`compile_driver` so that
     another process can compile the piecewise kernel meanwhile without compiling either of these
-    at the same moment (:func:`armtraj._solvers.kernels.compile_all`)."""
+    with other types at the same moment (:func:`armtraj._solvers.kernels.compile_all`)."""
     gen.compile_all()
     M, K1 = 3, 2
     _hessian_row(np.zeros((54, 1, M)), np.ones((1, M)), np.ones((1, 4)), _readonly(np.zeros((4, M, K1))), 0, EXACT,
                  _XY, np.empty((1, 2 * K1, 2 * K1)), 0)
 
 
-def compile_rest() -> None:
-    """Compile (or load) the driver :func:`_rows` (most of the first compile), the batched SPD
-    solve, the mean |τ| and the |τ| integration rule."""
-    _compile_driver()
+def compile_helpers() -> None:
+    """Compile (or load) the drivers beside :func:`_rows`: the batched SPD solve, the mean |τ| and
+    the |τ| integration rule. They call, with the same types, functions that :func:`_rows` calls
+    too (one specialization each; tests/test_dense_loops.py checks it), so another process may
+    compile them while this one compiles :func:`compile_driver`."""
     b, K1 = 1, 2
     U, grad = np.zeros((b, 2, K1)), np.empty((b, 2 * K1))
     spd_solve_rows(np.eye(2 * K1)[None].copy(), grad, np.empty((b, 2 * K1)), np.empty(b, bool))
@@ -907,8 +910,9 @@ def compile_rest() -> None:
     abs_integrals(np.ones((1, 1, 12)), np.ones((1, 1)))
 
 
-def _compile_driver() -> None:
-    # one call of _rows's each task: the cost, the derivatives, the certificate (one specialization)
+def compile_driver() -> None:
+    """Compile (or load) the driver :func:`_rows` (most of the first compile): one call of each of
+    its tasks, the cost, the derivatives and the certificate (one specialization)."""
     b, K1, M = 1, 2, 3
     P, c, Tn = np.ones((b, 13)), np.zeros((b, 4, 2, M)), np.ones((b, 4))
     tw, Q, U = np.ones((b, M)), _readonly(np.zeros((4, M, K1))), np.zeros((b, 2, K1))
