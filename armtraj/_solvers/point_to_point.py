@@ -104,7 +104,7 @@ class SolveResult:
     solve_time_s: float
     arm: Arm
     viscosity: np.ndarray
-    # t ... torque: an array, or a LazySamples that makes it when first read (_Sampled, set below)
+    # t ... torque: an array, or a LazySamples that makes it when first read (defer_fields, below)
     t: np.ndarray
     theta: np.ndarray
     hand: np.ndarray
@@ -264,7 +264,30 @@ def _layout(cls) -> tuple:
 SAMPLE_FIELDS = ("t", "theta", "hand", "speed", "torque")
 
 
-class LazySamples:
+class Deferred:
+    """Result fields made together from one call when the first of them is read.
+
+    Give ``**Deferred(make, names).fields()`` to a result class whose fields ``names`` are
+    deferred (:func:`defer_fields`); ``make()`` returns a dict of those names' values, and is
+    called at most once. For fields that many solves are never asked for: the samples of a
+    batch's results, the joint-limit verdict and knot jumps of an extraction's trials.
+    """
+
+    def __init__(self, make, names):
+        self.make, self.names, self.values = make, tuple(names), None
+
+    def fields(self) -> dict:
+        """``{name: self}`` for every field this makes, keywords of the result class."""
+        return dict.fromkeys(self.names, self)
+
+    def value(self, name: str):
+        """The field ``name``, made now or taken from the ones made before."""
+        if self.values is None:
+            self.values = self.make()
+        return self.values[name]
+
+
+class LazySamples(Deferred):
     """The sample fields of one result, made from its trajectory when one is first read.
 
     Give ``**lazy.fields()`` to :class:`SolveResult` instead of the five arrays. ``t``
@@ -281,40 +304,38 @@ class LazySamples:
     """
 
     def __init__(self, trajectory: Trajectory, viscosity, n: int):
+        super().__init__(self._samples, SAMPLE_FIELDS)
         self.trajectory, self.viscosity, self.n = trajectory, viscosity, int(n)
-        self.arrays: dict | None = None
 
-    def fields(self) -> dict:
-        """``{name: self}`` for every sample field, the keywords of :class:`SolveResult`."""
-        return dict.fromkeys(SAMPLE_FIELDS, self)
+    def _samples(self) -> dict:
+        # a diverged solve is reported by its status, not by warnings (as inside solve)
+        with np.errstate(over="ignore", invalid="ignore"):
+            made = self.trajectory.samples(self.n, self.viscosity)
+        return dict(zip(SAMPLE_FIELDS, made, strict=True))
 
-    def array(self, name: str) -> np.ndarray:
-        """The sample field ``name``, made now or taken from the ones made before."""
-        if name == "t" and self.arrays is None:
+    def value(self, name: str):
+        if name == "t" and self.values is None:
             return self.trajectory.sample_times(self.n)
-        if self.arrays is None:
-            # a diverged solve is reported by its status, not by warnings (as inside solve)
-            with np.errstate(over="ignore", invalid="ignore"):
-                made = self.trajectory.samples(self.n, self.viscosity)
-            self.arrays = dict(zip(SAMPLE_FIELDS, made, strict=True))
-        return self.arrays[name]
+        return super().value(name)
+
+    array = value
 
 
-class _Sampled:
-    """The descriptor of a sample field of :class:`SolveResult`: hands out the stored array,
-    making it first if a :class:`LazySamples` stands in for it (which it then replaces)."""
+class _DeferredField:
+    """The descriptor of a result field that may hold a :class:`Deferred`: hands out the value,
+    making it first (and storing it in place of the placeholder) if it is still deferred."""
 
-    def __init__(self, name: str):
-        self.name = name
-        self.__doc__ = f"Sample field ``{name}`` (see :class:`SolveResult`)."
+    def __init__(self, name: str, default):
+        self.name, self.default = name, default
+        self.__doc__ = f"Field ``{name}`` (see the class)."
 
     def __get__(self, obj, owner=None):
         if obj is None:
-            return self
-        value = obj.__dict__[self.name]
-        if isinstance(value, LazySamples):
+            return self if self.default is dataclasses.MISSING else self.default
+        value = obj.__dict__.get(self.name, self.default)
+        if isinstance(value, Deferred):
             # a frozen result: its __dict__ is written directly, as the dataclass __init__ does
-            value = obj.__dict__[self.name] = value.array(self.name)
+            value = obj.__dict__[self.name] = value.value(self.name)
         return value
 
     def __set__(self, obj, value) -> None:
@@ -322,58 +343,14 @@ class _Sampled:
         obj.__dict__[self.name] = value
 
 
-# set after the dataclass is made, so that the fields stay required arguments without a default
-for _name in SAMPLE_FIELDS:
-    setattr(SolveResult, _name, _Sampled(_name))
-del _name
-
-
-class Deferred:
-    """Result fields made together from one call when the first of them is read.
-
-    Give ``**Deferred(make, names).fields()`` to a result class whose fields ``names`` are
-    :class:`_DeferredField` descriptors (:func:`defer_fields`); ``make()`` returns a dict of
-    those names' values, and is called at most once. For fields a solve inside a search never
-    reads (the joint-limit verdict and knot jumps of every trial of an extraction).
-    """
-
-    def __init__(self, make, names):
-        self.make, self.names, self.values = make, tuple(names), None
-
-    def fields(self) -> dict:
-        return dict.fromkeys(self.names, self)
-
-    def value(self, name: str):
-        if self.values is None:
-            self.values = self.make()
-        return self.values[name]
-
-
-class _DeferredField:
-    """The descriptor of a field that may hold a :class:`Deferred`: hands out the value, making
-    it first (and storing it in place of the placeholder) if it is still deferred."""
-
-    def __init__(self, name: str, default):
-        self.name, self.default = name, default
-
-    def __get__(self, obj, owner=None):
-        if obj is None:
-            return self.default     # the dataclass machinery reads the class attribute as the default
-        value = obj.__dict__.get(self.name, self.default)
-        if isinstance(value, Deferred):
-            value = obj.__dict__[self.name] = value.value(self.name)
-        return value
-
-    def __set__(self, obj, value) -> None:
-        obj.__dict__[self.name] = value   # the dataclass __init__ only (frozen assignment raises first)
-
-
 def defer_fields(cls, names) -> None:
-    """Let the dataclass ``cls``'s fields ``names`` (each with a default) hold a :class:`Deferred`."""
+    """Let the dataclass ``cls``'s fields ``names`` hold a :class:`Deferred`. Set after the
+    dataclass is made, so that required fields stay required and defaults stay defaults."""
     for name in names:
         setattr(cls, name, _DeferredField(name, cls.__dataclass_fields__[name].default))
 
 
+defer_fields(SolveResult, SAMPLE_FIELDS)
 defer_fields(SolveResult, ("elbow_range", "within_joint_limits"))
 
 
