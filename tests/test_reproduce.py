@@ -237,3 +237,10 @@ def test_figures_drawn_on_two_processes_are_the_same_bytes_as_drawn_here(run):
     there = draw_figures(res, workers=2)
     assert list(there) == list(here) == [f"{stem}.png" for stem in figure_makers(res)] == FIGURES
     assert all(there[k] == here[k] == (out / k).read_bytes() for k in FIGURES)
+
+
+def test_render_pngs_names_an_unknown_figure(run):
+    from armtraj.plotting.reproduce import render_pngs
+
+    with pytest.raises(InputError, match="fig99"):
+        render_pngs(run[1], stems=["fig1_ep_vs_K", "fig99"])

@@ -11,7 +11,6 @@ of Wada & Kawato (2004); they take the computed results
 from __future__ import annotations
 
 import functools
-
 import os
 
 import numpy as np

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from armtraj._errors import InputError
 from armtraj.plotting._figure import log_ticks, new_figure, png_bytes, target_axes, wrap_title
 from armtraj.plotting.handwriting import build_extraction_figure, handwriting_figure_makers
 
@@ -275,4 +276,8 @@ def render_pngs(res: dict, handwriting_result=None, dpi: float | None = None, st
     own (``armtraj reproduce`` draws shares of them on several processes).
     """
     make = figure_makers(res, handwriting_result)
-    return {f"{stem}.png": png_bytes(make[stem](), dpi) for stem in (make if stems is None else stems)}
+    stems = list(make if stems is None else stems)
+    unknown = [stem for stem in stems if stem not in make]
+    if unknown:
+        raise InputError(f"stems: no figure {unknown[0]!r} in these results (expected some of {sorted(make)})")
+    return {f"{stem}.png": png_bytes(make[stem](), dpi) for stem in stems}
