@@ -60,6 +60,74 @@ def test_spd_solve_solves_and_detects_indefinite_rows(rng):
     assert np.all(step[1] == 0)
 
 
+
+def _spd_solve_dot_form(H, g):
+    """The scaled Cholesky solve of _spd_solve_row in its textbook (dot-product) order, plain Python."""
+    N = len(g)
+    d = [np.sqrt(max(H[a, a], 1e-300)) for a in range(N)]
+    A = [[H[a, b] / d[a] / d[b] for b in range(N)] for a in range(N)]
+    L = [[0.0] * N for _ in range(N)]
+    for j in range(N):
+        s = A[j][j]
+        for k in range(j):
+            s -= L[j][k] * L[j][k]
+        if not s > 0.0:
+            return None
+        L[j][j] = float(np.sqrt(s))
+        for i in range(j + 1, N):
+            t = A[i][j]
+            for k in range(j):
+                t -= L[i][k] * L[j][k]
+            L[i][j] = t / L[j][j]
+    y = [0.0] * N
+    for a in range(N):
+        t = g[a] / d[a]
+        for k in range(a):
+            t -= L[a][k] * y[k]
+        y[a] = t / L[a][a]
+    for a in range(N - 1, -1, -1):
+        t = y[a]
+        for k in range(a + 1, N):
+            t -= L[k][a] * y[k]
+        y[a] = t / L[a][a]
+    return np.array([-y[a] / d[a] for a in range(N)])
+
+
+@pytest.mark.parametrize("N", [3, 26, 42])
+def test_spd_solve_has_the_bits_of_the_dot_product_form(rng, N):
+    """The compiled factorization runs right-looking (its loops vectorize) but adds every entry's
+    terms in the textbook order: the same bits as the dot-product form, which fused or reordered
+    arithmetic (a fastmath flag) would break."""
+    A = rng.normal(size=(N, N))
+    H = (A @ A.T + 0.5 * np.eye(N)) * np.outer(s := rng.uniform(0.1, 10, N), s)
+    H = 0.5 * (H + H.T)
+    g = rng.normal(size=N)
+    step, ok = _stage(rng).spd_solve(H[None], g[None])
+    assert ok[0]
+    np.testing.assert_array_equal(step[0], _spd_solve_dot_form(H, g))
+
+
+def test_states_have_the_bits_of_a_sum_per_entry(rng):
+    """The joint states are summed eight at a time (independent chains); each still adds its
+    terms in k order: the same bits as one sum per entry."""
+    K = 12
+    stage = _stage(rng, K=K)
+    U = rng.normal(0, 0.05, (3, 2, K + 1))
+    c, Tn, Q = stage.c, stage.Tn, stage.Q
+    for r in range(3):
+        q = np.empty((4, 2, Q.shape[1]))
+        for n in range(4):
+            for i in range(2):
+                for m in range(Q.shape[1]):
+                    z = 0.0
+                    for k in range(K + 1):
+                        z += U[r, i, k] * Q[n, m, k]
+                    q[n, i, m] = c[r, n, i, m] + z * Tn[r, n]
+        qc = np.empty((4, 2, 1, Q.shape[1]))
+        loops._states(c, Tn, Q, U, r, qc)
+        np.testing.assert_array_equal(qc[:, :, 0], q)
+
+
 def test_compile_all_leaves_every_kernel_ready():
     kernels.compile_all()
     assert kernels.kernels_cached() is True

@@ -74,13 +74,29 @@ def _states(c, Tn, Q, U, r, q):
     """Fill q (4, 2, 1, M) with the joint-angle derivatives of row r at the nodes."""
     K1 = U.shape[2]
     M = Q.shape[1]
-    for n in range(4):
-        for i in range(2):
-            for m in range(M):
-                z = 0.0
-                for k in range(K1):
-                    z += U[r, i, k] * Q[n, m, k]
-                q[n, i, 0, m] = c[r, n, i, m] + z * Tn[r, n]
+    # the eight sums of a node side by side: each still adds its terms in k order (the same bits),
+    # but eight independent chains keep the multipliers busy where one chain waits on its additions
+    for m in range(M):
+        z00 = z01 = z10 = z11 = z20 = z21 = z30 = z31 = 0.0
+        for k in range(K1):
+            u0, u1 = U[r, 0, k], U[r, 1, k]
+            q0, q1, q2, q3 = Q[0, m, k], Q[1, m, k], Q[2, m, k], Q[3, m, k]
+            z00 += u0 * q0
+            z01 += u1 * q0
+            z10 += u0 * q1
+            z11 += u1 * q1
+            z20 += u0 * q2
+            z21 += u1 * q2
+            z30 += u0 * q3
+            z31 += u1 * q3
+        q[0, 0, 0, m] = c[r, 0, 0, m] + z00 * Tn[r, 0]
+        q[0, 1, 0, m] = c[r, 0, 1, m] + z01 * Tn[r, 0]
+        q[1, 0, 0, m] = c[r, 1, 0, m] + z10 * Tn[r, 1]
+        q[1, 1, 0, m] = c[r, 1, 1, m] + z11 * Tn[r, 1]
+        q[2, 0, 0, m] = c[r, 2, 0, m] + z20 * Tn[r, 2]
+        q[2, 1, 0, m] = c[r, 2, 1, m] + z21 * Tn[r, 2]
+        q[3, 0, 0, m] = c[r, 3, 0, m] + z30 * Tn[r, 3]
+        q[3, 1, 0, m] = c[r, 3, 1, m] + z31 * Tn[r, 3]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -129,13 +145,19 @@ def _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H, o):
         for e in range(8):
             y[e, m] = (out[2 + e, 0, m] * t0 + out[10 + e, 0, m] * t1) * tw[r, m] * Tn[r, e // 2]
     cost[o] = 0.5 * s
-    for i in range(2):
-        for k in range(K1):
-            g = 0.0
-            for n in range(4):
-                for m in range(M):
-                    g += y[2 * n + i, m] * Q[n, m, k]
-            grad[o, i * K1 + k] = g
+    # every entry's terms in (n, m) order, as a sum per entry adds them (the same bits), the
+    # entries the innermost index: a loop along a row of Q, which vectorizes
+    g0, g1 = np.zeros(K1), np.zeros(K1)
+    for n in range(4):
+        for m in range(M):
+            y0, y1 = y[2 * n, m], y[2 * n + 1, m]
+            Qnm = Q[n, m]
+            for k in range(K1):
+                g0[k] += y0 * Qnm[k]
+                g1[k] += y1 * Qnm[k]
+    for k in range(K1):
+        grad[o, k] = g0[k]
+        grad[o, K1 + k] = g1[k]
     if mode != GRADIENT:
         _hessian_row(out, tw, Tn, Q, r, mode, XY, H, o)
 
@@ -185,8 +207,11 @@ def _hessian_row(out, tw, Tn, Q, r, mode, XY, H, o):
                     p0, p1 = Pm[m, 2 * n + i, i2], Pm[m, 2 * n + i, 2 + i2]
                     p2, p3 = Pm[m, 2 * n + i, 4 + i2], Pm[m, 2 * n + i, 6 + i2]
                     col = i2 * K1 if i == 0 else N
+                    # views, so that the loop runs from 0: an index that might be negative (Numba
+                    # wraps it around) keeps the compiler from vectorizing the loop
+                    Zc, Q0, Q1, Q2, Q3 = Z[row, col:col + K1], Q[0, m], Q[1, m], Q[2, m], Q[3, m]
                     for k in range(K1):
-                        Z[row, col + k] = p0 * Q[0, m, k] + p1 * Q[1, m, k] + p2 * Q[2, m, k] + p3 * Q[3, m, k]
+                        Zc[k] = p0 * Q0[k] + p1 * Q1[k] + p2 * Q2[k] + p3 * Q3[k]
     Hc = np.dot(Qs.T, Z)                             # (K1, N + K1)
     for a in range(K1):
         for b in range(a, N):                        # joint 0's rows: the upper triangle, mirrored below
@@ -198,24 +223,30 @@ def _hessian_row(out, tw, Tn, Q, r, mode, XY, H, o):
 
 
 @numba.njit(cache=True, nogil=True)
-def _cholesky(A, L):
-    """L L^T = A (N, N) in place in L; False if A is not (numerically) positive definite."""
-    N = A.shape[0]
-    for j in range(N):
-        s = A[j, j]
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
+def _cholesky(R):
+    """R^T R = A in place: A's upper triangle (N, N) becomes R's; False if A is not (numerically)
+    positive definite. The strictly lower triangle is neither read nor set.
+
+    Right-looking (row k of R, then the trailing rows updated by it): each entry receives its
+    terms in k order, as in the dot-product form, so the same bits, but the inner loops run along
+    rows without a chain of dependent additions, and vectorize (on views, so that they run from
+    0: see :func:`_hessian_row`).
+    """
+    N = R.shape[0]
+    for k in range(N):
+        s = R[k, k]
         if not s > 0.0:
             return False
         d = math.sqrt(s)
-        L[j, j] = d
-        for i in range(j + 1, N):
-            t = A[i, j]
-            for k in range(j):
-                t -= L[i, k] * L[j, k]
-            L[i, j] = t / d
-        for i in range(j):
-            L[i, j] = 0.0
+        R[k, k] = d
+        Rk = R[k, k + 1:]
+        for c in range(Rk.shape[0]):
+            Rk[c] = Rk[c] / d
+        for i in range(k + 1, N):
+            f = R[k, i]
+            Ri, Rki = R[i, i:], R[k, i:]
+            for c in range(Ri.shape[0]):
+                Ri[c] -= f * Rki[c]
     return True
 
 
@@ -226,28 +257,34 @@ def _spd_solve_row(H, g, r, step, ok):
     d = np.empty(N)
     for a in range(N):
         d[a] = math.sqrt(max(H[r, a, a], 1e-300))
-    A = np.empty((N, N))
+    # the scaled matrix's upper triangle, by rows (H is exactly symmetric: row a holds column a)
+    R = np.empty((N, N))
     for a in range(N):
-        for b in range(N):
-            A[a, b] = H[r, a, b] / d[a] / d[b]
-    L = np.empty((N, N))
-    if not _cholesky(A, L):
+        Ra, Ha, da = R[a, a:], H[r, a, a:], d[a:]
+        for b in range(Ra.shape[0]):
+            Ra[b] = Ha[b] / da[b] / d[a]
+    if not _cholesky(R):
         ok[r] = False
         for a in range(N):
             step[r, a] = 0.0
         return
     ok[r] = True
+    # R^T y = g / d forward, a row of R at a time (each y[c] receives its terms in order), then
+    # R x = y backward
     y = np.empty(N)
     for a in range(N):
-        t = g[r, a] / d[a]
-        for k in range(a):
-            t -= L[a, k] * y[k]
-        y[a] = t / L[a, a]
+        y[a] = g[r, a] / d[a]
+    for a in range(N):
+        ya = y[a] / R[a, a]
+        y[a] = ya
+        Ra, yr = R[a, a + 1:], y[a + 1:]
+        for c in range(Ra.shape[0]):
+            yr[c] -= Ra[c] * ya
     for a in range(N - 1, -1, -1):
         t = y[a]
         for k in range(a + 1, N):
-            t -= L[k, a] * y[k]
-        y[a] = t / L[a, a]
+            t -= R[a, k] * y[k]
+        y[a] = t / R[a, a]
     for a in range(N):
         step[r, a] = -y[a] / d[a]
 
