@@ -174,51 +174,63 @@ def spd_solve_band(H, g, perm, bw, step):
     order ``perm`` (N,) in which it is banded with half bandwidth ``bw`` (entries farther from the
     diagonal are not read; ``bw`` = N - 1 is the dense factorization). The verdict is a pivot
     that is not positive (or NaN), as LAPACK's.
+
+    Right-looking on the upper band (row k of the factor, then the rows below updated by it):
+    every entry receives its terms in k order, as in the dot-product form, so the same bits, but
+    the inner loops run along rows without a chain of dependent additions, and vectorize. A
+    row whose multiplier is an exact zero is skipped: a knot's row reaches back over its segment,
+    a coefficient's only to its left knot, so most of the band left of a row's first nonzero is
+    zero, and skipping it halves the work.
     """
     N = g.shape[0]
     bw = min(bw, N - 1)
     d = np.empty(N)
     for a in range(N):
         d[a] = math.sqrt(max(H[a, a], 1e-300))
-    # L[a, t]: row a, column a - bw + t of the factor of the scaled, permuted matrix (lower band)
-    L = np.zeros((N, bw + 1))
-    first = np.empty(N, dtype=np.int64)   # the column of each row's first nonzero (its envelope)
-    for a in range(N):
-        pa = perm[a]
-        first[a] = a
-        for t in range(max(0, bw - a), bw + 1):
-            pb = perm[a - bw + t]
-            L[a, t] = H[pa, pb] / d[pa] / d[pb]
-            if L[a, t] != 0.0 and a - bw + t < first[a]:
-                first[a] = a - bw + t
-    # The factor has no nonzero left of a row's envelope, so the sums start there: the terms
-    # skipped are exact zeros (a knot's row reaches back over its segment, a coefficient's only to
-    # its left knot), which halves the work of the band without changing a bit.
-    for a in range(N):
-        lo = first[a]
-        for b in range(lo, a + 1):
-            s = L[a, b - a + bw]
-            for k in range(max(lo, first[b]), b):
-                s -= L[a, k - a + bw] * L[b, k - b + bw]
-            if b < a:
-                L[a, b - a + bw] = s / L[b, bw]
-            elif s > 0.0:
-                L[a, bw] = math.sqrt(s)
-            else:
-                for e in range(N):
-                    step[e] = 0.0
-                return False
+    # R[k, t]: row k, column k + t of the factor R (R^T R = the scaled, permuted matrix); each
+    # entry scaled with the larger index first, as the lower factor's row-wise form did
+    R = np.zeros((N, bw + 1))
+    for k in range(N):
+        pk = perm[k]
+        for t in range(min(bw, N - 1 - k) + 1):
+            pa = perm[k + t]
+            R[k, t] = H[pa, pk] / d[pa] / d[pk]
+    for k in range(N):
+        s = R[k, 0]
+        if not s > 0.0:
+            for e in range(N):
+                step[e] = 0.0
+            return False
+        dk = math.sqrt(s)
+        R[k, 0] = dk
+        n = min(bw, N - 1 - k)
+        Rk = R[k, 1:n + 1]
+        for t in range(Rk.shape[0]):
+            Rk[t] = Rk[t] / dk
+        for i in range(1, n + 1):
+            f = R[k, i]
+            if f == 0.0:
+                continue
+            # row k + i, columns k + i .. k + n: views, so the loop runs from 0 (an index that
+            # might be negative, which Numba wraps around, keeps the loop from vectorizing)
+            Ri, Rki = R[k + i, 0:n + 1 - i], R[k, i:n + 1]
+            for c in range(Ri.shape[0]):
+                Ri[c] -= f * Rki[c]
     x = np.empty(N)
     for a in range(N):
-        t = g[perm[a]] / d[perm[a]]
-        for k in range(first[a], a):
-            t -= L[a, k - a + bw] * x[k]
-        x[a] = t / L[a, bw]
+        x[a] = g[perm[a]] / d[perm[a]]
+    for k in range(N):
+        xk = x[k] / R[k, 0]
+        x[k] = xk
+        n = min(bw, N - 1 - k)
+        Rk, xr = R[k, 1:n + 1], x[k + 1:k + 1 + n]
+        for t in range(Rk.shape[0]):
+            xr[t] -= Rk[t] * xk
     for a in range(N - 1, -1, -1):
         t = x[a]
         for k in range(a + 1, min(N, a + bw + 1)):
-            t -= L[k, a - k + bw] * x[k]
-        x[a] = t / L[a, bw]
+            t -= R[a, k - a] * x[k]
+        x[a] = t / R[a, 0]
     for a in range(N):
         step[perm[a]] = -x[a] / d[perm[a]]
     return True
