@@ -32,3 +32,37 @@ def smooth_joint_path(rng, n_terms=3):
         return out + (base if n == 0 else 0.0)
 
     return deriv
+
+
+def spd_solve_dot_form(H, g):
+    """-H⁻¹g by the kernels' scaled Cholesky solve in its textbook (dot-product) order, plain Python:
+    the reference the compiled (right-looking) factorizations must equal bit for bit; None if H is
+    not positive definite."""
+    N = len(g)
+    d = [np.sqrt(max(H[a, a], 1e-300)) for a in range(N)]
+    A = [[H[a, b] / d[a] / d[b] for b in range(N)] for a in range(N)]
+    L = [[0.0] * N for _ in range(N)]
+    for j in range(N):
+        s = A[j][j]
+        for k in range(j):
+            s -= L[j][k] * L[j][k]
+        if not s > 0.0:
+            return None
+        L[j][j] = float(np.sqrt(s))
+        for i in range(j + 1, N):
+            t = A[i][j]
+            for k in range(j):
+                t -= L[i][k] * L[j][k]
+            L[i][j] = t / L[j][j]
+    y = [0.0] * N
+    for a in range(N):
+        t = g[a] / d[a]
+        for k in range(a):
+            t -= L[a][k] * y[k]
+        y[a] = t / L[a][a]
+    for a in range(N - 1, -1, -1):
+        t = y[a]
+        for k in range(a + 1, N):
+            t -= L[k][a] * y[k]
+        y[a] = t / L[a][a]
+    return np.array([-y[a] / d[a] for a in range(N)])

@@ -12,6 +12,7 @@ from armtraj._solvers.kernels import _dense_loops as loops
 from armtraj._solvers.kernels import _piecewise_loops as pl
 from armtraj._solvers.kernels import stacked as st
 from armtraj._solvers.problem import StackedProblems
+from helpers import spd_solve_dot_form
 
 
 def _stage(rng, n=3, K=8):
@@ -61,38 +62,6 @@ def test_spd_solve_solves_and_detects_indefinite_rows(rng):
 
 
 
-def _spd_solve_dot_form(H, g):
-    """The scaled Cholesky solve of _spd_solve_row in its textbook (dot-product) order, plain Python."""
-    N = len(g)
-    d = [np.sqrt(max(H[a, a], 1e-300)) for a in range(N)]
-    A = [[H[a, b] / d[a] / d[b] for b in range(N)] for a in range(N)]
-    L = [[0.0] * N for _ in range(N)]
-    for j in range(N):
-        s = A[j][j]
-        for k in range(j):
-            s -= L[j][k] * L[j][k]
-        if not s > 0.0:
-            return None
-        L[j][j] = float(np.sqrt(s))
-        for i in range(j + 1, N):
-            t = A[i][j]
-            for k in range(j):
-                t -= L[i][k] * L[j][k]
-            L[i][j] = t / L[j][j]
-    y = [0.0] * N
-    for a in range(N):
-        t = g[a] / d[a]
-        for k in range(a):
-            t -= L[a][k] * y[k]
-        y[a] = t / L[a][a]
-    for a in range(N - 1, -1, -1):
-        t = y[a]
-        for k in range(a + 1, N):
-            t -= L[k][a] * y[k]
-        y[a] = t / L[a][a]
-    return np.array([-y[a] / d[a] for a in range(N)])
-
-
 @pytest.mark.parametrize("N", [3, 26, 42])
 def test_spd_solve_has_the_bits_of_the_dot_product_form(rng, N):
     """The compiled factorization runs right-looking (its loops vectorize) but adds every entry's
@@ -104,7 +73,7 @@ def test_spd_solve_has_the_bits_of_the_dot_product_form(rng, N):
     g = rng.normal(size=N)
     step, ok = _stage(rng).spd_solve(H[None], g[None])
     assert ok[0]
-    np.testing.assert_array_equal(step[0], _spd_solve_dot_form(H, g))
+    np.testing.assert_array_equal(step[0], spd_solve_dot_form(H, g))
 
 
 def test_states_have_the_bits_of_a_sum_per_entry(rng):

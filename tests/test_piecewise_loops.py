@@ -8,6 +8,7 @@ from armtraj._model.viscosity import mean_abs_torque
 from armtraj._solvers.kernels import _piecewise_loops as loops
 from armtraj._solvers.kernels import piecewise as pw
 from armtraj._solvers.problem import Layout, Problem
+from helpers import spd_solve_dot_form
 
 B = np.array([[0.7, 0.18], [0.18, 0.8]])
 
@@ -93,6 +94,20 @@ def _banded_spd(rng, lay, shift=0.1):
         A[np.ix_(idx, idx)] += R @ R.T + shift * np.eye(len(idx))
     scale = np.exp(rng.uniform(-6, 6, lay.N))      # rows of very different size, as the local functions'
     return A * scale[:, None] * scale[None, :]
+
+
+@pytest.mark.parametrize("n_seg", [1, 3, 6])
+def test_banded_solve_has_the_bits_of_the_dot_product_form(rng, n_seg):
+    """The band factorization runs right-looking (its loops vectorize) and skips exact zeros, but
+    adds every entry's terms in the textbook order: the same bits as the dense dot-product form
+    of the matrix in band order."""
+    lay = Layout(_problem(rng, n_seg), 4)
+    A = _banded_spd(rng, lay)
+    g = rng.normal(size=lay.N)
+    perm, _ = pw._band(lay, lay.N)
+    want = np.empty(lay.N)
+    want[perm] = spd_solve_dot_form(A[np.ix_(perm, perm)], g[perm])
+    np.testing.assert_array_equal(pw.spd_solve_banded(A, g, lay), want)
 
 
 @pytest.mark.parametrize("n_seg", [1, 2, 5])
