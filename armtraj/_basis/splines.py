@@ -18,6 +18,8 @@ fourth derivatives. Pure numerics.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from armtraj._basis.jacobi import gauss_legendre, hermite_basis
@@ -58,26 +60,59 @@ def quintic_spline_states(knots, positions, start_state=None, end_state=None) ->
     if n == 1:
         return states
     h = np.diff(t)
-    # Rows: for interior knot i, order o in (3, 4): x^(o)(t_i-) - x^(o)(t_i+) = 0.
-    # Columns: (v_i, a_i) for interior knots i = 1..n-1. Fixed terms go to the right side.
     m = n - 1
-    A = np.zeros((2 * m, 2 * m))
+    seg, expo, const, knot, order, col = _continuity_terms(n)
+    # h ** k as Python floats, as a scalar loop takes them (NumPy's own power may round h ** -1
+    # otherwise); then each term's coefficient, sign * h**k * H, in that order of operations
+    powers = np.array([[float(hs) ** k for hs in h] for k in (-4, -3, -2, -1)])
+    coef = const[0] * powers[expo + 4, seg] * const[1]
+    # the twelve terms of every row added in order (left segment then right, its two knots,
+    # position to acceleration), all rows at once: the fixed ones to the right side, the free
+    # ones to their column of A (a term of the other kind adds an exact zero, to a dummy column)
+    fixed = col == 2 * m
+    terms = np.where(fixed[..., None], coef[..., None] * states[knot, order], 0.0)     # (2m, 12, d)
     rhs = np.zeros((2 * m, d))
-    for i in range(1, n):
-        for r_o, o in enumerate((3, 4)):
-            row = 2 * (i - 1) + r_o
-            for seg, side, sign in ((i - 1, 1, 1.0), (i, 0, -1.0)):      # left segment ends at s = 1
-                hs = h[seg]
-                for knot, offs in ((seg, 0), (seg + 1, 3)):               # the segment's two knots
-                    for m_ord in range(3):                                # position, velocity, acceleration
-                        coef = sign * hs ** (m_ord - o) * _H[o, side, offs + m_ord]
-                        if m_ord == 0 or knot in (0, n):
-                            rhs[row] -= coef * states[knot, m_ord]
-                        else:
-                            A[row, 2 * (knot - 1) + (m_ord - 1)] += coef
+    for j in range(12):
+        rhs -= terms[:, j]
+    A = np.zeros((2 * m, 2 * m + 1))
+    # np.add.at adds in index order (row by row, term by term), as the terms' loop did
+    np.add.at(A, (np.arange(2 * m)[:, None], col), np.where(fixed, 0.0, coef))
+    A = A[:, :-1]
     sol = np.linalg.solve(A, rhs)
     states[1:-1, 1:] = sol.reshape(m, 2, d)
     return states
+
+
+@functools.lru_cache(maxsize=64)
+def _continuity_terms(n: int):
+    """The terms of the knot conditions of :func:`quintic_spline_states` for n segments, (2(n-1), 12) each.
+
+    Row 2(i-1) + r of the conditions is order o = 3 + r at interior knot i: x^(o)(t_i-) - x^(o)(t_i+) = 0.
+    Its terms, in order: the left segment (i - 1, which ends there: s = 1, sign +1) then the right
+    one (i, s = 0, sign -1); each segment's first knot then its second; position, velocity,
+    acceleration. Returns the segment of each term, the power of h it takes, the constants
+    (sign, Hermite coefficient) (2, rows, 12), the knot and the order (0-2) of the state it
+    multiplies, and its column of A ((v_i, a_i) of the interior knots; 2(n-1) for a fixed state,
+    which goes to the right side: positions, and the end knots' states).
+    """
+    m = n - 1
+    shape = (2 * m, 12)
+    seg, expo, knot, order, col = (np.empty(shape, np.int64) for _ in range(5))
+    const = np.empty((2,) + shape)
+    for i in range(1, n):
+        for r_o, o in enumerate((3, 4)):
+            row = 2 * (i - 1) + r_o
+            j = 0
+            for sg, side, sign in ((i - 1, 1, 1.0), (i, 0, -1.0)):
+                for kn, offs in ((sg, 0), (sg + 1, 3)):
+                    for m_ord in range(3):
+                        seg[row, j], expo[row, j], knot[row, j], order[row, j] = sg, m_ord - o, kn, m_ord
+                        const[0, row, j], const[1, row, j] = sign, _H[o, side, offs + m_ord]
+                        col[row, j] = 2 * m if m_ord == 0 or kn in (0, n) else 2 * (kn - 1) + (m_ord - 1)
+                        j += 1
+    for a in (seg, expo, const, knot, order, col):
+        a.setflags(write=False)
+    return seg, expo, const, knot, order, col
 
 
 def spline_derivatives(knots, states, t, order: int = 3) -> np.ndarray:
