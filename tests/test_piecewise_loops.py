@@ -27,9 +27,10 @@ def _unknowns(rng, layout):
     return u
 
 
-@pytest.mark.parametrize("n_seg", [1, 2, 4])
+@pytest.mark.parametrize("n_seg", [1, 2, 3, 6])
 def test_tables_reproduce_the_layouts_affine_map(rng, n_seg):
-    """F, G and c are the layout's affine map (M, 8, n_local) at the Gauss nodes, nothing dropped."""
+    """F, G and c are the layout's affine map (M, 8, n_local) at the Gauss nodes, nothing dropped,
+    bit for bit (the tables are built for every segment at once, the map one segment at a time)."""
     lay = Layout(_problem(rng, n_seg), 5, lean=True)
     c, F, nf, G, tw = pw._tables(lay)
     s, w = pw._gauss(lay)

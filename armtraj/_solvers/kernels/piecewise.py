@@ -21,6 +21,8 @@ are this kernel's side of the interface of :mod:`armtraj._solvers.core`.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from armtraj._basis.jacobi import basis, gauss_legendre, hermite_basis, hermite_weights
@@ -64,32 +66,71 @@ def _gauss(layout: Layout):
 def _tables(layout: Layout):
     """(c, F, nf, G, tw) of :mod:`armtraj._solvers.kernels._piecewise_loops` for this layout, built once.
 
-    Read off the layout's affine maps at the Gauss nodes: on segment j the unknowns of joint i
-    enter the derivatives of joint i only, through the same functions for both joints, so the
-    map (M, 8, n_local) is F (4, M, nf) and the positions G of each joint's unknowns in u.
+    The layout's affine maps (:meth:`Layout.affine`) at the Gauss nodes, every segment at once:
+    on segment j the unknowns of joint i enter the derivatives of joint i only, through the
+    same functions for both joints, so the map is F (4, M, nf) and the positions G of each
+    joint's unknowns in u. The same arithmetic as :meth:`Layout.affine`, term for term (the
+    same bits; tests/test_piecewise_loops.py compares them), without its per-segment calls.
     """
     key = ("loops", layout.n_quad)
     if key not in layout._cache:
-        s, w = _gauss(layout)
-        M, K1, S = len(s), layout.K + 1, layout.n_seg
-        free = [int(j > 0) + int(j < S - 1) for j in range(S)]          # knots whose velocity is unknown
-        nf = np.array([K1 + 2 * f for f in free], dtype=np.int64)
-        c = np.empty((S, 4, 2, M))
-        F = np.zeros((S, 4, M, int(nf.max())))
-        G = np.zeros((S, 2, F.shape[-1]), dtype=np.int64)
-        for j in range(S):
-            cj, X = layout.cached_affine(j, "gauss", s, 3)              # (M, 8), (M, 8, n_local)
-            idx = layout.index(j)
-            for i in range(2):
-                # Jacobi coefficients of joint i, then per free knot its velocity and acceleration
-                cols = np.concatenate([i * K1 + np.arange(K1)]
-                                      + [layout.nc + 4 * e + np.array([i, 2 + i]) for e in range(free[j])])
-                G[j, i, :nf[j]] = idx[cols]
-                if i == 0:
-                    F[j, :, :, :nf[j]] = X[:, 0::2, cols].transpose(1, 0, 2)
-            c[j] = cj.reshape(M, 4, 2).transpose(1, 2, 0)
-        layout._cache[key] = (c, F, nf, G, np.ascontiguousarray(layout.h[:, None] * w[None, :]))
+        layout._cache[key] = _gauss_tables(layout)
     return layout._cache[key]
+
+
+@functools.lru_cache(maxsize=32)
+def _gauss_basis(K: int, n_quad: int):
+    """(w, Q (4, M, K + 1), Hb (4, M, 6)): the weights on [0, 1] and the Jacobi and Hermite functions'
+    derivatives at the Gauss nodes, read-only (every layout of this size shares them)."""
+    x, w = gauss_legendre(n_quad)
+    s = (x + 1) / 2
+    out = (w / 2, basis(s, K, 3), hermite_basis(s, 3))
+    for arr in out:
+        arr.setflags(write=False)
+    return out
+
+
+def _gauss_tables(layout: Layout):
+    w, Q, Hb = _gauss_basis(layout.K, layout.n_quad)
+    prob = layout.prob
+    M, K1, S, nc = len(w), layout.K + 1, layout.n_seg, layout.nc
+    h = layout.h
+    hp = h[:, None] ** -np.arange(4)                                 # (S, 4): h^-n
+    hph = hp * h[:, None]
+    hphh = hph * h[:, None]
+    left = np.arange(S) > 0                                          # the segment's left knot is free
+    right = np.arange(S) < S - 1
+    nf = (K1 + 2 * left + 2 * right).astype(np.int64)
+    F = np.zeros((S, 4, M, int(nf.max())))
+    G = np.zeros((S, 2, F.shape[-1]), dtype=np.int64)
+    # over a long last axis, then copied in (NumPy's loops are slow over short ones)
+    F[:, :, :, :K1] = (Q.reshape(1, 4, -1) * hp[:, :, None]).reshape(S, 4, M, K1)
+    for i in range(2):
+        G[:, i, :K1] = np.arange(S)[:, None] * nc + i * K1 + np.arange(K1)
+    # the free knots' velocity and acceleration columns, the left knot's first
+    v = {e: Hb[None, :, :, iv] * hph[:, :, None] for e, iv in ((0, 1), (1, 4))}      # (S, 4, M)
+    a = {e: Hb[None, :, :, ia] * hphh[:, :, None] for e, ia in ((0, 2), (1, 5))}
+    first = np.full(S, K1)
+    for e, free, knot in ((0, left, np.arange(S) - 1), (1, right, np.arange(S))):
+        j = np.nonzero(free)[0]
+        col = first[j]
+        F[j, :, :, col] = v[e][j]
+        F[j, :, :, col + 1] = a[e][j]
+        for i in range(2):
+            G[j, i, col] = layout.n_coef + 4 * knot[j] + i
+            G[j, i, col + 1] = layout.n_coef + 4 * knot[j] + 2 + i
+        first[j] += 2
+    # the fixed part (S, 4, 2, M): given end states first (the start, then the end), then the
+    # positions (the node the last axis: NumPy's loops are slow over an axis of two)
+    c = np.zeros((S, 4, 2, M))
+    for e, free, fixed in ((0, left, prob.start_state), (1, right, prob.end_state)):
+        j = np.nonzero(~free)[0]
+        fixed = np.asarray(fixed, float)
+        c[j] += v[e][j][:, :, None, :] * fixed[0][:, None] + a[e][j][:, :, None, :] * fixed[1][:, None]
+    pos = prob.positions
+    c += ((Hb[None, :, :, 0] * hp[:, :, None])[:, :, None, :] * pos[:-1, None, :, None]
+          + (Hb[None, :, :, 3] * hp[:, :, None])[:, :, None, :] * pos[1:, None, :, None])
+    return c, F, nf, G, np.ascontiguousarray(h[:, None] * w[None, :])
 
 
 def _params(layout: Layout) -> np.ndarray:
