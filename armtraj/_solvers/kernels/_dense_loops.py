@@ -179,22 +179,29 @@ def _hessian_row(out, tw, Tn, Q, r, mode, XY, H, o):
     K1 = Q.shape[2]
     M = Q.shape[1]
     N = 2 * K1
-    Pm = np.empty((M, 8, 8))
-    for m in range(M):
-        # the scaled symmetric point matrix at node m
-        if mode == EXACT:
-            for j in range(XY.shape[0]):
-                x, z = XY[j, 0], XY[j, 1]
-                v = out[18 + j, 0, m] * tw[r, m] * Tn[r, x // 2] * Tn[r, z // 2]
-                Pm[m, x, z] = v
-                Pm[m, z, x] = v
-        else:
-            for x in range(8):
-                for z in range(x, 8):
-                    v = (out[2 + x, 0, m] * out[2 + z, 0, m] + out[10 + x, 0, m] * out[10 + z, 0, m]) \
-                        * tw[r, m] * Tn[r, x // 2] * Tn[r, z // 2]
-                    Pm[m, x, z] = v
-                    Pm[m, z, x] = v
+    # the scaled symmetric point matrices, the node the last index: each entry's loop over the
+    # nodes runs along a row (and vectorizes), its scale T^-n T^-n' taken once
+    Pm = np.empty((8, 8, M))
+    twr = tw[r]
+    if mode == EXACT:
+        for j in range(XY.shape[0]):
+            x, z = XY[j, 0], XY[j, 1]
+            sc = Tn[r, x // 2] * Tn[r, z // 2]
+            src, pxz, pzx = out[18 + j, 0], Pm[x, z], Pm[z, x]
+            for m in range(M):
+                v = src[m] * twr[m] * sc
+                pxz[m] = v
+                pzx[m] = v
+    else:
+        for x in range(8):
+            for z in range(x, 8):
+                sc = Tn[r, x // 2] * Tn[r, z // 2]
+                a0, a1, b0, b1, pxz, pzx = out[2 + x, 0], out[2 + z, 0], out[10 + x, 0], out[10 + z, 0], Pm[x, z], \
+                    Pm[z, x]
+                for m in range(M):
+                    v = (a0[m] * a1[m] + b0[m] * b1[m]) * twr[m] * sc
+                    pxz[m] = v
+                    pzx[m] = v
     Qs = Q.reshape(4 * M, K1)
     # the columns of Z: joint 0's rows against both joints (N), then joint 1's against joint 1
     # (K1): the block (1, 0) is the transpose of (0, 1), so one product of 3/4 the work does all
@@ -204,8 +211,8 @@ def _hessian_row(out, tw, Tn, Q, r, mode, XY, H, o):
             for m in range(M):
                 row = n * M + m
                 for i2 in range(i, 2):
-                    p0, p1 = Pm[m, 2 * n + i, i2], Pm[m, 2 * n + i, 2 + i2]
-                    p2, p3 = Pm[m, 2 * n + i, 4 + i2], Pm[m, 2 * n + i, 6 + i2]
+                    p0, p1 = Pm[2 * n + i, i2, m], Pm[2 * n + i, 2 + i2, m]
+                    p2, p3 = Pm[2 * n + i, 4 + i2, m], Pm[2 * n + i, 6 + i2, m]
                     col = i2 * K1 if i == 0 else N
                     # views, so that the loop runs from 0: an index that might be negative (Numba
                     # wraps it around) keeps the compiler from vectorizing the loop
