@@ -22,7 +22,7 @@ import numpy as np
 
 from armtraj._errors import InputError
 
-__all__ = ["resolve_viscosity", "gomi_osu", "mean_abs_torque"]
+__all__ = ["resolve_viscosity", "gomi_osu", "mean_abs_torque", "panel_count", "panel_times"]
 
 CHOICES = ("gomi-osu", "table", "none")
 
@@ -83,6 +83,8 @@ def tau_of(B) -> np.ndarray:
     return np.stack([(B[..., 0, 0] - b11) / s11, (B[..., 1, 1] - b22) / s22], -1)
 
 
+#: Lobatto panels per smooth piece where the joint angles' polynomial degree is not known (a
+#: hand-space spline's angles are not polynomials); see :func:`panel_count`.
 _PANELS = 64
 _NODES = 12
 
@@ -228,10 +230,23 @@ def abs_integrals(f, half) -> np.ndarray:
     return total
 
 
-def panel_times(breakpoints):
-    """Times (s) of the Lobatto nodes of 64 panels per smooth piece, (P, 12), and half widths (P,)."""
+def panel_count(K: int | None = None) -> int:
+    r"""Lobatto panels per smooth piece for the mean :math:`|\tau|` of joint angles of basis size K.
+
+    The angles of a piece are polynomials of degree K + 5 (the quintic Hermite part and K + 1
+    Jacobi terms), so their torques need finer panels as K grows: K + 16 panels, at least 16,
+    of 12 nodes each. Against 1,024 panels, on 150 certified movements of 0.15-6 s (K = 16-80;
+    benchmarks/mean_torque_panels.py), this rule is never more than 8e-16 relative further off
+    than the 64 panels used before for every K, and closer at K > 48, where 64 were not enough
+    (7e-13 at K = 64). K None (the degree is not known, e.g. a hand-space spline's angles): 64.
+    """
+    return _PANELS if K is None else max(16, int(K) + 16)
+
+
+def panel_times(breakpoints, panels: int = _PANELS):
+    """Times (s) of the Lobatto nodes of ``panels`` equal panels per smooth piece, (P, 12), and half widths (P,)."""
     bp = np.asarray(breakpoints, dtype=float)
-    edges = np.concatenate([np.linspace(a, b, _PANELS + 1)[:-1] for a, b in zip(bp[:-1], bp[1:])] + [bp[-1:]])
+    edges = np.concatenate([np.linspace(a, b, panels + 1)[:-1] for a, b in zip(bp[:-1], bp[1:])] + [bp[-1:]])
     a, b = edges[:-1, None], edges[1:, None]
     half = 0.5 * (b - a)
     return half * _XL + 0.5 * (a + b), half[:, 0]
@@ -242,11 +257,17 @@ def mean_abs_torque(traj) -> np.ndarray:
 
     :math:`|\tau_i|` has kinks where :math:`\tau_i` changes sign, which
     would limit a plain quadrature to low order. The torque is sampled at
-    Gauss–Lobatto nodes of 64 panels per smooth piece and integrated by
-    :func:`abs_integrals` (exact across sign changes). Accurate to about
-    1e-12 relative for the smooth torques of planned movements.
+    Gauss–Lobatto nodes of equal panels per smooth piece (:func:`panel_count`
+    of the pieces' basis size: K + 16, at least 16; 64 where the angles are not
+    polynomials) and integrated by :func:`abs_integrals` (exact across sign
+    changes). Accurate to about 1e-13 relative for the smooth torques of planned
+    movements; a torque that only touches zero between two nodes (near a rest
+    end in the horizontal plane, at the level of 1e-9 of its peak) is missed
+    there, an error of that order.
     """
-    t, half = panel_times(traj.breakpoints)
+    coeffs = getattr(traj, "segment_coeffs", None)
+    K = None if coeffs is None else max(coeffs.shape[1] - 1, 0)
+    t, half = panel_times(traj.breakpoints, panel_count(K))
     tau = traj.torque(t.ravel(), B=np.zeros((2, 2))).reshape(t.shape + (2,))
     f = np.moveaxis(tau, -1, 0)                                     # (2, P, N)
     return abs_integrals(f, np.broadcast_to(half, f.shape[:2])) / traj.duration

@@ -513,7 +513,8 @@ def mean_abs_torque_rows(Hp, Qp, hw, T, U, arm_c, half, out):
     0..2 (normalized time) at the nodes; ``hw`` (b, 6, 2) the Hermite weights (end angles,
     T·velocities, T²·accelerations); ``T`` (b,) durations (s); ``U`` (b, 2, K1); ``arm_c`` (6,)
     a, b, d of the mass matrix, :math:`M_1S_1 + M_2L_1`, :math:`M_2S_2` and g; ``half`` (P,) half
-    the panel widths in normalized time.
+    the panel widths in normalized time (read-only, as the tables of the certificate pass them:
+    one specialization serves both).
     """
     _mean_abs_torque_rows(Hp, Qp, hw, T, U, arm_c, half, _XL, _WL, _VANDER_INV, _INTEG, out)
 
@@ -644,8 +645,8 @@ def _certify_row(r, P, knots, T, Tn, U0, tau, lv, plan, XY, mt, out_i, out_f, Uo
     step to the next size, converge the enriched solution (Gomi–Osu), evaluate a cost, check that
     the result is a minimum. The row works on one-row copies of its data.
     """
-    sizes, off, Qf, Hbf, wf, Hpf, Qpf = lv
-    arm_c, half, xl, wl, vinv, integ = mt
+    sizes, off, Qf, Hbf, wf, Hpf, Qpf, halff = lv
+    arm_c, xl, wl, vinv, integ = mt
     tol, max_iter, final_step = plan[0], int(plan[1]), plan[2] != 0.0
     gomi, certify, enrich, only = plan[3] != 0.0, plan[4] != 0.0, plan[5] != 0.0, plan[6] != 0.0
     cost_tol, tol_gomi, vtol, vmax = plan[7], plan[8], plan[9], int(plan[10])
@@ -694,7 +695,7 @@ def _certify_row(r, P, knots, T, Tn, U0, tau, lv, plan, XY, mt, out_i, out_f, Uo
     cur = -1
     # placeholders of the types the level's tables have, set at the first pass
     Q = Qf[0:0].reshape((4, 0, 1))
-    Hp, Qp = Hpf[0:0].reshape((3, 6, 0)), Qpf[0:0].reshape((3, 1, 0))
+    Hp, Qp, half = Hpf[0:0].reshape((3, 6, 0)), Qpf[0:0].reshape((3, 1, 0)), halff[0:0]
     c1, tw1, Uc1 = np.empty((1, 4, 2, 0)), np.empty((1, 0)), np.empty((1, 2, 1))
     while phase != _DONE:
         want = lev + 1 if phase == _STEP else at
@@ -704,14 +705,15 @@ def _certify_row(r, P, knots, T, Tn, U0, tau, lv, plan, XY, mt, out_i, out_f, Uo
         if want != cur:
             # the basis tables of this size and the row's fixed (Hermite) part at its nodes
             K1 = sizes[want] + 1
-            o0, o1, o2, o3, o4 = off[want, 0], off[want, 1], off[want, 2], off[want, 3], off[want, 4]
-            e0, e1, e2, e3, e4 = off[want + 1, 0], off[want + 1, 1], off[want + 1, 2], off[want + 1, 3], \
-                off[want + 1, 4]
+            o0, o1, o2, o3, o4, o5 = off[want, 0], off[want, 1], off[want, 2], off[want, 3], off[want, 4], \
+                off[want, 5]
+            e0, e1, e2, e3, e4, e5 = off[want + 1, 0], off[want + 1, 1], off[want + 1, 2], off[want + 1, 3], \
+                off[want + 1, 4], off[want + 1, 5]
             M = e2 - o2
             Q = Qf[o0:e0].reshape((4, M, K1))
             Hb = Hbf[o1:e1].reshape((4, M, 6))
             NPn = (e3 - o3) // 18
-            Hp, Qp = Hpf[o3:e3].reshape((3, 6, NPn)), Qpf[o4:e4].reshape((3, K1, NPn))
+            Hp, Qp, half = Hpf[o3:e3].reshape((3, 6, NPn)), Qpf[o4:e4].reshape((3, K1, NPn)), halff[o5:e5]
             c1, tw1, Uc1 = np.empty((1, 4, 2, M)), np.empty((1, M)), np.empty((1, 2, K1))
             for n in range(4):
                 for i in range(2):
@@ -857,13 +859,13 @@ _NO_C, _NO_TW, _NO_Q = np.zeros((0, 4, 2, 1)), np.zeros((0, 1)), _readonly(np.ze
 #: The arguments of :func:`_rows` from ``hw`` on, for a DERIVATIVES call (unused, the same types).
 _E = _readonly(np.zeros(0))
 _NO_CERTIFY = (np.zeros((0, 6, 2)), np.zeros(0), np.zeros((0, 2)),
-               (_readonly(np.zeros(1, np.int64)), _readonly(np.zeros((2, 5), np.int64)), _E, _E, _E, _E, _E),
-               np.zeros(len(PLAN)), (np.zeros(6), np.zeros(1), _XL, _WL, _VANDER_INV, _INTEG),
+               (_readonly(np.zeros(1, np.int64)), _readonly(np.zeros((2, 6), np.int64)), _E, _E, _E, _E, _E, _E),
+               np.zeros(len(PLAN)), (np.zeros(6), _XL, _WL, _VANDER_INV, _INTEG),
                np.zeros((0, 6), np.int64), np.zeros((0, 6)), np.zeros((0, 2, 1)), np.zeros((0, 4)),
                np.zeros(1, np.int64))
 
 
-def certify_rows(P, knots, T, Tn, U0, tau, lv, plan, arm_c, half, K_max):
+def certify_rows(P, knots, T, Tn, U0, tau, lv, plan, arm_c, K_max):
     r"""The cost certificate by basis enrichment, every row in one compiled call.
 
     The algorithm of :func:`armtraj._solvers.core.certify_cost` (its docstring has the rules;
@@ -878,7 +880,7 @@ def certify_rows(P, knots, T, Tn, U0, tau, lv, plan, arm_c, half, K_max):
     :math:`T^{-n}`; ``U0`` (b, 2, K0 + 1) the start at the first size; ``tau`` (b, 2) the mean
     torques B is made of (Gomi–Osu), updated in place; ``lv`` the basis tables of the sizes
     (:func:`armtraj._solvers.kernels.stacked.level_tables`); ``plan`` (see :data:`PLAN`);
-    ``arm_c``, ``half`` as for :func:`mean_abs_torque_rows`; ``K_max`` the largest size.
+    ``arm_c`` as for :func:`mean_abs_torque_rows`; ``K_max`` the largest size.
 
     Returns ``(ints, floats, U, solved_B, history, offsets)``: ``ints`` (b, 6) how the row ended
     (END_*), its level, the level of its solution, Newton iterations (enrichment steps count one
@@ -900,7 +902,7 @@ def certify_rows(P, knots, T, Tn, U0, tau, lv, plan, arm_c, half, K_max):
     # order): another layout would be another specialization, compiled inside a solve
     U0, knots, T, Tn = (np.require(a, dtype=float, requirements=["C", "W"]) for a in (U0, knots, T, Tn))
     # writable, as mean_abs_torque_rows passes them: one specialization of the mean |tau| serves both
-    mt = (np.require(arm_c, float, ["C", "W"]), np.require(half, float, ["C", "W"]), _XL, _WL, _VANDER_INV, _INTEG)
+    mt = (np.require(arm_c, float, ["C", "W"]), _XL, _WL, _VANDER_INV, _INTEG)
     hist = _rows(CERTIFY, P, _NO_C, Tn, _NO_TW, _NO_Q, U0, _XY, EXACT, _NO_COST, _NO_GRADIENT, _NO_HESSIAN,
                  knots, T, tau, lv, plan, mt, out_i, out_f, Uout, solved, hoff)
     return out_i, out_f, Uout, solved, hist, hoff
@@ -950,7 +952,8 @@ def compile_helpers() -> None:
     spd_solve_rows(np.eye(2 * K1)[None].copy(), grad, np.empty((b, 2 * K1)), np.empty(b, bool))
     n_nodes = len(_XL)
     Hp, Qp = _readonly(np.zeros((3, 6, n_nodes))), _readonly(np.zeros((3, K1, n_nodes)))
-    mean_abs_torque_rows(Hp, Qp, np.zeros((b, 6, 2)), np.ones(b), U, np.zeros(6), np.ones(1), np.empty((b, 2)))
+    mean_abs_torque_rows(Hp, Qp, np.zeros((b, 6, 2)), np.ones(b), U, np.zeros(6), _readonly(np.ones(1)),
+                         np.empty((b, 2)))
     abs_integrals(np.ones((1, 1, 12)), np.ones((1, 1)))
 
 
@@ -964,15 +967,14 @@ def compile_driver() -> None:
     cost_rows(P, c, Tn, tw, Q, U, cost)
     derivative_rows(P, c, Tn, tw, Q, U, EXACT, cost, grad, H)
     n_nodes = len(_XL)
-    Hp, Qp = _readonly(np.zeros((3, 6, n_nodes))), _readonly(np.zeros((3, K1, n_nodes)))
+    Hp, Qp, half = _readonly(np.zeros((3, 6, n_nodes))), _readonly(np.zeros((3, K1, n_nodes))), np.ones(1)
     # one level of K = 1 with M nodes, and the certificate run on it to the first enrichment step
     w = np.full(M, 1.0 / M)
-    flats = (Q.ravel(), np.zeros(4 * M * 6), w, Hp.ravel(), Qp.ravel())
-    off = np.zeros((3, 5), np.int64)
+    flats = (Q.ravel(), np.zeros(4 * M * 6), w, Hp.ravel(), Qp.ravel(), half)
+    off = np.zeros((3, 6), np.int64)
     off[1] = [len(f) for f in flats]
     off[2] = 2 * off[1]
     lv = (_readonly(np.array([K1 - 1, K1 - 1], np.int64)), _readonly(off),
           *(_readonly(np.concatenate([f, f])) for f in flats))
     plan = np.array([1e-12, 1, 1, 1, 1, 1, 0, 1e-9, 1e-10, 1e-12, 1, 2], float)
-    certify_rows(P, np.zeros((b, 6, 2)), np.ones(b), Tn, U, np.zeros((b, 2)), lv, plan, np.zeros(6), np.ones(1),
-                 K1 - 1)
+    certify_rows(P, np.zeros((b, 6, 2)), np.ones(b), Tn, U, np.zeros((b, 2)), lv, plan, np.zeros(6), K1 - 1)

@@ -30,7 +30,7 @@ from armtraj._basis.splines import quintic_spline_states
 from armtraj._model.dynamics import torque_constants
 from armtraj._solvers.kernels import _piecewise_loops as loops
 from armtraj._solvers.kernels._dense_loops import mean_abs_torque_rows
-from armtraj._solvers.kernels.stacked import _NEWTON_MESSAGES, _PANEL_HALF, _panel_tables
+from armtraj._solvers.kernels.stacked import _NEWTON_MESSAGES, _panel_tables
 from armtraj._solvers.problem import Layout, Problem, SpectralSolution
 
 __all__ = ["PiecewiseStage", "PiecewiseKernel", "segment_costs", "duration_gradient", "spline_start",
@@ -239,8 +239,9 @@ def _band(layout: Layout | None, N: int):
 def mean_abs_torque(layout: Layout, u) -> np.ndarray:
     """Mean |τᵢ| (2,) (N·m, B = 0) of the trajectory of u, for the Gomi–Osu rule.
 
-    :func:`armtraj._model.viscosity.mean_abs_torque` of ``layout.trajectory(u)`` (the same 64
-    Lobatto panels per segment and exact treatment of sign changes): the segments are the rows of
+    :func:`armtraj._model.viscosity.mean_abs_torque` of ``layout.trajectory(u)`` (the same Lobatto
+    panels per segment, :func:`~armtraj._model.viscosity.panel_count` of the layout's K, and exact
+    treatment of sign changes): the segments are the rows of
     the stacked kernel's compiled :func:`~armtraj._solvers.kernels._dense_loops.mean_abs_torque_rows`
     (each a quintic Hermite interpolant of its knots plus its Jacobi series, in its own normalized
     time), whose per-segment means, weighted by the segments' durations, make the movement's.
@@ -251,10 +252,10 @@ def mean_abs_torque(layout: Layout, u) -> np.ndarray:
     K1 = max(coeffs.shape[1], 1)                 # the angle-jerk start has no Jacobi terms: zeros
     U = np.zeros((layout.n_seg, 2, K1))
     U[:, :, :coeffs.shape[1]] = coeffs.transpose(0, 2, 1)
-    Hp, Qp = _panel_tables(K1 - 1)
+    Hp, Qp, half = _panel_tables(K1 - 1)
     prob = layout.prob
     out = np.empty((layout.n_seg, 2))
-    mean_abs_torque_rows(Hp, Qp, hw, h, U, torque_constants(prob.arm, prob.plane), _PANEL_HALF, out)
+    mean_abs_torque_rows(Hp, Qp, hw, h, U, torque_constants(prob.arm, prob.plane), half, out)
     return (out * h[:, None]).sum(0) / prob.T
 
 

@@ -44,7 +44,7 @@ import numpy as np
 from armtraj._basis.jacobi import (basis, gauss_legendre, hermite_basis, hermite_weights, series_derivatives,
                                    series_tables)
 from armtraj._model.dynamics import torque_constants
-from armtraj._model.viscosity import panel_times
+from armtraj._model.viscosity import panel_count, panel_times
 from armtraj._solvers.kernels import _dense_loops as loops
 from armtraj._solvers.problem import StackedProblems, generated_params, lean_nodes
 from armtraj._trajectory import SpectralTrajectory
@@ -70,18 +70,19 @@ def _tables(K: int):
 def level_tables(sizes: tuple, panels: bool):
     """The basis tables of the sizes ``sizes`` for :func:`armtraj._solvers.kernels._dense_loops.certify_rows`.
 
-    ``(sizes (L,), offsets (L + 1, 5), Q, Hb, w, Hp, Qp)``: of each size its :func:`_tables`' Q
+    ``(sizes (L,), offsets (L + 1, 6), Q, Hb, w, Hp, Qp, half)``: of each size its :func:`_tables`' Q
     (4, M, K+1), Hb (4, M, 6), w (M,) and, with ``panels`` (the Gomi–Osu rule), its
-    :func:`_panel_tables` Hp (3, 6, P·12) and Qp (3, K+1, P·12), each flattened and the sizes'
-    concatenated, level l's at ``offsets[l]`` to ``offsets[l + 1]``; all read-only.
+    :func:`_panel_tables` Hp (3, 6, P·12), Qp (3, K+1, P·12) and half widths (P,) (P grows with K),
+    each flattened and the sizes' concatenated, level l's at ``offsets[l]`` to ``offsets[l + 1]``;
+    all read-only.
     """
-    parts: list = [[], [], [], [], []]
+    parts: list = [[], [], [], [], [], []]
     for K in sizes:
         _, w, Q, Hb = _tables(K)
-        Hp, Qp = _panel_tables(K) if panels else (np.zeros(0), np.zeros(0))
-        for part, a in zip(parts, (Q, Hb, w, Hp, Qp)):
+        Hp, Qp, half = _panel_tables(K) if panels else (np.zeros(0), np.zeros(0), np.zeros(0))
+        for part, a in zip(parts, (Q, Hb, w, Hp, Qp, half)):
             part.append(a.ravel())
-    off = np.zeros((len(sizes) + 1, 5), np.int64)
+    off = np.zeros((len(sizes) + 1, 6), np.int64)
     off[1:] = np.cumsum([[len(a) for a in level] for level in zip(*parts)], axis=0)
     out = (np.array(sizes, np.int64), off) + tuple(np.concatenate(p) for p in parts)
     for a in out:
@@ -117,20 +118,18 @@ def sample(probs: StackedProblems, idx, U, s, order: int = 2, tables=None) -> np
     return series_derivatives(s, order, start, end, np.asarray(U).transpose(0, 2, 1), probs.T[idx], tables)
 
 
-#: The panels of the mean absolute torque on [0, 1]: node times (P, N) and half widths (P,).
-_PANEL_S, _PANEL_HALF = panel_times([0.0, 1.0])
-
-
 @lru_cache(maxsize=32)
 def _panel_tables(K: int):
-    """The Hermite (3, 6, P·12) and Jacobi (3, K+1, P·12) functions' derivatives 0..2 at the panel
-    nodes for basis size K (:func:`series_tables`; fixed for a whole solve), the nodes last."""
-    Hb, Q = series_tables(_PANEL_S.ravel(), 2, K)
+    """The Hermite (3, 6, P·12) and Jacobi (3, K+1, P·12) functions' derivatives 0..2 at the nodes of
+    the :func:`~armtraj._model.viscosity.panel_count` (K) panels on [0, 1] (:func:`series_tables`;
+    fixed for a whole solve), the nodes last, and the panels' half widths (P,); read-only."""
+    s, half = panel_times([0.0, 1.0], panel_count(K))
+    Hb, Q = series_tables(s.ravel(), 2, K)
     Hb = np.ascontiguousarray(Hb.reshape(3, -1, 6).transpose(0, 2, 1))
     Q = np.ascontiguousarray(Q.reshape(3, -1, K + 1).transpose(0, 2, 1))
-    Hb.setflags(write=False)
-    Q.setflags(write=False)
-    return Hb, Q
+    for a in (Hb, Q, half):
+        a.setflags(write=False)
+    return Hb, Q, half
 
 
 #: The messages of :func:`armtraj._solvers.core.newton`, by the stop codes of the compiled loop.
@@ -189,7 +188,7 @@ class StackedStage:
         P = self.P.copy()
         ints, _, Uout, _, hist, off = loops.certify_rows(
             P, _knots(self._probs, self.idx), self.T, self.Tn, U, np.zeros((b, 2)), level_tables((self.K,), False),
-            plan, np.zeros(6), _PANEL_HALF, self.K)
+            plan, np.zeros(6), self.K)
         msg = [_NEWTON_MESSAGES[k].format(max_iter=max_iter) for k in ints[:, 5]]
         return (Uout, ints[:, 3].copy(), ints[:, 0] == loops.END_CONVERGED, msg,
                 [hist[off[j]:off[j + 1]].tolist() for j in range(b)])
@@ -260,10 +259,10 @@ def stacked_mean_abs_torque(probs: StackedProblems, idx, U) -> np.ndarray:
     """
     idx = np.asarray(idx)
     U = np.ascontiguousarray(U, dtype=float)
-    Hp, Qp = _panel_tables(U.shape[-1] - 1)
+    Hp, Qp, half = _panel_tables(U.shape[-1] - 1)
     out = np.empty((len(idx), 2))
     loops.mean_abs_torque_rows(Hp, Qp, _hermite_weights(probs, idx), probs.T[idx], U,
-                               torque_constants(probs.arm, probs.plane), _PANEL_HALF, out)
+                               torque_constants(probs.arm, probs.plane), half, out)
     return out
 
 
@@ -322,15 +321,14 @@ class StackedKernel:
         # need, so only the rows that reach them are run again, from the start, with all of them
         P, tau = P0.copy(), tau0.copy()
         ints, floats, U, solved, hist, off = loops.certify_rows(
-            P, knots, T, Tn, U0, tau, level_tables(sizes[:_FIRST_SIZES], bool(gomi)), plan, arm_c, _PANEL_HALF,
-            max(sizes))
+            P, knots, T, Tn, U0, tau, level_tables(sizes[:_FIRST_SIZES], bool(gomi)), plan, arm_c, max(sizes))
         histories = [hist[off[j]:off[j + 1]].tolist() for j in range(n)]
         more = np.nonzero(ints[:, 0] == loops.END_MORE_SIZES)[0]
         if len(more):
             P2, tau2 = P0[more], tau0[more]
             i2, f2, U2, s2, h2, o2 = loops.certify_rows(
                 P2, knots[more], T[more], Tn[more], np.asarray(U0)[more], tau2, level_tables(sizes, bool(gomi)),
-                plan, arm_c, _PANEL_HALF, max(sizes))
+                plan, arm_c, max(sizes))
             ints[more], floats[more], U[more], solved[more], P[more], tau[more] = i2, f2, U2, s2, P2, tau2
             for j, r in enumerate(more):
                 histories[r] = h2[o2[j]:o2[j + 1]].tolist()
