@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import armtraj
-from armtraj._solvers.point_to_point import SAMPLE_FIELDS, LazySamples, SolveResult
+from armtraj._solvers.point_to_point import SAMPLE_FIELDS, Deferred, LazySamples, SolveResult
 from armtraj._trajectory import SpectralTrajectory
 
 H_MOVE = dict(start=(-0.15, 0.30), end=(0.20, 0.45), duration=0.6, viscosity="table")
@@ -103,7 +103,9 @@ def test_a_copy_shares_the_work_not_the_fields():
 def test_the_joint_limit_verdict_is_decided_without_the_samples():
     r = armtraj.solve("ctc", start_angles=np.radians([33.0, 7.0]), end_angles=np.radians([117.0, 5.0]),
                       duration=0.4, plane="sagittal", viscosity="table")
-    assert _unmade(r) == set(SAMPLE_FIELDS) and r.within_joint_limits is False
+    assert _unmade(r) == set(SAMPLE_FIELDS)
+    assert isinstance(vars(r)["within_joint_limits"], Deferred)      # made when first read, as the samples
+    assert r.within_joint_limits is False and vars(r)["within_joint_limits"] is False
     lo, hi = r.elbow_range
     assert isinstance(lo, float) and lo < 0 < hi < np.pi
     # the verdict's 401 samples are the trajectory's, to rounding

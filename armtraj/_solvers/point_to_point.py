@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from dataclasses import dataclass, field
 from typing import Any, cast
@@ -539,7 +540,9 @@ def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=N
             # the planner's path for this movement (the stacked kernel), without the planner
             o = certify_point(arm, plane, T, ths, thf, B, s0, s1, kind == "gomi-osu", opts)
             timings["solve"] = time.perf_counter() - t_start
-            limits = trajectory_limit_fields(cast(Trajectory, o.trajectory))
+            # the joint-limit verdict when first read, as the samples: most solves are never asked
+            limits = Deferred(functools.partial(trajectory_limit_fields, cast(Trajectory, o.trajectory)),
+                              ("elbow_range", "within_joint_limits"))
         else:
             if ps is None:
                 ps, pf = hand_positions(arm, plane, ths, thf)
@@ -552,8 +555,7 @@ def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=N
     elapsed = time.perf_counter() - t_start
     timings["total"] = elapsed
     if stacked:
-        res = cost_certified_result(o, opts, crit, plane, arm, T, elapsed, timings, limits["elbow_range"],
-                                    limits["within_joint_limits"], samples)
+        res = cost_certified_result(o, opts, crit, plane, arm, T, elapsed, timings, limits, limits, samples)
     else:
         B = np.asarray(plan.B, float)
         lazy = LazySamples(plan.trajectory, B, samples)
@@ -566,10 +568,11 @@ def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=N
 
 
 def cost_certified_result(o: Outcome, opts: SolverOptions, criterion: str, plane: str, arm: Arm, duration: float,
-                          solve_time_s: float, timings: dict, elbow_range: tuple, within_joint_limits: bool,
-                          samples: int) -> SolveResult:
+                          solve_time_s: float, timings: dict, elbow_range: tuple | Deferred,
+                          within_joint_limits: bool | Deferred, samples: int) -> SolveResult:
     """The :class:`SolveResult` of a point-to-point movement from its cost-certificate :class:`Outcome` (stacked
-    kernel): :func:`outcome_fields` and the rest, samples made when first read.
+    kernel): :func:`outcome_fields` and the rest, samples made when first read. ``elbow_range`` and
+    ``within_joint_limits``: the values, or one :class:`Deferred` that makes both.
 
     What :meth:`SolveResult._make` stores for these fields, written at once in the order of the
     fields (:func:`solve` makes one per call, :func:`armtraj.solve_many` one per movement).
