@@ -67,13 +67,34 @@ __all__ = ["segment_cost_loop", "derivative_loop", "spd_solve_band", "duration_g
 def _states(c, F, nf, G, u, j, q):
     """Fill q (4, 2, 1, M) with the joint-angle derivatives on segment j at its nodes."""
     M = F.shape[2]
-    for n in range(4):
-        for i in range(2):
-            for m in range(M):
-                z = 0.0
-                for a in range(nf[j]):
-                    z += F[j, n, m, a] * u[G[j, i, a]]
-                q[n, i, 0, m] = c[j, n, i, m] + z
+    n_loc = nf[j]
+    ul = np.empty((2, n_loc))                # the segment's unknowns, gathered once
+    for i in range(2):
+        for a in range(n_loc):
+            ul[i, a] = u[G[j, i, a]]
+    # the eight sums of a node side by side: each still adds its terms in a order (the same bits),
+    # but eight independent chains keep the multipliers busy where one chain waits on its additions
+    for m in range(M):
+        z00 = z01 = z10 = z11 = z20 = z21 = z30 = z31 = 0.0
+        for a in range(n_loc):
+            f0, f1, f2, f3 = F[j, 0, m, a], F[j, 1, m, a], F[j, 2, m, a], F[j, 3, m, a]
+            u0, u1 = ul[0, a], ul[1, a]
+            z00 += f0 * u0
+            z01 += f0 * u1
+            z10 += f1 * u0
+            z11 += f1 * u1
+            z20 += f2 * u0
+            z21 += f2 * u1
+            z30 += f3 * u0
+            z31 += f3 * u1
+        q[0, 0, 0, m] = c[j, 0, 0, m] + z00
+        q[0, 1, 0, m] = c[j, 0, 1, m] + z01
+        q[1, 0, 0, m] = c[j, 1, 0, m] + z10
+        q[1, 1, 0, m] = c[j, 1, 1, m] + z11
+        q[2, 0, 0, m] = c[j, 2, 0, m] + z20
+        q[2, 1, 0, m] = c[j, 2, 1, m] + z21
+        q[3, 0, 0, m] = c[j, 3, 0, m] + z30
+        q[3, 1, 0, m] = c[j, 3, 1, m] + z31
 
 
 @numba.njit(cache=True, nogil=True)
@@ -116,6 +137,7 @@ def derivative_loop(P, c, F, nf, G, tw, u, mode, XY, seg, grad, H):
     gr = np.empty((16, 1, M))
     out = np.empty((54, 1, M))       # galerkin_point's layout: tau' (2), its gradient (2 x 8), the point matrix
     y = np.empty((8, M))
+    gl = np.empty((2, Fm))           # a segment's gradient by its local unknowns
     tw1 = np.empty((1, M))           # this segment's weights and unit time scales, as _hessian_row's row 0
     ones = np.ones((1, 4))
     Hl = np.empty((1, 2 * Fm, 2 * Fm))
@@ -134,13 +156,21 @@ def derivative_loop(P, c, F, nf, G, tw, u, mode, XY, seg, grad, H):
             t0, t1 = td[0, 0, m], td[1, 0, m]
             for e in range(8):
                 y[e, m] = (gr[e, 0, m] * t0 + gr[8 + e, 0, m] * t1) * tw[j, m]
+        # every local entry's terms in (n, m) order, as a sum per entry adds them (the same bits),
+        # the entries the innermost index: a loop along a row of F, which vectorizes
+        n_loc = nf[j]
         for i in range(2):
-            for a in range(nf[j]):
-                g = 0.0
-                for n in range(4):
-                    for m in range(M):
-                        g += y[2 * n + i, m] * F[j, n, m, a]
-                grad[G[j, i, a]] += g
+            for a in range(n_loc):
+                gl[i, a] = 0.0
+        for n in range(4):
+            for m in range(M):
+                y0, y1, Fr = y[2 * n, m], y[2 * n + 1, m], F[j, n, m]
+                for a in range(n_loc):
+                    gl[0, a] += y0 * Fr[a]
+                    gl[1, a] += y1 * Fr[a]
+        for i in range(2):
+            for a in range(n_loc):
+                grad[G[j, i, a]] += gl[i, a]
         if mode == GRADIENT:
             continue
         if mode == EXACT:
