@@ -114,10 +114,14 @@ def segment_cost_loop(P, c, F, nf, G, tw, u, seg):
 # Inlined (Numba IR) at its one call site, in :func:`_driver`: compiled on its own and again inside
 # the driver that calls it, the assembly cost its optimization twice (6-7 s of first compile each).
 @numba.njit(inline="always")
-def derivative_loop(P, c, F, nf, G, tw, u, mode, XY, seg, grad, H):
+def derivative_loop(P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, ipos):
     """seg (S,), unless ``mode`` is COST grad (N,), and if it is EXACT or GAUSS_NEWTON H (N, N), in place.
 
-    grad and H are overwritten (COST: neither is touched; GRADIENT: H is not). The cost alone is
+    grad and H are overwritten (COST: neither is touched; GRADIENT: H is not). ``ipos`` empty: H is
+    dense (N, N); else H is stored as a band (N, w) in the order whose position of unknown a is
+    ``ipos[a]``: entry (a, b) with ipos[b] >= ipos[a] at ``H[ipos[a], ipos[b] - ipos[a]]`` (the
+    triangle the factorization reads; no N² matrix to clear and scatter into, 3 MB at 20 via
+    points), each entry the same sums as the dense one's. The cost alone is
     the first part of the others' work, so all share one assembly (and its one call site). Each
     segment's Hessian block (its 2F local unknowns) is assembled by ``_hessian_row`` and added at
     u's positions: a knot's unknowns receive the blocks of both segments it joins, in segment
@@ -125,6 +129,7 @@ def derivative_loop(P, c, F, nf, G, tw, u, mode, XY, seg, grad, H):
     :func:`derivatives`, :func:`newton`).
     """
     S, M, Fm = F.shape[0], F.shape[2], F.shape[3]
+    band = ipos.shape[0] > 0
     if mode != COST:
         for a in range(grad.shape[0]):
             grad[a] = 0.0
@@ -187,7 +192,11 @@ def derivative_loop(P, c, F, nf, G, tw, u, mode, XY, seg, grad, H):
                 ga = G[j, i, a]
                 for i2 in range(2):
                     for b in range(nf[j]):
-                        H[ga, G[j, i2, b]] += Hl[0, i * Fm + a, i2 * Fm + b]
+                        gb = G[j, i2, b]
+                        if not band:
+                            H[ga, gb] += Hl[0, i * Fm + a, i2 * Fm + b]
+                        elif ipos[gb] >= ipos[ga]:
+                            H[ipos[ga], ipos[gb] - ipos[ga]] += Hl[0, i * Fm + a, i2 * Fm + b]
 
 
 def derivatives(P, c, F, nf, G, tw, u, mode, seg, grad, H):
@@ -203,7 +212,45 @@ def spd_solve_band(H, g, perm, bw, step):
     the factorization's test of definiteness does not depend on them, then factorized in the
     order ``perm`` (N,) in which it is banded with half bandwidth ``bw`` (entries farther from the
     diagonal are not read; ``bw`` = N - 1 is the dense factorization). The verdict is a pivot
-    that is not positive (or NaN), as LAPACK's.
+    that is not positive (or NaN), as LAPACK's. :func:`_band_factor_solve` does the work.
+    """
+    N = g.shape[0]
+    bw = min(bw, N - 1)
+    d = np.empty(N)
+    for a in range(N):
+        d[a] = math.sqrt(max(H[a, a], 1e-300))
+    # R[k, t]: row k, column k + t of the scaled, permuted matrix; each entry scaled with the
+    # larger index first, as the lower factor's row-wise form did
+    R = np.zeros((N, bw + 1))
+    for k in range(N):
+        pk = perm[k]
+        for t in range(min(bw, N - 1 - k) + 1):
+            pa = perm[k + t]
+            R[k, t] = H[pa, pk] / d[pa] / d[pk]
+    return _band_factor_solve(R, d, g, perm, bw, step)
+
+
+@numba.njit(cache=True, nogil=True)
+def _spd_solve_stored_band(Hb, g, perm, bw, step):
+    """:func:`spd_solve_band` of a matrix stored as its band in the order ``perm`` (``Hb[k, t]`` the
+    entry (perm[k], perm[k + t]), as :func:`derivative_loop` stores it): the same bits."""
+    N = g.shape[0]
+    d = np.empty(N)
+    for k in range(N):
+        d[perm[k]] = math.sqrt(max(Hb[k, 0], 1e-300))
+    R = np.zeros((N, bw + 1))
+    for k in range(N):
+        pk = perm[k]
+        for t in range(min(bw, N - 1 - k) + 1):
+            R[k, t] = Hb[k, t] / d[perm[k + t]] / d[pk]
+    return _band_factor_solve(R, d, g, perm, bw, step)
+
+
+@numba.njit(cache=True, nogil=True)
+def _band_factor_solve(R, d, g, perm, bw, step):
+    """The banded Cholesky factorization R^T R of the scaled matrix R (N, bw + 1) (upper band in the
+    order ``perm``, in place) and the solve for -g, unscaled by ``d`` into ``step``; False (step 0)
+    at a pivot that is not positive.
 
     Right-looking on the upper band (row k of the factor, then the rows below updated by it):
     every entry receives its terms in k order, as in the dot-product form, so the same bits, but
@@ -213,18 +260,6 @@ def spd_solve_band(H, g, perm, bw, step):
     zero, and skipping it halves the work.
     """
     N = g.shape[0]
-    bw = min(bw, N - 1)
-    d = np.empty(N)
-    for a in range(N):
-        d[a] = math.sqrt(max(H[a, a], 1e-300))
-    # R[k, t]: row k, column k + t of the factor R (R^T R = the scaled, permuted matrix); each
-    # entry scaled with the larger index first, as the lower factor's row-wise form did
-    R = np.zeros((N, bw + 1))
-    for k in range(N):
-        pk = perm[k]
-        for t in range(min(bw, N - 1 - k) + 1):
-            pa = perm[k + t]
-            R[k, t] = H[pa, pk] / d[pa] / d[pk]
     for k in range(N):
         s = R[k, 0]
         if not s > 0.0:
@@ -411,13 +446,15 @@ def _dot(g, s):
 
 
 @numba.njit(cache=True, nogil=True)
-def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, bw, tol, max_iter, final_step, hist, res):
+def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, ipos, bw, tol, max_iter, final_step, hist,
+            res):
     r"""The piecewise kernel's one driver of the derivative assembly: with ``newton`` False,
     :func:`derivative_loop` once in ``mode`` (COST, GRADIENT, EXACT or GAUSS_NEWTON) into seg[0]
     (S,), grad[0] (N,) and H (the arguments from ``perm`` on unused: :func:`segment_cost_loop`,
     :func:`derivatives`); with ``newton``, Newton's method on the unknowns u (N,), in place:
     :func:`armtraj._solvers.core.newton_batched` for the piecewise stage (b = 1), in one call,
-    with seg (2, S), grad (2, N) and H (N, N) its work space (``mode`` unused).
+    with seg (2, S), grad (2, N) and H its work space, stored as the band (N, bw + 1) in the order
+    ``perm`` (``ipos`` its inverse; :func:`derivative_loop`) (``mode`` unused).
 
     Per iteration the exact Hessian's step where the Hessian is positive definite (banded
     Cholesky, :func:`spd_solve_band` in the order ``perm`` with half bandwidth ``bw``) and the step
@@ -449,7 +486,7 @@ def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, bw, tol
     base, dec, lam = 0.0, 0.0, 1.0
     last = False
     while True:
-        derivative_loop(P, c, F, nf, G, tw, x, phase, XY, seg[o], grad[o], H)
+        derivative_loop(P, c, F, nf, G, tw, x, phase, XY, seg[o], grad[o], H, ipos)
         if not newton:
             return
         cost = total(seg[o]) if phase != GAUSS_NEWTON else 0.0     # the cost at x (the reference's sum)
@@ -458,13 +495,12 @@ def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, bw, tol
                 base = cost
             else:
                 tr = 0.0
-                for a in range(N):
-                    tr += H[a, a]
+                for a in range(N):          # the diagonal in the unknowns' order, as the reference sums it
+                    tr += H[ipos[a], 0]
                 ridge = 1e-14 * tr / N
-                for a in range(N):          # H + ridge I, as the reference adds it
-                    for b in range(N):
-                        H[a, b] = H[a, b] + ridge * (1.0 if a == b else 0.0)
-            ok = spd_solve_band(H, grad[0], perm, bw, steps[o])
+                for k in range(N):          # H + ridge I, as the reference adds it (+ 0 off the diagonal)
+                    H[k, 0] = H[k, 0] + ridge
+            ok = _spd_solve_stored_band(H, grad[0], perm, bw, steps[o])
             gs = _dot(grad[0], steps[o])
             if phase == EXACT and not (ok and gs < 0.0):
                 phase, o = GAUSS_NEWTON, 1   # the Gauss-Newton matrix, with the exact call's gradient
@@ -519,12 +555,15 @@ def newton(P, c, F, nf, G, tw, u, perm, bw, tol, max_iter, final_step, hist, res
     ``max_iter`` iterations, ``final_step`` the core's rule; ``hist`` (max(max_iter, 1),) and
     ``res`` (3,) int64 receive the history and (iterations, stop code, costs in hist)."""
     S, N = F.shape[0], u.shape[0]
-    _driver(True, P, c, F, nf, G, tw, u, GRADIENT, _XY, np.empty((2, S)), np.empty((2, N)), np.empty((N, N)), perm,
-            int(bw), float(tol), int(max_iter), bool(final_step), hist, res)
+    bw = min(int(bw), N - 1)
+    ipos = np.empty(N, np.int64)
+    ipos[perm] = np.arange(N)
+    _driver(True, P, c, F, nf, G, tw, u, GRADIENT, _XY, np.empty((2, S)), np.empty((2, N)), np.empty((N, bw + 1)),
+            perm, ipos, bw, float(tol), int(max_iter), bool(final_step), hist, res)
 
 
 #: The arguments of :func:`_driver` from ``perm`` on, for the derivatives alone (unused, the same types).
-_NO_NEWTON = (np.zeros(0, np.int64), 0, 0.0, 1, False, np.empty(1), np.empty(3, np.int64))
+_NO_NEWTON = (np.zeros(0, np.int64), np.zeros(0, np.int64), 0, 0.0, 1, False, np.empty(1), np.empty(3, np.int64))
 #: grad and H of :func:`_driver` for the cost alone (untouched, the same types).
 _NO_GRADIENT, _NO_HESSIAN = np.empty((1, 0)), np.empty((0, 0))
 
