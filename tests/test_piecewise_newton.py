@@ -170,3 +170,24 @@ def test_via_solves_match_the_reference_loop(monkeypatch):
     assert got.message == ref.message
     assert got.cost == pytest.approx(ref.cost, rel=1e-12)
     np.testing.assert_allclose(got.theta, ref.theta, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("n_seg, spread", [(1, 0.0), (4, 0.0), (4, 2.0), (7, 5.0)])
+def test_the_band_stored_step_is_the_dense_step(n_seg, spread):
+    """PiecewiseStage.newton_step (the Hessian stored as its band) against core.newton_step_dense
+    (the dense Hessian of stage.derivatives and stage.spd_solve), bit for bit: near the optimum
+    (the exact step) and far from it (the Gauss-Newton step with its ridge); the core dispatches
+    to the stage's; the minimum check's definiteness likewise."""
+    stage, U0 = _via_stage(n_seg, "sagittal")
+    U = _far(U0, spread) if spread else U0
+    got, ref = stage.newton_step(U), core.newton_step_dense(stage, U)
+    for a, b in zip(got, ref, strict=True):
+        np.testing.assert_array_equal(a, b)
+    if spread:
+        _, _, H = stage.derivatives(U)
+        assert not stage.spd_solve(H, np.zeros((1, H.shape[-1])))[1][0] or \
+            np.einsum("bi,bi->b", ref[1], stage.spd_solve(H, ref[1])[0])[0] >= 0      # the fallback ran
+    cost, g, H = stage.derivatives(U)
+    np.testing.assert_array_equal(stage.positive_definite(U)[0], cost)
+    np.testing.assert_array_equal(stage.positive_definite(U)[1], stage.spd_solve(H, g)[1])
+    assert all(np.array_equal(a, b) for a, b in zip(core.newton_step(stage, U), got, strict=True))

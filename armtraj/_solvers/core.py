@@ -52,8 +52,8 @@ from armtraj._solvers.options import SolverOptions
 from armtraj._solvers.problem import Layout, Problem, SpectralSolution
 from armtraj._solvers.status import Outcome, Status, judge
 
-__all__ = ["newton", "newton_batched", "newton_step", "anderson", "certify_cost", "certify_residual", "solve_fixed_B",
-           "newton_tolerance", "minimum_check"]
+__all__ = ["newton", "newton_batched", "newton_step", "newton_step_dense", "anderson", "certify_cost",
+           "certify_residual", "solve_fixed_B", "newton_tolerance", "minimum_check"]
 
 
 def newton_tolerance(opts: SolverOptions) -> float:
@@ -72,8 +72,16 @@ def newton_step(stage, U):
     The exact Hessian where it is positive definite and gives a descent
     direction; elsewhere the Gauss–Newton matrix with a ridge of 1e-14 of its
     mean diagonal (positive semi-definite by construction, so the ridge only
-    guards against rounding).
+    guards against rounding). A stage may take the step itself (``stage.newton_step``:
+    the piecewise kernel's, without a dense Hessian); :func:`newton_step_dense` is then its
+    reference (tests/test_piecewise_newton.py checks that they agree bit for bit).
     """
+    own = getattr(stage, "newton_step", None)
+    return own(U) if own is not None else newton_step_dense(stage, U)
+
+
+def newton_step_dense(stage, U):
+    """:func:`newton_step` from the stage's ``derivatives`` and ``spd_solve`` (its dense Hessians)."""
     b = len(U)
     cost, g, H = stage.derivatives(U)
     step, ok = stage.spd_solve(H, g)
@@ -127,7 +135,8 @@ def newton_batched(stage, U, tol: float, max_iter: int, final_step: bool = True)
         if not len(active):
             break
         Ua = U[active].reshape(len(active), -1)
-        cost, g, step, failed = newton_step(st, U[active])
+        # the dense step, whatever the stage's own: this loop is the compiled loops' reference
+        cost, g, step, failed = newton_step_dense(st, U[active])
         dec = -np.einsum("bi,bi->b", g, step)
         last = (dec <= tol * np.maximum(cost, 1e-300)) & ~failed
         for k in np.nonzero(failed)[0]:
@@ -193,8 +202,12 @@ def minimum_check(stage, U, U_feasible) -> list:
     Cholesky factorization fails). Passing both, the solution is a strict
     local minimum of the discretized cost below the angle-jerk bound.
     """
-    cost, g, H = stage.derivatives(U)
-    _, pd = stage.spd_solve(H, g)
+    own = getattr(stage, "positive_definite", None)
+    if own is not None:
+        cost, pd = own(U)          # the piecewise kernel's, without a dense Hessian
+    else:
+        cost, g, H = stage.derivatives(U)
+        _, pd = stage.spd_solve(H, g)
     bound = stage.cost(U_feasible)
     return [_not_a_minimum(cost[j], bool(pd[j]), bound[j]) for j in range(len(U))]
 

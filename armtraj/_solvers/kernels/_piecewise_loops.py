@@ -58,7 +58,8 @@ from armtraj._solvers.kernels._dense_loops import (
     _hessian_row,
 )
 
-__all__ = ["segment_cost_loop", "derivative_loop", "spd_solve_band", "duration_gradient_loop", "derivatives",
+__all__ = ["segment_cost_loop", "derivative_loop", "spd_solve_band", "spd_solve_stored_band", "add_ridge",
+           "duration_gradient_loop", "derivatives",
            "newton", "total", "LOOPS", "compile_all", "EXACT", "GAUSS_NEWTON", "GRADIENT",
            "CONVERGED", "SINGULAR", "LINE_SEARCH", "MAX_ITER"]
 
@@ -199,9 +200,17 @@ def derivative_loop(P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, ipos):
                             H[ipos[ga], ipos[gb] - ipos[ga]] += Hl[0, i * Fm + a, i2 * Fm + b]
 
 
-def derivatives(P, c, F, nf, G, tw, u, mode, seg, grad, H):
-    """:func:`derivative_loop` (seg (S,), grad (N,), H (N, N) or (0, 0) for GRADIENT, in place), by the driver."""
-    _driver(False, P, c, F, nf, G, tw, u, mode, _XY, seg.reshape(1, -1), grad.reshape(1, -1), H, *_NO_NEWTON)
+def derivatives(P, c, F, nf, G, tw, u, mode, seg, grad, H, ipos=None):
+    """:func:`derivative_loop` (seg (S,), grad (N,), H (N, N) or (0, 0) for GRADIENT, in place), by the driver;
+    with ``ipos`` (N,) int64, H is stored as the band (N, w) in that order (see :func:`derivative_loop`)."""
+    rest = _NO_NEWTON if ipos is None else (_NO_NEWTON[0], ipos) + _NO_NEWTON[2:]
+    _driver(False, P, c, F, nf, G, tw, u, mode, _XY, seg.reshape(1, -1), grad.reshape(1, -1), H, *rest)
+
+
+def spd_solve_stored_band(Hb, g, perm, bw, step) -> bool:
+    """:func:`spd_solve_band` of a matrix stored as its band in the order ``perm`` (N, bw + 1), in
+    place in ``step``; False (step 0) if it is not positive definite. ``Hb`` is overwritten."""
+    return _spd_solve_stored_band(Hb, g, perm, bw, step)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -446,6 +455,21 @@ def _dot(g, s):
 
 
 @numba.njit(cache=True, nogil=True)
+def add_ridge(H, ipos):
+    """H + 1e-14 (its mean diagonal) I in place, H stored as a band (:func:`derivative_loop`; ``ipos``
+    the positions of the unknowns): the diagonal summed in the unknowns' order, as the core's
+    reference sums it (``np.einsum("bii->b", H)``, a sequential sum), and added to it (the
+    reference adds 0 off the diagonal)."""
+    N = ipos.shape[0]
+    tr = 0.0
+    for a in range(N):
+        tr += H[ipos[a], 0]
+    ridge = 1e-14 * tr / N
+    for k in range(N):
+        H[k, 0] = H[k, 0] + ridge
+
+
+@numba.njit(cache=True, nogil=True)
 def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, ipos, bw, tol, max_iter, final_step, hist,
             res):
     r"""The piecewise kernel's one driver of the derivative assembly: with ``newton`` False,
@@ -494,12 +518,7 @@ def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, ipos, b
             if phase == EXACT:
                 base = cost
             else:
-                tr = 0.0
-                for a in range(N):          # the diagonal in the unknowns' order, as the reference sums it
-                    tr += H[ipos[a], 0]
-                ridge = 1e-14 * tr / N
-                for k in range(N):          # H + ridge I, as the reference adds it (+ 0 off the diagonal)
-                    H[k, 0] = H[k, 0] + ridge
+                add_ridge(H, ipos)
             ok = _spd_solve_stored_band(H, grad[0], perm, bw, steps[o])
             gs = _dot(grad[0], steps[o])
             if phase == EXACT and not (ok and gs < 0.0):
@@ -568,7 +587,7 @@ _NO_NEWTON = (np.zeros(0, np.int64), np.zeros(0, np.int64), 0, 0.0, 1, False, np
 _NO_GRADIENT, _NO_HESSIAN = np.empty((1, 0)), np.empty((0, 0))
 
 #: Every compiled driver.
-LOOPS = (_driver, spd_solve_band, duration_gradient_loop)
+LOOPS = (_driver, spd_solve_band, _spd_solve_stored_band, add_ridge, duration_gradient_loop)
 
 
 def compile_all() -> None:
@@ -587,6 +606,10 @@ def compile_all() -> None:
     segment_cost_loop(P, c, F, nf, G, tw, u, seg)
     derivatives(P, c, F, nf, G, tw, u, EXACT, seg, grad, H)
     spd_solve_band(np.eye(N), grad, np.arange(N, dtype=np.int64), N - 1, step)
+    Hb = np.ones((N, N))
+    derivatives(P, c, F, nf, G, tw, u, EXACT, seg, grad, Hb, np.arange(N, dtype=np.int64))
+    add_ridge(Hb, np.arange(N, dtype=np.int64))
+    spd_solve_stored_band(Hb, grad, np.arange(N, dtype=np.int64), N - 1, step)
     newton(P, c, F, nf, G, tw, u, np.arange(N, dtype=np.int64), N - 1, 1e-12, 1, True, np.empty(1),
            np.empty(3, np.int64))
     duration_gradient_loop(P, np.zeros((4, M, K1)), np.zeros((4, M, 6)), np.ones(M), np.ones(S),

@@ -319,6 +319,51 @@ class PiecewiseStage:
             return np.zeros_like(g), np.zeros(1, bool)
         return step[None], np.ones(1, bool)
 
+    def _band_solve(self, U, mode, g=None):
+        """(cost, gradient (N,), step (N,), positive definite) with the Hessian of ``mode`` stored as
+        its band (:func:`_piecewise_loops.derivative_loop`): the dense N x N matrix of
+        :meth:`derivatives` is never made. ``g``: solve with this gradient (the Gauss–Newton step
+        takes the exact call's), the Hessian with a ridge of 1e-14 of its mean diagonal."""
+        u = np.ascontiguousarray(U, dtype=float).reshape(-1)
+        N = len(u)
+        perm, bw = _band(self.layout, N)
+        bw = min(bw, N - 1)
+        ipos = self._ipos(perm)
+        grad, Hb, step = np.empty(N), np.empty((N, bw + 1)), np.empty(N)
+        loops.derivatives(self._P, *self._tabs, u, mode, self._seg, grad, Hb, ipos)
+        cost = self._seg.sum()
+        if g is not None:
+            loops.add_ridge(Hb, ipos)
+            grad = g
+        ok = loops.spd_solve_stored_band(Hb, grad, perm, bw, step)
+        return cost, grad, step, ok
+
+    def _ipos(self, perm):
+        if "ipos" not in self.layout._cache:
+            ipos = np.empty(len(perm), np.int64)
+            ipos[perm] = np.arange(len(perm))
+            self.layout._cache["ipos"] = ipos
+        return self.layout._cache["ipos"]
+
+    def newton_step(self, U):
+        """:func:`armtraj._solvers.core.newton_step` on the row with band storage (no dense Hessian):
+        the same arithmetic, the same bits (tests/test_piecewise_newton.py)."""
+        cost, grad, step, ok = self._band_solve(U, loops.EXACT)
+        g, st = grad[None], step[None]
+        good = ok & (np.einsum("bi,bi->b", g, st) < 0)
+        failed = np.zeros(1, bool)
+        if not good[0]:
+            _, _, step2, ok2 = self._band_solve(U, loops.GAUSS_NEWTON, grad)
+            st = step2[None]
+            failed[0] = not ok2
+        return np.array([cost]), g, st, failed
+
+    def positive_definite(self, U):
+        """(cost (1,), whether the exact Hessian is positive definite (1,)) at U, with band storage:
+        what :func:`armtraj._solvers.core.minimum_check` needs of :meth:`derivatives` and :meth:`spd_solve`."""
+        cost, _, _, ok = self._band_solve(U, loops.EXACT)
+        return np.array([cost]), np.array([ok])
+
 
 class PiecewiseKernel:
     """One problem through fixed knots, for :func:`armtraj._solvers.core.certify_cost`.
