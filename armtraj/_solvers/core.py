@@ -18,6 +18,12 @@ basis size K (a *stage*):
 ``stage.sub(keep)``
     The same stage restricted to some rows.
 
+and, optionally, its own compiled or leaner forms of the core's steps, which the core then
+calls instead (the core's own forms stay their references, tested bit for bit):
+``stage.newton(U, tol, max_iter, final_step)`` (:func:`newton`; both kernels),
+``stage.newton_step(U)`` (:func:`newton_step`) and ``stage.positive_definite(U)`` (the
+definiteness of :func:`minimum_check`; the piecewise kernel, whose Hessian is banded).
+
 and, per problem set (a *kernel*): ``stage(idx, K, B)``, ``initial(K)``,
 ``pad(U, K, K2)``, ``mean_abs_torque(idx, U, K)`` and ``solution(row, U, K,
 B)``. The stacked kernel holds many point-to-point movements; the piecewise
