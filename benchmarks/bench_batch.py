@@ -60,7 +60,7 @@ def run(n, certificate, backend, repeat, viscosity="table"):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1200)
-    ap.add_argument("--n-residual", type=int, default=240)
+    ap.add_argument("--n-residual", type=int, default=240, help="movements with the residual certificate (0: none)")
     ap.add_argument("--backends", nargs="*", default=["serial", "process", "dask"])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--json")
@@ -71,7 +71,7 @@ def main(argv=None) -> int:
             rows.append(run(a.n, "cost", backend, a.repeat))
     if "serial" in a.backends:
         rows.append(run(a.n, "cost", "serial", 1, viscosity="gomi-osu"))
-    for backend in a.backends:
+    for backend in a.backends if a.n_residual > 0 else ():      # --n-residual 0: the cost certificate only
         rows.append(run(a.n_residual, "residual", backend, 1))
     if a.json:
         with open(a.json, "w") as fh:

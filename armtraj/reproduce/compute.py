@@ -296,7 +296,8 @@ def _a_to_d(solutions):
 def fig1(size: Size, solutions, tick) -> dict:
     """|E|max (Eq. 21, 201 points) and its relative version against K, per movement and method.
 
-    ``solutions``: :func:`workspace_solutions` (the B of A–D is held fixed).
+    ``solutions``: :func:`workspace_solutions` (the B of A–D is held fixed). ``best_K`` of a curve:
+    the first K at the residual's floor (its |E|max within 10 times the smallest).
     """
     arm = _arm()
     curves = []
@@ -312,7 +313,10 @@ def fig1(size: Size, solutions, tick) -> dict:
                 rows.append(dict(K=int(K), ep_max=emax, ep_rel=erel, iterations=int(sol.iterations),
                                  converged=bool(sol.converged), time_s=time.perf_counter() - t0))
                 tick("fig1")
-            best = min(rows, key=lambda q: q["ep_max"] if np.isfinite(q["ep_max"]) else np.inf)
+            # the first K at the residual's floor (within 10x of the smallest |E|max): past it the
+            # residual is rounding, and which K has the smallest is noise
+            floor = min((q["ep_max"] for q in rows if np.isfinite(q["ep_max"])), default=np.inf)
+            best = next((q for q in rows if np.isfinite(q["ep_max"]) and q["ep_max"] <= 10 * floor), rows[0])
             curves.append(dict(movement=name, method=method, rows=rows, best_K=best["K"], best_ep_max=best["ep_max"]))
     return dict(curves=curves, viscosity={k: v[0].viscosity.tolist() for k, v in refs.items()},
                 units={"ep_max": "N^2*m^2/(s^2*rad)", "ep_rel": "1"})
@@ -321,7 +325,8 @@ def fig1(size: Size, solutions, tick) -> dict:
 def fig2(size: Size, solutions, tick) -> dict:
     """|E|max at the collocation points per iteration of the paper's method (wada2001) at fixed K.
 
-    ``solutions``: :func:`workspace_solutions` (the B of A–D is held fixed).
+    ``solutions``: :func:`workspace_solutions` (the B of A–D is held fixed). ``best_K`` of a curve:
+    the first K at the residual's floor (its |E|max within 10 times the smallest).
     """
     arm = _arm()
     curves = []
@@ -797,7 +802,9 @@ def report_markdown(res: dict, figures: dict | None = None) -> str:
                 "(right) against K, for the horizontal CTC movements A–D of Fig. 3, each K solved from the "
                 "angle-jerk start at the fixed Gomi–Osu B of the converged solution; solid galerkin, dashed "
                 "wada2001 (the paper's iteration).")
-    lines += ["| movement | method | best K | \\|E\\|max at best K | \\|E\\|max at largest K |",
+    lines += ["First K at the residual's floor: the smallest K whose \\|E\\|max is within 10 times the smallest "
+              "(beyond it the residual is rounding).", "",
+              "| movement | method | first K at the floor | \\|E\\|max there | \\|E\\|max at largest K |",
               "|---|---|---|---|---|"]
     for c in f1["curves"]:
         lines.append(f"| {c['movement']} | {c['method']} | {c['best_K']} | {c['best_ep_max']:.2e} | "
