@@ -69,34 +69,43 @@ def _row(P, r):
     return Pr
 
 
+# Inlined at its call sites (both kernels' state sums): no cached entry of its own, so the two
+# kernels, compiled at once by two processes, never write one cache index.
+@numba.njit(inline="always")
+def node_sums(T, W, n, z):
+    r"""z (4, 2, M): :math:`z_{d,i,m} = \sum_{k<n} W_{ik} T_{d,m,k}` (T (4, M, ≥ n), W (2, ≥ n)).
+
+    The eight sums of a node side by side: each adds its terms in k order (the bits of one sum
+    at a time), but eight independent chains keep the multipliers busy where one chain waits on
+    its additions.
+    """
+    for m in range(T.shape[1]):
+        z00 = z01 = z10 = z11 = z20 = z21 = z30 = z31 = 0.0
+        for k in range(n):
+            w0, w1 = W[0, k], W[1, k]
+            t0, t1, t2, t3 = T[0, m, k], T[1, m, k], T[2, m, k], T[3, m, k]
+            z00 += w0 * t0
+            z01 += w1 * t0
+            z10 += w0 * t1
+            z11 += w1 * t1
+            z20 += w0 * t2
+            z21 += w1 * t2
+            z30 += w0 * t3
+            z31 += w1 * t3
+        z[0, 0, m], z[0, 1, m], z[1, 0, m], z[1, 1, m] = z00, z01, z10, z11
+        z[2, 0, m], z[2, 1, m], z[3, 0, m], z[3, 1, m] = z20, z21, z30, z31
+
+
 @numba.njit(cache=True, nogil=True)
 def _states(c, Tn, Q, U, r, q):
     """Fill q (4, 2, 1, M) with the joint-angle derivatives of row r at the nodes."""
-    K1 = U.shape[2]
     M = Q.shape[1]
-    # the eight sums of a node side by side: each still adds its terms in k order (the same bits),
-    # but eight independent chains keep the multipliers busy where one chain waits on its additions
-    for m in range(M):
-        z00 = z01 = z10 = z11 = z20 = z21 = z30 = z31 = 0.0
-        for k in range(K1):
-            u0, u1 = U[r, 0, k], U[r, 1, k]
-            q0, q1, q2, q3 = Q[0, m, k], Q[1, m, k], Q[2, m, k], Q[3, m, k]
-            z00 += u0 * q0
-            z01 += u1 * q0
-            z10 += u0 * q1
-            z11 += u1 * q1
-            z20 += u0 * q2
-            z21 += u1 * q2
-            z30 += u0 * q3
-            z31 += u1 * q3
-        q[0, 0, 0, m] = c[r, 0, 0, m] + z00 * Tn[r, 0]
-        q[0, 1, 0, m] = c[r, 0, 1, m] + z01 * Tn[r, 0]
-        q[1, 0, 0, m] = c[r, 1, 0, m] + z10 * Tn[r, 1]
-        q[1, 1, 0, m] = c[r, 1, 1, m] + z11 * Tn[r, 1]
-        q[2, 0, 0, m] = c[r, 2, 0, m] + z20 * Tn[r, 2]
-        q[2, 1, 0, m] = c[r, 2, 1, m] + z21 * Tn[r, 2]
-        q[3, 0, 0, m] = c[r, 3, 0, m] + z30 * Tn[r, 3]
-        q[3, 1, 0, m] = c[r, 3, 1, m] + z31 * Tn[r, 3]
+    z = np.empty((4, 2, M))
+    node_sums(Q, U[r], U.shape[2], z)
+    for n in range(4):
+        for i in range(2):
+            for m in range(M):
+                q[n, i, 0, m] = c[r, n, i, m] + z[n, i, m] * Tn[r, n]
 
 
 @numba.njit(cache=True, nogil=True)

@@ -56,6 +56,7 @@ from armtraj._solvers.kernels._dense_loops import (
     MAX_ITER,
     SINGULAR,
     _hessian_row,
+    node_sums,
 )
 
 __all__ = ["segment_cost_loop", "derivative_loop", "spd_solve_band", "spd_solve_stored_band", "add_ridge",
@@ -73,29 +74,12 @@ def _states(c, F, nf, G, u, j, q):
     for i in range(2):
         for a in range(n_loc):
             ul[i, a] = u[G[j, i, a]]
-    # the eight sums of a node side by side: each still adds its terms in a order (the same bits),
-    # but eight independent chains keep the multipliers busy where one chain waits on its additions
-    for m in range(M):
-        z00 = z01 = z10 = z11 = z20 = z21 = z30 = z31 = 0.0
-        for a in range(n_loc):
-            f0, f1, f2, f3 = F[j, 0, m, a], F[j, 1, m, a], F[j, 2, m, a], F[j, 3, m, a]
-            u0, u1 = ul[0, a], ul[1, a]
-            z00 += f0 * u0
-            z01 += f0 * u1
-            z10 += f1 * u0
-            z11 += f1 * u1
-            z20 += f2 * u0
-            z21 += f2 * u1
-            z30 += f3 * u0
-            z31 += f3 * u1
-        q[0, 0, 0, m] = c[j, 0, 0, m] + z00
-        q[0, 1, 0, m] = c[j, 0, 1, m] + z01
-        q[1, 0, 0, m] = c[j, 1, 0, m] + z10
-        q[1, 1, 0, m] = c[j, 1, 1, m] + z11
-        q[2, 0, 0, m] = c[j, 2, 0, m] + z20
-        q[2, 1, 0, m] = c[j, 2, 1, m] + z21
-        q[3, 0, 0, m] = c[j, 3, 0, m] + z30
-        q[3, 1, 0, m] = c[j, 3, 1, m] + z31
+    z = np.empty((4, 2, M))
+    node_sums(F[j], ul, n_loc, z)
+    for n in range(4):
+        for i in range(2):
+            for m in range(M):
+                q[n, i, 0, m] = c[j, n, i, m] + z[n, i, m]
 
 
 @numba.njit(cache=True, nogil=True)
