@@ -12,12 +12,9 @@ _H = hermite_basis(np.array([0.0, 1.0]), 5)
 def _states_by_loops(t, x, start_state, end_state):
     """The knot conditions assembled one term at a time (the module's former loop form)."""
     n, d = len(t) - 1, x.shape[1]
-    states = np.zeros((n + 1, 3, d))
-    states[:, 0] = x
-    if start_state is not None:
-        states[0, 1:] = start_state
-    if end_state is not None:
-        states[-1, 1:] = end_state
+    rest = np.zeros((2, d))
+    states = np.concatenate([x[:, None], np.zeros((n + 1, 2, d))], axis=1)
+    states[0, 1:], states[-1, 1:] = (rest if s is None else s for s in (start_state, end_state))
     h = np.diff(t)
     m = n - 1
     A, rhs = np.zeros((2 * m, 2 * m)), np.zeros((2 * m, d))
