@@ -191,12 +191,6 @@ def derivatives(P, c, F, nf, G, tw, u, mode, seg, grad, H, ipos=None):
     _driver(False, P, c, F, nf, G, tw, u, mode, _XY, seg.reshape(1, -1), grad.reshape(1, -1), H, *rest)
 
 
-def spd_solve_stored_band(Hb, g, perm, bw, step) -> bool:
-    """:func:`spd_solve_band` of a matrix stored as its band in the order ``perm`` (N, bw + 1), in
-    place in ``step``; False (step 0) if it is not positive definite. ``Hb`` is overwritten."""
-    return _spd_solve_stored_band(Hb, g, perm, bw, step)
-
-
 @numba.njit(cache=True, nogil=True)
 def spd_solve_band(H, g, perm, bw, step):
     """step = -H⁻¹g (N,) for symmetric positive definite H (N, N); returns False (step 0) if it is not.
@@ -205,28 +199,28 @@ def spd_solve_band(H, g, perm, bw, step):
     the factorization's test of definiteness does not depend on them, then factorized in the
     order ``perm`` (N,) in which it is banded with half bandwidth ``bw`` (entries farther from the
     diagonal are not read; ``bw`` = N - 1 is the dense factorization). The verdict is a pivot
-    that is not positive (or NaN), as LAPACK's. :func:`_band_factor_solve` does the work.
+    that is not positive (or NaN), as LAPACK's. :func:`spd_solve_stored_band` does the work.
     """
     N = g.shape[0]
     bw = min(bw, N - 1)
-    d = np.empty(N)
-    for a in range(N):
-        d[a] = math.sqrt(max(H[a, a], 1e-300))
-    # R[k, t]: row k, column k + t of the scaled, permuted matrix; each entry scaled with the
-    # larger index first, as the lower factor's row-wise form did
-    R = np.zeros((N, bw + 1))
+    # the band in the order perm, each entry from the triangle the row-wise lower factor read (H
+    # need not be exactly symmetric: its entry (perm[k + t], perm[k]))
+    Hb = np.empty((N, bw + 1))
     for k in range(N):
-        pk = perm[k]
         for t in range(min(bw, N - 1 - k) + 1):
-            pa = perm[k + t]
-            R[k, t] = H[pa, pk] / d[pa] / d[pk]
-    return _band_factor_solve(R, d, g, perm, bw, step)
+            Hb[k, t] = H[perm[k + t], perm[k]]
+    return spd_solve_stored_band(Hb, g, perm, bw, step)
 
 
 @numba.njit(cache=True, nogil=True)
-def _spd_solve_stored_band(Hb, g, perm, bw, step):
-    """:func:`spd_solve_band` of a matrix stored as its band in the order ``perm`` (``Hb[k, t]`` the
-    entry (perm[k], perm[k + t]), as :func:`derivative_loop` stores it): the same bits."""
+def spd_solve_stored_band(Hb, g, perm, bw, step):
+    """:func:`spd_solve_band` of a matrix stored as its band (N, bw + 1) in the order ``perm``
+    (``Hb[k, t]`` the entry (perm[k], perm[k + t]), as :func:`derivative_loop` stores it), in place
+    in ``step``; False (step 0) if it is not positive definite.
+
+    Scaled to unit diagonal (each entry divided by the square root of its row's diagonal, then of
+    its column's, the larger position first), then :func:`_band_factor_solve`.
+    """
     N = g.shape[0]
     d = np.empty(N)
     for k in range(N):
@@ -465,7 +459,7 @@ def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, ipos, b
     ``perm`` (``ipos`` its inverse; :func:`derivative_loop`) (``mode`` unused).
 
     Per iteration the exact Hessian's step where the Hessian is positive definite (banded
-    Cholesky, :func:`spd_solve_band` in the order ``perm`` with half bandwidth ``bw``) and the step
+    Cholesky, :func:`spd_solve_stored_band` in the order ``perm`` with half bandwidth ``bw``) and the step
     descends, else the Gauss–Newton step with a ridge of 1e-14 of its mean diagonal (with the
     exact call's gradient); stop when the Newton decrement :math:`-g^\top p` is at most ``tol``
     times the cost (with ``final_step`` that step taken too unless it raises the cost beyond
@@ -503,7 +497,7 @@ def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, ipos, b
                 base = cost
             else:
                 add_ridge(H, ipos)
-            ok = _spd_solve_stored_band(H, grad[0], perm, bw, steps[o])
+            ok = spd_solve_stored_band(H, grad[0], perm, bw, steps[o])
             gs = _dot(grad[0], steps[o])
             if phase == EXACT and not (ok and gs < 0.0):
                 phase, o = GAUSS_NEWTON, 1   # the Gauss-Newton matrix, with the exact call's gradient
@@ -571,7 +565,7 @@ _NO_NEWTON = (np.zeros(0, np.int64), np.zeros(0, np.int64), 0, 0.0, 1, False, np
 _NO_GRADIENT, _NO_HESSIAN = np.empty((1, 0)), np.empty((0, 0))
 
 #: Every compiled driver.
-LOOPS = (_driver, spd_solve_band, _spd_solve_stored_band, add_ridge, duration_gradient_loop)
+LOOPS = (_driver, spd_solve_band, spd_solve_stored_band, add_ridge, duration_gradient_loop)
 
 
 def compile_all() -> None:
