@@ -7,6 +7,7 @@ from armtraj._model.arm import get_arm
 from armtraj._model.viscosity import mean_abs_torque
 from armtraj._solvers.kernels import _piecewise_loops as loops
 from armtraj._solvers.kernels import piecewise as pw
+from armtraj._solvers.kernels import stacked as st
 from armtraj._solvers.problem import Layout, Problem
 from helpers import spd_solve_dot_form
 
@@ -33,7 +34,7 @@ def test_tables_reproduce_the_layouts_affine_map(rng, n_seg):
     bit for bit (the tables are built for every segment at once, the map one segment at a time)."""
     lay = Layout(_problem(rng, n_seg), 5, lean=True)
     c, F, nf, G, tw = pw._tables(lay)
-    s, w = pw._gauss(lay)
+    s, w, _, _ = st.gauss_tables(lay.K, lay.n_quad)
     for j in range(n_seg):
         cj, X = lay.cached_affine(j, "gauss", s, 3)
         rebuilt = np.zeros((len(s), 8, lay.N))

@@ -56,6 +56,7 @@ from armtraj._solvers.kernels._dense_loops import (
     MAX_ITER,
     SINGULAR,
     _hessian_row,
+    _readonly,
     node_sums,
 )
 
@@ -546,15 +547,14 @@ def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, ipos, b
         it, phase, o, x = it + 1, EXACT, 0, u
 
 
-def newton(P, c, F, nf, G, tw, u, perm, bw, tol, max_iter, final_step, hist, res):
+def newton(P, c, F, nf, G, tw, u, perm, ipos, bw, tol, max_iter, final_step, hist, res):
     r"""Newton's method on the unknowns u (N,), in place (:func:`_driver`): ``perm``, ``bw`` the band
-    order of :func:`spd_solve_band`, stop at a Newton decrement of ``tol`` times the cost or after
+    order of :func:`spd_solve_band` (``ipos`` its inverse: the position of each unknown, which the
+    band-stored Hessian is indexed by), stop at a Newton decrement of ``tol`` times the cost or after
     ``max_iter`` iterations, ``final_step`` the core's rule; ``hist`` (max(max_iter, 1),) and
     ``res`` (3,) int64 receive the history and (iterations, stop code, costs in hist)."""
     S, N = F.shape[0], u.shape[0]
     bw = min(int(bw), N - 1)
-    ipos = np.empty(N, np.int64)
-    ipos[perm] = np.arange(N)
     _driver(True, P, c, F, nf, G, tw, u, GRADIENT, _XY, np.empty((2, S)), np.empty((2, N)), np.empty((N, bw + 1)),
             perm, ipos, bw, float(tol), int(max_iter), bool(final_step), hist, res)
 
@@ -588,7 +588,8 @@ def compile_all() -> None:
     derivatives(P, c, F, nf, G, tw, u, EXACT, seg, grad, Hb, np.arange(N, dtype=np.int64))
     add_ridge(Hb, np.arange(N, dtype=np.int64))
     spd_solve_stored_band(Hb, grad, np.arange(N, dtype=np.int64), N - 1, step)
-    newton(P, c, F, nf, G, tw, u, np.arange(N, dtype=np.int64), N - 1, 1e-12, 1, True, np.empty(1),
-           np.empty(3, np.int64))
-    duration_gradient_loop(P, np.zeros((4, M, K1)), np.zeros((4, M, 6)), np.ones(M), np.ones(S),
-                           np.zeros((S, K1, 2)), np.zeros((S + 1, 3, 2)), seg)
+    newton(P, c, F, nf, G, tw, u, np.arange(N, dtype=np.int64), np.arange(N, dtype=np.int64), N - 1, 1e-12, 1, True,
+           np.empty(1), np.empty(3, np.int64))
+    # read-only tables, as the kernel passes them (shared by every layout of a size)
+    Q, Hb, w = (_readonly(a) for a in (np.zeros((4, M, K1)), np.zeros((4, M, 6)), np.ones(M)))
+    duration_gradient_loop(P, Q, Hb, w, np.ones(S), np.zeros((S, K1, 2)), np.zeros((S + 1, 3, 2)), seg)

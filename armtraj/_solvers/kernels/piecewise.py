@@ -21,16 +21,14 @@ are this kernel's side of the interface of :mod:`armtraj._solvers.core`.
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
-from armtraj._basis.jacobi import basis, gauss_legendre, hermite_basis, hermite_weights
+from armtraj._basis.jacobi import hermite_weights
 from armtraj._basis.splines import quintic_spline_states
 from armtraj._model.dynamics import torque_constants
 from armtraj._solvers.kernels import _piecewise_loops as loops
 from armtraj._solvers.kernels._dense_loops import mean_abs_torque_rows
-from armtraj._solvers.kernels.stacked import _NEWTON_MESSAGES, _panel_tables
+from armtraj._solvers.kernels.stacked import _NEWTON_MESSAGES, _panel_tables, gauss_tables
 from armtraj._solvers.problem import Layout, Problem, SpectralSolution
 
 __all__ = ["PiecewiseStage", "PiecewiseKernel", "segment_costs", "duration_gradient", "spline_start",
@@ -58,11 +56,6 @@ def all_states(layout: Layout, s, u, order, key):
     return x.T.reshape(order + 1, 2, -1)
 
 
-def _gauss(layout: Layout):
-    x, w = gauss_legendre(layout.n_quad)
-    return (x + 1) / 2, w / 2
-
-
 def _tables(layout: Layout):
     """(c, F, nf, G, tw) of :mod:`armtraj._solvers.kernels._piecewise_loops` for this layout, built once.
 
@@ -78,20 +71,8 @@ def _tables(layout: Layout):
     return layout._cache[key]
 
 
-@functools.lru_cache(maxsize=32)
-def _gauss_basis(K: int, n_quad: int):
-    """(w, Q (4, M, K + 1), Hb (4, M, 6)): the weights on [0, 1] and the Jacobi and Hermite functions'
-    derivatives at the Gauss nodes, read-only (every layout of this size shares them)."""
-    x, w = gauss_legendre(n_quad)
-    s = (x + 1) / 2
-    out = (w / 2, basis(s, K, 3), hermite_basis(s, 3))
-    for arr in out:
-        arr.setflags(write=False)
-    return out
-
-
 def _gauss_tables(layout: Layout):
-    w, Q, Hb = _gauss_basis(layout.K, layout.n_quad)
+    _, w, Q, Hb = gauss_tables(layout.K, layout.n_quad)
     prob = layout.prob
     M, K1, S, nc = len(w), layout.K + 1, layout.n_seg, layout.nc
     h = layout.h
@@ -192,12 +173,7 @@ def duration_gradient(layout: Layout, u) -> np.ndarray:
     (:func:`armtraj._solvers.kernels._piecewise_loops.duration_gradient_loop`).
     Computed only when asked: the via-time optimization asks once per solve.
     """
-    key = ("duration", layout.n_quad)
-    if key not in layout._cache:
-        s, w = _gauss(layout)
-        layout._cache[key] = (np.ascontiguousarray(basis(s, layout.K, 3)), np.ascontiguousarray(hermite_basis(s, 3)),
-                              np.ascontiguousarray(w))
-    Q, Hb, w = layout._cache[key]
+    _, w, Q, Hb = gauss_tables(layout.K, layout.n_quad)
     coeffs, states = layout.unpack(np.asarray(u, dtype=float))
     g = np.empty(layout.n_seg)
     loops.duration_gradient_loop(_params(layout), Q, Hb, w, np.ascontiguousarray(layout.h, dtype=float),
@@ -228,12 +204,24 @@ def spd_solve_banded(H, g, layout: Layout | None = None, knot_rows: bool = False
 def _band(layout: Layout | None, N: int):
     """(perm, bw) of :func:`_piecewise_loops.spd_solve_band` for the Hessian of ``layout`` (N, N):
     the layout's band order beyond two segments (built once), else the dense factorization."""
-    if layout is not None and layout.n_seg > 2:
-        if "band" not in layout._cache:
+    return _band_order(layout, N)[:2]
+
+
+def _band_order(layout: Layout | None, N: int):
+    """(perm, bw, ipos): :func:`_band` and the inverse order (the position of each unknown), which
+    the band-stored Hessian is indexed by; built once per layout."""
+    if layout is None or "band" not in layout._cache:
+        if layout is not None and layout.n_seg > 2:
             perm, bw = layout.band_order()
-            layout._cache["band"] = (perm.astype(np.int64), int(bw))
-        return layout._cache["band"]
-    return np.arange(N, dtype=np.int64), N - 1
+            perm, bw = perm.astype(np.int64), int(bw)
+        else:
+            perm, bw = np.arange(N, dtype=np.int64), N - 1
+        ipos = np.empty(N, np.int64)
+        ipos[perm] = np.arange(N)
+        if layout is None:
+            return perm, bw, ipos
+        layout._cache["band"] = (perm, bw, ipos)
+    return layout._cache["band"]
 
 
 def mean_abs_torque(layout: Layout, u) -> np.ndarray:
@@ -307,8 +295,8 @@ class PiecewiseStage:
         U = np.array(U, dtype=float, order="C")
         u = U.reshape(-1)
         hist, res = np.empty(max(int(max_iter), 1)), np.empty(3, np.int64)
-        perm, bw = _band(self.layout, len(u))
-        loops.newton(self._P, *self._tabs, u, perm, bw, tol, max_iter, final_step, hist, res)
+        perm, bw, ipos = _band_order(self.layout, len(u))
+        loops.newton(self._P, *self._tabs, u, perm, ipos, bw, tol, max_iter, final_step, hist, res)
         its, code, nh = (int(v) for v in res)
         return (U, np.array([its]), np.array([code == loops.CONVERGED]),
                 [_NEWTON_MESSAGES[code].format(max_iter=max_iter)], [hist[:nh].tolist()])
@@ -326,9 +314,7 @@ class PiecewiseStage:
         takes the exact call's), the Hessian with a ridge of 1e-14 of its mean diagonal."""
         u = np.ascontiguousarray(U, dtype=float).reshape(-1)
         N = len(u)
-        perm, bw = _band(self.layout, N)
-        bw = min(bw, N - 1)
-        ipos = self._ipos(perm)
+        perm, bw, ipos = _band_order(self.layout, N)
         grad, Hb, step = np.empty(N), np.empty((N, bw + 1)), np.empty(N)
         loops.derivatives(self._P, *self._tabs, u, mode, self._seg, grad, Hb, ipos)
         cost = self._seg.sum()
@@ -337,13 +323,6 @@ class PiecewiseStage:
             grad = g
         ok = loops.spd_solve_stored_band(Hb, grad, perm, bw, step)
         return cost, grad, step, ok
-
-    def _ipos(self, perm):
-        if "ipos" not in self.layout._cache:
-            ipos = np.empty(len(perm), np.int64)
-            ipos[perm] = np.arange(len(perm))
-            self.layout._cache["ipos"] = ipos
-        return self.layout._cache["ipos"]
 
     def newton_step(self, U):
         """:func:`armtraj._solvers.core.newton_step` on the row with band storage (no dense Hessian):

@@ -52,18 +52,22 @@ from armtraj._trajectory import SpectralTrajectory
 __all__ = ["StackedStage", "StackedKernel", "sample", "stacked_mean_abs_torque"]
 
 
-@lru_cache(maxsize=32)
-def _tables(K: int):
-    """Nodes s (M,), weights w (M,) on [0, 1], the Jacobi functions' derivatives Q (4, M, K+1)
-    and the Hermite functions' Hb (4, M, 6)."""
-    M = lean_nodes(K)
+@lru_cache(maxsize=64)
+def gauss_tables(K: int, M: int):
+    """At M Gauss–Legendre nodes on [0, 1]: nodes s (M,), weights w (M,), the Jacobi functions'
+    derivatives 0..3 Q (4, M, K+1) and the Hermite functions' Hb (4, M, 6); C-contiguous and
+    read-only, shared by every stage and layout of this size (both kernels)."""
     x, w = gauss_legendre(M)
     s, w = (x + 1) / 2, w / 2
-    Q = np.ascontiguousarray(basis(s, K, 3))        # (4, M, K+1)
-    Hb = hermite_basis(s, 3)                        # (4, M, 6)
-    for arr in (s, w, Q, Hb):
+    out = tuple(np.ascontiguousarray(a) for a in (s, w, basis(s, K, 3), hermite_basis(s, 3)))
+    for arr in out:
         arr.setflags(write=False)
-    return s, w, Q, Hb
+    return out
+
+
+def _tables(K: int):
+    """:func:`gauss_tables` at the cost certificate's K + 10 nodes (:func:`lean_nodes`)."""
+    return gauss_tables(K, lean_nodes(K))
 
 
 @lru_cache(maxsize=32)
