@@ -27,7 +27,7 @@ def test_the_panel_rule_agrees_with_a_thousand_panels(T, plane):
     traj = r.trajectory
     got = V.mean_abs_torque(traj)
     np.testing.assert_allclose(got, _mean_with(traj, 1024), rtol=1e-13)
-    assert V.panel_count(r.basis_size) * (len(traj.breakpoints) - 1) == V.panel_count(traj.segment_coeffs.shape[1] - 1)
+    assert traj.segment_coeffs.shape[1] - 1 == r.basis_size          # the rule took the result's own K
 
 
 def test_a_hand_space_trajectory_keeps_64_panels():
