@@ -136,6 +136,10 @@ def _scatter(block, idx, N):
     return out
 
 
+#: Iterative refinements of each Gauss–Newton step of :func:`newton_collocation`.
+_REFINEMENTS = 2
+
+
 def newton_collocation(layout: Layout, u, tol, max_iter, M):
     prob = layout.prob
     s = _uniform(M)
@@ -173,20 +177,36 @@ def newton_collocation(layout: Layout, u, tol, max_iter, M):
             JJ[4 * i:4 * i + 4, layout.index(i + 1)] -= Xr
         return JE, JJ
 
+    def normal_rhs(JE, JJ, rE, rJ, wJ, step):
+        # J^T (r + J step), segment by segment, the residual formed before J^T multiplies it
+        g = wJ**2 * (JJ.T @ (rJ + JJ @ step))
+        for j, Jb in enumerate(JE):
+            idx = layout.index(j)
+            g[idx] += Jb.T @ (rE[j * rows:(j + 1) * rows] + Jb @ step[idx])
+        return g
+
     def gauss_newton_step(JE, JJ, rE, rJ, wJ):
         # Normal equations assembled segment by segment (each block touches only its own
-        # unknowns), column-scaled: the scaled Jacobian has a condition number of about
-        # 1e5-1e6 here, so its square stays far from rounding and the Cholesky factor of
-        # an N x N matrix replaces a QR of the much taller stacked Jacobian.
+        # unknowns), so that the banded Cholesky factor of an N x N matrix replaces a QR of the
+        # much taller stacked Jacobian. Their matrix squares the Jacobian's condition number
+        # (1e5-1e6 here): a step solved from them alone is accurate to 1e-6-1e-4 only, and
+        # near the optimum the stopping test then reads rounding, which moves with the BLAS
+        # kernels of the CPU (one 2-segment K = 40 polish took 12 or 14 iterations and ended
+        # 2.5e-9 apart). Each refinement solves them again for the residual of the
+        # least-squares problem itself, which gains that factor once more: after two, the
+        # step is as accurate as a QR's and the same on every CPU tried.
         N = layout.N
         A = wJ**2 * (JJ.T @ JJ)
-        g = wJ**2 * (JJ.T @ rJ)
         for j, Jb in enumerate(JE):
             idx = layout.index(j)
             A[np.ix_(idx, idx)] += Jb.T @ Jb
-            g[idx] += Jb.T @ rE[j * rows:(j + 1) * rows]
-        step = spd_solve_banded(A, g, layout, knot_rows=True)
+        step = spd_solve_banded(A, normal_rhs(JE, JJ, rE, rJ, wJ, np.zeros(N)), layout, knot_rows=True)
         if step is not None:
+            for _ in range(_REFINEMENTS):
+                correction = spd_solve_banded(A, normal_rhs(JE, JJ, rE, rJ, wJ, step), layout, knot_rows=True)
+                if correction is None:
+                    break
+                step = step + correction
             return step
         # rank deficient: fall back to a least-squares solve of the stacked Jacobian
         d = np.sqrt(np.maximum(np.diag(A), 1e-300))
