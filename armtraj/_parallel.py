@@ -51,7 +51,6 @@ import math
 import numbers
 import os
 import signal
-import sys
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from typing import Any, Callable, Iterable, Iterator, Sequence
 
@@ -71,23 +70,23 @@ BACKENDS = ("serial", "thread", "process", "dask")
 
 _controller = None
 _blas_libraries: list = []
-#: Whether SciPy's BLAS (the one the compiled kernels call, through ``scipy.linalg.cython_blas``) was
-#: loaded when the controller scanned the libraries.
-_scanned_with_scipy_blas = False
 
 
 def _blas_controller() -> ThreadpoolController:
     """The process's ``threadpoolctl.ThreadpoolController``, created at the first use
     (it scans the loaded libraries), and its BLAS libraries in ``_blas_libraries``.
 
-    Scanned again once SciPy's BLAS has been loaded: the compiled kernels load it at their first
-    call (NumPy's is another library), so a controller made before would not limit it."""
-    global _controller, _scanned_with_scipy_blas
-    with_scipy = "scipy.linalg.cython_blas" in sys.modules
-    if _controller is None or (with_scipy and not _scanned_with_scipy_blas):
+    SciPy's BLAS, the one the compiled kernels call (through ``scipy.linalg.cython_blas``; NumPy's
+    is another library), is loaded before the scan. The kernels would load it at their first call
+    anyway, but inside the first :func:`single_thread_blas` block, after the scan: the first solve
+    of a process then ran that BLAS on every core, and its answer differed in the last bits from
+    every later solve's (tests/test_parallel.py)."""
+    global _controller
+    if _controller is None:
+        import scipy.linalg.cython_blas  # noqa: F401  (loaded for the scan)
+
         _controller = ThreadpoolController()
         _blas_libraries[:] = _controller.select(user_api="blas").lib_controllers
-        _scanned_with_scipy_blas = with_scipy
     return _controller
 
 

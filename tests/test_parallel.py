@@ -272,28 +272,48 @@ def test_dask_worker_error_propagates(dask_client):
     assert map_chunks(math.sqrt, [4.0], backend="dask", scheduler=dask_client) == [2.0]
 
 
-_BLAS_AFTER_A_SOLVE = """
+_BLAS_IN_THE_FIRST_BLOCK = """
 import threadpoolctl, armtraj
 from armtraj._parallel import single_thread_blas
-with single_thread_blas():          # the controller is made before the kernels load SciPy's BLAS
-    pass
-armtraj.solve("tc", start_angles=(0.3, 1.6), end_angles=(0.9, 1.2), duration=0.6)
-blas = [i for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"]
-with single_thread_blas():
+with single_thread_blas():          # the first block of a process, before any kernel has run
     inside = {i["num_threads"] for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"}
+blas = [i for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"]
 print(len(blas), sorted(inside))
 """
 
 
-def test_single_thread_blas_limits_the_blas_the_kernels_load():
-    """The compiled kernels call SciPy's BLAS, loaded at their first call; single_thread_blas
-    limits it too, although its controller was made before (it scans again)."""
+def test_single_thread_blas_limits_the_blas_the_kernels_load_from_the_first_block():
+    """The compiled kernels call SciPy's BLAS, which they load at their first call, inside the
+    first block: single_thread_blas loads it before it scans, so that it limits it there too."""
     import subprocess
     import sys
 
     env = dict(os.environ, OPENBLAS_NUM_THREADS="2")
-    res = subprocess.run([sys.executable, "-c", _BLAS_AFTER_A_SOLVE], capture_output=True, text=True, timeout=300,
-                         env=env)
+    res = subprocess.run([sys.executable, "-c", _BLAS_IN_THE_FIRST_BLOCK], capture_output=True, text=True,
+                         timeout=300, env=env)
     assert res.returncode == 0, res.stderr[-2000:]
     n, inside = res.stdout.split(maxsplit=1)
     assert int(n) >= 2 and inside.strip() == "[1]"
+
+
+_FIRST_AND_SECOND_SOLVE = """
+import numpy as np, armtraj
+def solve():    # the residual certificate's collocation polish runs dgemm on blocks of 656 x 80
+    r = armtraj.solve_via("tc", (-0.15, 0.35), (0.20, 0.40), 0.77, [(0.05, 0.48)], via_times=[0.25],
+                          options=armtraj.SolverOptions(certificate="residual"))
+    return r.trajectory.derivatives(np.linspace(0.0, 0.77, 11), 2)
+print(np.array_equal(solve(), solve()))
+"""
+
+
+def test_the_first_solve_of_a_process_is_the_same_bits_as_the_next():
+    """Before SciPy's BLAS was loaded ahead of the scan, the first solve of a process ran it on every
+    core, and this one ended 3e-13 away from the same solve repeated."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="2")
+    res = subprocess.run([sys.executable, "-c", _FIRST_AND_SECOND_SOLVE], capture_output=True, text=True,
+                         timeout=300, env=env)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.split() == ["True"]
