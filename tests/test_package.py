@@ -229,3 +229,22 @@ def test_import_leaves_the_heavy_optional_parts_unloaded():
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr[-2000:]
     assert res.stdout.strip() == "[]"
+
+
+def test_the_command_line_starts_without_the_heavy_parts():
+    """Every ``armtraj`` command imports the parser of every subcommand; the heavy parts are loaded
+    by the commands that use them (scipy.interpolate, scipy.io and scipy.linalg, imported by the
+    parsers' modules, were 0.8 s of every command's start), and with the kernels in Numba's cache
+    a closed-form solve loads none of them."""
+    heavy = ("scipy.linalg", "scipy.special", "scipy.integrate", "scipy.sparse", "scipy.interpolate", "scipy.io",
+             "scipy.optimize", "pandas", "matplotlib", "casadi", "dask")
+    code = ("import sys, contextlib, io, armtraj.cli.app as app\n"
+            f"loaded = [m for m in {heavy!r} if m in sys.modules]\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n"
+            "    rc = app.main(['solve', '--criterion', 'hj', '--start', '-0.1,0.35', '--end', '0.2,0.45',"
+            " '--duration', '0.6'])\n"
+            "from armtraj._solvers import kernels\n"
+            "print(rc, loaded, [f.__name__ for f in kernels.compiled_functions() if f.signatures])")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.strip() == "0 [] []"

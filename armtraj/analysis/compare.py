@@ -40,7 +40,6 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from armtraj._errors import ArmtrajError, InputError
 from armtraj._model.arm import Arm
@@ -326,6 +325,10 @@ def _prepare(rec: Recording, frame: SubjectArm, options: CompareOptions) -> _Pre
     T = seg.duration
     s = np.linspace(0.0, 1.0, int(options.grid_points))
     tg = s * T
+    # imported here: scipy.interpolate takes half a second to import, which every command of the
+    # command line (whose parser imports this module) would pay
+    from scipy.interpolate import CubicSpline
+
     P, V, A = (CubicSpline(seg.t, x, axis=0)(tg) for x in (seg.p, seg.v, seg.a))
     th, dth, ddth = joint_derivatives(arm, P, V, A, plane=plane)
     tau_m = inverse_dynamics(arm, th, dth, ddth, plane, B=np.zeros((2, 2)))

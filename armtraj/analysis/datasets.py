@@ -17,7 +17,6 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-from scipy.io import loadmat
 
 from armtraj._errors import InputError, MissingDependencyError
 from armtraj.analysis.recordings import Recording
@@ -59,6 +58,8 @@ def _demos(shape: str):
     if path is None:
         known = ", ".join(sorted(p.stem for p in names.values()))
         raise InputError(f"--lasa: unknown shape {shape!r}; expected one of {known}")
+    from scipy.io import loadmat     # here: 0.17 s to import, which every command line start would pay
+
     mat = loadmat(path)
     out = []
     for demo in mat["demos"][0]:

@@ -50,7 +50,6 @@ import time
 from math import factorial
 
 import numpy as np
-import scipy.linalg as sla
 
 from armtraj._model.dynamics import mass_matrix
 from armtraj._errors import InputError
@@ -180,6 +179,8 @@ def steepest_descent(arm, plane, theta_start, theta_end, duration, B, *, n_grid:
         Mm = mass_matrix(arm, ths)
         m2 = float(np.trace(Mm @ Mm)) / 2
         G = m2 * np.diag(lump) + mu * Aw.T @ Aw
+        import scipy.linalg as sla   # here: every command line start imports this module
+
         cho = sla.cho_factor(G)
 
         def direction(g):

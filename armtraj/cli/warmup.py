@@ -22,8 +22,16 @@ def add(sub) -> argparse.ArgumentParser:
 
 
 def ensure_compiled(err) -> None:
-    """Compile (or load) the kernels before a command runs, saying so on ``err`` when it will take a while."""
-    if kernels.kernels_cached() is False:
+    """Compile the kernels before a command runs when some are not in Numba's cache, saying so on ``err``.
+
+    When every kernel is cached, nothing is done here: each loads from the cache at its first call
+    (milliseconds each), and a command loads only those it calls (``armtraj solve --criterion hj``
+    none; loading all of them took 0.8 s of every command's start).
+    """
+    cached = kernels.kernels_cached()
+    if cached:
+        return
+    if cached is False:
         print("armtraj: compiling the solver kernels for this installation (once; under a minute) ...",
               file=err, flush=True)
     kernels.compile_all()
