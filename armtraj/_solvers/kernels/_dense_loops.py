@@ -874,6 +874,14 @@ _NO_CERTIFY = (np.zeros((0, 6, 2)), np.zeros(0), np.zeros((0, 2)),
                np.zeros(1, np.int64))
 
 
+def _c_writable(a) -> np.ndarray:
+    """``a`` if it is a C-contiguous, writable float64 array, else such a copy: ``np.require(a, float,
+    ["C", "W"])`` without its Python overhead (3 µs a call, five calls per solve)."""
+    if type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=np.float64, order="C")
+
+
 def certify_rows(P, knots, T, Tn, U0, tau, lv, plan, arm_c, K_max):
     r"""The cost certificate by basis enrichment, every row in one compiled call.
 
@@ -902,16 +910,17 @@ def certify_rows(P, knots, T, Tn, U0, tau, lv, plan, arm_c, K_max):
     """
     b = len(U0)
     out_i = np.zeros((b, 6), np.int64)
-    out_f = np.full((b, 6), math.nan)
+    out_f = np.empty((b, 6))
+    out_f.fill(math.nan)
     out_f[:, 2] = 0.0
     Uout = np.empty((b, 2, int(K_max) + 1))
     solved = np.empty((b, 4))
     hoff = np.zeros(b + 1, np.int64)
     # C-contiguous and writable, whatever the caller's layout (np.concatenate keeps its inputs'
     # order): another layout would be another specialization, compiled inside a solve
-    U0, knots, T, Tn = (np.require(a, dtype=float, requirements=["C", "W"]) for a in (U0, knots, T, Tn))
+    U0, knots, T, Tn = _c_writable(U0), _c_writable(knots), _c_writable(T), _c_writable(Tn)
     # writable, as mean_abs_torque_rows passes them: one specialization of the mean |tau| serves both
-    mt = (np.require(arm_c, float, ["C", "W"]), _XL, _WL, _VANDER_INV, _INTEG)
+    mt = (_c_writable(arm_c), _XL, _WL, _VANDER_INV, _INTEG)
     hist = _rows(CERTIFY, P, _NO_C, Tn, _NO_TW, _NO_Q, U0, _XY, EXACT, _NO_COST, _NO_GRADIENT, _NO_HESSIAN,
                  knots, T, tau, lv, plan, mt, out_i, out_f, Uout, solved, hoff)
     return out_i, out_f, Uout, solved, hist, hoff

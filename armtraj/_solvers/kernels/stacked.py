@@ -208,12 +208,24 @@ class StackedStage:
         return cost, grad, (H if hessian else None)
 
 
+@lru_cache(maxsize=64)
+def _arm_constants(arm, plane: str):
+    """The arm's and the plane's constants as the compiled code takes them, read-only: the row of
+    :func:`generated_params` with B = 0 (13,) and :func:`torque_constants` (6,). Made once per arm
+    and plane (a solve would otherwise convert the same floats again)."""
+    row = np.array(generated_params(arm, plane, np.zeros((2, 2))), dtype=float)
+    consts = torque_constants(arm, plane)
+    row.setflags(write=False)
+    consts.setflags(write=False)
+    return row, consts
+
+
 def _param_rows(probs: StackedProblems, idx, B=None) -> np.ndarray:
     """(b, 13) parameters of the generated code for movements idx: the arm's, viscosities ``B``
     (b, 2, 2) (default the movements' own) and gravity, in the order of :func:`generated_params`."""
     B = probs.B[idx] if B is None else np.asarray(B, dtype=float)
     P = np.empty((len(idx), 13))
-    P[:] = generated_params(probs.arm, probs.plane, np.zeros((2, 2)))
+    P[:] = _arm_constants(probs.arm, probs.plane)[0]
     P[:, 8:12] = B.reshape(len(idx), 4)
     return P
 
@@ -320,7 +332,7 @@ class StackedKernel:
         tau0 = np.array(tau, dtype=float, order="C")
         p = self.probs
         knots, T, Tn, arm_c = _knots(p, slice(None)), np.array(p.T, float), _inverse_powers(p.T), \
-            torque_constants(p.arm, p.plane)
+            _arm_constants(p.arm, p.plane)[1]
         # the tables of the first sizes first: the larger ones take longer to build than most solves
         # need, so only the rows that reach them are run again, from the start, with all of them
         P, tau = P0.copy(), tau0.copy()
