@@ -135,6 +135,29 @@ def test_firm_via_points_approaches_the_via_optimum():
     assert ref.cost * (1 - REL) <= r2.cost < r.cost
 
 
+@pytest.mark.parametrize("plane", ["horizontal", "sagittal"])
+def test_firm_sensitivities_are_the_derivatives_of_the_forward_dynamics(plane):
+    """The FDM's variational equations (armtraj.baselines.firm._FDM.run) against central differences
+    of the RK4 trajectory itself, in every nodal torque of both joints, viscosity and gravity on."""
+    from armtraj.baselines.firm import _FDM
+    ths, _, T = CASES[plane]
+    nodes = np.linspace(0.0, T, 9)
+    rng = np.random.default_rng(3)
+    tau = rng.normal(0.0, 2.0, (len(nodes), 2))
+    fdm = _FDM(ARM, plane, TABLE, nodes, ths, substeps=2)
+    _, S = fdm.run(tau, sens=True)                       # (N+1, 4, N+1, 2)
+    h = 1e-5
+    worst = 0.0
+    for k in range(len(nodes)):
+        for j in range(2):
+            d = np.zeros_like(tau)
+            d[k, j] = h
+            fd = (fdm.run(tau + d, sens=False)[0] - fdm.run(tau - d, sens=False)[0]) / (2 * h)
+            worst = max(worst, float(np.max(np.abs(fd - S[:, :, k, j]))))
+    assert worst <= 1e-7 * float(np.max(np.abs(S)))
+    assert np.max(np.abs(S)) > 1e-3                     # the derivatives are not all zero
+
+
 def test_firm_rejects_bad_via_times():
     ths, thf, T = CASES["horizontal"]
     with pytest.raises(armtraj.InputError):

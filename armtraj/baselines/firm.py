@@ -61,11 +61,12 @@ One FIRM cycle, from a command τ whose FDM trajectory meets every condition
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 
-from armtraj._model.dynamics import forward_dynamics, inverse_dynamics, mass_matrix
+from armtraj._model.dynamics import forward_dynamics, inverse_dynamics
 from armtraj._errors import InputError
 from armtraj._model.kinematics import GRAVITY, check_elbow
 from armtraj._basis.jacobi import hermite_basis
@@ -87,27 +88,13 @@ def _grid(knots: np.ndarray, n_grid: int) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(nodes), np.asarray(idx)
 
 
-def _jac_state(arm, th, w, acc, B, g):
-    r"""∂θ''/∂θ and ∂θ''/∂θ' (2, 2) of the forward dynamics at one state with acceleration ``acc``."""
-    b = arm.M2 * arm.L1 * arm.S2
-    k1 = arm.M1 * arm.S1 + arm.M2 * arm.L1
-    k2 = arm.M2 * arm.S2
-    s2, c2 = np.sin(th[1]), np.cos(th[1])
-    c1, c12 = np.cos(th[0]), np.cos(th[0] + th[1])
-    w1, w2 = w
-    # bias β = h + Bθ' + gG;  M θ'' = τ - β
-    dbeta_dth = np.array([[g * (k1 * c1 + k2 * c12), -b * c2 * (2 * w1 + w2) * w2 + g * k2 * c12],
-                          [g * k2 * c12, b * c2 * w1**2 + g * k2 * c12]])
-    dbeta_dw = np.array([[-2 * b * s2 * w2, -2 * b * s2 * (w1 + w2)], [2 * b * s2 * w1, 0.0]]) + B
-    dM2 = np.array([[-2 * b * s2, -b * s2], [-b * s2, 0.0]])            # ∂M/∂θ2
-    Minv = np.linalg.inv(mass_matrix(arm, th))
-    dth = -Minv @ dbeta_dth
-    dth[:, 1] -= Minv @ (dM2 @ acc)
-    return dth, -Minv @ dbeta_dw, Minv
-
-
 class _FDM:
-    """Forward dynamics of a piecewise-linear torque command with RK4, and the sensitivities of the end/via errors."""
+    """Forward dynamics of a piecewise-linear torque command with RK4, and the sensitivities of the end/via errors.
+
+    Eq. (7) and its derivatives are evaluated for one state at a time in Python floats (the 2 x 2
+    mass matrix inverted in closed form): a FIRM solve evaluates them about 10^5 times, and as
+    NumPy calls on 2-vectors their overhead was four fifths of its time.
+    """
 
     def __init__(self, arm, plane, B, nodes, ths, substeps):
         self.arm, self.plane, self.B = arm, plane, B
@@ -115,22 +102,71 @@ class _FDM:
         self.nodes = nodes
         self.ths = ths
         self.sub = max(int(substeps), 1)
+        # the constants of Eq. (7): M = [[a + 2b cos θ2, d + b cos θ2], [d + b cos θ2, d]], G's k1, k2
+        self._a = arm.I1 + arm.I2 + arm.M2 * arm.L1**2
+        self._b = arm.M2 * arm.L1 * arm.S2
+        self._d = arm.I2
+        self._k1 = arm.M1 * arm.S1 + arm.M2 * arm.L1
+        self._k2 = arm.M2 * arm.S2
+        self._Bf = tuple(float(v) for v in np.asarray(B, dtype=float).ravel())
+
+    def _accel(self, th1, th2, w1, w2, t1, t2):
+        """θ'' (two floats) for torques t1, t2, and the trigonometric terms and M⁻¹ the sensitivities reuse."""
+        a, b, d, k1, k2, g = self._a, self._b, self._d, self._k1, self._k2, self.g
+        B11, B12, B21, B22 = self._Bf
+        try:
+            s1, s2, c2, s12 = math.sin(th1), math.sin(th2), math.cos(th2), math.sin(th1 + th2)
+        except ValueError:
+            # an infinite angle (a diverging command): NaN, as NumPy gave, which the cycle then rejects
+            return math.nan, math.nan, (math.nan,) * 5
+        # bias β = h + Bθ' + gG;  M θ'' = τ - β
+        r1 = t1 - (-b * s2 * (2 * w1 + w2) * w2 + B11 * w1 + B12 * w2 + g * (k1 * s1 + k2 * s12))
+        r2 = t2 - (b * s2 * w1 * w1 + B21 * w1 + B22 * w2 + g * k2 * s12)
+        m11, m12 = a + 2 * b * c2, d + b * c2
+        det = m11 * d - m12 * m12
+        i11, i12, i22 = d / det, -m12 / det, m11 / det                  # M⁻¹ (symmetric)
+        return i11 * r1 + i12 * r2, i12 * r1 + i22 * r2, (s2, c2, i11, i12, i22)
 
     def _f(self, x, tau):
-        th, w = x[:2], x[2:]
-        return np.concatenate([w, forward_dynamics(self.arm, th, w, tau, self.plane, self.B)])
+        th1, th2, w1, w2 = x.tolist()
+        acc1, acc2, _ = self._accel(th1, th2, w1, w2, float(tau[0]), float(tau[1]))
+        return np.array((w1, w2, acc1, acc2))
 
     def _fs(self, x, S, tau, phi, k):
         """State derivative and sensitivity derivative; S (4, N+1, 2) = ∂x/∂τ_nodes; phi the hat weights of k, k+1."""
-        th, w = x[:2], x[2:]
-        acc = forward_dynamics(self.arm, th, w, tau, self.plane, self.B)
-        dth, dw, Minv = _jac_state(self.arm, th, w, acc, self.B, self.g)
+        th1, th2, w1, w2 = x.tolist()
+        acc1, acc2, (s2, c2, i11, i12, i22) = self._accel(th1, th2, w1, w2, float(tau[0]), float(tau[1]))
+        b, g, k1, k2 = self._b, self.g, self._k1, self._k2
+        B11, B12, B21, B22 = self._Bf
+        if math.isnan(s2):          # an infinite angle (see _accel): NaN sensitivities too
+            c1 = c12 = math.nan
+        else:
+            c1, c12 = math.cos(th1), math.cos(th1 + th2)
+        # ∂β/∂θ, ∂β/∂θ' and ∂M/∂θ2 θ'' (∂M/∂θ2 = [[-2b s2, -b s2], [-b s2, 0]])
+        p11, p12 = g * (k1 * c1 + k2 * c12), -b * c2 * (2 * w1 + w2) * w2 + g * k2 * c12
+        p21, p22 = g * k2 * c12, b * c2 * w1 * w1 + g * k2 * c12
+        q11, q12 = -2 * b * s2 * w2 + B11, -2 * b * s2 * (w1 + w2) + B12
+        q21, q22 = 2 * b * s2 * w1 + B21, B22
+        e1, e2 = -b * s2 * (2 * acc1 + acc2), -b * s2 * acc1
+        # ∂θ''/∂θ = -M⁻¹ (∂β/∂θ + [0, ∂M/∂θ2 θ'']),  ∂θ''/∂θ' = -M⁻¹ ∂β/∂θ'
+        a11, a12 = -(i11 * p11 + i12 * p21), -(i11 * (p12 + e1) + i12 * (p22 + e2))
+        a21, a22 = -(i12 * p11 + i22 * p21), -(i12 * (p12 + e1) + i22 * (p22 + e2))
+        v11, v12 = -(i11 * q11 + i12 * q21), -(i11 * q12 + i12 * q22)
+        v21, v22 = -(i12 * q11 + i22 * q21), -(i12 * q12 + i22 * q22)
         dS = np.empty_like(S)
         dS[:2] = S[2:]
-        dS[2:] = np.einsum("ij,jnk->ink", dth, S[:2]) + np.einsum("ij,jnk->ink", dw, S[2:])
-        dS[2:, k] += Minv * phi[0]
-        dS[2:, k + 1] += Minv * phi[1]
-        return np.concatenate([w, acc]), dS
+        dS[2] = a11 * S[0] + a12 * S[1] + v11 * S[2] + v12 * S[3]
+        dS[3] = a21 * S[0] + a22 * S[1] + v21 * S[2] + v22 * S[3]
+        p0, p1 = phi
+        dS[2, k, 0] += i11 * p0
+        dS[2, k, 1] += i12 * p0
+        dS[3, k, 0] += i12 * p0
+        dS[3, k, 1] += i22 * p0
+        dS[2, k + 1, 0] += i11 * p1
+        dS[2, k + 1, 1] += i12 * p1
+        dS[3, k + 1, 0] += i12 * p1
+        dS[3, k + 1, 1] += i22 * p1
+        return np.array((w1, w2, acc1, acc2)), dS
 
     def run(self, tau, sens=True):
         """States x (N+1, 4) at the nodes and, if ``sens``, S (N+1, 4, N+1, 2) = ∂x(t_n)/∂τ_k."""
