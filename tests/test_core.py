@@ -147,9 +147,10 @@ def test_the_minimum_check_can_fail_either_way():
 @pytest.mark.parametrize("method", ["newton", "wada2001"])
 def test_no_converged_collocation_result_is_above_the_galerkin_optimum(method):
     rng = np.random.default_rng(11)
-    # 40 iterations per basis size, not 200: the third movement's Newton collocation climbs to
-    # K = 160 without converging either way (42 s with 200, 8 s with 40), and every verdict is the same
-    opts = armtraj.SolverOptions(max_iter=40)
+    # 40 iterations per basis size, not 200, and K up to 96, not 160: the third movement's Newton
+    # collocation climbs through every size without converging either way (42 s with 200 and 160,
+    # 19 s with 40, 5 s with 96 too); the others end at K <= 96, and every verdict is the same
+    opts = armtraj.SolverOptions(max_iter=40, auto_sizes=(24, 32, 40, 48, 56, 64, 80, 96))
     converged = 0
     for _ in range(4):
         a = np.radians([rng.uniform(0, 90), rng.uniform(3, 12)])            # one end near a straight elbow
