@@ -18,6 +18,10 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
+# one worker runs every test of this module (make test: --dist loadgroup), so that the run below,
+# a module fixture, is made once and not on each worker the tests are spread over
+pytestmark = pytest.mark.xdist_group("reproduce-run")
+
 from armtraj.reproduce import compute as reproduce  # noqa: E402
 from armtraj._errors import InputError  # noqa: E402
 from armtraj.cli.reproduce import add as add_reproduce  # noqa: E402
