@@ -272,3 +272,12 @@ def test_a_cost_certified_result_is_made_of_its_outcome_fields():
     with pytest.raises(ValueError, match="residual"):
         cost_certified_result(dataclasses.replace(o, certificate="residual"), opts, "tc", "horizontal", arm, 0.6,
                               2.0, timings, (0.5, 1.5), True, 11)
+
+
+@pytest.mark.parametrize("start, end, named", [((0.35, 1.7), (0.2, 0.4), "start"), ((0.1, 0.3), (0.2, 1.4), "end")])
+def test_an_unreachable_position_is_named_by_one_error_alone(start, end, named):
+    """The error names the position out of reach, and is not raised while handling another (a
+    traceback would show both)."""
+    with pytest.raises(armtraj.InputError, match=rf"^{named}: .* outside the reachable annulus") as info:
+        armtraj.solve("ctc", start=start, end=end, duration=0.5)
+    assert info.value.__context__ is None

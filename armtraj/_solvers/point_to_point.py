@@ -372,12 +372,15 @@ def _endpoints(arm, plane, start, end, start_angles, end_angles, hand: bool = Tr
     pf = vector2("end", end, " (m)")
     try:
         ths, thf = inverse_kinematics(arm, np.stack([ps, pf]), plane)
-    except InputError:
-        # out of reach: the message names the position
-        inverse_kinematics(arm, ps, plane, "start")
-        inverse_kinematics(arm, pf, plane, "end")
-        raise
-    return ths, thf, ps, pf
+    except InputError as both:
+        error = both
+    else:
+        return ths, thf, ps, pf
+    # out of reach: the error names the position (raised outside the handler, so that a traceback
+    # shows it alone, not as raised while handling the first)
+    inverse_kinematics(arm, ps, plane, "start")
+    inverse_kinematics(arm, pf, plane, "end")
+    raise error
 
 
 def hand_positions(arm, plane, ths, thf) -> np.ndarray:
