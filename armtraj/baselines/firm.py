@@ -66,9 +66,9 @@ import time
 
 import numpy as np
 
-from armtraj._model.dynamics import forward_dynamics, inverse_dynamics
+from armtraj._model.dynamics import forward_dynamics, inverse_dynamics, torque_constants
 from armtraj._errors import InputError
-from armtraj._model.kinematics import GRAVITY, check_elbow
+from armtraj._model.kinematics import check_elbow
 from armtraj._basis.jacobi import hermite_basis
 from armtraj.baselines._common import (angle_jerk_derivs, BaselineResult, boundary_error, check_inputs,
                                        FunctionTrajectory)
@@ -97,18 +97,12 @@ class _FDM:
     """
 
     def __init__(self, arm, plane, B, nodes, ths, substeps):
-        self.arm, self.plane, self.B = arm, plane, B
-        self.g = GRAVITY[plane]
         self.nodes = nodes
         self.ths = ths
         self.sub = max(int(substeps), 1)
-        # the constants of Eq. (7): M = [[a + 2b cos θ2, d + b cos θ2], [d + b cos θ2, d]], G's k1, k2
-        self._a = arm.I1 + arm.I2 + arm.M2 * arm.L1**2
-        self._b = arm.M2 * arm.L1 * arm.S2
-        self._d = arm.I2
-        self._k1 = arm.M1 * arm.S1 + arm.M2 * arm.L1
-        self._k2 = arm.M2 * arm.S2
-        self._Bf = tuple(float(v) for v in np.asarray(B, dtype=float).ravel())
+        # the constants of Eq. (7): M = [[a + 2b cos θ2, d + b cos θ2], [d + b cos θ2, d]], G's k1, k2, g
+        self._a, self._b, self._d, self._k1, self._k2, self.g = torque_constants(arm, plane).tolist()
+        self._Bf = tuple(np.asarray(B, dtype=float).ravel().tolist())
 
     def _accel(self, th1, th2, w1, w2, t1, t2):
         """θ'' (two floats) for torques t1, t2, and the trigonometric terms and M⁻¹ the sensitivities reuse."""
