@@ -177,12 +177,14 @@ def newton_collocation(layout: Layout, u, tol, max_iter, M):
             JJ[4 * i:4 * i + 4, layout.index(i + 1)] -= Xr
         return JE, JJ
 
-    def normal_rhs(JE, JJ, rE, rJ, wJ, step):
-        # J^T (r + J step), segment by segment, the residual formed before J^T multiplies it
-        g = wJ**2 * (JJ.T @ (rJ + JJ @ step))
+    def normal_rhs(JE, JJ, rE, rJ, wJ, step=None):
+        # J^T (r + J step) (J^T r without a step), segment by segment, the residual formed before
+        # J^T multiplies it
+        g = wJ**2 * (JJ.T @ (rJ if step is None else rJ + JJ @ step))
         for j, Jb in enumerate(JE):
             idx = layout.index(j)
-            g[idx] += Jb.T @ (rE[j * rows:(j + 1) * rows] + Jb @ step[idx])
+            r = rE[j * rows:(j + 1) * rows]
+            g[idx] += Jb.T @ (r if step is None else r + Jb @ step[idx])
         return g
 
     def gauss_newton_step(JE, JJ, rE, rJ, wJ):
@@ -200,7 +202,7 @@ def newton_collocation(layout: Layout, u, tol, max_iter, M):
         for j, Jb in enumerate(JE):
             idx = layout.index(j)
             A[np.ix_(idx, idx)] += Jb.T @ Jb
-        step = spd_solve_banded(A, normal_rhs(JE, JJ, rE, rJ, wJ, np.zeros(N)), layout, knot_rows=True)
+        step = spd_solve_banded(A, normal_rhs(JE, JJ, rE, rJ, wJ), layout, knot_rows=True)
         if step is not None:
             for _ in range(_REFINEMENTS):
                 correction = spd_solve_banded(A, normal_rhs(JE, JJ, rE, rJ, wJ, step), layout, knot_rows=True)
