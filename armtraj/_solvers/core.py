@@ -458,9 +458,13 @@ def _compiled_outcomes(kernel, opts: SolverOptions, sizes, out: dict) -> list:
     """The :class:`Outcome` of every row of a kernel's compiled certificate (``kernel.certify``):
     the statuses, messages and minimum checks that :func:`certify_cost`'s loop records."""
     final = []
+    # the per-row numbers as Python ints and floats, each array converted once (the same values
+    # element by element, for a batch of thousands of rows)
+    levels, Ks, changes, updates, v_changes, costs, iterations, check_costs, positive, bounds = (
+        out[k].tolist() for k in ("level", "K", "change", "updates", "v_change", "cost", "iterations",
+                                  "check_cost", "positive_definite", "bound"))
     for r, how in enumerate(out["ended"]):
-        lev, K = int(out["level"][r]), int(out["K"][r])
-        change = float(out["change"][r])
+        lev, K, change = levels[r], Ks[r], changes[r]
         if how == "newton":
             detail = out["messages"][r]
         elif how == "viscosity":
@@ -469,21 +473,21 @@ def _compiled_outcomes(kernel, opts: SolverOptions, sizes, out: dict) -> list:
             detail = _NOT_CERTIFIED
         else:
             detail = _enriched(sizes[lev], sizes[lev + 1], how == "certified")
-        v_its, v_change = int(out["updates"][r]), float(out["v_change"][r])
+        v_its, v_change = updates[r], v_changes[r]
         status, text = judge(opts, newton_ok=how != "newton", viscosity_ok=how != "viscosity", detail=detail, K=K,
                              certificate="cost", cost_change=change, viscosity_iterations=v_its,
                              viscosity_change=v_change)
         if status is Status.CONVERGED:
-            why = _not_a_minimum(out["check_cost"][r], bool(out["positive_definite"][r]), out["bound"][r])
+            why = _not_a_minimum(check_costs[r], positive[r], bounds[r])
             if why:
                 status, text = judge(opts, newton_ok=True, viscosity_ok=True, detail=text, K=K, certificate="cost",
                                      cost_change=change, minimum=why)
         B = out["B"][r].copy()
         sol, coeffs, traj = kernel.solution(r, out["U"][r, :, :K + 1], K, B, out["solved_B"][r].copy())
-        final.append(Outcome(status=status, message=text, K=K, cost=float(out["cost"][r]),
-                             iterations=int(out["iterations"][r]), B=B, viscosity_iterations=v_its,
-                             viscosity_change=v_change, certificate="cost", cost_change=change,
-                             history=out["histories"][r], solution=sol, coeffs=coeffs, trajectory=traj))
+        final.append(Outcome(status=status, message=text, K=K, cost=costs[r], iterations=iterations[r], B=B,
+                             viscosity_iterations=v_its, viscosity_change=v_change, certificate="cost",
+                             cost_change=change, history=out["histories"][r], solution=sol, coeffs=coeffs,
+                             trajectory=traj))
     return final
 
 

@@ -319,9 +319,9 @@ class StackedKernel:
         movement: ``ended`` (how: "newton", "viscosity", "not-certified", "certified",
         "at-largest"), ``level`` (of the certificate's loop), ``K`` (of the solution), ``U`` (n, 2,
         max(sizes) + 1; a movement's first K + 1 columns), ``cost``, ``change``, ``iterations``,
-        ``updates``, ``v_change``, ``B`` and ``solved_B`` (n, 2, 2), ``messages`` (Newton's),
-        ``histories``, and of the minimum check ``check_cost``, ``positive_definite``, ``bound``
-        (NaN where not checked).
+        ``updates``, ``v_change``, ``B`` and ``solved_B`` (n, 2, 2), ``messages`` (Newton's, of the
+        rows it ended; "" for the others), ``histories``, and of the minimum check ``check_cost``,
+        ``positive_definite``, ``bound`` (NaN where not checked).
         """
         n = self.n
         sizes = tuple(int(k) for k in sizes)
@@ -348,10 +348,13 @@ class StackedKernel:
             ints[more], floats[more], U[more], solved[more], P[more], tau[more] = i2, f2, U2, s2, P2, tau2
             for j, r in enumerate(more):
                 histories[r] = h2[o2[j]:o2[j + 1]].tolist()
-        return dict(ended=[_ENDED[k] for k in ints[:, 0]], level=ints[:, 1], K=np.array(sizes)[ints[:, 2]], U=U,
+        return dict(ended=[_ENDED[k] for k in ints[:, 0].tolist()], level=ints[:, 1], K=np.array(sizes)[ints[:, 2]],
+                    U=U,
                     cost=floats[:, 0], change=floats[:, 1], iterations=ints[:, 3], updates=ints[:, 4],
                     v_change=floats[:, 2], B=P[:, 8:12].reshape(n, 2, 2), solved_B=solved.reshape(n, 2, 2),
-                    messages=[_NEWTON_MESSAGES[k].format(max_iter=max_iter) for k in ints[:, 5]],
+                    # Newton's message, of the rows it ended only (the others have their own)
+                    messages=[_NEWTON_MESSAGES[k].format(max_iter=max_iter) if e == loops.END_NEWTON else ""
+                              for e, k in zip(ints[:, 0].tolist(), ints[:, 5].tolist())],
                     histories=histories, check_cost=floats[:, 3],
                     positive_definite=floats[:, 4] == 1.0, bound=floats[:, 5])
 
