@@ -312,6 +312,14 @@ def _spd_solve_row(H, g, r, step, ok):
 # work. Batches use the cores through processes (armtraj._parallel.map_chunks).
 
 
+def _c_writable(a) -> np.ndarray:
+    """``a`` if it is a C-contiguous, writable float64 array, else such a copy: ``np.require(a, float,
+    ["C", "W"])`` without its Python overhead (3 µs a call, five calls per solve)."""
+    if type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=np.float64, order="C")
+
+
 def cost_rows(P, c, Tn, tw, Q, U, cost):
     """cost (b,) of every row, in place."""
     derivative_rows(P, c, Tn, tw, Q, U, COST, cost, _NO_GRADIENT, _NO_HESSIAN)
@@ -320,7 +328,7 @@ def cost_rows(P, c, Tn, tw, Q, U, cost):
 def derivative_rows(P, c, Tn, tw, Q, U, mode, cost, grad, H):
     """cost (b,), gradient (b, N) and, unless ``mode`` is GRADIENT, the Hessian (b, N, N)
     (EXACT or GAUSS_NEWTON) of every row, in place (COST: the cost alone)."""
-    U = np.require(U, dtype=float, requirements=["C", "W"])
+    U = _c_writable(U)
     _rows(DERIVATIVES, P, c, Tn, tw, Q, U, _XY, mode, cost, grad, H, *_NO_CERTIFY)
 
 
@@ -872,14 +880,6 @@ _NO_CERTIFY = (np.zeros((0, 6, 2)), np.zeros(0), np.zeros((0, 2)),
                np.zeros(len(PLAN)), (np.zeros(6), _XL, _WL, _VANDER_INV, _INTEG),
                np.zeros((0, 6), np.int64), np.zeros((0, 6)), np.zeros((0, 2, 1)), np.zeros((0, 4)),
                np.zeros(1, np.int64))
-
-
-def _c_writable(a) -> np.ndarray:
-    """``a`` if it is a C-contiguous, writable float64 array, else such a copy: ``np.require(a, float,
-    ["C", "W"])`` without its Python overhead (3 µs a call, five calls per solve)."""
-    if type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
-        return a
-    return np.array(a, dtype=np.float64, order="C")
 
 
 def certify_rows(P, knots, T, Tn, U0, tau, lv, plan, arm_c, K_max):

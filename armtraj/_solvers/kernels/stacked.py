@@ -348,9 +348,9 @@ class StackedKernel:
             ints[more], floats[more], U[more], solved[more], P[more], tau[more] = i2, f2, U2, s2, P2, tau2
             for j, r in enumerate(more):
                 histories[r] = h2[o2[j]:o2[j + 1]].tolist()
-        return dict(ended=[_ENDED[k] for k in ints[:, 0].tolist()], level=ints[:, 1], K=np.array(sizes)[ints[:, 2]],
-                    U=U,
-                    cost=floats[:, 0], change=floats[:, 1], iterations=ints[:, 3], updates=ints[:, 4],
+        return dict(ended=[_ENDED[k] for k in ints[:, 0].tolist()], level=ints[:, 1],
+                    K=np.array(sizes)[ints[:, 2]], U=U, cost=floats[:, 0], change=floats[:, 1],
+                    iterations=ints[:, 3], updates=ints[:, 4],
                     v_change=floats[:, 2], B=P[:, 8:12].reshape(n, 2, 2), solved_B=solved.reshape(n, 2, 2),
                     # Newton's message, of the rows it ended only (the others have their own)
                     messages=[_NEWTON_MESSAGES[k].format(max_iter=max_iter) if e == loops.END_NEWTON else ""
