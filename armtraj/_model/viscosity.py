@@ -17,6 +17,8 @@ r"""Viscosity choices for the torque-change criteria (docs/conventions.md).
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
@@ -47,11 +49,18 @@ def resolve_viscosity(spec, arm):
         raise InputError(f"viscosity: expected gomi-osu, table, none or a 2x2 matrix, got {spec!r}") from None
     if B.shape == (4,):
         B = B.reshape(2, 2)
-    if B.shape != (2, 2) or not np.all(np.isfinite(B)):
+    if B.shape != (2, 2):
         raise InputError(f"viscosity: expected a finite 2x2 matrix (N·m·s/rad), got {np.asarray(spec).tolist()}")
-    # a viscosity dissipates: the symmetric part of B must be positive semi-definite (B = 0 is allowed)
-    low = float(np.min(np.linalg.eigvalsh((B + B.T) / 2)))
-    if low < -1e-12 * max(float(np.max(np.abs(B))), 1.0):
+    # the checks in Python floats: NumPy's reductions and eigvalsh on four numbers took 50 µs, which
+    # every solve paid
+    b11, b12, b21, b22 = B.ravel().tolist()
+    if not all(map(math.isfinite, (b11, b12, b21, b22))):
+        raise InputError(f"viscosity: expected a finite 2x2 matrix (N·m·s/rad), got {np.asarray(spec).tolist()}")
+    # a viscosity dissipates: the symmetric part of B must be positive semi-definite (B = 0 is allowed).
+    # Its smaller eigenvalue in closed form, (trace - sqrt(difference² + 4 off-diagonal²)) / 2, is
+    # accurate to a few ulps of max |B|, far inside the tolerance
+    low = 0.5 * (b11 + b22) - math.hypot(0.5 * (b11 - b22), 0.5 * (b12 + b21))
+    if low < -1e-12 * max(abs(b11), abs(b12), abs(b21), abs(b22), 1.0):
         raise InputError(f"viscosity: B must dissipate energy (its symmetric part positive semi-definite); "
                          f"got {B.tolist()} N·m·s/rad, whose symmetric part has the eigenvalue {low:.6g}")
     return "constant", B
