@@ -376,6 +376,24 @@ class SpectralTrajectory(PiecewiseTrajectory):
         self.theta_start = self.states[0, 0]
         self.theta_end = self.states[1, 0]
 
+    @classmethod
+    def of_solver(cls, arm, plane: str, duration: float, states: np.ndarray, coeffs: np.ndarray,
+                  viscosity: np.ndarray) -> "SpectralTrajectory":
+        """The trajectory of a solver's own arrays, taken as they are: the same attributes as the
+        constructor makes, without its conversions (the stacked kernel makes one per movement of a
+        batch; the constructor took 14 µs of it, this 2 µs).
+
+        ``plane`` canonical, ``duration`` a float (s), ``states`` (2, 3, 2) float64 (the ends'
+        angles, velocities and accelerations), ``coeffs`` (K + 1, 2) float64, ``viscosity`` (2, 2)
+        float64; all kept, not copied. tests/test_trajectory.py checks the attributes against the
+        constructor's.
+        """
+        self = cls.__new__(cls)
+        self.__dict__.update(arm=arm, plane=plane, duration=duration, viscosity=viscosity,
+                             knots=np.array((0.0, duration)), states=states, segment_coeffs=coeffs[None],
+                             theta_start=states[0, 0], theta_end=states[1, 0])
+        return self
+
     @property
     def coeffs(self) -> np.ndarray:
         """Jacobi coefficients, shape (K + 1, 2)."""

@@ -161,3 +161,26 @@ def test_uniform_elbow_is_that_of_uniform_derivatives():
             assert elbow.tobytes() == traj.uniform_derivatives(n, 0)[0][:, 1].tobytes()
     via = PiecewiseTrajectory(arm, "horizontal", [0.0, 0.3, 0.7], np.zeros((3, 3, 2)) + 0.5)
     assert via.uniform_elbow(401) is None
+
+
+def test_a_solver_made_trajectory_has_the_constructors_attributes():
+    """SpectralTrajectory.of_solver (the stacked kernel's) sets what the constructor sets: the same
+    attribute names, values, dtypes and shapes, and so the same samples."""
+    arm = armtraj.Arm()
+    a, b = np.array([0.1, 1.2]), np.array([0.6, 0.8])
+    s0, s1 = np.array([[0.3, -0.2], [1.0, 2.0]]), np.array([[0.1, 0.4], [-1.0, 0.5]])
+    coeffs = np.random.default_rng(3).normal(size=(9, 2)) * 1e-3
+    B = arm.B.copy()
+    made = armtraj.SpectralTrajectory(arm, "sagittal", 0.7, a, b, coeffs, B, s0, s1)
+    states = np.stack([np.vstack([a, s0]), np.vstack([b, s1])])
+    fast = armtraj.SpectralTrajectory.of_solver(arm, "sagittal", 0.7, states, coeffs.copy(), B)
+    assert type(fast) is type(made) and vars(fast).keys() == vars(made).keys()
+    for name, value in vars(made).items():
+        other = getattr(fast, name)
+        assert type(other) is type(value), name
+        if isinstance(value, np.ndarray):
+            assert other.dtype == value.dtype and other.shape == value.shape, name
+            np.testing.assert_array_equal(other, value, err_msg=name)
+        else:
+            assert other == value, name
+    np.testing.assert_array_equal(fast.samples(11, B)[1], made.samples(11, B)[1])

@@ -103,7 +103,12 @@ def _knot_states(probs: StackedProblems, idx):
 
 def _knots(probs: StackedProblems, idx) -> np.ndarray:
     """(b, 6, 2): angle, velocity and acceleration at the start, then at the end, of movements idx."""
-    return np.concatenate(_knot_states(probs, idx), axis=1)
+    theta_start = probs.theta_start[idx]
+    out = np.empty((len(theta_start), 6, 2))
+    # filled in place: the same numbers as concatenating the pieces, without the three concatenations
+    out[:, 0], out[:, 1:3], out[:, 3], out[:, 4:6] = theta_start, probs.start_state[idx], probs.theta_end[idx], \
+        probs.end_state[idx]
+    return out
 
 
 def _hermite_weights(probs: StackedProblems, idx) -> np.ndarray:
@@ -244,15 +249,19 @@ def _fixed_part(probs: StackedProblems, K: int):
 
 def _inverse_powers(T) -> np.ndarray:
     """T^-n, n = 0..3: (n, 4)."""
-    return T[:, None] ** -np.arange(4.0)
+    return T[:, None] ** _MINUS_N
+
+
+_MINUS_N = -np.arange(4.0)
+_MINUS_N.setflags(write=False)
 
 
 def _plan(**given) -> np.ndarray:
     """The ``plan`` array of :func:`armtraj._solvers.kernels._dense_loops.certify_rows` (unnamed entries 0)."""
-    plan = np.zeros(len(loops.PLAN))
+    plan = [0.0] * len(loops.PLAN)
     for k, v in given.items():
         plan[_PLAN_INDEX[k]] = v
-    return plan
+    return np.array(plan, dtype=float)
 
 
 _PLAN_INDEX = {k: j for j, k in enumerate(loops.PLAN)}
@@ -297,6 +306,8 @@ class StackedKernel:
         self.B = np.asarray(probs.B, float)
         self.start = start
         self._fixed: dict = {}     # K -> the B-independent part of every movement's stage
+        self._states: np.ndarray | None = None     # (n, 2, 3, 2) the end states, for solution()
+        self._durations: list = []
 
     def initial(self, K: int, need_torque: bool = True):
         """(U (n, 2, K+1), mean |τ| (n, 2) of the start trajectories, or None)."""
@@ -324,7 +335,7 @@ class StackedKernel:
         ``positive_definite``, ``bound`` (NaN where not checked).
         """
         n = self.n
-        sizes = tuple(int(k) for k in sizes)
+        sizes = tuple(map(int, sizes))
         P0 = _param_rows(self.probs, np.arange(n), B)
         plan = _plan(tol=tol, max_iter=max_iter, final_step=True, gomi=gomi, certify=certify, enrich=enrich,
                      cost_tol=cost_tol, tol_gomi=tol_gomi, viscosity_tol=viscosity_tol,
@@ -338,23 +349,27 @@ class StackedKernel:
         P, tau = P0.copy(), tau0.copy()
         ints, floats, U, solved, hist, off = loops.certify_rows(
             P, knots, T, Tn, U0, tau, level_tables(sizes[:_FIRST_SIZES], bool(gomi)), plan, arm_c, max(sizes))
+        # the end states for solution(): read, not written, by the compiled certificate
+        self._states = knots.reshape(n, 2, 3, 2)
         histories = [hist[off[j]:off[j + 1]].tolist() for j in range(n)]
-        more = np.nonzero(ints[:, 0] == loops.END_MORE_SIZES)[0]
-        if len(more):
+        ended = ints[:, 0].tolist()
+        if loops.END_MORE_SIZES in ended:
+            more = np.array([j for j, e in enumerate(ended) if e == loops.END_MORE_SIZES])
             P2, tau2 = P0[more], tau0[more]
             i2, f2, U2, s2, h2, o2 = loops.certify_rows(
                 P2, knots[more], T[more], Tn[more], np.asarray(U0)[more], tau2, level_tables(sizes, bool(gomi)),
                 plan, arm_c, max(sizes))
             ints[more], floats[more], U[more], solved[more], P[more], tau[more] = i2, f2, U2, s2, P2, tau2
-            for j, r in enumerate(more):
+            for j, r in enumerate(more.tolist()):
                 histories[r] = h2[o2[j]:o2[j + 1]].tolist()
-        return dict(ended=[_ENDED[k] for k in ints[:, 0].tolist()], level=ints[:, 1],
+                ended[r] = int(i2[j, 0])
+        return dict(ended=[_ENDED[k] for k in ended], level=ints[:, 1],
                     K=np.array(sizes)[ints[:, 2]], U=U, cost=floats[:, 0], change=floats[:, 1],
                     iterations=ints[:, 3], updates=ints[:, 4],
                     v_change=floats[:, 2], B=P[:, 8:12].reshape(n, 2, 2), solved_B=solved.reshape(n, 2, 2),
                     # Newton's message, of the rows it ended only (the others have their own)
                     messages=[_NEWTON_MESSAGES[k].format(max_iter=max_iter) if e == loops.END_NEWTON else ""
-                              for e, k in zip(ints[:, 0].tolist(), ints[:, 5].tolist())],
+                              for e, k in zip(ended, ints[:, 5].tolist())],
                     histories=histories, check_cost=floats[:, 3],
                     positive_definite=floats[:, 4] == 1.0, bound=floats[:, 5])
 
@@ -381,9 +396,17 @@ class StackedKernel:
         return np.zeros((len(idx), 2, K + 1))
 
     def solution(self, row: int, U, K: int, B, solved_B=None):
-        """(None, coefficients (K+1, 2), trajectory) of a finished row."""
-        p = self.probs
+        """(None, coefficients (K+1, 2), trajectory) of a finished row.
+
+        The trajectory is made from the kernel's own arrays (:meth:`SpectralTrajectory.of_solver`):
+        the end states of every movement are gathered once (by :meth:`certify`, or at the first row
+        asked for), and each trajectory gets its own copies of its row and of U."""
+        if self._states is None:
+            self._states = _knots(self.probs, slice(None)).reshape(self.n, 2, 3, 2)
+        if not self._durations:
+            self._durations = self.probs.T.tolist()
         coeffs = np.array(U, float).T.copy()
-        traj = SpectralTrajectory(p.arm, p.plane, float(p.T[row]), p.theta_start[row], p.theta_end[row], coeffs, B,
-                                  p.start_state[row], p.end_state[row])
+        p = self.probs
+        traj = SpectralTrajectory.of_solver(p.arm, p.plane, self._durations[row], self._states[row].copy(), coeffs,
+                                            np.asarray(B, float))
         return None, coeffs, traj
