@@ -220,3 +220,25 @@ def test_stacked_results_hold_what_results_hold():
         assert list(vars(r)) == list(vars(one))              # every field, in the order of the fields
         assert type(r.duration) is float and type(r.elbow_range[0]) is float and type(r.within_joint_limits) is bool
         assert r.timings.keys() == {"solve", "total"} and r.timings is not res[0].timings or r is res[0]
+
+
+def test_a_batchs_joint_limit_verdicts_are_made_once_when_first_read(monkeypatch):
+    """solve_many makes no verdict until one is read, then all of its chunk's in one evaluation; a
+    result pickled before any was read carries its own verdict, not its batch."""
+    import pickle
+    from armtraj._solvers import batch as B
+    calls = []
+    real = B._elbow_ranges
+    monkeypatch.setattr(B, "_elbow_ranges", lambda probs, outs: calls.append(len(outs)) or real(probs, outs))
+    ths = np.radians([[20.0, 100.0], [30.0, 90.0], [10.0, 170.0]])
+    thf = np.radians([[80.0, 40.0], [60.0, 60.0], [40.0, 175.0]])
+    res = armtraj.solve_many("tc", start_angles=ths, end_angles=thf, durations=0.5, backend="serial", samples=5)
+    assert calls == []
+    copy = pickle.loads(pickle.dumps(res[2]))
+    assert calls == [3]
+    assert len(pickle.dumps(res[2])) < len(pickle.dumps(res)) / 2          # not the whole batch
+    one = [armtraj.solve("tc", start_angles=a, end_angles=b, duration=0.5, samples=5) for a, b in zip(ths, thf)]
+    for r, o in zip(res, one):
+        assert r.within_joint_limits == o.within_joint_limits and r.elbow_range == o.elbow_range
+    assert copy.elbow_range == res[2].elbow_range and copy.within_joint_limits is res[2].within_joint_limits
+    assert calls == [3]

@@ -55,7 +55,7 @@ from armtraj._solvers import frames
 from armtraj._solvers.core import certify_cost
 from armtraj._solvers.kernels.stacked import StackedKernel
 from armtraj._solvers.options import SolverOptions, resolve_options
-from armtraj._solvers.point_to_point import (LIMIT_SAMPLES, SolveResult, _check_samples, check_state,
+from armtraj._solvers.point_to_point import (LIMIT_SAMPLES, Deferred, SolveResult, _check_samples, check_state,
                                             cost_certified_result, solve)
 from armtraj._solvers.problem import StackedProblems
 from armtraj._trajectory import _uniform_tables
@@ -221,9 +221,9 @@ def batch_results(crit, plane, arm, T, ths, thf, ps, pf, s0, s1, kind, B, opts, 
     ``T`` (n,), ``ths``/``thf`` (n, 2) rad, ``ps``/``pf`` (n, 2) m (not used; None will do), ``s0``/``s1``
     (n, 2, 2) end states; ``kind``, ``B`` the viscosity (``"gomi-osu"`` or a
     constant (2, 2)). :func:`armtraj._solvers.core.certify_cost` on the stacked
-    kernel, then the joint-limit verdict of all movements at once; the samples of
-    each result are made from its trajectory when first read (:class:`LazySamples`).
-    Each result's ``solve_time_s`` is the batch's wall time over n.
+    kernel; the joint-limit verdicts of all movements are made at once when the first is read
+    (:class:`_Verdicts`), and the samples of each result from its trajectory when first read
+    (:class:`LazySamples`). Each result's ``solve_time_s`` is the batch's wall time over n.
     """
     t0 = time.perf_counter()
     n = len(T)
@@ -232,12 +232,48 @@ def batch_results(crit, plane, arm, T, ths, thf, ps, pf, s0, s1, kind, B, opts, 
     probs = StackedProblems(arm, plane, np.asarray(T, float), ths, thf, np.broadcast_to(B, (n, 2, 2)), s0, s1)
     outcomes = certify_cost(StackedKernel(probs), opts, gomi)
     t_solve = time.perf_counter() - t0
-    lo, hi, within = _elbow_ranges(probs, outcomes)
+    verdicts = _Verdicts(probs, outcomes)
     elapsed = time.perf_counter() - t0
     solve_s, total_s = t_solve / n, elapsed / n
-    return [cost_certified_result(o, opts, crit, plane, arm, d, total_s, {"solve": solve_s, "total": total_s},
-                                  (a, b), w, samples)
-            for o, d, a, b, w in zip(outcomes, probs.T.tolist(), lo, hi, within, strict=True)]
+    out = []
+    for j, (o, d) in enumerate(zip(outcomes, probs.T.tolist(), strict=True)):
+        limits = Deferred(functools.partial(verdicts.row, j), _LIMIT_FIELDS)
+        out.append(cost_certified_result(o, opts, crit, plane, arm, d, total_s, {"solve": solve_s, "total": total_s},
+                                         limits, limits, samples))
+    return out
+
+
+_LIMIT_FIELDS = ("elbow_range", "within_joint_limits")
+
+
+class _Verdicts:
+    """The joint-limit verdicts of a batch's movements (:func:`_elbow_ranges`), made for all of them
+    when the first is read: a batch whose results are only asked for costs does not pay for them
+    (13 µs a movement), and one that reads them all (a table of the batch) pays once.
+
+    Pickled with the verdicts made, without the movements (a result sent to another process, or
+    saved, does not carry its whole batch with it).
+    """
+
+    def __init__(self, probs: StackedProblems, outcomes: list):
+        self.source: tuple | None = (probs, outcomes)
+        self.made: tuple | None = None
+
+    def _make(self) -> tuple:
+        # the movements are kept (the results hold their trajectories anyway): two threads reading
+        # verdicts at once then both make the same lists
+        if self.made is None:
+            assert self.source is not None
+            self.made = _elbow_ranges(*self.source)
+        return self.made
+
+    def row(self, j: int) -> dict:
+        """``elbow_range`` and ``within_joint_limits`` of movement j."""
+        lo, hi, within = self._make()
+        return {"elbow_range": (lo[j], hi[j]), "within_joint_limits": within[j]}
+
+    def __getstate__(self) -> dict:
+        return {"source": None, "made": self._make()}
 
 
 def _elbow_ranges(probs: StackedProblems, outcomes) -> tuple[list, list, list]:
