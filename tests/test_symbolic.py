@@ -31,6 +31,26 @@ def test_committed_code_matches_a_fresh_derivation():
         "the derivation checks; record that: python tests/golden/record_symbolic.py"
 
 
+@pytest.mark.slow
+def test_the_compiled_collocation_expressions_are_their_numpy_forms_bit_for_bit(rng):
+    """ep_terms and ep_affine, compiled as loops, give what their vectorised NumPy forms (which the
+    generator writes for ep_jac) give from the same derivation, to the last bit (minutes of SymPy)."""
+    pytest.importorskip("sympy")
+    from sympy.printing.numpy import NumPyPrinter
+    from armtraj._basis import symbolic as _symbolic
+
+    derived = _symbolic.derive()
+    printer = NumPyPrinter({"fully_qualified_modules": True, "allow_unknown_functions": False})
+    q = rng.normal(0, 1, (7, 2, 301)) * np.array([1, 3, 20, 200, 2e3, 2e4, 2e5])[:, None, None]
+    arm = armtraj.Arm()
+    for name in _symbolic.COLLOCATION:
+        space = {"numpy": np, "np": np}
+        exec(_symbolic._emit_function(name, derived[name], printer), space)   # noqa: S102 - generated here
+        for B, g in ((np.zeros((2, 2)), 0.0), (arm.B, 9.81)):
+            want = space[name](_params(arm, B, g), q)
+            assert getattr(gen, name)(_params(arm, B, g), q).tobytes() == want.tobytes(), name
+
+
 def test_generator_and_generated_code_are_those_last_checked_against_a_fresh_derivation():
     """Neither symbolic.py nor the file it generates changed since the fresh derivation last equalled
     the committed file (tests/golden/symbolic.json, written only then by tests/golden/record_symbolic.py)."""
@@ -144,6 +164,10 @@ q = rng.normal(0, 1, (4, 2, 3, 7))
 p = (1.5, 1.3, 0.3, 0.33, 0.13, 0.16, 0.06, 0.08, np.array([[0.6], [0.2], [0.9]]), 0.2, 0.3, 0.7, 9.8)
 out = {name: getattr(gen, name)(p, q).tolist() for name in ("taudot", "taudot_grad", "taudot_hess",
                                                            "galerkin_point")}
+# the collocation expressions: derivatives up to the sixth, numbers for parameters
+q7 = rng.normal(0, 1, (7, 2, 9))
+p7 = tuple(float(v) if np.ndim(v) == 0 else 0.6 for v in p)
+out.update({name: getattr(gen, name)(p7, q7).tolist() for name in ("ep_terms", "ep_affine")})
 r = armtraj.solve("ctc", (-0.15, 0.30), (0.20, 0.45), 0.6, viscosity="table", basis_size=8,
                   options=armtraj.SolverOptions(certificate="cost"), throw=False)
 out["cost"] = r.cost
@@ -185,7 +209,7 @@ def test_compiled_kernels_equal_their_uncompiled_python_source():
     plain = _run_kernels({"NUMBA_DISABLE_JIT": "1"})
     fast = _run_kernels({"NUMBA_DISABLE_JIT": "0"})
     assert not plain["compiled"] and fast["compiled"]
-    for name in ("taudot", "taudot_grad", "taudot_hess", "galerkin_point"):
+    for name in ("taudot", "taudot_grad", "taudot_hess", "galerkin_point", "ep_terms", "ep_affine"):
         a, b = np.asarray(plain[name]), np.asarray(fast[name])
         np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-14 * np.abs(a).max(), err_msg=name)
     assert plain["cost"] == pytest.approx(fast["cost"], rel=1e-13)
@@ -202,8 +226,10 @@ def test_compile_all_leaves_every_kernel_ready():
     gen.compile_all()
     assert gen.kernels_cached() is True
     assert all(loop.signatures for loop in gen.LOOPS)
-    assert {f.__name__ for f in gen.LOOPS} == {f"{n}_loop" for n in ("taudot", "taudot_grad", "taudot_hess",
-                                                                     "galerkin_point")}
+    assert {f.__name__ for f in gen.NEWTON_LOOPS} == {f"{n}_loop" for n in ("taudot", "taudot_grad", "taudot_hess",
+                                                                            "galerkin_point")}
+    assert {f.__name__ for f in gen.COLLOCATION_LOOPS} == {"ep_terms_loop", "ep_affine_loop"}
+    assert gen.LOOPS == gen.NEWTON_LOOPS + gen.COLLOCATION_LOOPS
 
 
 def test_parameter_columns_vary_along_the_third_axis(rng):

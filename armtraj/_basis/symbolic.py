@@ -8,11 +8,12 @@ them to ``armtraj/_basis/_generated/euler_poisson.py``, which is committed.
 what this module produces.
 
 The expressions of the Newton iteration (``taudot``, ``taudot_grad``,
-``taudot_hess``, ``galerkin_point``) are written as Numba-compiled loops over
-the points (``math.cos`` for ``numpy.cos``; the same common subexpressions in
-the same order, so the results are those of the NumPy form to the last bit)
-behind thin wrappers with the NumPy functions' signatures; the collocation
-expressions (``ep_terms``, ``ep_affine``, ``ep_jac``) stay vectorised NumPy.
+``taudot_hess``, ``galerkin_point``) and two of the collocation methods'
+(``ep_terms``, ``ep_affine``) are written as Numba-compiled loops over the
+points (``math.cos`` for ``numpy.cos``; the same common subexpressions in the
+same order, so the results are those of the NumPy form to the last bit)
+behind thin wrappers with the NumPy functions' signatures; ``ep_jac`` stays
+vectorised NumPy (see :data:`COLLOCATION`).
 Each compiled loop is one ``@numba.njit(cache=True)`` function called with
 one signature only (float64 C arrays, :data:`SIGNATURE`), so it is compiled
 once per install and loaded from Numba's cache afterwards (next to the module,
@@ -139,7 +140,14 @@ _SHAPES = {
 }
 
 #: The expression sets compiled as loops over points (the rest stay vectorised NumPy).
-COMPILED = ("taudot", "taudot_grad", "taudot_hess", "galerkin_point")
+COMPILED = ("taudot", "taudot_grad", "taudot_hess", "ep_terms", "ep_affine", "galerkin_point")
+
+#: The compiled sets of the collocation methods, the residual certificate and the papers' baselines
+#: (not of a default solve): :data:`COLLOCATION_LOOPS` of the generated module, which
+#: :func:`armtraj._solvers.kernels.compile_all` has another process compile. ``ep_jac`` stays NumPy:
+#: as a loop it took 19-25 s of first compile alone (about 15 ms a generated line, with or
+#: without LLVM's optimizations), for a tenth of the time the other two save.
+COLLOCATION = ("ep_terms", "ep_affine")
 
 _ORDER_NEEDED = {"taudot": 3, "taudot_grad": 3, "taudot_hess": 3, "ep_terms": 6, "ep_affine": 3, "ep_jac": 6,
                  "galerkin_point": 3}
@@ -200,7 +208,8 @@ def _emit_compiled(name, exprs, printer):
         lines.append(f"            {sym} = {printer.doprint(e)}")
     for k, e in enumerate(reduced):
         lines.append(f"            out[{k}, r, m] = {printer.doprint(e)}")
-    reshape = {"taudot": "(2,)", "taudot_grad": "(2, 8)", "taudot_hess": "(2, 8, 8)", "galerkin_point": "(54,)"}[name]
+    reshape = {"taudot": "(2,)", "taudot_grad": "(2, 8)", "taudot_hess": "(2, 8, 8)", "ep_terms": "(2, 4)",
+               "ep_affine": f"({len(reduced)},)", "ep_jac": "(7, 2, 2)", "galerkin_point": "(54,)"}[name]
     lines += ["", "", f"def {name}(p, q):",
               f'    """{doc}.',
               "",
@@ -216,10 +225,10 @@ _CALL = '''#: The one signature of every compiled loop: parameters (R, 13), q (n
 SIGNATURE = "void(float64[:, ::1], float64[:, :, :, ::1], float64[:, :, ::1])"
 
 
-def compile_all() -> None:
-    """Compile every loop for :data:`SIGNATURE` (or load it from Numba's cache); a no-op under
-    ``NUMBA_DISABLE_JIT=1``, where the loops are plain Python."""
-    for loop in LOOPS:
+def compile_all(loops=None) -> None:
+    """Compile every loop of ``loops`` (default :data:`LOOPS`) for :data:`SIGNATURE` (or load it from
+    Numba's cache); a no-op under ``NUMBA_DISABLE_JIT=1``, where the loops are plain Python."""
+    for loop in LOOPS if loops is None else loops:
         if hasattr(loop, "compile"):
             loop.compile(SIGNATURE)
 
@@ -271,8 +280,14 @@ def generate() -> str:
               f"GALERKIN_POINT_XY = {tuple(galerkin_point_entries())!r}\n\n" + _CALL + "\n\n")
     body = "\n\n\n".join(_emit_compiled(name, exprs, scalar) if name in COMPILED
                           else _emit_function(name, exprs, printer) for name, exprs in derived.items())
-    loops = ", ".join(f"{name}_loop" for name in derived if name in COMPILED)
-    return header + body + f"\n\n\nLOOPS = ({loops})\n"
+    newton = ", ".join(f"{name}_loop" for name in derived if name in COMPILED and name not in COLLOCATION)
+    collocation = ", ".join(f"{name}_loop" for name in derived if name in COLLOCATION)
+    return header + body + (
+        "\n\n\n#: The loops of the Galerkin-Newton iteration (every torque-change solve).\n"
+        f"NEWTON_LOOPS = ({newton})\n"
+        "#: The loops of the collocation methods, the residual certificate and the baselines.\n"
+        f"COLLOCATION_LOOPS = ({collocation},)\n"
+        "LOOPS = NEWTON_LOOPS + COLLOCATION_LOOPS\n")
 
 
 def main(argv=None) -> int:

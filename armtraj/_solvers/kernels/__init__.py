@@ -12,6 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from armtraj._basis._generated import euler_poisson as gen
 from armtraj._solvers.kernels import _dense_loops, _piecewise_loops
 
 __all__ = ["compile_all", "kernels_cached", "compiled_functions"]
@@ -24,24 +25,28 @@ def compiled_functions() -> tuple:
 
 
 #: What a second process compiles while this one compiles the stacked kernel's driver: the
-#: piecewise kernel and the stacked kernel's helpers (about two fifths of the first compile).
+#: piecewise kernel, the stacked kernel's helpers and the collocation methods' expressions (about
+#: half of the first compile; the driver alone took 37 s here, these 35 s).
 #: Before it starts, this process has compiled what both kernels call with other types
 #: (``_dense_loops.compile_shared``); after that, the two processes compile no function with
 #: different signatures at the same moment, which Numba's cache index (read, add the new
 #: signature, write back) does not guard. (A function both compile with the same signature is
 #: written twice with the same content.)
-_ELSEWHERE = ("from armtraj._solvers.kernels import _dense_loops, _piecewise_loops\n"
+_ELSEWHERE = ("from armtraj._basis._generated import euler_poisson as gen\n"
+              "from armtraj._solvers.kernels import _dense_loops, _piecewise_loops\n"
               "_piecewise_loops.compile_all()\n"
-              "_dense_loops.compile_helpers()\n")
+              "_dense_loops.compile_helpers()\n"
+              "gen.compile_all(gen.COLLOCATION_LOOPS)\n")
 
 
 def compile_all(parallel: bool = True) -> None:
     """Compile every kernel now, or load it from Numba's cache (see :func:`_dense_loops.compile_all`).
 
     With ``parallel`` (the default), nothing cached yet and more than one core, a second Python
-    process compiles the piecewise kernel and the stacked kernel's helpers while this one compiles
-    the stacked kernel's driver, and this process then loads what the other compiled from the
-    cache: the first compile's wall time is then about that of the driver alone. Whatever the
+    process compiles the piecewise kernel, the stacked kernel's helpers and the collocation
+    expressions while this one compiles the stacked kernel's driver, and this process then loads
+    what the other compiled from the cache: the first compile's wall time is then about that of
+    the driver alone. Whatever the
     other process did not finish (it failed, or could not be started) is compiled here
     afterwards, so the result is the same either way; the other process is stopped if this one
     is interrupted.
@@ -58,6 +63,7 @@ def compile_all(parallel: bool = True) -> None:
             helper.wait()
     _dense_loops.compile_helpers()
     _piecewise_loops.compile_all()
+    gen.compile_all(gen.COLLOCATION_LOOPS)
 
 
 def _cores() -> int:

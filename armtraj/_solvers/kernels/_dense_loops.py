@@ -954,7 +954,7 @@ def compile_shared() -> None:
     and :func:`_hessian_row` with this kernel's types. Apart from :func:`compile_driver` so that
     another process can compile the piecewise kernel meanwhile without compiling either of these
     with other types at the same moment (:func:`armtraj._solvers.kernels.compile_all`)."""
-    gen.compile_all()
+    gen.compile_all(gen.NEWTON_LOOPS)
     M, K1 = 3, 2
     _hessian_row(np.zeros((54, 1, M)), np.ones((1, M)), np.ones((1, 4)), _readonly(np.zeros((4, M, K1))), 0, EXACT,
                  _XY, np.empty((1, 2 * K1, 2 * K1)), 0)

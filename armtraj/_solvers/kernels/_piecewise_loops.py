@@ -574,7 +574,7 @@ def compile_all() -> None:
     Calling, not ``compile(signature)``: the drivers are specialized on the argument types the
     piecewise kernel passes, which a call reproduces exactly. A no-op cost under ``NUMBA_DISABLE_JIT=1``.
     """
-    gen.compile_all()
+    gen.compile_all(gen.NEWTON_LOOPS)
     S, M, Fm, K1, N = 1, 3, 2, 2, 4
     P, c, F = np.ones((1, 13)), np.zeros((S, 4, 2, M)), np.zeros((S, 4, M, Fm))
     nf = np.full(S, Fm, dtype=np.int64)
