@@ -162,3 +162,27 @@ def test_firm_rejects_bad_via_times():
     ths, thf, T = CASES["horizontal"]
     with pytest.raises(armtraj.InputError):
         firm(ARM, "horizontal", ths, thf, T, TABLE, via_times=[0.6], via_thetas=np.radians([[50.0, 70.0]]))
+
+
+def test_steepest_descents_jerk_integrals_and_their_transpose_are_the_dense_maps():
+    """The compiled running sums of the piecewise-linear jerk give θ..θ''' at the quadrature points as
+    the dense truncated-power maps do, and their adjoint is those maps' transpose (to rounding)."""
+    from armtraj._basis.jacobi import gauss_legendre
+    from armtraj.baselines._common import gauss_pieces
+    from armtraj.baselines.steepest import _jerk_maps, _jerk_states, _jerk_states_adjoint, _local_maps
+    T, N = 0.7, 50
+    nodes, h = np.linspace(0.0, T, N + 1), T / N
+    tq, _ = gauss_pieces(nodes, 4)
+    dense = _jerk_maps(nodes, tq)                              # jerk, θ'', θ', θ per unit nodal jerk
+    x, _ = gauss_legendre(4)
+    C = _local_maps(h, h / 2 * (x + 1))
+    rng = np.random.default_rng(11)
+    u, ths = rng.normal(size=(N + 1, 2)) * 100, np.array([0.3, 1.2])
+    q = np.empty((4, 2, 1, len(tq)))
+    _jerk_states(u, h, C, ths, q)
+    for n in range(4):
+        want = (dense[3 - n] @ u).T + (ths[:, None] if n == 0 else 0.0)
+        np.testing.assert_allclose(q[n, :, 0], want, rtol=0, atol=1e-12 * np.abs(want).max())
+    dx = rng.normal(size=(8, len(tq)))
+    want = sum(dense[3 - n].T @ dx[2 * n:2 * n + 2].T for n in range(4))
+    np.testing.assert_allclose(_jerk_states_adjoint(dx, h, C), want, rtol=0, atol=1e-12 * np.abs(want).max())

@@ -24,8 +24,9 @@ Objective
 Gradient
     By the chain rule through the quadrature: the generated ``taudot_grad``
     gives :math:`\partial\dot\tau_i/\partial(\theta,\theta',\theta'',\theta''')`
-    at every quadrature point, and the derivatives of those with respect to u
-    are fixed matrices. The descent direction is the gradient in the
+    at every quadrature point; the derivatives of those with respect to u are a
+    fixed linear map, applied as the exact integrals' running sums run
+    backwards (its transpose; compiled, see :func:`_jerk_states_adjoint`). The descent direction is the gradient in the
     :math:`L^2` metric of the jerk (the nodal gradient divided by the lumped
     nodal weights), which does not change with the grid *(choice)*.
 Step and stopping rule
@@ -49,11 +50,13 @@ from __future__ import annotations
 import time
 from math import factorial
 
+import numba
 import numpy as np
 
 from armtraj._model.dynamics import mass_matrix
 from armtraj._errors import InputError
 from armtraj._basis._generated import euler_poisson as gen
+from armtraj._basis.jacobi import gauss_legendre
 from armtraj.baselines._common import (BaselineResult, FunctionTrajectory, accurate_cost, angle_jerk_derivs,
                                        boundary_error, check_inputs, gauss_pieces, params)
 
@@ -85,6 +88,85 @@ def _jerk_maps(nodes, t):
         P[:, N] = R1[:, N - 1] / h
         out.append(P)
     return out
+
+
+def _local_maps(h: float, tau: np.ndarray) -> np.ndarray:
+    r"""C (5, 4 len(tau)): θ, θ', θ'', θ''' at the local times ``tau`` (s) of an interval of length h,
+    from the interval's start state and its two jerk values.
+
+    Row r of C multiplies [θ_k, θ'_k, θ''_k, u_k, u_{k+1}]; column ``n * len(tau) + q`` gives
+    :math:`\theta^{(n)}(t_k + \tau_q)`: with :math:`j(\tau) = u_k + (u_{k+1} - u_k)\tau/h`,
+    :math:`\theta''(\tau) = \theta''_k + u_k(\tau - \tau^2/2h) + u_{k+1}\tau^2/2h`, and so on.
+    """
+    t2, t3, t4 = tau**2, tau**3, tau**4
+    one, zero = np.ones_like(tau), np.zeros_like(tau)
+    return np.concatenate([
+        np.stack([one, tau, t2 / 2, t3 / 6 - t4 / (24 * h), t4 / (24 * h)]),      # θ
+        np.stack([zero, one, tau, t2 / 2 - t3 / (6 * h), t3 / (6 * h)]),          # θ'
+        np.stack([zero, zero, one, tau - t2 / (2 * h), t2 / (2 * h)]),            # θ''
+        np.stack([zero, zero, zero, one - tau / h, tau / h])], axis=1)           # θ'''
+
+
+# The jerk's integrals below are loops compiled by Numba: written with NumPy (cumulative sums on
+# views) they took 76 and 113 µs a call, more than the dense products they replace; compiled, a
+# few µs. They compile at their first call (about 2 s, once per installation: cache=True).
+
+@numba.njit(cache=True, nogil=True)
+def _jerk_states(u, h, C, ths, q):
+    r"""q (4, 2, 1, 4N) in place: θ, θ', θ'', θ''' of both joints at the quadrature points, from the
+    piecewise-linear jerk u (N+1, 2) (rad/s³) on intervals of length h (s), integrated exactly
+    from (θs, 0, 0).
+
+    Node to node, :math:`\theta''_{k+1} = \theta''_k + h(u_k + u_{k+1})/2`,
+    :math:`\theta'_{k+1} = \theta'_k + h\theta''_k + h^2(2u_k + u_{k+1})/6`,
+    :math:`\theta_{k+1} = \theta_k + h\theta'_k + h^2\theta''_k/2 + h^3(3u_k + u_{k+1})/24`;
+    inside interval k, :func:`_local_maps` ``C`` (5, 4 n_q) applied to
+    :math:`(\theta_k, \theta'_k, \theta''_k, u_k, u_{k+1})`.
+    """
+    N = u.shape[0] - 1
+    nq = C.shape[1] // 4
+    for j in range(2):
+        th, v, a = 0.0, 0.0, 0.0
+        for k in range(N):
+            u0, u1 = u[k, j], u[k + 1, j]
+            for n in range(4):
+                for i in range(nq):
+                    c = n * nq + i
+                    x = C[0, c] * th + C[1, c] * v + C[2, c] * a + C[3, c] * u0 + C[4, c] * u1
+                    q[n, j, 0, k * nq + i] = x + ths[j] if n == 0 else x
+            th += h * v + (h * h / 2) * a + (h * h * h / 24) * (3 * u0 + u1)
+            v += h * a + (h * h / 6) * (2 * u0 + u1)
+            a += (h / 2) * (u0 + u1)
+
+
+@numba.njit(cache=True, nogil=True)
+def _jerk_states_adjoint(dx, h, C):
+    """g (N+1, 2): the gradient with respect to the jerk u of a function whose gradient with respect
+    to :func:`_jerk_states`' values is dx (8, 4N) (row 2n + j: the n-th derivative of joint j): that
+    map's transpose. Backwards through the running sums: the step from node k to k + 1 reaches
+    every later node, so its sensitivity is the sum of theirs, each counting what it passes on
+    through the later steps."""
+    N = dx.shape[1] // (C.shape[1] // 4)
+    nq = C.shape[1] // 4
+    g = np.zeros((N + 1, 2))
+    G = np.empty(5)
+    for j in range(2):
+        s_th, s_v, s_a = 0.0, 0.0, 0.0      # the sensitivities of the states after node k, summed
+        for k in range(N - 1, -1, -1):
+            for r in range(5):
+                s = 0.0
+                for n in range(4):
+                    for i in range(nq):
+                        s += C[r, n * nq + i] * dx[2 * n + j, k * nq + i]
+                G[r] = s
+            g_v = G[1] + h * s_th
+            g_a = G[2] + (h * h / 2) * s_th + h * s_v
+            g[k, j] += G[3] + (3 * h * h * h / 24) * s_th + (2 * h * h / 6) * s_v + (h / 2) * s_a
+            g[k + 1, j] += G[4] + (h * h * h / 24) * s_th + (h * h / 6) * s_v + (h / 2) * s_a
+            s_th += G[0]
+            s_v += g_v
+            s_a += g_a
+    return g
 
 
 def steepest_descent(arm, plane, theta_start, theta_end, duration, B, *, n_grid: int = 50,
@@ -125,8 +207,10 @@ def steepest_descent(arm, plane, theta_start, theta_end, duration, B, *, n_grid:
     N = max(int(n_grid), 4)
     p = params(arm, plane, B)
     nodes = np.linspace(0.0, T, N + 1)
+    h = T / N
     tq, wq = gauss_pieces(nodes, 4)
-    Pq = _jerk_maps(nodes, tq)                                     # jerk, θ'', θ', θ at the quadrature points
+    x4, _ = gauss_legendre(4)
+    Cq = _local_maps(h, h / 2 * (x4 + 1))                          # the angles' derivatives at an interval's nodes
     PT = _jerk_maps(nodes, np.array([T]))
     A = np.concatenate([PT[1], PT[2], PT[3]])                      # θ''(T), θ'(T), θ(T) per unit jerk, (3, N+1)
     Wrow = np.array([T**2, T, 1.0])
@@ -145,10 +229,10 @@ def steepest_descent(arm, plane, theta_start, theta_end, duration, B, *, n_grid:
     td, dtd = td_out[:, 0], G_out.reshape(2, 8, m)                 # (2, m) and (2, 8, m) views
 
     def states(u):
-        """q[n, joint, 0, point] (θ..θ''') at the quadrature points, in place."""
-        for n in range(4):
-            q[n, :, 0] = (Pq[3 - n] @ u).T
-        q[0, :, 0] += ths[:, None]
+        """q[n, joint, 0, point] (θ..θ''') at the quadrature points, in place (:func:`_jerk_states`;
+        the dense maps of the jerk to every point were four products of (4N x N) matrices,
+        memory-bound: 70 µs an evaluation)."""
+        _jerk_states(u, h, Cq, ths, q)
 
     def cost_grad(u, need_grad=True):
         states(u)
@@ -161,9 +245,7 @@ def steepest_descent(arm, plane, theta_start, theta_end, duration, B, *, n_grid:
         gen.taudot_grad_loop(P13, q, G_out)
         wt = wq * td                                                # (2, m)
         dx = np.einsum("im,ikm->km", wt, dtd)                        # dC/dx_k at each point, (8, m)
-        g = np.zeros_like(u)
-        for n, P in ((0, Pq[3]), (1, Pq[2]), (2, Pq[1]), (3, Pq[0])):
-            g += P.T @ dx[2 * n:2 * n + 2].T
+        g = _jerk_states_adjoint(dx, h, Cq)                            # the transpose of states()
         g += mu * Aw.T @ r
         return F, C, g
 
@@ -181,10 +263,16 @@ def steepest_descent(arm, plane, theta_start, theta_end, duration, B, *, n_grid:
         G = m2 * np.diag(lump) + mu * Aw.T @ Aw
         import scipy.linalg as sla   # here: every command line start imports this module
 
-        cho = sla.cho_factor(G)
+        cho, lower = sla.cho_factor(G)
+        potrs = sla.get_lapack_funcs("potrs", (cho,))
 
         def direction(g):
-            return sla.cho_solve(cho, g)
+            # LAPACK's solve with the factor, as cho_solve calls it, without its checks of the
+            # inputs (100 µs of each of thousands of steps)
+            x, info = potrs(cho, g, lower=lower)
+            if info != 0:
+                raise ValueError(f"steepest_descent: potrs returned info = {info}")
+            return x
 
         alpha = 1.0
     elif metric == "l2":
