@@ -21,11 +21,12 @@ $(VENV)/.installed-%: pyproject.toml $(VENV)/.created
 demo: $(VENV)/.installed-plot
 	$(BIN)/armtraj reproduce --out out --quick
 
-# pytest on every core (pytest-xdist), the tests spread one by one: this balances the two cores
-# better than --dist loadfile (178 s against 214 s), although a module fixture is then computed on
-# each worker that runs one of its tests (the reproduce run twice)
+# pytest on every core (pytest-xdist), the tests spread one by one (which balances the two cores
+# better than --dist loadfile: 178 s against 214 s), except those of an xdist_group, which run on
+# one worker (test_reproduce's module fixture, the reproduce run, is then computed once)
 test: $(VENV)/.installed-dev
 	$(BIN)/ruff check armtraj tests benchmarks docs
+	$(BIN)/ruff format --check armtraj tests benchmarks docs
 	$(BIN)/mypy
 	$(BIN)/armtraj warmup
 	$(BIN)/python -m pytest -q -n auto --dist loadgroup

@@ -15,12 +15,22 @@ True
 
 from armtraj._model.arm import Arm, PRESETS, get_arm
 from armtraj._errors import ArmtrajError, ConvergenceError, InputError, MissingDependencyError
-from armtraj._model.kinematics import (forward_kinematics, inverse_kinematics, jacobian, hand_derivatives,
-                                       joint_derivatives)
+from armtraj._model.kinematics import (
+    forward_kinematics,
+    inverse_kinematics,
+    jacobian,
+    hand_derivatives,
+    joint_derivatives,
+)
 from armtraj._model.dynamics import inverse_dynamics, torque_rate, forward_dynamics, simulate, mass_matrix
 from armtraj._model.criteria import CRITERIA
-from armtraj._trajectory import (Trajectory, PiecewiseTrajectory, SpectralTrajectory, HandJerkTrajectory,
-                                HandSplineTrajectory)
+from armtraj._trajectory import (
+    Trajectory,
+    PiecewiseTrajectory,
+    SpectralTrajectory,
+    HandJerkTrajectory,
+    HandSplineTrajectory,
+)
 from armtraj._solvers.options import SolverOptions, TimeOptions
 from armtraj._solvers.point_to_point import solve, SolveResult
 from armtraj._solvers.via import solve_via, ViaResult, replan, rescale
@@ -31,13 +41,39 @@ from armtraj import data  # noqa: F401  (armtraj.data.path(name): the example fi
 from armtraj._version import __version__ as __version__  # noqa: E402  (the explicit re-export form)
 
 __all__ = [
-    "Arm", "PRESETS", "get_arm",
-    "ArmtrajError", "ConvergenceError", "InputError", "MissingDependencyError",
-    "forward_kinematics", "inverse_kinematics", "jacobian", "hand_derivatives", "joint_derivatives",
-    "inverse_dynamics", "torque_rate", "forward_dynamics", "simulate", "mass_matrix",
-    "Trajectory", "PiecewiseTrajectory", "SpectralTrajectory", "HandJerkTrajectory", "HandSplineTrajectory",
+    "Arm",
+    "PRESETS",
+    "get_arm",
+    "ArmtrajError",
+    "ConvergenceError",
+    "InputError",
+    "MissingDependencyError",
+    "forward_kinematics",
+    "inverse_kinematics",
+    "jacobian",
+    "hand_derivatives",
+    "joint_derivatives",
+    "inverse_dynamics",
+    "torque_rate",
+    "forward_dynamics",
+    "simulate",
+    "mass_matrix",
+    "Trajectory",
+    "PiecewiseTrajectory",
+    "SpectralTrajectory",
+    "HandJerkTrajectory",
+    "HandSplineTrajectory",
     "CRITERIA",
-    "solve", "SolveResult", "SolverOptions",
-    "solve_via", "ViaResult", "TimeOptions", "replan", "rescale",
-    "solve_many", "BatchResult", "extract_via_points", "ExtractionResult",
+    "solve",
+    "SolveResult",
+    "SolverOptions",
+    "solve_via",
+    "ViaResult",
+    "TimeOptions",
+    "replan",
+    "rescale",
+    "solve_many",
+    "BatchResult",
+    "extract_via_points",
+    "ExtractionResult",
 ]

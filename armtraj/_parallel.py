@@ -65,7 +65,6 @@ __all__ = ["BACKENDS", "MissingDependencyError", "map_chunks", "resolve_workers"
 BACKENDS = ("serial", "thread", "process", "dask")
 
 
-
 # -- BLAS threads ---------------------------------------------------------------------------
 
 _controller = None
@@ -122,11 +121,17 @@ def single_thread_blas() -> Iterator[None]:
 
 # -- validation -------------------------------------------------------------------------------
 
+
 def _positive_int(name: str, value) -> int | None:
     if value is None:
         return None
-    if (isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value)
-            or int(value) != value or value < 1):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, numbers.Real)
+        or not math.isfinite(value)
+        or int(value) != value
+        or value < 1
+    ):
         raise InputError(f"{name}: expected a positive integer, got {value!r}")
     return int(value)
 
@@ -140,7 +145,7 @@ def resolve_workers(workers: int | None) -> int:
 def _check_progress(progress):
     if progress is None or progress is False or progress is True or callable(progress):
         return progress
-    if type(progress).__module__ == "numpy" and type(progress).__name__ in ("bool", "bool_"):   # numpy.bool_
+    if type(progress).__module__ == "numpy" and type(progress).__name__ in ("bool", "bool_"):  # numpy.bool_
         return bool(progress)
     raise InputError(f"progress: expected True, False or a callable progress(done, total), got {progress!r}")
 
@@ -178,13 +183,16 @@ class _Progress:
 
 # -- the work of one task ---------------------------------------------------------------------
 
+
 def _apply(fn, chunk: Sequence, batched: bool) -> list:
     if not batched:
         return [fn(x) for x in chunk]
     out = list(fn(list(chunk)))
     if len(out) != len(chunk):
-        raise ValueError(f"map_chunks(batched=True): {getattr(fn, '__name__', fn)!r} returned {len(out)} "
-                         f"results for a chunk of {len(chunk)} items")
+        raise ValueError(
+            f"map_chunks(batched=True): {getattr(fn, '__name__', fn)!r} returned {len(out)} "
+            f"results for a chunk of {len(chunk)} items"
+        )
     return out
 
 
@@ -196,10 +204,20 @@ def _worker_chunk(fn, chunk: Sequence, batched: bool) -> list:
 
 # -- map_chunks -------------------------------------------------------------------------------
 
-def map_chunks(fn: Callable, items: Iterable, *, backend: str | None = None, workers: int | None = None,
-               chunk_size: int | None = None, scheduler: Any = None,
-               progress: bool | Callable[[int, int], Any] = False, desc: str = "", unit: str = "item",
-               batched: bool = False) -> list:
+
+def map_chunks(
+    fn: Callable,
+    items: Iterable,
+    *,
+    backend: str | None = None,
+    workers: int | None = None,
+    chunk_size: int | None = None,
+    scheduler: Any = None,
+    progress: bool | Callable[[int, int], Any] = False,
+    desc: str = "",
+    unit: str = "item",
+    batched: bool = False,
+) -> list:
     """Apply ``fn`` to every item, serially, over processes or on Dask; results in input order.
 
     Parameters
@@ -272,7 +290,7 @@ def map_chunks(fn: Callable, items: Iterable, *, backend: str | None = None, wor
         return []
     if size is None:
         size = max(1, math.ceil(n / (4 * n_workers)))
-    chunks = [items[i:i + size] for i in range(0, n, size)]
+    chunks = [items[i : i + size] for i in range(0, n, size)]
     if backend is None:
         backend = "process" if min(n_workers, len(chunks)) > 1 else "serial"
     tracker = _Progress(progress, n, desc, unit)
@@ -344,8 +362,7 @@ def _process(fn, chunks, batched, n_procs, tracker) -> list:
     pool = ProcessPoolExecutor(max_workers=n_procs, initializer=_worker_init)
     finished = False
     try:
-        out = _gather({pool.submit(_worker_chunk, fn, c, batched): k for k, c in enumerate(chunks)}, chunks,
-                      tracker)
+        out = _gather({pool.submit(_worker_chunk, fn, c, batched): k for k, c in enumerate(chunks)}, chunks, tracker)
         finished = True
         return out
     finally:
@@ -366,8 +383,13 @@ def _dask(fn, chunks, batched, scheduler, n_workers, tracker) -> list:
         # silence_logs: workers that outlive a closing scheduler by a heartbeat log a
         # harmless error each; a user's own cluster keeps its own logging. The dashboard on a free
         # port (":0"): None still asks for 8787, and warns when another cluster holds it
-        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=":0",
-                               silence_logs=logging.CRITICAL)
+        cluster = LocalCluster(
+            n_workers=n_workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",
+            silence_logs=logging.CRITICAL,
+        )
         try:
             client = own = Client(cluster)
         except BaseException:
@@ -389,7 +411,7 @@ def _dask(fn, chunks, batched, scheduler, n_workers, tracker) -> list:
             tracker.advance(len(chunks[k]))
         return [r for p in parts for r in p]
     except BaseException:
-        if own is None and futures:              # a user's client stays open: drop our tasks from it
+        if own is None and futures:  # a user's client stays open: drop our tasks from it
             with contextlib.suppress(Exception):
                 client.cancel(futures)
         raise

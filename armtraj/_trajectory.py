@@ -29,8 +29,15 @@ from armtraj._model.dynamics import inverse_dynamics, torque_rate
 from armtraj._basis.splines import spline_derivatives
 from armtraj._model.viscosity import gomi_osu, mean_abs_torque, resolve_viscosity
 
-__all__ = ["Trajectory", "PiecewiseTrajectory", "SpectralTrajectory", "HandSplineTrajectory", "HandJerkTrajectory",
-           "CRITERIA", "canonical_criterion"]
+__all__ = [
+    "Trajectory",
+    "PiecewiseTrajectory",
+    "SpectralTrajectory",
+    "HandSplineTrajectory",
+    "HandJerkTrajectory",
+    "CRITERIA",
+    "canonical_criterion",
+]
 
 _QUAD_NODES = 160
 
@@ -45,7 +52,7 @@ def _uniform_tables(n: int, order: int, K: int):
     s = np.linspace(0.0, 1.0, n)
     tables = series_tables(s, order, K)
     for a in (s, *tables):
-        a.setflags(write=False)                  # shared by every later call
+        a.setflags(write=False)  # shared by every later call
     return s, tables
 
 
@@ -270,7 +277,7 @@ class PiecewiseTrajectory(Trajectory):
         self.knots = knots
         self.states = np.asarray(states, dtype=float)
         n_seg = len(knots) - 1
-        self.segment_coeffs = (np.zeros((n_seg, 0, 2)) if coeffs is None else np.asarray(coeffs, dtype=float))
+        self.segment_coeffs = np.zeros((n_seg, 0, 2)) if coeffs is None else np.asarray(coeffs, dtype=float)
 
     @property
     def breakpoints(self) -> tuple[float, ...]:
@@ -282,17 +289,22 @@ class PiecewiseTrajectory(Trajectory):
 
     def _segment_derivs(self, j, s, order):
         h = self.knots[j + 1] - self.knots[j]
-        return series_derivatives(s, order, self.states[j:j + 1], self.states[j + 1:j + 2],
-                                  self.segment_coeffs[j:j + 1], np.array([h]))[:, 0]
+        return series_derivatives(
+            s, order, self.states[j : j + 1], self.states[j + 1 : j + 2], self.segment_coeffs[j : j + 1], np.array([h])
+        )[:, 0]
 
     def uniform_derivatives(self, n: int, order: int = 0) -> np.ndarray:
         n, order = int(n), int(order)
-        if (len(self.knots) != 2 or n * (order + 1) * (self.basis_size + 6) > _TABLE_NUMBERS
-                or not 0 <= order <= self.max_order):
+        if (
+            len(self.knots) != 2
+            or n * (order + 1) * (self.basis_size + 6) > _TABLE_NUMBERS
+            or not 0 <= order <= self.max_order
+        ):
             return super().uniform_derivatives(n, order)
         s, tables = _uniform_tables(n, order, self.basis_size - 1)
-        return series_derivatives(s, order, self.states[:1], self.states[1:], self.segment_coeffs,
-                                  np.array([self.duration]), tables)[:, 0]
+        return series_derivatives(
+            s, order, self.states[:1], self.states[1:], self.segment_coeffs, np.array([self.duration]), tables
+        )[:, 0]
 
     def uniform_elbow(self, n: int) -> np.ndarray | None:
         """The elbow angles (n,) of :meth:`uniform_derivatives` ``(n, 0)[0][:, 1]``, rad, for one segment.
@@ -313,7 +325,7 @@ class PiecewiseTrajectory(Trajectory):
         x = np.dot(w, Hb.T)
         if K1:
             x = np.dot(self.segment_coeffs.transpose(0, 2, 1).reshape(2, K1), Q.T) + x
-        return x[1]                                   # times h^0 = 1 there: the values themselves
+        return x[1]  # times h^0 = 1 there: the values themselves
 
     def _derivs(self, t, order):
         if len(self.knots) == 2:
@@ -323,8 +335,7 @@ class PiecewiseTrajectory(Trajectory):
         seg = _segments(self.knots, t)
         for j in np.unique(seg):
             idx = np.nonzero(seg == j)[0]
-            out[:, idx] = self._segment_derivs(j, (t[idx] - self.knots[j]) / (self.knots[j + 1] - self.knots[j]),
-                                               order)
+            out[:, idx] = self._segment_derivs(j, (t[idx] - self.knots[j]) / (self.knots[j + 1] - self.knots[j]), order)
         return out
 
     def knot_jumps(self, order: int = 6) -> np.ndarray:
@@ -363,8 +374,18 @@ class SpectralTrajectory(PiecewiseTrajectory):
         :math:`a_{ik}` (rad), column i for joint i; None for none.
     """
 
-    def __init__(self, arm, plane, duration, theta_start, theta_end, coeffs=None, viscosity=None,
-                 start_state=None, end_state=None):
+    def __init__(
+        self,
+        arm,
+        plane,
+        duration,
+        theta_start,
+        theta_end,
+        coeffs=None,
+        viscosity=None,
+        start_state=None,
+        end_state=None,
+    ):
         states = np.zeros((2, 3, 2))
         states[0, 0], states[1, 0] = theta_start, theta_end
         if start_state is not None:
@@ -377,8 +398,9 @@ class SpectralTrajectory(PiecewiseTrajectory):
         self.theta_end = self.states[1, 0]
 
     @classmethod
-    def of_solver(cls, arm, plane: str, duration: float, states: np.ndarray, coeffs: np.ndarray,
-                  viscosity: np.ndarray) -> "SpectralTrajectory":
+    def of_solver(
+        cls, arm, plane: str, duration: float, states: np.ndarray, coeffs: np.ndarray, viscosity: np.ndarray
+    ) -> "SpectralTrajectory":
         """The trajectory of a solver's own arrays, taken as they are: the same attributes as the
         constructor makes, without its conversions (the stacked kernel makes one per movement of a
         batch; the constructor took 14 µs of it, this 2 µs).
@@ -389,9 +411,17 @@ class SpectralTrajectory(PiecewiseTrajectory):
         constructor's.
         """
         self = cls.__new__(cls)
-        self.__dict__.update(arm=arm, plane=plane, duration=duration, viscosity=viscosity,
-                             knots=np.array((0.0, duration)), states=states, segment_coeffs=coeffs[None],
-                             theta_start=states[0, 0], theta_end=states[1, 0])
+        self.__dict__.update(
+            arm=arm,
+            plane=plane,
+            duration=duration,
+            viscosity=viscosity,
+            knots=np.array((0.0, duration)),
+            states=states,
+            segment_coeffs=coeffs[None],
+            theta_start=states[0, 0],
+            theta_end=states[1, 0],
+        )
         return self
 
     @property
@@ -436,10 +466,13 @@ class HandSplineTrajectory(Trajectory):
         if np.min(r) <= inner:
             raise InputError(
                 f"start/end: the hand path passes {np.min(r):.4g} m from the shoulder, inside the "
-                f"unreachable disc of radius {inner:.4g} m of this arm")
+                f"unreachable disc of radius {inner:.4g} m of this arm"
+            )
         if np.max(r) >= outer:
-            raise InputError(f"via: the hand path reaches {np.max(r):.4g} m from the shoulder, beyond the "
-                             f"reach {outer:.4g} m of this arm")
+            raise InputError(
+                f"via: the hand path reaches {np.max(r):.4g} m from the shoulder, beyond the "
+                f"reach {outer:.4g} m of this arm"
+            )
 
     @property
     def breakpoints(self) -> tuple[float, ...]:

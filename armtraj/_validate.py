@@ -21,7 +21,7 @@ def shown(value: Any, limit: int = 60) -> str:
         text = repr(value.tolist())
     else:
         text = repr(value)
-    return text if len(text) <= limit else text[:limit - 3] + "..."
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def positive_finite(name: str, value: Any) -> float:
@@ -53,7 +53,7 @@ def vector2(name: str, value: Any, unit: str = "") -> np.ndarray:
         if type(a) in _PLAIN_NUMBERS and type(b) in _PLAIN_NUMBERS:
             try:
                 fa, fb = float(a), float(b)
-            except OverflowError:   # an int beyond float: the general path says so
+            except OverflowError:  # an int beyond float: the general path says so
                 pass
             else:
                 if math.isfinite(fa) and math.isfinite(fb):
@@ -79,7 +79,7 @@ def choice(name: str, value: Any, options: dict[str, str] | tuple[str, ...]) -> 
     key = str(value).strip().lower() if isinstance(value, str) else value
     try:
         known = key in table
-    except TypeError:          # unhashable (a list, an array): not an option either
+    except TypeError:  # unhashable (a list, an array): not an option either
         known = False
     if not known:
         accepted = ", ".join(sorted(str(k) for k in set(table)))

@@ -42,18 +42,27 @@ def run(n, certificate, backend, repeat, viscosity="table"):
     walls = []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        res = armtraj.solve_many("ctc", starts, ends, T, viscosity=viscosity, backend=backend, samples=2,
-                                 options=opts)
+        res = armtraj.solve_many("ctc", starts, ends, T, viscosity=viscosity, backend=backend, samples=2, options=opts)
         walls.append(time.perf_counter() - t0)
     wall = float(np.median(walls))
     conv = sum(r.converged for r in res)
     K = np.bincount([r.basis_size for r in res])
-    row = dict(certificate=certificate, viscosity=viscosity, backend=backend, n=n, wall_s=wall,
-               min_wall_s=float(min(walls)),
-               per_movement_ms=1e3 * wall / n, converged=conv, cores=os.cpu_count(),
-               basis_sizes={int(k): int(c) for k, c in enumerate(K) if c})
-    print(f"{certificate:8s} {viscosity:8s} {backend:8s} {n:5d} movements in {wall:7.3f} s (median of {repeat}; "
-          f"{1e3 * wall / n:6.3f} ms each), {conv} converged, K used {row['basis_sizes']}")
+    row = dict(
+        certificate=certificate,
+        viscosity=viscosity,
+        backend=backend,
+        n=n,
+        wall_s=wall,
+        min_wall_s=float(min(walls)),
+        per_movement_ms=1e3 * wall / n,
+        converged=conv,
+        cores=os.cpu_count(),
+        basis_sizes={int(k): int(c) for k, c in enumerate(K) if c},
+    )
+    print(
+        f"{certificate:8s} {viscosity:8s} {backend:8s} {n:5d} movements in {wall:7.3f} s (median of {repeat}; "
+        f"{1e3 * wall / n:6.3f} ms each), {conv} converged, K used {row['basis_sizes']}"
+    )
     return row
 
 
@@ -71,7 +80,7 @@ def main(argv=None) -> int:
             rows.append(run(a.n, "cost", backend, a.repeat))
     if "serial" in a.backends:
         rows.append(run(a.n, "cost", "serial", 1, viscosity="gomi-osu"))
-    for backend in a.backends if a.n_residual > 0 else ():      # --n-residual 0: the cost certificate only
+    for backend in a.backends if a.n_residual > 0 else ():  # --n-residual 0: the cost certificate only
         rows.append(run(a.n_residual, "residual", backend, 1))
     if a.json:
         with open(a.json, "w") as fh:

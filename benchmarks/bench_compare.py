@@ -42,8 +42,9 @@ def main(argv=None) -> int:
     for k in range(a.subjects):
         L1, L2 = lengths[k % len(lengths)]
         ang = np.radians(90 + 10 * k)
-        subjects[f"S{k + 1}"] = R.SubjectArm(f"S{k + 1}", armtraj.Arm().scaled(L1, L2),
-                                             np.array([0.1 * k, -0.2]), np.array([np.cos(ang), np.sin(ang)]))
+        subjects[f"S{k + 1}"] = R.SubjectArm(
+            f"S{k + 1}", armtraj.Arm().scaled(L1, L2), np.array([0.1 * k, -0.2]), np.array([np.cos(ang), np.sin(ang)])
+        )
     t0 = time.perf_counter()
     recs, arms = C.synthetic_movements(a.criterion, a.n, subjects, plane=a.plane, seed=7)
     t_gen = time.perf_counter() - t0
@@ -70,8 +71,10 @@ def main(argv=None) -> int:
     print(f"data: {a.n} movements by {a.criterion} ({a.subjects} subjects, {a.plane}), generated in {t_gen:.1f} s")
     print(f"command: {' '.join(cmd[:4])} ...")
     print(f"cores: {os.cpu_count()}, workers: {s['workers']}")
-    print(f"analysed {s['n_analysed']} of {s['n_movements']} movements x {len(s['options']['criteria'])} criteria, "
-          f"skipped {s['n_skipped']}")
+    print(
+        f"analysed {s['n_analysed']} of {s['n_movements']} movements x {len(s['options']['criteria'])} criteria, "
+        f"skipped {s['n_skipped']}"
+    )
     print(f"wall time of the command: {wall:.1f} s (analysis {s['elapsed_s']:.1f} s)")
     if not a.keep:
         import shutil

@@ -49,27 +49,63 @@ def main(argv=None) -> int:
     for n in (5, 20):
         start, end, via, tv, T = sequence(n)
         cases = [
-            ("ctc given, table B", lambda: armtraj.solve_via("ctc", start, end, T, via, via_times=tv,
-                                                              viscosity="table")),
-            ("ctc given, table B, cost cert.", lambda: armtraj.solve_via(
-                "ctc", start, end, T, via, via_times=tv, viscosity="table", options=COST)),
+            (
+                "ctc given, table B",
+                lambda: armtraj.solve_via("ctc", start, end, T, via, via_times=tv, viscosity="table"),
+            ),
+            (
+                "ctc given, table B, cost cert.",
+                lambda: armtraj.solve_via("ctc", start, end, T, via, via_times=tv, viscosity="table", options=COST),
+            ),
             ("ctc given, Gomi-Osu", lambda: armtraj.solve_via("ctc", start, end, T, via, via_times=tv)),
-            ("ctc given, Gomi-Osu, cost cert.", lambda: armtraj.solve_via("ctc", start, end, T, via, via_times=tv,
-                                                                          options=COST)),
-            ("ctc wada2004 x35, table B", lambda: armtraj.solve_via(
-                "ctc", start, end, T, via, via_times=tv, times="wada2004", viscosity="table", throw=False,
-                time_options=armtraj.TimeOptions(max_iter=35, time_tol=1e-300))),
-            ("ctc optimal, table B", lambda: armtraj.solve_via("ctc", start, end, T, via, via_times=tv,
-                                                                times="optimal", viscosity="table")),
-            ("ctc optimal, table B, cost cert.", lambda: armtraj.solve_via(
-                "ctc", start, end, T, via, via_times=tv, times="optimal", viscosity="table", options=COST)),
+            (
+                "ctc given, Gomi-Osu, cost cert.",
+                lambda: armtraj.solve_via("ctc", start, end, T, via, via_times=tv, options=COST),
+            ),
+            (
+                "ctc wada2004 x35, table B",
+                lambda: armtraj.solve_via(
+                    "ctc",
+                    start,
+                    end,
+                    T,
+                    via,
+                    via_times=tv,
+                    times="wada2004",
+                    viscosity="table",
+                    throw=False,
+                    time_options=armtraj.TimeOptions(max_iter=35, time_tol=1e-300),
+                ),
+            ),
+            (
+                "ctc optimal, table B",
+                lambda: armtraj.solve_via("ctc", start, end, T, via, via_times=tv, times="optimal", viscosity="table"),
+            ),
+            (
+                "ctc optimal, table B, cost cert.",
+                lambda: armtraj.solve_via(
+                    "ctc", start, end, T, via, via_times=tv, times="optimal", viscosity="table", options=COST
+                ),
+            ),
         ]
         for name, fn in cases:
             med, r = timed(fn, a.repeat if "given" in name else 1)
-            rows.append(dict(n_via=n, case=name, median_s=med, cost=r.cost, time_iterations=r.time_iterations,
-                             basis_size=r.basis_size, converged=r.converged, status=r.status))
-            print(f"{n:2d} via  {name:33s} {med * 1e3:9.1f} ms  cost {r.cost:.6g}  K {r.basis_size}  "
-                  f"time iterations {r.time_iterations}  {r.status}")
+            rows.append(
+                dict(
+                    n_via=n,
+                    case=name,
+                    median_s=med,
+                    cost=r.cost,
+                    time_iterations=r.time_iterations,
+                    basis_size=r.basis_size,
+                    converged=r.converged,
+                    status=r.status,
+                )
+            )
+            print(
+                f"{n:2d} via  {name:33s} {med * 1e3:9.1f} ms  cost {r.cost:.6g}  K {r.basis_size}  "
+                f"time iterations {r.time_iterations}  {r.status}"
+            )
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(rows, fh, indent=1)

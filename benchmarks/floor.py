@@ -36,7 +36,7 @@ __all__ = ["python_loops", "count_flops", "machine_gflops", "expression_flops"]
 def expression_flops(fn) -> int:
     """Flops per node of a generated ``*_loop`` function: the arithmetic inside its loop over nodes."""
     tree = ast.parse(inspect.getsource(fn))
-    inner = [n for n in ast.walk(tree) if isinstance(n, ast.For)][-1]     # the loop over the nodes
+    inner = [n for n in ast.walk(tree) if isinstance(n, ast.For)][-1]  # the loop over the nodes
     flops = 0
     for node in ast.walk(inner):
         if isinstance(node, ast.BinOp):
@@ -54,8 +54,8 @@ TAUDOT_GRAD = expression_flops(gen.taudot_grad_loop)
 def _derivative_flops(K: int, hessian: bool, gauss_newton: bool) -> float:
     K1, M = K + 1, lean_nodes(K)
     N = 2 * K1
-    states = 2 * 4 * 2 * K1                                   # the series at a node: 8 sums of K1 terms
-    grad = 8 * 6 + 2 * 4 * N                                  # y at the node, then its share of the gradient
+    states = 2 * 4 * 2 * K1  # the series at a node: 8 sums of K1 terms
+    grad = 8 * 6 + 2 * 4 * N  # y at the node, then its share of the gradient
     if not hessian:
         return M * (states + TAUDOT + TAUDOT_GRAD + grad)
     expr = TAUDOT + TAUDOT_GRAD + 2 * 36 if gauss_newton else GALERKIN
@@ -65,7 +65,7 @@ def _derivative_flops(K: int, hessian: bool, gauss_newton: bool) -> float:
 
 
 def _cholesky_flops(N: int) -> float:
-    return N ** 3 / 3 + 2 * N ** 2 + 2 * N ** 2                # factorization, scaling, two triangular solves
+    return N**3 / 3 + 2 * N**2 + 2 * N**2  # factorization, scaling, two triangular solves
 
 
 def _cost_flops(K: int) -> float:
@@ -150,4 +150,4 @@ def machine_gflops(n: int = 384, repeat: int = 9) -> float:
             t0 = time.perf_counter()
             a @ b
             ts.append(time.perf_counter() - t0)
-    return 2 * n ** 3 / min(ts) / 1e9
+    return 2 * n**3 / min(ts) / 1e9

@@ -37,18 +37,34 @@ def main(argv=None) -> int:
     ap.add_argument("--json")
     a = ap.parse_args(argv)
     rows = []
-    print(f"{'shape':10s} {'T s':>6s} {'via':>4s} {'Err_a mm':>9s} {'Err_b mm':>9s} {'Err_c mm':>9s} "
-          f"{'extract s':>9s} {'total s':>8s}  order")
+    print(
+        f"{'shape':10s} {'T s':>6s} {'via':>4s} {'Err_a mm':>9s} {'Err_b mm':>9s} {'Err_c mm':>9s} "
+        f"{'extract s':>9s} {'total s':>8s}  order"
+    )
     for shape in a.shapes:
         res, wall = run_shape(shape, a.sets)
         ok = res.err_a <= res.err_b < res.err_c
-        rows.append(dict(shape=shape, duration=float(res.t[-1]), via_count=res.via_count, err_a=res.err_a,
-                         err_b=res.err_b, err_c=res.err_c, extraction_s=res.extraction.time_s,
-                         extraction_solves=res.extraction.solves, within_tolerance=res.extraction.within_tolerance,
-                         total_s=wall, order_holds=ok, via_times_sd_max=float(res.via_times_sd.max()),
-                         converged_sets=int(sum(res.converged_b))))
-        print(f"{shape:10s} {res.t[-1]:6.2f} {res.via_count:4d} {res.err_a * 1e3:9.3f} {res.err_b * 1e3:9.3f} "
-              f"{res.err_c * 1e3:9.3f} {res.extraction.time_s:9.1f} {wall:8.1f}  {'a<=b<c' if ok else 'NO'}")
+        rows.append(
+            dict(
+                shape=shape,
+                duration=float(res.t[-1]),
+                via_count=res.via_count,
+                err_a=res.err_a,
+                err_b=res.err_b,
+                err_c=res.err_c,
+                extraction_s=res.extraction.time_s,
+                extraction_solves=res.extraction.solves,
+                within_tolerance=res.extraction.within_tolerance,
+                total_s=wall,
+                order_holds=ok,
+                via_times_sd_max=float(res.via_times_sd.max()),
+                converged_sets=int(sum(res.converged_b)),
+            )
+        )
+        print(
+            f"{shape:10s} {res.t[-1]:6.2f} {res.via_count:4d} {res.err_a * 1e3:9.3f} {res.err_b * 1e3:9.3f} "
+            f"{res.err_c * 1e3:9.3f} {res.extraction.time_s:9.1f} {wall:8.1f}  {'a<=b<c' if ok else 'NO'}"
+        )
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(rows, fh, indent=1)

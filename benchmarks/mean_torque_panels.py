@@ -35,8 +35,14 @@ def main(argv=None) -> None:
     for i in range(args.n):
         ths, thf = rng.uniform([-0.5, 0.2], [2.0, 2.8]), rng.uniform([-0.5, 0.2], [2.0, 2.8])
         T = float(rng.choice([0.15, 0.3, 0.5, 0.8, 1.2, 2.0, 3.0, 6.0]))
-        r = armtraj.solve("ctc", start_angles=ths, end_angles=thf, duration=T,
-                          plane="sagittal" if i % 2 else "horizontal", throw=False)
+        r = armtraj.solve(
+            "ctc",
+            start_angles=ths,
+            end_angles=thf,
+            duration=T,
+            plane="sagittal" if i % 2 else "horizontal",
+            throw=False,
+        )
         ref = mean_with(r.trajectory, 1024)
         rule = V.mean_abs_torque(r.trajectory)
         old = mean_with(r.trajectory, 64)
@@ -48,8 +54,10 @@ def main(argv=None) -> None:
         sel = K == k
         print(f"{k:4d} {sel.sum():4d} {V.panel_count(k):6d} {e_rule[sel].max():21.1e} {e_old[sel].max():10.1e}")
     worse = e_rule > np.maximum(e_old, 1e-14)
-    print(f"the rule worse than 64 panels by more than 1e-14: {worse.sum()} of {len(rows)}; "
-          f"largest excess {np.max(e_rule - e_old):.1e}")
+    print(
+        f"the rule worse than 64 panels by more than 1e-14: {worse.sum()} of {len(rows)}; "
+        f"largest excess {np.max(e_rule - e_old):.1e}"
+    )
 
 
 if __name__ == "__main__":

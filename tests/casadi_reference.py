@@ -108,12 +108,7 @@ def _torque_expr(th, dth, ddth, arm, B, g, cos, sin):
         + g * ((M1 * S1 + M2 * L1) * s1 + M2 * S2 * s12)
     )
     tau2 = (
-        (I2 + h * c2) * ddth[0]
-        + I2 * ddth[1]
-        + h * dth[0] ** 2 * s2
-        + B22 * dth[1]
-        + B21 * dth[0]
-        + g * M2 * S2 * s12
+        (I2 + h * c2) * ddth[0] + I2 * ddth[1] + h * dth[0] ** 2 * s2 + B22 * dth[1] + B21 * dth[0] + g * M2 * S2 * s12
     )
     return tau1, tau2
 
@@ -163,10 +158,7 @@ def gomi_osu_B(tma):
     """
     tma1, tma2 = (float(v) for v in tma)
     b12 = _GO_B12[0] + _GO_B12[1] * tma2
-    return np.array(
-        [[_GO_B11[0] + _GO_B11[1] * tma1, b12],
-         [b12, _GO_B22[0] + _GO_B22[1] * tma2]]
-    )
+    return np.array([[_GO_B11[0] + _GO_B11[1] * tma1, b12], [b12, _GO_B22[0] + _GO_B22[1] * tma2]])
 
 
 def _arm_vector(arm):
@@ -207,8 +199,7 @@ class ReferenceTC:
         ``g = 0`` (horizontal plane).
     """
 
-    def __init__(self, n_intervals=DEFAULT_N_INTERVALS, degree=DEFAULT_DEGREE,
-                 n_via=0, sagittal=False):
+    def __init__(self, n_intervals=DEFAULT_N_INTERVALS, degree=DEFAULT_DEGREE, n_via=0, sagittal=False):
         if n_via < 0 or degree < 1 or n_intervals < 1:
             raise ValueError("invalid n_intervals, degree or n_via")
         self.degree = int(degree)
@@ -254,14 +245,15 @@ class ReferenceTC:
         a = ca.SX.sym("a", 2)
         b = ca.SX.sym("b", 2)
         c = ca.SX.sym("c", 2)
-        t1, t2 = _torque_expr(a, b, c, [p_arm[i] for i in range(8)],
-                              [p_B[i] for i in range(4)], self.g, ca.cos, ca.sin)
+        t1, t2 = _torque_expr(a, b, c, [p_arm[i] for i in range(8)], [p_B[i] for i in range(4)], self.g, ca.cos, ca.sin)
         tau_abc = ca.vertcat(t1, t2)
         # dtau/dt = dtau/dth th' + dtau/dth' th'' + dtau/dth'' th''' (chain rule).
         e = ca.SX.sym("e", 2)
-        dtau_expr = (ca.mtimes(ca.jacobian(tau_abc, a), b)
-                     + ca.mtimes(ca.jacobian(tau_abc, b), c)
-                     + ca.mtimes(ca.jacobian(tau_abc, c), e))
+        dtau_expr = (
+            ca.mtimes(ca.jacobian(tau_abc, a), b)
+            + ca.mtimes(ca.jacobian(tau_abc, b), c)
+            + ca.mtimes(ca.jacobian(tau_abc, c), e)
+        )
         dtau_fun = ca.Function("dtau", [a, b, c, e, p_arm, p_B], [dtau_expr])
         self._tau_fun = ca.Function("tau", [a, b, c, p_arm, p_B], [tau_abc])
         dtau_phys = dtau_fun(th, dth, ddth, dddth, p_arm, p_B)
@@ -308,7 +300,7 @@ class ReferenceTC:
         g.append(Xn[0] - ca.vertcat(p_ths, 0, 0, 0, 0))
         g.append(Xn[N] - ca.vertcat(p_the, 0, 0, 0, 0))
         for i in range(self.n_via):
-            g.append(Xn[(i + 1) * self.n_per_seg][0:2] - p_via[2 * i:2 * i + 2])
+            g.append(Xn[(i + 1) * self.n_per_seg][0:2] - p_via[2 * i : 2 * i + 2])
         g = ca.vertcat(*g)
 
         opts = {
@@ -320,18 +312,16 @@ class ReferenceTC:
             "ipopt.sb": "yes",
             "print_time": False,
         }
-        self._solver = ca.nlpsol("solver", "ipopt",
-                                 {"x": w, "p": p, "f": J * p_scale, "g": g}, opts)
+        self._solver = ca.nlpsol("solver", "ipopt", {"x": w, "p": p, "f": J * p_scale, "g": g}, opts)
         self._cost_fun = ca.Function("cost", [w, p], [J])
 
         # Index maps from w to states/controls.
         stride = 6 + d * 8
-        self._idx_xn = np.array([[k * stride + i for i in range(6)]
-                                 for k in range(N + 1)])
-        self._idx_xc = np.array([[[k * stride + 6 + j * 8 + i for i in range(6)]
-                                  for j in range(d)] for k in range(N)])
-        self._idx_u = np.array([[[k * stride + 6 + j * 8 + 6 + i for i in range(2)]
-                                 for j in range(d)] for k in range(N)])
+        self._idx_xn = np.array([[k * stride + i for i in range(6)] for k in range(N + 1)])
+        self._idx_xc = np.array([[[k * stride + 6 + j * 8 + i for i in range(6)] for j in range(d)] for k in range(N)])
+        self._idx_u = np.array(
+            [[[k * stride + 6 + j * 8 + 6 + i for i in range(2)] for j in range(d)] for k in range(N)]
+        )
 
     # -- helpers -------------------------------------------------------------
     def _mesh(self, duration, via_times, grading):
@@ -345,9 +335,7 @@ class ReferenceTC:
         u = np.linspace(0.0, 1.0, self.n_per_seg + 1)
         frac = (1.0 - grading) * u + grading * 0.5 * (1.0 - np.cos(np.pi * u))
         frac[0], frac[-1] = 0.0, 1.0
-        mesh = np.concatenate(
-            [bounds[i] + (bounds[i + 1] - bounds[i]) * frac[:-1]
-             for i in range(self.n_seg)] + [[T]])
+        mesh = np.concatenate([bounds[i] + (bounds[i + 1] - bounds[i]) * frac[:-1] for i in range(self.n_seg)] + [[T]])
         for i in range(1, self.n_seg):
             mesh[i * self.n_per_seg] = bounds[i]
         h = np.diff(mesh) / T
@@ -369,7 +357,7 @@ class ReferenceTC:
         sn = mesh / T
         xs, _ = state(sn)
         w0[self._idx_xn] = xs
-        sc = (sn[:-1, None] + np.diff(sn)[:, None] * self._tau_root[None, 1:])
+        sc = sn[:-1, None] + np.diff(sn)[:, None] * self._tau_root[None, 1:]
         xs, vs = state(sc)
         w0[self._idx_xc] = xs
         w0[self._idx_u] = vs
@@ -379,12 +367,21 @@ class ReferenceTC:
         via = np.asarray(via_thetas, float).reshape(-1)
         if via.size != 2 * self.n_via:
             raise ValueError(f"expected {self.n_via} via points")
-        return np.concatenate([_arm_vector(arm), _B_vector(B), ths, the, [T],
-                               via, h, [scale]])
+        return np.concatenate([_arm_vector(arm), _B_vector(B), ths, the, [T], via, h, [scale]])
 
     # -- public API ----------------------------------------------------------
-    def solve(self, arm, B, theta_start, theta_end, duration, via_times=(),
-              via_thetas=(), warm_start=None, grading=DEFAULT_GRADING):
+    def solve(
+        self,
+        arm,
+        B,
+        theta_start,
+        theta_end,
+        duration,
+        via_times=(),
+        via_thetas=(),
+        warm_start=None,
+        grading=DEFAULT_GRADING,
+    ):
         """Solve the minimum torque-change problem.
 
         Parameters
@@ -586,7 +583,7 @@ def _mean_abs(tau_at, mesh, n_gauss):
     # Sample finely to detect sign changes inside each interval.
     ns = 4 * n_gauss
     ss = np.linspace(0.0, 1.0, ns + 1)
-    tt = (a[:, None] + (b - a)[:, None] * ss[None, :])
+    tt = a[:, None] + (b - a)[:, None] * ss[None, :]
     vals = tau_at(tt.reshape(-1)).reshape(len(a), ns + 1, 2)
     for i in range(2):
         for k in range(len(a)):
@@ -597,9 +594,15 @@ def _mean_abs(tau_at, mesh, n_gauss):
                 if sgn[j] == 0.0 and j > 0:
                     pts.append(tt[k, j])
                 elif sgn[j] * sgn[j + 1] < 0:
-                    pts.append(brentq(lambda x: tau_at(np.array([x]), i)[0],
-                                      tt[k, j], tt[k, j + 1], xtol=1e-15,
-                                      rtol=4 * np.finfo(float).eps))
+                    pts.append(
+                        brentq(
+                            lambda x: tau_at(np.array([x]), i)[0],
+                            tt[k, j],
+                            tt[k, j + 1],
+                            xtol=1e-15,
+                            rtol=4 * np.finfo(float).eps,
+                        )
+                    )
             pts.append(b[k])
             pts = np.array(pts)
             lo, hi = pts[:-1], pts[1:]
@@ -623,10 +626,22 @@ def _get_problem(n_intervals, degree, n_via, sagittal):
     return _CACHE[key]
 
 
-def reference_cost(arm, plane, theta_start, theta_end, duration, B=None,
-                   viscosity="const", via_times=(), via_thetas=(),
-                   n_intervals=DEFAULT_N_INTERVALS, degree=DEFAULT_DEGREE,
-                   grading=DEFAULT_GRADING, tol_B=1e-11, max_iter_B=200):
+def reference_cost(
+    arm,
+    plane,
+    theta_start,
+    theta_end,
+    duration,
+    B=None,
+    viscosity="const",
+    via_times=(),
+    via_thetas=(),
+    n_intervals=DEFAULT_N_INTERVALS,
+    degree=DEFAULT_DEGREE,
+    grading=DEFAULT_GRADING,
+    tol_B=1e-11,
+    max_iter_B=200,
+):
     """Minimum torque-change cost by the CasADi/IPOPT reference solver.
 
     Parameters
@@ -670,8 +685,7 @@ def reference_cost(arm, plane, theta_start, theta_end, duration, B=None,
     via_times = tuple(float(t) for t in via_times)
     prob = _get_problem(n_intervals, degree, len(via_times), plane == "sagittal")
     if viscosity == "const":
-        res = prob.solve(arm, B, theta_start, theta_end, duration, via_times,
-                         via_thetas, grading=grading)
+        res = prob.solve(arm, B, theta_start, theta_end, duration, via_times, via_thetas, grading=grading)
         res["via_times"] = via_times
         return res
     if viscosity != "gomi-osu":
@@ -683,8 +697,9 @@ def reference_cost(arm, plane, theta_start, theta_end, duration, B=None,
     success = True
     change = np.inf
     for it in range(1, max_iter_B + 1):
-        res = prob.solve(arm, Bc, theta_start, theta_end, duration, via_times,
-                         via_thetas, warm_start=res, grading=grading)
+        res = prob.solve(
+            arm, Bc, theta_start, theta_end, duration, via_times, via_thetas, warm_start=res, grading=grading
+        )
         total_time += res["solve_time_s"]
         success = success and res["success"]
         tma = mean_abs_torque(res, arm)
@@ -695,8 +710,7 @@ def reference_cost(arm, plane, theta_start, theta_end, duration, B=None,
             break
     # One last solve with the converged B so that the returned trajectory
     # and B are mutually consistent.
-    res = prob.solve(arm, Bc, theta_start, theta_end, duration, via_times,
-                     via_thetas, warm_start=res, grading=grading)
+    res = prob.solve(arm, Bc, theta_start, theta_end, duration, via_times, via_thetas, warm_start=res, grading=grading)
     total_time += res["solve_time_s"]
     tma = mean_abs_torque(res, arm)
     res["tma"] = tma

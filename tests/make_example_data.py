@@ -42,22 +42,39 @@ def _txy(t, xy) -> str:
 
 def main() -> None:
     rng = np.random.default_rng(2026)
-    reach = armtraj.solve_via("ctc", start=(-0.15, 0.35), end=(0.20, 0.40), duration=0.6,
-                              via=[(0.02, 0.46)], via_times=[0.27], viscosity="table", samples=11)
+    reach = armtraj.solve_via(
+        "ctc",
+        start=(-0.15, 0.35),
+        end=(0.20, 0.40),
+        duration=0.6,
+        via=[(0.02, 0.46)],
+        via_times=[0.27],
+        viscosity="table",
+        samples=11,
+    )
     t, xy = _rest_padded(reach, 0.15, rng, 2e-4)
     (OUT / "reach.csv").write_text(_txy(t, xy))
 
-    stroke = armtraj.solve_via("ctc", start=(-0.08, 0.36), end=(0.10, 0.44), duration=1.2,
-                               via=[(0.02, 0.33), (0.09, 0.38), (-0.02, 0.47)],
-                               via_times=[0.3, 0.6, 0.9], viscosity="table", samples=11)
+    stroke = armtraj.solve_via(
+        "ctc",
+        start=(-0.08, 0.36),
+        end=(0.10, 0.44),
+        duration=1.2,
+        via=[(0.02, 0.33), (0.09, 0.38), (-0.02, 0.47)],
+        via_times=[0.3, 0.6, 0.9],
+        viscosity="table",
+        samples=11,
+    )
     t, xy = _rest_padded(stroke, 0.1, rng, 1e-4)
     (OUT / "stroke.csv").write_text(_txy(t, xy))
 
     subjects = {
-        "S1": SubjectArm("S1", armtraj.Arm().scaled(0.29, 0.34), np.array([0.12, -0.25]),
-                         np.array([0.0, 1.0]), "right"),
-        "S2": SubjectArm("S2", armtraj.Arm().scaled(0.27, 0.31), np.array([-0.10, -0.22]),
-                         np.array([0.0, 1.0]), "right"),
+        "S1": SubjectArm(
+            "S1", armtraj.Arm().scaled(0.29, 0.34), np.array([0.12, -0.25]), np.array([0.0, 1.0]), "right"
+        ),
+        "S2": SubjectArm(
+            "S2", armtraj.Arm().scaled(0.27, 0.31), np.array([-0.10, -0.22]), np.array([0.0, 1.0]), "right"
+        ),
     }
     recs, arms = synthetic_movements("AJ", n_movements=12, subjects=subjects, seed=7, rest=0.1)
     rows = ["subject,trial,t,x,y"]
@@ -67,11 +84,12 @@ def main() -> None:
     (OUT / "arms.toml").write_text(R.arms_toml_text(arms))
 
     (OUT / "arm.toml").write_text(
-        '# an arm file (armtraj --arm arm.toml): the segment lengths scale the default arm\n'
-        '# (wada2004) by geometric similarity: S ~ r, M ~ r^3, I ~ r^5; docs/conventions.md\n'
+        "# an arm file (armtraj --arm arm.toml): the segment lengths scale the default arm\n"
+        "# (wada2004) by geometric similarity: S ~ r, M ~ r^3, I ~ r^5; docs/conventions.md\n"
         'name = "subject A"\n'
-        'L1 = 0.30   # upper arm, m\n'
-        'L2 = 0.33   # forearm, elbow to hand, m\n')
+        "L1 = 0.30   # upper arm, m\n"
+        "L2 = 0.33   # forearm, elbow to hand, m\n"
+    )
     (OUT / "via.csv").write_text("x,y,t\n0.05,0.48,0.25\n0.15,0.46,0.55\n")
 
 

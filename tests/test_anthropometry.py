@@ -10,10 +10,18 @@ from armtraj._model.anthropometry import DE_LEVA_1996, REFERENCE_SUBJECT
 # de Leva (1996), Table 4, typed again from the paper (independently of the module's table):
 # length mm, mass %, CM % from the proximal end, transverse radius of gyration %.
 TABLE = {
-    "male": {"upper_arm": (281.7, 2.71, 57.72, 26.9), "forearm": (268.9, 1.62, 45.74, 26.5),
-             "hand": (86.2, 0.61, 79.00, 51.3), "stature": 1741.0},
-    "female": {"upper_arm": (275.1, 2.55, 57.54, 26.0), "forearm": (264.3, 1.38, 45.59, 25.7),
-               "hand": (78.0, 0.56, 74.74, 45.4), "stature": 1735.0},
+    "male": {
+        "upper_arm": (281.7, 2.71, 57.72, 26.9),
+        "forearm": (268.9, 1.62, 45.74, 26.5),
+        "hand": (86.2, 0.61, 79.00, 51.3),
+        "stature": 1741.0,
+    },
+    "female": {
+        "upper_arm": (275.1, 2.55, 57.54, 26.0),
+        "forearm": (264.3, 1.38, 45.59, 25.7),
+        "hand": (78.0, 0.56, 74.74, 45.4),
+        "stature": 1735.0,
+    },
 }
 
 
@@ -24,8 +32,16 @@ def by_hand(sex, height, mass, lengths=None):
     su, sf, sh = t["upper_arm"][2] / 100 * lu, t["forearm"][2] / 100 * lf, lf + t["hand"][2] / 100 * lh
     ku, kf, kh = t["upper_arm"][3] / 100 * lu, t["forearm"][3] / 100 * lf, t["hand"][3] / 100 * lh
     M2 = mf + mh
-    return dict(M1=mu, L1=lu, S1=su, I1=mu * (ku**2 + su**2),
-                M2=M2, L2=sh, S2=(mf * sf + mh * sh) / M2, I2=mf * (kf**2 + sf**2) + mh * (kh**2 + sh**2))
+    return dict(
+        M1=mu,
+        L1=lu,
+        S1=su,
+        I1=mu * (ku**2 + su**2),
+        M2=M2,
+        L2=sh,
+        S2=(mf * sf + mh * sh) / M2,
+        I2=mf * (kf**2 + sf**2) + mh * (kh**2 + sh**2),
+    )
 
 
 @pytest.mark.parametrize("sex", ["male", "female"])
@@ -37,8 +53,9 @@ def test_reference_subject_matches_the_table(sex):
         assert getattr(a, k) == pytest.approx(v, rel=1e-13), k
     # The reference subject has the table's own lengths, in m.
     assert a.L1 == pytest.approx(TABLE[sex]["upper_arm"][0] / 1000, rel=1e-14)
-    assert a.L2 == pytest.approx((TABLE[sex]["forearm"][0] + TABLE[sex]["hand"][2] / 100 * TABLE[sex]["hand"][0])
-                                 / 1000, rel=1e-14)
+    assert a.L2 == pytest.approx(
+        (TABLE[sex]["forearm"][0] + TABLE[sex]["hand"][2] / 100 * TABLE[sex]["hand"][0]) / 1000, rel=1e-14
+    )
     assert a.M1 == pytest.approx(TABLE[sex]["upper_arm"][1] / 100 * mass, rel=1e-15)
     # Viscosity: the wada2004 preset's (the table has none).
     np.testing.assert_array_equal(a.B, Arm().B)
@@ -66,8 +83,9 @@ def test_scaling_with_stature_and_mass():
 
 def test_measured_lengths():
     lengths = (0.31, 0.27, 0.09)
-    a = Arm.from_anthropometry(1.75, 70.0, upper_arm_length=lengths[0], forearm_length=lengths[1],
-                               hand_length=lengths[2])
+    a = Arm.from_anthropometry(
+        1.75, 70.0, upper_arm_length=lengths[0], forearm_length=lengths[1], hand_length=lengths[2]
+    )
     want = by_hand("male", 1.75, 70.0, lengths)
     for k, v in want.items():
         assert getattr(a, k) == pytest.approx(v, rel=1e-13), k
@@ -92,17 +110,20 @@ def test_module_table_is_the_papers():
     assert DE_LEVA_1996["female"]["forearm"].r_longitudinal_pct == 9.4
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(height=float("nan"), mass=70), r"^height: expected a value from 0.5 to 2.6 m, got nan$"),
-    (dict(height=1e300, mass=70), r"^height: .* got 1e\+300$"),
-    (dict(height=1.8, mass=1e300), r"^mass: expected a value from 5 to 400 kg, got 1e\+300$"),
-    (dict(height=1.8, mass=-70), r"^mass: "),
-    (dict(height="tall", mass=70), r"^height: expected a number in m, got 'tall'$"),
-    (dict(height=1.8, mass=70, sex="x"), r"^sex: unknown value 'x'"),
-    (dict(height=1.8, mass=70, forearm_length=0.0), r"^forearm_length: expected a value above 0 to 1 m, got 0.0$"),
-    (dict(height=1.8, mass=70, hand_length=np.float64(5.0)), r"^hand_length: .* got 5.0$"),
-    (dict(height=1.8, mass=70, hand_load=-1), r"hand_load = -1.0 kg"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(height=float("nan"), mass=70), r"^height: expected a value from 0.5 to 2.6 m, got nan$"),
+        (dict(height=1e300, mass=70), r"^height: .* got 1e\+300$"),
+        (dict(height=1.8, mass=1e300), r"^mass: expected a value from 5 to 400 kg, got 1e\+300$"),
+        (dict(height=1.8, mass=-70), r"^mass: "),
+        (dict(height="tall", mass=70), r"^height: expected a number in m, got 'tall'$"),
+        (dict(height=1.8, mass=70, sex="x"), r"^sex: unknown value 'x'"),
+        (dict(height=1.8, mass=70, forearm_length=0.0), r"^forearm_length: expected a value above 0 to 1 m, got 0.0$"),
+        (dict(height=1.8, mass=70, hand_length=np.float64(5.0)), r"^hand_length: .* got 5.0$"),
+        (dict(height=1.8, mass=70, hand_load=-1), r"hand_load = -1.0 kg"),
+    ],
+)
 def test_bad_arguments(kwargs, match):
     with pytest.raises(InputError, match=match):
         Arm.from_anthropometry(**kwargs)
@@ -110,21 +131,22 @@ def test_bad_arguments(kwargs, match):
 
 def test_toml_anthropometric_form(tmp_path):
     f = tmp_path / "s1.toml"
-    f.write_text('height = 1.62\nbody_mass = 55.0\nsex = "female"\nforearm_length = 0.25\nhand_load = 0.3\n'
-                 'name = "S1"\n')
+    f.write_text(
+        'height = 1.62\nbody_mass = 55.0\nsex = "female"\nforearm_length = 0.25\nhand_load = 0.3\nname = "S1"\n'
+    )
     a = Arm.from_toml(f)
     assert a == Arm.from_anthropometry(1.62, 55.0, "female", forearm_length=0.25, hand_load=0.3)
     assert a.name == "S1"
     g = tmp_path / "mixed.toml"
-    g.write_text('height = 1.62\nbody_mass = 55.0\nL1 = 0.3\n')
+    g.write_text("height = 1.62\nbody_mass = 55.0\nL1 = 0.3\n")
     with pytest.raises(InputError, match=r"mixed.toml.*L1 cannot be combined with the anthropometric keys"):
         Arm.from_toml(g)
     h = tmp_path / "bad.toml"
-    h.write_text('height = 1.62\nbody_mass = 5500.0\n')
+    h.write_text("height = 1.62\nbody_mass = 5500.0\n")
     with pytest.raises(InputError, match=r"bad.toml'?: body_mass: expected a value from 5 to 400 kg, got 5500.0"):
         Arm.from_toml(h)
     k = tmp_path / "half.toml"
-    k.write_text('height = 1.62\n')
+    k.write_text("height = 1.62\n")
     with pytest.raises(InputError, match=r"half.toml.*missing body_mass"):
         Arm.from_toml(k)
 

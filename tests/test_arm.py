@@ -41,13 +41,16 @@ def test_toml_full_and_lengths_only(tmp_path):
     assert b == Arm().scaled(0.30, 0.34).replace(name=b.name)
 
 
-@pytest.mark.parametrize("text, match", [
-    ("M1 = 1.0\nL1 = 0.3\n", "incomplete"),
-    ("L1 = 0.3\nL2 = \n", "not valid TOML"),
-    ("L1 = 0.3\nL2 = 'long'\n", "must be a number"),
-    ("L1 = 0.3\nL2 = 0.3\nlength = 3\n", "unknown key"),
-    ("L1 = -0.3\nL2 = 0.3\n", "positive"),
-])
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("M1 = 1.0\nL1 = 0.3\n", "incomplete"),
+        ("L1 = 0.3\nL2 = \n", "not valid TOML"),
+        ("L1 = 0.3\nL2 = 'long'\n", "must be a number"),
+        ("L1 = 0.3\nL2 = 0.3\nlength = 3\n", "unknown key"),
+        ("L1 = -0.3\nL2 = 0.3\n", "positive"),
+    ],
+)
 def test_bad_toml(tmp_path, text, match):
     f = tmp_path / "bad.toml"
     f.write_text(text)
@@ -66,11 +69,13 @@ def test_unknown_preset_and_bad_values():
 
 # -- centre-of-mass inertia (parallel-axis theorem) ---------------------------------------------
 
+
 def test_com_inertia_by_parallel_axis_theorem():
     # Uniform rods: I_com = M L²/12 about the middle, M L²/3 about the end.
     M1, L1, M2, L2 = 2.0, 0.3, 1.5, 0.36
-    a = Arm.from_com_inertia(M1=M1, M2=M2, L1=L1, L2=L2, S1=L1 / 2, S2=L2 / 2,
-                             I1_com=M1 * L1**2 / 12, I2_com=M2 * L2**2 / 12, B11=0.5)
+    a = Arm.from_com_inertia(
+        M1=M1, M2=M2, L1=L1, L2=L2, S1=L1 / 2, S2=L2 / 2, I1_com=M1 * L1**2 / 12, I2_com=M2 * L2**2 / 12, B11=0.5
+    )
     assert a.I1 == pytest.approx(M1 * L1**2 / 3, rel=1e-15) and a.I2 == pytest.approx(M2 * L2**2 / 3, rel=1e-15)
     assert a.I1_com == pytest.approx(M1 * L1**2 / 12, rel=1e-14) and a.B11 == 0.5
     # The default arm: Table 1 gives I about the joint; about the centre of mass it is I - M S².
@@ -89,22 +94,24 @@ def test_com_inertia_in_toml(tmp_path):
     a = Arm.from_toml(f)
     assert a.I1 == pytest.approx(0.015 + 2.0 * 0.15**2, rel=1e-15) and a.I2 == 0.0648
     g = tmp_path / "both.toml"
-    g.write_text("M1 = 2.0\nM2 = 1.5\nL1 = 0.3\nL2 = 0.36\nS1 = 0.15\nS2 = 0.18\nI1_com = 0.015\nI1 = 0.06\n"
-                 "I2 = 0.0648\n")
+    g.write_text(
+        "M1 = 2.0\nM2 = 1.5\nL1 = 0.3\nL2 = 0.36\nS1 = 0.15\nS2 = 0.18\nI1_com = 0.015\nI1 = 0.06\nI2 = 0.0648\n"
+    )
     with pytest.raises(InputError, match=r"both.toml.*I1 \(about the shoulder\) or I1_com"):
         Arm.from_toml(g)
 
 
 # -- a load in the hand -------------------------------------------------------------------------
 
+
 def test_hand_load_against_rod_plus_point_mass():
-    M, L, m = 1.2, 0.35, 0.8     # forearm as a uniform rod, a point mass at its end
+    M, L, m = 1.2, 0.35, 0.8  # forearm as a uniform rod, a point mass at its end
     rod = Arm.from_com_inertia(M1=1.5, M2=M, L1=0.3, L2=L, S1=0.13, S2=L / 2, I1_com=0.01, I2_com=M * L**2 / 12)
     a = rod.with_load(m)
     s = (M * L / 2 + m * L) / (M + m)
     assert a.M2 == pytest.approx(M + m, rel=1e-15)
     assert a.S2 == pytest.approx(s, rel=1e-15)
-    assert a.I2 == pytest.approx(M * L**2 / 3 + m * L**2, rel=1e-15)            # about the elbow
+    assert a.I2 == pytest.approx(M * L**2 / 3 + m * L**2, rel=1e-15)  # about the elbow
     assert a.I2_com == pytest.approx(M * L**2 / 12 + M * (s - L / 2) ** 2 + m * (L - s) ** 2, rel=1e-13)
     assert (a.M1, a.S1, a.I1, a.L2) == (rod.M1, rod.S1, rod.I1, rod.L2)
     # At another distance, and a zero load changes nothing.
@@ -168,25 +175,29 @@ def test_mass_scaling():
 
 # -- validation: plausible parameters, one-line errors naming file, subject and parameter ----------
 
-@pytest.mark.parametrize("changes, match", [
-    (dict(M1=1e300), r"arm: M1 = 1e\+300 kg is not a plausible link mass; expected 0.001 <= M1 <= 1000 kg"),
-    (dict(M2=0.0), r"M2 = 0.0 kg"),
-    (dict(M2=1e-9), r"M2 = 1e-09 kg"),                 # would only underflow
-    (dict(L1=1e-300, S1=1e-301), r"L1 = 1e-300 m"),
-    (dict(L1=1e300), r"L1 = 1e\+300 m"),
-    (dict(L2=-0.3), r"L2 = -0.3 m"),
-    (dict(S2=0.4), r"S2 = 0.4 m puts the centre of mass outside link 2"),
-    (dict(S1=-0.1), r"S1 = -0.1 m"),
-    (dict(I1=0.01), r"I1 = 0.01 kg·m² \(about the shoulder\) is below M1·S1²"),
-    (dict(I2=0.2), r"I2 = 0.2 kg·m² \(about the elbow\) is above M2·L2²"),
-    (dict(I1=float("inf")), r"I1 must be a finite number \(kg·m²\), got inf"),
-    (dict(B11=-0.1), r"viscosity B = \[\[-0.1, 0.18\]"),
-    (dict(B12=2.0, B21=2.0), r"feed energy"),
-    (dict(B22=1e300), r"B22 = 1e\+300 N·m·s/rad"),
-    (dict(M1=np.float64(1e300)), r"M1 = 1e\+300 kg"),   # a plain number, not np.float64(...)
-    (dict(M1="heavy"), r"M1 must be a number, got 'heavy'"),
-    (dict(M1=True), r"M1 must be a number, got True"),
-])
+
+@pytest.mark.parametrize(
+    "changes, match",
+    [
+        (dict(M1=1e300), r"arm: M1 = 1e\+300 kg is not a plausible link mass; expected 0.001 <= M1 <= 1000 kg"),
+        (dict(M2=0.0), r"M2 = 0.0 kg"),
+        (dict(M2=1e-9), r"M2 = 1e-09 kg"),  # would only underflow
+        (dict(L1=1e-300, S1=1e-301), r"L1 = 1e-300 m"),
+        (dict(L1=1e300), r"L1 = 1e\+300 m"),
+        (dict(L2=-0.3), r"L2 = -0.3 m"),
+        (dict(S2=0.4), r"S2 = 0.4 m puts the centre of mass outside link 2"),
+        (dict(S1=-0.1), r"S1 = -0.1 m"),
+        (dict(I1=0.01), r"I1 = 0.01 kg·m² \(about the shoulder\) is below M1·S1²"),
+        (dict(I2=0.2), r"I2 = 0.2 kg·m² \(about the elbow\) is above M2·L2²"),
+        (dict(I1=float("inf")), r"I1 must be a finite number \(kg·m²\), got inf"),
+        (dict(B11=-0.1), r"viscosity B = \[\[-0.1, 0.18\]"),
+        (dict(B12=2.0, B21=2.0), r"feed energy"),
+        (dict(B22=1e300), r"B22 = 1e\+300 N·m·s/rad"),
+        (dict(M1=np.float64(1e300)), r"M1 = 1e\+300 kg"),  # a plain number, not np.float64(...)
+        (dict(M1="heavy"), r"M1 must be a number, got 'heavy'"),
+        (dict(M1=True), r"M1 must be a number, got True"),
+    ],
+)
 def test_implausible_parameters(changes, match):
     with pytest.raises(InputError, match=match) as err:
         Arm(**changes)
@@ -206,9 +217,9 @@ def test_plausible_edges_accepted():
     Arm(M1=1000.0, L1=3.0, S1=3.0, I1=1000.0 * 9.0, B12=0.0, B21=0.0)
     Arm(I1=1.495 * 0.113**2, I2=1.06 * 0.357**2)
     Arm(B11=0.0, B12=0.0, B21=0.0, B22=0.0)
-    Arm(B12=0.74, B21=0.74)           # B11 B22 = 0.56 >= 0.74² = 0.5476: still dissipative
+    Arm(B12=0.74, B21=0.74)  # B11 B22 = 0.56 >= 0.74² = 0.5476: still dissipative
     with pytest.raises(InputError, match="feed energy"):
-        Arm(B12=0.75, B21=0.75)       # 0.5625 > 0.56
+        Arm(B12=0.75, B21=0.75)  # 0.5625 > 0.56
 
 
 FULL = "M1 = 2.0\nM2 = 1.0\nL1 = 0.3\nL2 = 0.35\nS1 = 0.12\nS2 = 0.15\nI1 = 0.03\nI2 = 0.04\n"
@@ -219,8 +230,9 @@ def test_errors_name_the_source_and_parameter(tmp_path):
     f.write_text(FULL.replace("M1 = 2.0", "M1 = 1e300"))
     with pytest.raises(InputError) as err:
         Arm.from_toml(f)
-    assert str(err.value) == (f"arm file {str(f)!r}: M1 = 1e+300 kg is not a plausible link mass; "
-                              "expected 0.001 <= M1 <= 1000 kg")
+    assert str(err.value) == (
+        f"arm file {str(f)!r}: M1 = 1e+300 kg is not a plausible link mass; expected 0.001 <= M1 <= 1000 kg"
+    )
     # The source given by the caller (compare names the subject this way).
     with pytest.raises(InputError, match=r"^arms.toml \[S1\]: L2 = 1e\+300 m is not a plausible link length"):
         Arm.from_mapping({"L1": 0.3, "L2": 1e300}, source="arms.toml [S1]")
@@ -234,6 +246,7 @@ def test_errors_name_the_source_and_parameter(tmp_path):
 
 def test_subjects_file_names_file_and_subject(tmp_path):
     from armtraj.analysis import recordings as R
+
     p = tmp_path / "arms.toml"
     p.write_text("[S1]\nL1 = 0.3\nL2 = 0.3\nmass_factor = 1e300\n")
     with pytest.raises(InputError, match=r"arms.toml.*S1.*mass_factor = 1e\+300"):
@@ -256,7 +269,7 @@ def test_preset_file_relative_to_the_file(tmp_path, monkeypatch):
     sub.mkdir()
     (sub / "base.toml").write_text(FULL)
     (sub / "subject.toml").write_text('preset = "base.toml"\nL1 = 0.33\nL2 = 0.35\nhand_load = 0.2\n')
-    monkeypatch.chdir(tmp_path)          # not the files' directory
+    monkeypatch.chdir(tmp_path)  # not the files' directory
     got = Arm.from_toml(sub / "subject.toml")
     assert got == Arm.from_toml(sub / "base.toml").scaled(0.33, 0.35).with_load(0.2)
     # A chain of presets that does not loop is fine, however it is spelled.
@@ -266,10 +279,12 @@ def test_preset_file_relative_to_the_file(tmp_path, monkeypatch):
 
 def test_cli_bad_arm_file_is_one_line(tmp_path, capsys):
     from armtraj.cli.app import main
+
     f = tmp_path / "huge.toml"
     f.write_text(FULL.replace("M2 = 1.0", "M2 = 1e300"))
-    code = main(["solve", "--criterion", "hj", "--start=-0.1,0.35", "--end", "0.2,0.45", "--duration", "0.6",
-                 "--arm", str(f)])
+    code = main(
+        ["solve", "--criterion", "hj", "--start=-0.1,0.35", "--end", "0.2,0.45", "--duration", "0.6", "--arm", str(f)]
+    )
     out, err = capsys.readouterr()
     assert code == 2 and out == ""
     assert err.count("\n") == 1 and "huge.toml" in err and "M2 = 1e+300 kg" in err
@@ -279,7 +294,7 @@ def test_idealized_arm_skips_the_plausibility_ranges_but_not_finiteness():
     light = armtraj.Arm.idealized(M1=1e-12, M2=1e-12)
     assert light.M1 == 1e-12 and light.I1 == armtraj.Arm().I1 and light.name == "idealized"
     with pytest.raises(armtraj.InputError, match="M1"):
-        armtraj.Arm().replace(M1=1e-12)                  # the constructor keeps its ranges
+        armtraj.Arm().replace(M1=1e-12)  # the constructor keeps its ranges
     for bad in (dict(M1=float("nan")), dict(L1=0.0), dict(S2=-0.1), dict(X=1.0), dict(I1="a")):
         with pytest.raises(armtraj.InputError):
             armtraj.Arm.idealized(**bad)

@@ -28,19 +28,29 @@ CASES = {
 def ours(plane, B, crit="ctc"):
     ths, thf, T = CASES[plane]
     # the residual certificate: these tests compare pointwise Euler-Poisson residuals (Fig. 4)
-    return armtraj.solve(crit, start_angles=ths, end_angles=thf, duration=T, plane=plane,
-                         viscosity=None if crit == "tc" else B,
-                         options=armtraj.SolverOptions(certificate="residual"))
+    return armtraj.solve(
+        crit,
+        start_angles=ths,
+        end_angles=thf,
+        duration=T,
+        plane=plane,
+        viscosity=None if crit == "tc" else B,
+        options=armtraj.SolverOptions(certificate="residual"),
+    )
 
 
 @pytest.fixture(scope="module")
 def reference():
-    return {(plane, name): ours(plane, B, crit) for plane in CASES
-            for name, crit, B in (("tc", "tc", ZERO), ("table", "ctc", TABLE))}
+    return {
+        (plane, name): ours(plane, B, crit)
+        for plane in CASES
+        for name, crit, B in (("tc", "tc", ZERO), ("table", "ctc", TABLE))
+    }
 
 
 # --------------------------------------------------------------------------------------------
 # Newton-like
+
 
 @pytest.mark.parametrize("plane", list(CASES))
 @pytest.mark.parametrize("name,B", [("tc", ZERO), ("table", TABLE)])
@@ -81,16 +91,17 @@ def test_newton_like_reports_divergence():
 # --------------------------------------------------------------------------------------------
 # steepest descent with penalty
 
+
 @pytest.mark.parametrize("plane", list(CASES))
 def test_steepest_descent_slightly_above_ours(reference, plane):
     ths, thf, T = CASES[plane]
     r = steepest_descent(ARM, plane, ths, thf, T, TABLE, tol=1e-6)
     ref = reference[(plane, "table")]
     assert r.converged, r.message
-    assert r.boundary_error < 1e-10                        # the projection makes it admissible
+    assert r.boundary_error < 1e-10  # the projection makes it admissible
     assert r.cost >= ref.cost * (1 - REL)
     assert r.cost <= ref.cost * 1.01
-    assert r.cost > ref.cost                               # quasi-optimal, as in Table 2
+    assert r.cost > ref.cost  # quasi-optimal, as in Table 2
     assert np.nanmin(r.history) < 1e-6
     assert all(b <= a * (1 + 1e-12) for a, b in zip(r.cost_history, r.cost_history[1:]))  # descent
 
@@ -104,6 +115,7 @@ def test_steepest_descent_plain_l2_metric_is_slow():
 
 # --------------------------------------------------------------------------------------------
 # FIRM
+
 
 @pytest.mark.parametrize("plane", list(CASES))
 def test_firm_point_to_point(reference, plane):
@@ -121,14 +133,15 @@ def test_firm_via_points_approaches_the_via_optimum():
     plane, T = "horizontal", 0.6
     ths, thf = np.radians([20.0, 100.0]), np.radians([80.0, 40.0])
     vt, vth = [0.3], np.radians([[60.0, 90.0]])
-    ref = armtraj.solve_via("ctc", start_angles=ths, end_angles=thf, duration=T, via_angles=vth, via_times=vt,
-                            plane=plane, viscosity=TABLE)
+    ref = armtraj.solve_via(
+        "ctc", start_angles=ths, end_angles=thf, duration=T, via_angles=vth, via_times=vt, plane=plane, viscosity=TABLE
+    )
     r = firm(ARM, plane, ths, thf, T, TABLE, via_times=vt, via_thetas=vth, n_grid=40, iterations=20)
     assert r.converged, r.message
     assert r.via_error < 1e-9 and r.boundary_error < 1e-8
     gaps = (np.array(r.cost_history) - ref.cost) / ref.cost
-    assert np.all(gaps >= -REL)                            # admissible trajectories: never below the optimum
-    assert np.all(np.diff(gaps) <= 1e-9)                   # the gap shrinks cycle after cycle
+    assert np.all(gaps >= -REL)  # admissible trajectories: never below the optimum
+    assert np.all(np.diff(gaps) <= 1e-9)  # the gap shrinks cycle after cycle
     assert gaps[-1] < gaps[0] / 10 and gaps[-1] < 0.02
     # a finer torque grid lowers the floor (O(h^2))
     r2 = firm(ARM, plane, ths, thf, T, TABLE, via_times=vt, via_thetas=vth, n_grid=80, iterations=20)
@@ -140,12 +153,13 @@ def test_firm_sensitivities_are_the_derivatives_of_the_forward_dynamics(plane):
     """The FDM's variational equations (armtraj.baselines.firm._FDM.run) against central differences
     of the RK4 trajectory itself, in every nodal torque of both joints, viscosity and gravity on."""
     from armtraj.baselines.firm import _FDM
+
     ths, _, T = CASES[plane]
     nodes = np.linspace(0.0, T, 9)
     rng = np.random.default_rng(3)
     tau = rng.normal(0.0, 2.0, (len(nodes), 2))
     fdm = _FDM(ARM, plane, TABLE, nodes, ths, substeps=2)
-    _, S = fdm.run(tau, sens=True)                       # (N+1, 4, N+1, 2)
+    _, S = fdm.run(tau, sens=True)  # (N+1, 4, N+1, 2)
     h = 1e-5
     worst = 0.0
     for k in range(len(nodes)):
@@ -155,7 +169,7 @@ def test_firm_sensitivities_are_the_derivatives_of_the_forward_dynamics(plane):
             fd = (fdm.run(tau + d, sens=False)[0] - fdm.run(tau - d, sens=False)[0]) / (2 * h)
             worst = max(worst, float(np.max(np.abs(fd - S[:, :, k, j]))))
     assert worst <= 1e-7 * float(np.max(np.abs(S)))
-    assert np.max(np.abs(S)) > 1e-3                     # the derivatives are not all zero
+    assert np.max(np.abs(S)) > 1e-3  # the derivatives are not all zero
 
 
 def test_firm_rejects_bad_via_times():
@@ -170,10 +184,11 @@ def test_steepest_descents_jerk_integrals_and_their_transpose_are_the_dense_maps
     from armtraj._basis.jacobi import gauss_legendre
     from armtraj.baselines._common import gauss_pieces
     from armtraj.baselines.steepest import _jerk_maps, _jerk_states, _jerk_states_adjoint, _local_maps
+
     T, N = 0.7, 50
     nodes, h = np.linspace(0.0, T, N + 1), T / N
     tq, _ = gauss_pieces(nodes, 4)
-    dense = _jerk_maps(nodes, tq)                              # jerk, θ'', θ', θ per unit nodal jerk
+    dense = _jerk_maps(nodes, tq)  # jerk, θ'', θ', θ per unit nodal jerk
     x, _ = gauss_legendre(4)
     C = _local_maps(h, h / 2 * (x + 1))
     rng = np.random.default_rng(11)
@@ -184,5 +199,5 @@ def test_steepest_descents_jerk_integrals_and_their_transpose_are_the_dense_maps
         want = (dense[3 - n] @ u).T + (ths[:, None] if n == 0 else 0.0)
         np.testing.assert_allclose(q[n, :, 0], want, rtol=0, atol=1e-12 * np.abs(want).max())
     dx = rng.normal(size=(8, len(tq)))
-    want = sum(dense[3 - n].T @ dx[2 * n:2 * n + 2].T for n in range(4))
+    want = sum(dense[3 - n].T @ dx[2 * n : 2 * n + 2].T for n in range(4))
     np.testing.assert_allclose(_jerk_states_adjoint(dx, h, C), want, rtol=0, atol=1e-12 * np.abs(want).max())

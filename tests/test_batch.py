@@ -30,8 +30,9 @@ def one_by_one():
 
 @pytest.mark.parametrize("backend", ["serial", "process"])
 def test_batch_equals_one_by_one(one_by_one, backend):
-    res = armtraj.solve_many("ctc", STARTS, ENDS, DUR, viscosity="table", backend=backend, workers=2, chunk_size=2,
-                             options=RESIDUAL)
+    res = armtraj.solve_many(
+        "ctc", STARTS, ENDS, DUR, viscosity="table", backend=backend, workers=2, chunk_size=2, options=RESIDUAL
+    )
     assert len(res) == len(one_by_one)
     for a, b in zip(res, one_by_one):
         _same(a, b)
@@ -39,8 +40,9 @@ def test_batch_equals_one_by_one(one_by_one, backend):
 
 def test_dask_local_cluster_equals_one_by_one(one_by_one):
     pytest.importorskip("distributed")
-    res = armtraj.solve_many("ctc", STARTS, ENDS, DUR, viscosity="table", backend="dask", workers=2, chunk_size=2,
-                             options=RESIDUAL)
+    res = armtraj.solve_many(
+        "ctc", STARTS, ENDS, DUR, viscosity="table", backend="dask", workers=2, chunk_size=2, options=RESIDUAL
+    )
     for a, b in zip(res, one_by_one):
         _same(a, b)
 
@@ -49,21 +51,25 @@ def test_angles_one_duration_and_unconverged_members():
     a = np.radians([[20, 100], [30, 90]])
     b = np.radians([[80, 40], [60, 60]])
     res = armtraj.solve_many("tc", start_angles=a, end_angles=b, durations=0.5, backend="serial", basis_size=4)
-    assert [r.converged for r in res] == [False, False]          # reported, the batch goes on
+    assert [r.converged for r in res] == [False, False]  # reported, the batch goes on
     with pytest.raises(armtraj.ConvergenceError):
-        armtraj.solve_many("tc", start_angles=a, end_angles=b, durations=0.5, backend="serial", basis_size=4,
-                           throw=True)
+        armtraj.solve_many(
+            "tc", start_angles=a, end_angles=b, durations=0.5, backend="serial", basis_size=4, throw=True
+        )
     ok = armtraj.solve_many("aj", start_angles=a, end_angles=b, durations=0.5, backend="serial")
     assert [r.duration for r in ok] == [0.5, 0.5]
 
 
-@pytest.mark.parametrize("kw,match", [
-    (dict(starts=STARTS, ends=ENDS[:3], durations=DUR), "expected 5 rows"),
-    (dict(starts=STARTS, ends=ENDS, durations=DUR[:2]), "durations"),
-    (dict(starts=STARTS, ends=ENDS, durations=DUR, backend="spark"), "backend"),
-    (dict(starts=STARTS, ends=ENDS, durations=DUR, workers=0), "workers"),
-    (dict(starts=STARTS, durations=DUR), "required"),
-])
+@pytest.mark.parametrize(
+    "kw,match",
+    [
+        (dict(starts=STARTS, ends=ENDS[:3], durations=DUR), "expected 5 rows"),
+        (dict(starts=STARTS, ends=ENDS, durations=DUR[:2]), "durations"),
+        (dict(starts=STARTS, ends=ENDS, durations=DUR, backend="spark"), "backend"),
+        (dict(starts=STARTS, ends=ENDS, durations=DUR, workers=0), "workers"),
+        (dict(starts=STARTS, durations=DUR), "required"),
+    ],
+)
 def test_bad_batch_input(kw, match):
     with pytest.raises(InputError, match=match):
         armtraj.solve_many("aj", **kw)
@@ -85,16 +91,27 @@ def _close(a, b):
 
 @pytest.fixture(scope="module")
 def stacked_one_by_one():
-    return [armtraj.solve("ctc", s, e, d, viscosity="table", options=COST, samples=21)
-            for s, e, d in zip(STARTS, ENDS, DUR)]
+    return [
+        armtraj.solve("ctc", s, e, d, viscosity="table", options=COST, samples=21) for s, e, d in zip(STARTS, ENDS, DUR)
+    ]
 
 
 @pytest.mark.parametrize("backend,chunk", [("serial", None), ("serial", 2), ("thread", 2), ("process", 2), ("dask", 2)])
 def test_stacked_batch_equals_one_by_one(stacked_one_by_one, backend, chunk):
     if backend == "dask":
         pytest.importorskip("distributed")
-    res = armtraj.solve_many("ctc", STARTS, ENDS, DUR, viscosity="table", options=COST, samples=21,
-                             backend=backend, workers=2, chunk_size=chunk)
+    res = armtraj.solve_many(
+        "ctc",
+        STARTS,
+        ENDS,
+        DUR,
+        viscosity="table",
+        options=COST,
+        samples=21,
+        backend=backend,
+        workers=2,
+        chunk_size=chunk,
+    )
     assert all(r.converged for r in res)
     for a, b in zip(res, stacked_one_by_one):
         _close(a, b)
@@ -132,27 +149,44 @@ def test_stacked_batch_with_angles_states_and_failures():
     a = np.radians([[20, 100], [30, 90], [-10, 140]])
     b = np.radians([[80, 40], [60, 60], [70, 25]])
     s1 = [[0.2, -0.1], [0.5, 0.0]]
-    res = armtraj.solve_many("tc", start_angles=a, end_angles=b, durations=[0.5, 0.9, 1.6], end_state=s1,
-                             plane="sagittal", options=COST)
+    res = armtraj.solve_many(
+        "tc", start_angles=a, end_angles=b, durations=[0.5, 0.9, 1.6], end_state=s1, plane="sagittal", options=COST
+    )
     for k, r in enumerate(res):
-        one = armtraj.solve("tc", start_angles=a[k], end_angles=b[k], duration=[0.5, 0.9, 1.6][k],
-                            end_state=s1, plane="sagittal", options=COST)
+        one = armtraj.solve(
+            "tc",
+            start_angles=a[k],
+            end_angles=b[k],
+            duration=[0.5, 0.9, 1.6][k],
+            end_state=s1,
+            plane="sagittal",
+            options=COST,
+        )
         _close(r, one)
         assert r.converged
     few = armtraj.SolverOptions(certificate="cost", cost_sizes=(5, 6))
     bad = armtraj.solve_many("tc", start_angles=a, end_angles=b, durations=1.6, options=few)
-    assert [r.status for r in bad] == ["cost-not-certified"] * 3              # reported, the batch goes on
+    assert [r.status for r in bad] == ["cost-not-certified"] * 3  # reported, the batch goes on
     with pytest.raises(armtraj.ConvergenceError, match="cost-not-certified"):
         armtraj.solve_many("tc", start_angles=a, end_angles=b, durations=1.6, options=few, throw=True)
 
 
-@pytest.mark.parametrize("kw,match", [
-    (dict(starts=STARTS, ends=ENDS, durations=[0.5, 0.6, -0.7, 0.8, 0.9]), "movement 2"),
-    (dict(starts=STARTS, ends=np.vstack([ENDS[:4], [[0.9, 0.2]]]), durations=DUR), "ends.*reachable"),
-    (dict(start_angles=np.radians([[20, 100], [30, 190]]), end_angles=np.radians([[80, 40], [60, 60]]),
-          durations=0.5), "start_angles: elbow angle .* movement 1"),
-    (dict(starts=STARTS, ends=ENDS, durations=DUR, colour="red"), "unknown option"),
-])
+@pytest.mark.parametrize(
+    "kw,match",
+    [
+        (dict(starts=STARTS, ends=ENDS, durations=[0.5, 0.6, -0.7, 0.8, 0.9]), "movement 2"),
+        (dict(starts=STARTS, ends=np.vstack([ENDS[:4], [[0.9, 0.2]]]), durations=DUR), "ends.*reachable"),
+        (
+            dict(
+                start_angles=np.radians([[20, 100], [30, 190]]),
+                end_angles=np.radians([[80, 40], [60, 60]]),
+                durations=0.5,
+            ),
+            "start_angles: elbow angle .* movement 1",
+        ),
+        (dict(starts=STARTS, ends=ENDS, durations=DUR, colour="red"), "unknown option"),
+    ],
+)
 def test_bad_stacked_batch_input(kw, match):
     with pytest.raises(InputError, match=match):
         armtraj.solve_many("ctc", viscosity="table", options=COST, backend="serial", **kw)
@@ -185,12 +219,13 @@ def test_stacked_results_make_their_samples_when_read(stacked_one_by_one):
 def test_an_elbow_outside_its_range_is_judged_per_movement():
     a = np.radians([[33.0, 7.0], [20.0, 100.0]])
     b = np.radians([[117.0, 5.0], [80.0, 40.0]])
-    res = armtraj.solve_many("ctc", start_angles=a, end_angles=b, durations=0.4, plane="sagittal",
-                             viscosity="table", options=COST)
+    res = armtraj.solve_many(
+        "ctc", start_angles=a, end_angles=b, durations=0.4, plane="sagittal", viscosity="table", options=COST
+    )
     assert [r.within_joint_limits for r in res] == [False, True]
     assert res[0].elbow_range[0] < 0 < res[1].elbow_range[0]
     for r in res:
-        elbow = r.theta[:, 1]                               # 101 samples: inside the 401 samples' range
+        elbow = r.theta[:, 1]  # 101 samples: inside the 401 samples' range
         assert r.elbow_range[0] <= elbow.min() + 1e-12 and elbow.max() <= r.elbow_range[1] + 1e-12
 
 
@@ -200,11 +235,20 @@ def test_the_elbow_verdict_of_a_batch_is_that_of_its_samples():
     from armtraj._solvers.kernels.stacked import sample
     from armtraj._solvers.point_to_point import LIMIT_SAMPLES
     from armtraj._solvers.problem import StackedProblems
+
     rng = np.random.default_rng(3)
     n = 9
     ths, thf = rng.uniform([-1, 0.3], [1, 2.5], (n, 2)), rng.uniform([-1, 0.3], [1, 2.5], (n, 2))
-    probs = StackedProblems(armtraj.get_arm(None), "sagittal", rng.uniform(0.3, 1.5, n), ths, thf,
-                            np.zeros((n, 2, 2)), rng.normal(size=(n, 2, 2)), np.zeros((n, 2, 2)))
+    probs = StackedProblems(
+        armtraj.get_arm(None),
+        "sagittal",
+        rng.uniform(0.3, 1.5, n),
+        ths,
+        thf,
+        np.zeros((n, 2, 2)),
+        rng.normal(size=(n, 2, 2)),
+        np.zeros((n, 2, 2)),
+    )
     rows = np.array([0, 2, 3, 7, 8])
     for K in (4, 16, 33):
         U = rng.normal(size=(len(rows), 2, K + 1)) * 0.1
@@ -213,11 +257,19 @@ def test_the_elbow_verdict_of_a_batch_is_that_of_its_samples():
 
 
 def test_stacked_results_hold_what_results_hold():
-    res = armtraj.solve_many("ctc", STARTS, ENDS, DUR, viscosity="table", backend="serial", samples=5,
-                             options=armtraj.SolverOptions(certificate="cost"))
+    res = armtraj.solve_many(
+        "ctc",
+        STARTS,
+        ENDS,
+        DUR,
+        viscosity="table",
+        backend="serial",
+        samples=5,
+        options=armtraj.SolverOptions(certificate="cost"),
+    )
     one = armtraj.solve("ctc", STARTS[0], ENDS[0], DUR[0], viscosity="table", samples=5)
     for r in res:
-        assert list(vars(r)) == list(vars(one))              # every field, in the order of the fields
+        assert list(vars(r)) == list(vars(one))  # every field, in the order of the fields
         assert type(r.duration) is float and type(r.elbow_range[0]) is float and type(r.within_joint_limits) is bool
         assert r.timings.keys() == {"solve", "total"} and r.timings is not res[0].timings or r is res[0]
 
@@ -227,6 +279,7 @@ def test_a_batchs_joint_limit_verdicts_are_made_once_when_first_read(monkeypatch
     result pickled before any was read carries its own verdict, not its batch."""
     import pickle
     from armtraj._solvers import batch as B
+
     calls = []
     real = B._elbow_ranges
     monkeypatch.setattr(B, "_elbow_ranges", lambda probs, outs: calls.append(len(outs)) or real(probs, outs))
@@ -236,7 +289,7 @@ def test_a_batchs_joint_limit_verdicts_are_made_once_when_first_read(monkeypatch
     assert calls == []
     copy = pickle.loads(pickle.dumps(res[2]))
     assert calls == [3]
-    assert len(pickle.dumps(res[2])) < len(pickle.dumps(res)) / 2          # not the whole batch
+    assert len(pickle.dumps(res[2])) < len(pickle.dumps(res)) / 2  # not the whole batch
     one = [armtraj.solve("tc", start_angles=a, end_angles=b, duration=0.5, samples=5) for a, b in zip(ths, thf)]
     for r, o in zip(res, one):
         assert r.within_joint_limits == o.within_joint_limits and r.elbow_range == o.elbow_range

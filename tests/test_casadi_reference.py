@@ -55,8 +55,7 @@ def test_closed_form_constant_inertia(duration):
     np.testing.assert_allclose(res["ddtheta"], ddq, rtol=0, atol=1e-8 / duration**2)
     sc = res["t_colloc"] / duration
     jerk = np.outer(60 - 360 * sc + 360 * sc**2, delta) / duration**3
-    np.testing.assert_allclose(res["dddtheta_colloc"], jerk, rtol=0,
-                               atol=1e-7 / duration**3)
+    np.testing.assert_allclose(res["dddtheta_colloc"], jerk, rtol=0, atol=1e-7 / duration**3)
 
 
 def test_closed_form_detects_wrong_inertia():
@@ -65,8 +64,7 @@ def test_closed_form_detects_wrong_inertia():
     Im = np.array([[arm["I1"] + arm["I2"], arm["I2"]], [arm["I2"], arm["I2"]]])
     delta = END_CF - START
     exact = 360.0 / 0.5**5 * delta @ Im @ Im @ delta
-    res = reference_cost(dict(arm, I2=arm["I2"] * (1 + 1e-6)), "horizontal",
-                         START, END_CF, 0.5)
+    res = reference_cost(dict(arm, I2=arm["I2"] * (1 + 1e-6)), "horizontal", START, END_CF, 0.5)
     assert _rel(res["cost"], exact) > 1e-7
 
 
@@ -78,10 +76,8 @@ def test_closed_form_detects_wrong_inertia():
 @pytest.mark.parametrize("duration", [0.5, 2.0])
 def test_mesh_convergence(plane, B, duration):
     n = DEFAULT_N_INTERVALS
-    coarse = reference_cost(DEFAULT_ARM, plane, START, END, duration, B=B,
-                            n_intervals=n)
-    fine = reference_cost(DEFAULT_ARM, plane, START, END, duration, B=B,
-                          n_intervals=2 * n)
+    coarse = reference_cost(DEFAULT_ARM, plane, START, END, duration, B=B, n_intervals=n)
+    fine = reference_cost(DEFAULT_ARM, plane, START, END, duration, B=B, n_intervals=2 * n)
     assert coarse["success"] and fine["success"]
     assert _rel(coarse["cost"], fine["cost"]) < 1e-10
 
@@ -95,15 +91,13 @@ def test_mesh_convergence(plane, B, duration):
 def test_other_degree_agrees():
     """A different collocation degree and mesh give the same cost."""
     a = reference_cost(DEFAULT_ARM, "sagittal", START, END, 0.8, B=TABLE_B)
-    b = reference_cost(DEFAULT_ARM, "sagittal", START, END, 0.8, B=TABLE_B,
-                       n_intervals=40, degree=7)
+    b = reference_cost(DEFAULT_ARM, "sagittal", START, END, 0.8, B=TABLE_B, n_intervals=40, degree=7)
     assert _rel(a["cost"], b["cost"]) < 1e-10
 
 
 def test_uniform_mesh_is_worse_for_long_viscous_moves():
     """Mesh grading matters: documents why the default mesh is graded."""
-    args = (DEFAULT_ARM, "horizontal", np.array([60, 160]) * DEG,
-            np.array([0, 20]) * DEG, 2.0)
+    args = (DEFAULT_ARM, "horizontal", np.array([60, 160]) * DEG, np.array([0, 20]) * DEG, 2.0)
     ref = reference_cost(*args, B=TABLE_B, n_intervals=160)
     graded = reference_cost(*args, B=TABLE_B, n_intervals=40)
     uniform = reference_cost(*args, B=TABLE_B, n_intervals=40, grading=0.0)
@@ -116,8 +110,7 @@ def test_rebuilt_problem_equals_reused_problem():
     prob = _get_problem(DEFAULT_N_INTERVALS, 5, 0, True)
     prob.solve(dict(DEFAULT_ARM, M2=2.0), TABLE_B * 3, END, START, 1.7)
     reused = prob.solve(DEFAULT_ARM, TABLE_B, START, END, 0.8)
-    fresh = ReferenceTC(DEFAULT_N_INTERVALS, 5, 0, sagittal=True).solve(
-        DEFAULT_ARM, TABLE_B, START, END, 0.8)
+    fresh = ReferenceTC(DEFAULT_N_INTERVALS, 5, 0, sagittal=True).solve(DEFAULT_ARM, TABLE_B, START, END, 0.8)
     assert _rel(reused["cost"], fresh["cost"]) < 1e-12
 
 
@@ -160,8 +153,7 @@ def test_cost_matches_finite_difference_torque_rate(plane):
 def test_numpy_torque_matches_casadi_expression():
     prob = _get_problem(DEFAULT_N_INTERVALS, 5, 0, True)
     rng = np.random.default_rng(1)
-    arm = np.array([DEFAULT_ARM[k] for k in
-                    ("M1", "M2", "L1", "L2", "S1", "S2", "I1", "I2")])
+    arm = np.array([DEFAULT_ARM[k] for k in ("M1", "M2", "L1", "L2", "S1", "S2", "I1", "I2")])
     Bv = np.array([0.7, 0.18, 0.18, 0.8])
     for _ in range(5):
         th, dth, ddth = rng.normal(size=(3, 2))
@@ -190,8 +182,7 @@ def test_via_point_on_optimum_reproduces_cost(plane, B, frac):
     p2p = reference_cost(DEFAULT_ARM, plane, START, END, T, B=B)
     tv = frac * T
     thv, _, _ = evaluate_trajectory(p2p, [tv])
-    via = reference_cost(DEFAULT_ARM, plane, START, END, T, B=B,
-                         via_times=[tv], via_thetas=thv)
+    via = reference_cost(DEFAULT_ARM, plane, START, END, T, B=B, via_times=[tv], via_thetas=thv)
     assert via["success"], via["status"]
     assert _rel(via["cost"], p2p["cost"]) < 1e-8
     k = np.argmin(np.abs(via["t"] - tv))
@@ -204,11 +195,18 @@ def test_via_point_off_optimum_costs_more_and_converges():
     tv = (0.3 * T, 0.65 * T)
     thv = np.array([[40.0, 95.0], [70.0, 30.0]]) * DEG
     p2p = reference_cost(DEFAULT_ARM, "horizontal", START, END, T, B=TABLE_B)
-    a = reference_cost(DEFAULT_ARM, "horizontal", START, END, T, B=TABLE_B,
-                       via_times=tv, via_thetas=thv)
-    b = reference_cost(DEFAULT_ARM, "horizontal", START, END, T, B=TABLE_B,
-                       via_times=tv, via_thetas=thv,
-                       n_intervals=2 * DEFAULT_N_INTERVALS)
+    a = reference_cost(DEFAULT_ARM, "horizontal", START, END, T, B=TABLE_B, via_times=tv, via_thetas=thv)
+    b = reference_cost(
+        DEFAULT_ARM,
+        "horizontal",
+        START,
+        END,
+        T,
+        B=TABLE_B,
+        via_times=tv,
+        via_thetas=thv,
+        n_intervals=2 * DEFAULT_N_INTERVALS,
+    )
     assert a["success"] and b["success"]
     assert a["cost"] > p2p["cost"] * 1.01
     assert _rel(a["cost"], b["cost"]) < 1e-9
@@ -221,9 +219,9 @@ def test_via_point_off_optimum_costs_more_and_converges():
 # 4. Gomi-Osu viscosity fixed point
 # ----------------------------------------------------------------------------
 def test_gomi_osu_rule():
-    np.testing.assert_allclose(gomi_osu_B([2.0, 4.0]),
-                               [[0.63 + 0.19, 0.175 + 0.15],
-                                [0.175 + 0.15, 0.76 + 0.74]], rtol=1e-15)
+    np.testing.assert_allclose(
+        gomi_osu_B([2.0, 4.0]), [[0.63 + 0.19, 0.175 + 0.15], [0.175 + 0.15, 0.76 + 0.74]], rtol=1e-15
+    )
 
 
 @pytest.mark.parametrize("plane", ["horizontal", "sagittal"])
@@ -235,8 +233,7 @@ def test_gomi_osu_fixed_point(plane):
     const = reference_cost(DEFAULT_ARM, plane, START, END, 0.5, B=B)
     assert _rel(const["cost"], res["cost"]) < 1e-12
     # ... and B follows the rule for that trajectory.
-    np.testing.assert_allclose(gomi_osu_B(mean_abs_torque(res, DEFAULT_ARM)), B,
-                               rtol=0, atol=1e-9)
+    np.testing.assert_allclose(gomi_osu_B(mean_abs_torque(res, DEFAULT_ARM)), B, rtol=0, atol=1e-9)
     assert not np.allclose(B, gomi_osu_B([0.0, 0.0]), atol=1e-3)
 
 

@@ -56,7 +56,7 @@ def test_cli_and_api_segment_a_noise_free_ctc_reach_the_same_way(tmp_path, ctc_r
     assert main(["extract", str(f), "--no-refine", "--json", str(js)]) == 0
     d = json.loads(js.read_text())
     ex = extract_via_points(t, xy, 0.002, refine=False)
-    assert ex.count >= 1 and d["count"] == ex.count                 # a rest-to-rest movement on a moving cut
+    assert ex.count >= 1 and d["count"] == ex.count  # a rest-to-rest movement on a moving cut
     np.testing.assert_allclose([v["t"] for v in d["via"]], ex.via_times, rtol=0, atol=1e-12)
     assert d["onset_s"] == pytest.approx(ex.onset_s) and d["offset_s"] == pytest.approx(ex.offset_s)
     assert 0.0 < ex.onset_s < 0.1 and 0.7 < ex.offset_s < 0.8
@@ -74,28 +74,66 @@ def test_outputs_are_in_the_recordings_clock_with_both_errors(tmp_path, shape, c
     f = tmp_path / "rec.csv"
     _write_txy(f, t, xy)
     js, cs, png = tmp_path / "e.json", tmp_path / "e.csv", tmp_path / "e.png"
-    code = main(["extract", str(f), "--tolerance", "0.001", "--criterion", "aj", "--no-refine", "--json", str(js),
-                 "--csv", str(cs), "--plot", str(png)])
+    code = main(
+        [
+            "extract",
+            str(f),
+            "--tolerance",
+            "0.001",
+            "--criterion",
+            "aj",
+            "--no-refine",
+            "--json",
+            str(js),
+            "--csv",
+            str(cs),
+            "--plot",
+            str(png),
+        ]
+    )
     assert code == 0
     d = json.loads(js.read_text())
-    for key in ("count", "via", "max_error", "rms_error", "tolerance", "t", "hand", "onset_s", "offset_s",
-                "recorded_max_error", "recorded_rms_error", "filtered", "recorded_t", "recorded"):
+    for key in (
+        "count",
+        "via",
+        "max_error",
+        "rms_error",
+        "tolerance",
+        "t",
+        "hand",
+        "onset_s",
+        "offset_s",
+        "recorded_max_error",
+        "recorded_rms_error",
+        "filtered",
+        "recorded_t",
+        "recorded",
+    ):
         assert key in d
     assert d["max_error"] <= 0.001 and d["tolerance"] == 0.001
-    assert 3.0 < d["onset_s"] < 3.1 and 4.5 < d["offset_s"] < 4.6            # the file's clock starts at 3 s
+    assert 3.0 < d["onset_s"] < 3.1 and 4.5 < d["offset_s"] < 4.6  # the file's clock starts at 3 s
     assert d["t"][0] == d["onset_s"] and all(d["onset_s"] < v["t"] < d["offset_s"] for v in d["via"])
     assert d["recorded_max_error"] > 0 and d["units"]["max_error"] == "m, against filtered"
     text = cs.read_text()
-    assert f'"onset_s":{d["onset_s"]!r}' in text.splitlines()[0]              # the comment line states it
-    rows = [r for r in csv.reader(io.StringIO(text)) if not r[0].startswith("#")]   # after the provenance line
-    assert rows[0] == ["t_s", "x_recorded_m", "y_recorded_m", "x_filtered_m", "y_filtered_m", "x_m", "y_m",
-                       "error_recorded_m", "error_filtered_m"]
+    assert f'"onset_s":{d["onset_s"]!r}' in text.splitlines()[0]  # the comment line states it
+    rows = [r for r in csv.reader(io.StringIO(text)) if not r[0].startswith("#")]  # after the provenance line
+    assert rows[0] == [
+        "t_s",
+        "x_recorded_m",
+        "y_recorded_m",
+        "x_filtered_m",
+        "y_filtered_m",
+        "x_m",
+        "y_m",
+        "error_recorded_m",
+        "error_filtered_m",
+    ]
     table = np.array(rows[1:], float)
     assert len(table) == len(d["t"])
     np.testing.assert_array_equal(table[:, 0], d["t"])
     # the recorded columns are the file's samples at the same instants (the file is uniformly sampled)
     k0 = int(np.argmin(np.abs(t - d["onset_s"])))
-    np.testing.assert_array_equal(table[:, 1:3], xy[k0:k0 + len(table)])
+    np.testing.assert_array_equal(table[:, 1:3], xy[k0 : k0 + len(table)])
     np.testing.assert_allclose(table[:, 7], np.linalg.norm(table[:, 1:3] - table[:, 5:7], axis=1), rtol=1e-12)
     np.testing.assert_allclose(table[:, 8], np.linalg.norm(table[:, 3:5] - table[:, 5:7], axis=1), rtol=1e-12)
     assert table[:, 8].max() == pytest.approx(d["max_error"], rel=1e-12)
@@ -106,13 +144,16 @@ def test_outputs_are_in_the_recordings_clock_with_both_errors(tmp_path, shape, c
     assert "against the recording as given" in out[1]
 
 
-@pytest.mark.parametrize("content,match", [
-    # the reader's own messages are tested with the reader; here: one line naming the file, exit 2, no output
-    ("a,b,c\n0,0.1,0.4\n", "bad"),
-    ("t,x,y\n0,0.1,0.4\n0.1,abc,0.4\n", "abc"),
-    ("t,x,y\n" + "".join(f"{k / 100},0.1,0.4\n" for k in range(8)), "bad: 8 samples are too few"),
-    ("t,x,y\n" + "".join(f"{k / 100},0.1,0.4\n" for k in range(40)), "bad: no movement"),
-])
+@pytest.mark.parametrize(
+    "content,match",
+    [
+        # the reader's own messages are tested with the reader; here: one line naming the file, exit 2, no output
+        ("a,b,c\n0,0.1,0.4\n", "bad"),
+        ("t,x,y\n0,0.1,0.4\n0.1,abc,0.4\n", "abc"),
+        ("t,x,y\n" + "".join(f"{k / 100},0.1,0.4\n" for k in range(8)), "bad: 8 samples are too few"),
+        ("t,x,y\n" + "".join(f"{k / 100},0.1,0.4\n" for k in range(40)), "bad: no movement"),
+    ],
+)
 def test_bad_recordings(tmp_path, capsys, content, match):
     f = tmp_path / "bad.csv"
     f.write_text(content)
@@ -124,22 +165,25 @@ def test_bad_recordings(tmp_path, capsys, content, match):
     assert not out.exists()
 
 
-@pytest.mark.parametrize("flags,message", [
-    (["--cutoff", "0"], "--cutoff: expected a finite number > 0 (Hz), got 0"),
-    (["--cutoff", "nan"], "--cutoff: expected a finite number > 0 (Hz), got nan"),
-    (["--tolerance", "-1"], "--tolerance: expected a finite number > 0 (m), got -1"),
-    (["--metric", "mean"], "--metric: unknown value 'mean'; expected one of max, rms"),
-    (["--boundary", "moving"], "--boundary: unknown value 'moving'"),
-    (["--max-via", "-1"], "--max-via: expected an integer >= 0, got -1"),
-    (["--json", "/nonexistent-dir/e.json"], "--json: cannot write"),
-])
+@pytest.mark.parametrize(
+    "flags,message",
+    [
+        (["--cutoff", "0"], "--cutoff: expected a finite number > 0 (Hz), got 0"),
+        (["--cutoff", "nan"], "--cutoff: expected a finite number > 0 (Hz), got nan"),
+        (["--tolerance", "-1"], "--tolerance: expected a finite number > 0 (m), got -1"),
+        (["--metric", "mean"], "--metric: unknown value 'mean'; expected one of max, rms"),
+        (["--boundary", "moving"], "--boundary: unknown value 'moving'"),
+        (["--max-via", "-1"], "--max-via: expected an integer >= 0, got -1"),
+        (["--json", "/nonexistent-dir/e.json"], "--json: cannot write"),
+    ],
+)
 def test_bad_options_name_their_flag(tmp_path, shape, capsys, flags, message):
     t, xy = shape
     f = tmp_path / "rec.csv"
     _write_txy(f, t, xy)
     start = time.perf_counter()
     assert main(["extract", str(f), *flags]) == 2
-    assert time.perf_counter() - start < 5.0          # refused before any solve
+    assert time.perf_counter() - start < 5.0  # refused before any solve
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0], err
 
@@ -154,6 +198,7 @@ def test_out_of_reach(tmp_path, shape, capsys):
 
 # -- interrupted and closed-pipe runs ----------------------------------------------------------------------
 
+
 def test_closed_stdout_leaves_the_files_complete(tmp_path, shape):
     """``armtraj extract ... | head -1`` with the reader gone: exit 141, the files written in full."""
     t, xy = shape
@@ -161,17 +206,35 @@ def test_closed_stdout_leaves_the_files_complete(tmp_path, shape):
     _write_txy(f, t, xy)
     js, cs = tmp_path / "e.json", tmp_path / "e.csv"
     code = "import sys; from armtraj.cli.app import main; sys.exit(main())"
-    proc = subprocess.Popen([sys.executable, "-c", code, "extract", str(f), "--criterion", "aj", "--tolerance",
-                             "0.003", "--no-refine", "--json", str(js), "--csv", str(cs)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)
-    proc.stdout.close()                      # the reader is gone before anything is printed
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            code,
+            "extract",
+            str(f),
+            "--criterion",
+            "aj",
+            "--tolerance",
+            "0.003",
+            "--no-refine",
+            "--json",
+            str(js),
+            "--csv",
+            str(cs),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        cwd=tmp_path,
+    )
+    proc.stdout.close()  # the reader is gone before anything is printed
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 141, err
     assert b"Traceback" not in err
-    d = json.loads(js.read_text())           # complete JSON
+    d = json.loads(js.read_text())  # complete JSON
     assert d["count"] >= 1
     assert len([r for r in cs.read_text().splitlines() if not r.startswith("#")]) == len(d["t"]) + 1
-    assert sorted(os.listdir(tmp_path)) == ["e.csv", "e.json", "rec.csv"]     # no temporary file left
+    assert sorted(os.listdir(tmp_path)) == ["e.csv", "e.json", "rec.csv"]  # no temporary file left
 
 
 def test_interrupt_during_the_computation_writes_nothing(tmp_path, shape, capsys, monkeypatch):
@@ -200,12 +263,28 @@ def test_interrupt_while_writing_leaves_no_partial_file(tmp_path, shape, capsys,
     def replace_then_interrupt(src, dst):
         calls.append(dst)
         if len(calls) == 2:
-            raise KeyboardInterrupt           # Ctrl-C between the two renames
+            raise KeyboardInterrupt  # Ctrl-C between the two renames
         real_replace(src, dst)
 
     monkeypatch.setattr(io_results.os, "replace", replace_then_interrupt)
-    assert main(["extract", str(f), "--criterion", "aj", "--tolerance", "0.003", "--no-refine",
-                 "--json", str(js), "--csv", str(cs)]) == 130
+    assert (
+        main(
+            [
+                "extract",
+                str(f),
+                "--criterion",
+                "aj",
+                "--tolerance",
+                "0.003",
+                "--no-refine",
+                "--json",
+                str(js),
+                "--csv",
+                str(cs),
+            ]
+        )
+        == 130
+    )
     assert len(calls) == 2
     # each target is either complete or untouched; nothing half written, no temporary file
     d = json.loads(js.read_text())
@@ -216,6 +295,7 @@ def test_interrupt_while_writing_leaves_no_partial_file(tmp_path, shape, capsys,
 
 # -- progress -------------------------------------------------------------------------------------------------
 
+
 class _Tty(io.StringIO):
     def isatty(self):
         return True
@@ -223,13 +303,13 @@ class _Tty(io.StringIO):
 
 def test_progress_bar_helper():
     assert progress_enabled(False, _Tty()) and not progress_enabled(True, _Tty())
-    assert not progress_enabled(False, io.StringIO())            # not a terminal: no bar
+    assert not progress_enabled(False, io.StringIO())  # not a terminal: no bar
     buf = _Tty()
     with ProgressBar(True, desc="extract x", unit="solve", file=buf) as bar:
         bar.update(1, via=2)
         bar.update(1, via=3)
         assert bar.bar.n == 2 and "via=3" in str(bar.bar)
-    assert "extract x" in buf.getvalue() and bar.bar is None          # drawn, then closed
+    assert "extract x" in buf.getvalue() and bar.bar is None  # drawn, then closed
     silent = ProgressBar(False, desc="d", unit="u")
     silent.update(5)
     silent.close()
@@ -245,36 +325,83 @@ def test_extract_draws_its_bar_on_stderr_only(tmp_path, shape, capsys, monkeypat
     cap = capsys.readouterr()
     assert "extract rec:" in cap.err and "solve" in cap.err
     assert "solve/s" not in cap.out and cap.out.startswith("rec: ")
-    assert main(["extract", str(f), "--criterion", "aj", "--tolerance", "0.003", "--no-refine",
-                 "--no-progress"]) == 0
+    assert main(["extract", str(f), "--criterion", "aj", "--tolerance", "0.003", "--no-refine", "--no-progress"]) == 0
     assert capsys.readouterr().err == ""
 
 
 def test_via_time_optimization_reports_its_iterations(capsys, monkeypatch):
     calls = []
-    r = armtraj.solve_via("aj", (-0.15, 0.35), (0.20, 0.42), 1.0, [(0.0, 0.45)], times="wada2004",
-                          progress=lambda *a: calls.append(a), throw=False)
+    r = armtraj.solve_via(
+        "aj",
+        (-0.15, 0.35),
+        (0.20, 0.42),
+        1.0,
+        [(0.0, 0.45)],
+        times="wada2004",
+        progress=lambda *a: calls.append(a),
+        throw=False,
+    )
     assert len(calls) == r.time_iterations >= 1 and all(c[1] == armtraj.TimeOptions().max_iter for c in calls)
     assert [c[0] for c in calls] == list(range(1, r.time_iterations + 1))
     assert calls[-1][2] == pytest.approx(r.cost_history[-1])
     with pytest.raises(armtraj.InputError, match="progress"):
         armtraj.solve_via("aj", (-0.15, 0.35), (0.20, 0.42), 1.0, [(0.0, 0.45)], times="wada2004", progress=3)
     monkeypatch.setattr(cli_via, "progress_enabled", lambda no_progress, stream=None: not no_progress)
-    assert main(["via", "--criterion", "aj", "--start", "-0.15,0.35", "--end", "0.2,0.42", "--duration", "1",
-                 "--via", "0,0.45", "--times", "optimal"]) == 0
+    assert (
+        main(
+            [
+                "via",
+                "--criterion",
+                "aj",
+                "--start",
+                "-0.15,0.35",
+                "--end",
+                "0.2,0.42",
+                "--duration",
+                "1",
+                "--via",
+                "0,0.45",
+                "--times",
+                "optimal",
+            ]
+        )
+        == 0
+    )
     cap = capsys.readouterr()
-    assert "via times:" in cap.err and "via times" in cap.out        # (tqdm redraws at most every 0.1 s)
+    assert "via times:" in cap.err and "via times" in cap.out  # (tqdm redraws at most every 0.1 s)
 
 
 # -- handwriting ----------------------------------------------------------------------------------------------
+
 
 def test_handwriting_no_plots_and_the_recordings_clock(tmp_path, shape, capsys):
     t, xy = shape
     f = tmp_path / "shape.csv"
     _write_txy(f, t, xy)
     out = tmp_path / "hw"
-    assert main(["handwriting", str(f), "--out", str(out), "--criterion", "aj", "--tolerance", "0.003",
-                 "--sets", "2", "--iterations", "3", "--workers", "1", "--no-progress", "--no-plots"]) == 0
+    assert (
+        main(
+            [
+                "handwriting",
+                str(f),
+                "--out",
+                str(out),
+                "--criterion",
+                "aj",
+                "--tolerance",
+                "0.003",
+                "--sets",
+                "2",
+                "--iterations",
+                "3",
+                "--workers",
+                "1",
+                "--no-progress",
+                "--no-plots",
+            ]
+        )
+        == 0
+    )
     assert sorted(os.listdir(out)) == ["results.json"]
     d = json.loads((out / "results.json").read_text())
     assert 3.0 < d["onset_s"] < 3.1 and 4.5 < d["offset_s"] < 4.6
@@ -287,13 +414,16 @@ def test_handwriting_no_plots_and_the_recordings_clock(tmp_path, shape, capsys):
     assert "onset 3.0" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("flags,message", [
-    (["--beta", "-1"], "--beta: expected a number in (0, 1000] (s), got -1"),
-    (["--beta", "nan"], "--beta: expected a number in (0, 1000] (s), got nan"),
-    (["--cutoff", "0"], "--cutoff: expected a finite number > 0 (Hz), got 0"),
-    (["--tolerance", "0"], "--tolerance: expected a finite number > 0 (m), got 0"),
-    (["--metric", "x"], "--metric: unknown value 'x'"),
-])
+@pytest.mark.parametrize(
+    "flags,message",
+    [
+        (["--beta", "-1"], "--beta: expected a number in (0, 1000] (s), got -1"),
+        (["--beta", "nan"], "--beta: expected a number in (0, 1000] (s), got nan"),
+        (["--cutoff", "0"], "--cutoff: expected a finite number > 0 (Hz), got 0"),
+        (["--tolerance", "0"], "--tolerance: expected a finite number > 0 (m), got 0"),
+        (["--metric", "x"], "--metric: unknown value 'x'"),
+    ],
+)
 def test_handwriting_refuses_bad_options_at_once(tmp_path, shape, capsys, flags, message):
     t, xy = shape
     f = tmp_path / "shape.csv"

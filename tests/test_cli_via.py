@@ -12,8 +12,20 @@ from armtraj.io.results import read_csv, read_json
 START, END, T = (-0.15, 0.35), (0.20, 0.40), 0.77
 VIA = [(0.05, 0.48), (0.15, 0.46)]
 POS = ["--start", "-0.15,0.35", "--end", "0.20,0.40", "--duration", "0.77"]
-VIA_KEYS = {"via_times", "segment_costs", "time_iterations", "cost_history", "dt_std_history", "via",
-            "via_angles", "times_method", "initial_times", "time_converged", "duration_gradient", "knot_jumps"}
+VIA_KEYS = {
+    "via_times",
+    "segment_costs",
+    "time_iterations",
+    "cost_history",
+    "dt_std_history",
+    "via",
+    "via_angles",
+    "times_method",
+    "initial_times",
+    "time_converged",
+    "duration_gradient",
+    "knot_jumps",
+}
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
@@ -56,7 +68,7 @@ def check_round_trip(paths, expected):
     d = read_json(paths["json"])
     exp = expected.to_dict()
     assert VIA_KEYS <= set(d)
-    assert set(d) - {"provenance"} == set(exp)   # the file also records what produced it
+    assert set(d) - {"provenance"} == set(exp)  # the file also records what produced it
     for k, v in exp.items():
         if k == "solve_time_s":
             assert d[k] > 0
@@ -84,17 +96,27 @@ def check_round_trip(paths, expected):
 
 # -- successful runs --------------------------------------------------------------------------
 
+
 def test_given_times_round_trip(tmp_path, capsys):
     flags, paths = outputs(tmp_path)
-    out = run_ok(capsys, ["via", "--criterion", "hj", *POS, "--via", "0.05,0.48@0.3", "--via", "0.15,0.46@0.55",
-                          *flags])
+    out = run_ok(
+        capsys, ["via", "--criterion", "hj", *POS, "--via", "0.05,0.48@0.3", "--via", "0.15,0.46@0.55", *flags]
+    )
     expected = armtraj.solve_via("hj", START, END, T, VIA, via_times=[0.3, 0.55])
     d = check_round_trip(paths, expected)
     assert d["times_method"] == "given" and d["via_times"] == [0.3, 0.55] and d["time_iterations"] == 0
     assert len(d["segment_costs"]) == 3
     assert d["via"] == [{"t": 0.3, "x": 0.05, "y": 0.48}, {"t": 0.55, "x": 0.15, "y": 0.46}]
-    for word in ("via point 1", "via point 2", "via times", "0.3, 0.55 s", "segment costs", "time method",
-                 "given", "m^2/s^5"):
+    for word in (
+        "via point 1",
+        "via point 2",
+        "via times",
+        "0.3, 0.55 s",
+        "segment costs",
+        "time method",
+        "given",
+        "m^2/s^5",
+    ):
         assert word in out, word
     for p in paths.values():
         assert f"wrote {p}" in out
@@ -110,7 +132,7 @@ def test_optimal_times_round_trip(tmp_path, capsys):
     assert d["initial_times"] == [pytest.approx(T / 2)]
     assert len(d["cost_history"]) == len(d["dt_std_history"]) >= 2
     g = d["duration_gradient"]
-    assert g[0] == pytest.approx(g[1], rel=1e-5)    # optimality: equal dC*/dt_i
+    assert g[0] == pytest.approx(g[1], rel=1e-5)  # optimality: equal dC*/dt_i
     for word in ("time method", "optimal", "time iterations", "initial times"):
         assert word in out, word
     assert re.search(r"times converged\s+yes", out)
@@ -118,12 +140,36 @@ def test_optimal_times_round_trip(tmp_path, capsys):
 
 def test_ctc_wada2004_small_beta_round_trip(tmp_path, capsys):
     flags, paths = outputs(tmp_path)
-    args = ["via", "--criterion", "ctc", *POS, "--via", "0.05,0.48@0.25", "--times", "wada2004", "--beta", "0.2",
-            "--samples", "21", "--certificate", "residual", *flags]
+    args = [
+        "via",
+        "--criterion",
+        "ctc",
+        *POS,
+        "--via",
+        "0.05,0.48@0.25",
+        "--times",
+        "wada2004",
+        "--beta",
+        "0.2",
+        "--samples",
+        "21",
+        "--certificate",
+        "residual",
+        *flags,
+    ]
     out = run_ok(capsys, args)
-    expected = armtraj.solve_via("ctc", START, END, T, VIA[:1], via_times=[0.25], times="wada2004", samples=21,
-                                 time_options=armtraj.TimeOptions(beta=0.2),
-                                 options=armtraj.SolverOptions(certificate="residual"))
+    expected = armtraj.solve_via(
+        "ctc",
+        START,
+        END,
+        T,
+        VIA[:1],
+        via_times=[0.25],
+        times="wada2004",
+        samples=21,
+        time_options=armtraj.TimeOptions(beta=0.2),
+        options=armtraj.SolverOptions(certificate="residual"),
+    )
     d = check_round_trip(paths, expected)
     assert d["converged"] and d["time_converged"] and d["initial_times"] == [0.25]
     assert len(d["cost_history"]) == d["time_iterations"] + 1
@@ -135,8 +181,10 @@ def test_ctc_wada2004_small_beta_round_trip(tmp_path, capsys):
 def test_via_option_and_file_agree(tmp_path, capsys):
     (tmp_path / "via.csv").write_text("x,y,t\n0.05,0.48,0.3\n0.15,0.46,0.55\n")
     a, b = tmp_path / "a.json", tmp_path / "b.json"
-    run_ok(capsys, ["via", "--criterion", "aj", *POS, "--via", "0.05,0.48@0.3", "--via", "0.15,0.46@0.55",
-                    "--json", str(a)])
+    run_ok(
+        capsys,
+        ["via", "--criterion", "aj", *POS, "--via", "0.05,0.48@0.3", "--via", "0.15,0.46@0.55", "--json", str(a)],
+    )
     run_ok(capsys, ["via", "--criterion", "aj", *POS, "--via-file", str(tmp_path / "via.csv"), "--json", str(b)])
     da, db = read_json(a), read_json(b)
     for k in da:
@@ -147,8 +195,10 @@ def test_via_option_and_file_agree(tmp_path, capsys):
 def test_via_file_units_in_header_and_no_times(tmp_path, capsys):
     """Column names with units, any order, no t column: the times are optimized."""
     (tmp_path / "via.csv").write_text("y_m, x_m\n0.48, 0.05\n")
-    run_ok(capsys, ["via", "--criterion", "aj", *POS, "--via-file", str(tmp_path / "via.csv"),
-                    "--json", str(tmp_path / "r.json")])
+    run_ok(
+        capsys,
+        ["via", "--criterion", "aj", *POS, "--via-file", str(tmp_path / "via.csv"), "--json", str(tmp_path / "r.json")],
+    )
     d = read_json(tmp_path / "r.json")
     assert d["via"][0]["x"] == 0.05 and d["via"][0]["y"] == 0.48 and d["times_method"] == "optimal"
 
@@ -156,9 +206,11 @@ def test_via_file_units_in_header_and_no_times(tmp_path, capsys):
 def test_initial_times_and_seed(tmp_path, capsys):
     base = ["via", "--criterion", "aj", *POS, "--via", "0.05,0.48@0.25", "--via", "0.15,0.46@0.5"]
     run_ok(capsys, [*base, "--times", "optimal", "--json", str(tmp_path / "g.json")])
-    assert read_json(tmp_path / "g.json")["initial_times"] == [0.25, 0.5]   # given times start the search
-    run_ok(capsys, [*base, "--times", "optimal", "--initial-times", "random", "--seed", "3",
-                    "--json", str(tmp_path / "r.json")])
+    assert read_json(tmp_path / "g.json")["initial_times"] == [0.25, 0.5]  # given times start the search
+    run_ok(
+        capsys,
+        [*base, "--times", "optimal", "--initial-times", "random", "--seed", "3", "--json", str(tmp_path / "r.json")],
+    )
     d = read_json(tmp_path / "r.json")
     exp = armtraj.solve_via("aj", START, END, T, VIA, times="optimal", initial_times="random", seed=3)
     assert d["initial_times"] == exp.initial_times.tolist() and d["via_times"] == exp.via_times.tolist()
@@ -172,8 +224,20 @@ def test_negative_via_coordinate(tmp_path, capsys):
 def test_allow_unconverged_times(tmp_path, capsys):
     """hj with the paper's beta = 0.65 s on this 0.77 s movement: a 2-cycle; outputs written with a warning."""
     flags, paths = outputs(tmp_path)
-    code = main(["via", "--criterion", "hj", *POS, "--via", "0.05,0.48@0.25", "--times", "wada2004",
-                 "--allow-unconverged-times", *flags])
+    code = main(
+        [
+            "via",
+            "--criterion",
+            "hj",
+            *POS,
+            "--via",
+            "0.05,0.48@0.25",
+            "--times",
+            "wada2004",
+            "--allow-unconverged-times",
+            *flags,
+        ]
+    )
     out, err = capsys.readouterr()
     assert code == 0
     assert len(err.strip().splitlines()) == 1 and err.startswith("armtraj: warning:")
@@ -189,8 +253,16 @@ def test_help(capsys):
         armtraj.cli.build_parser().parse_args(["via", "--help"])
     assert e.value.code == 0
     out = capsys.readouterr().out
-    for word in ("--via X,Y[@t]", "--via-file", "--times", "--beta", "--convergence-plot",
-                 "--allow-unconverged-times", "(s)", "(m)"):
+    for word in (
+        "--via X,Y[@t]",
+        "--via-file",
+        "--times",
+        "--beta",
+        "--convergence-plot",
+        "--allow-unconverged-times",
+        "(s)",
+        "(m)",
+    ):
         assert word in out, word
 
 
@@ -229,17 +301,23 @@ BAD = {
     "file-bad-times": (["--via-file", "{dir}/late.csv"], "strictly increasing"),
     "no-duration": (["--via", "0.05,0.48"], "--duration"),
     # bounds: the flag is named and the value shown as typed, a plain number
-    "beta-nan": (["--via", "0.05,0.48@0.3", "--times", "wada2004", "--beta", "nan"],
-                 "--beta: expected a number in (0, 1000] (s), got nan"),
+    "beta-nan": (
+        ["--via", "0.05,0.48@0.3", "--times", "wada2004", "--beta", "nan"],
+        "--beta: expected a number in (0, 1000] (s), got nan",
+    ),
     "beta-huge": (["--via", "0.05,0.48@0.3", "--times", "wada2004", "--beta", "1e300"], "got 1e300"),
-    "seed-negative": (["--via", "0.05,0.48", "--initial-times", "random", "--seed", "-1"],
-                      "--seed: expected an integer from 0 to 4294967295, got -1"),
+    "seed-negative": (
+        ["--via", "0.05,0.48", "--initial-times", "random", "--seed", "-1"],
+        "--seed: expected an integer from 0 to 4294967295, got -1",
+    ),
     "seed-huge": (["--via", "0.05,0.48", "--initial-times", "random", "--seed", "99999999999"], "--seed"),
     "samples-huge": (["--via", "0.05,0.48", "--samples", "1000001"], "--samples: expected an integer from 2"),
     "rate-and-samples": (["--via", "0.05,0.48", "--samples", "11", "--rate", "100"], "not both"),
     "rate-zero": (["--via", "0.05,0.48", "--rate", "0"], "--rate: expected a finite number > 0 (Hz), got 0"),
-    "basis-size-small": (["--via", "0.05,0.48", "--basis-size", "3"],
-                         "--basis-size: expected auto or an integer from 4 to 200 (the basis size K), got 3"),
+    "basis-size-small": (
+        ["--via", "0.05,0.48", "--basis-size", "3"],
+        "--basis-size: expected auto or an integer from 4 to 200 (the basis size K), got 3",
+    ),
     "viscosity-huge": (["--via", "0.05,0.48", "--viscosity", "1e5,0,0,1"], "--viscosity: expected numbers"),
     "via-time-nan": (["--via", "0.05,0.48@nan"], "finite"),
 }
@@ -268,8 +346,9 @@ def test_bad_input(tmp_path, capsys, case):
     outdir = tmp_path / "out"
     outdir.mkdir()
     flags, _ = outputs(outdir)
-    base = BASE if case != "no-duration" else ["via", "--criterion", "hj", "--start", "-0.15,0.35",
-                                               "--end", "0.20,0.40"]
+    base = (
+        BASE if case != "no-duration" else ["via", "--criterion", "hj", "--start", "-0.15,0.35", "--end", "0.20,0.40"]
+    )
     code = main([*base, *[a.replace("{dir}", str(indir)) for a in extra], *flags])
     out, err = capsys.readouterr()
     assert code == 2, err
@@ -320,8 +399,20 @@ def test_non_converging_times_exit_3(tmp_path, capsys):
 def test_non_converging_solve_exit_3_even_when_allowed(tmp_path, capsys):
     """A fixed K too small for ctc: the solve itself fails; --allow-unconverged-times does not hide that."""
     flags, _ = outputs(tmp_path, convergence=False)
-    code = main(["via", "--criterion", "ctc", *POS, "--via", "0.05,0.48@0.25", "--basis-size", "4",
-                 "--allow-unconverged-times", *flags])
+    code = main(
+        [
+            "via",
+            "--criterion",
+            "ctc",
+            *POS,
+            "--via",
+            "0.05,0.48@0.25",
+            "--basis-size",
+            "4",
+            "--allow-unconverged-times",
+            *flags,
+        ]
+    )
     _, err = capsys.readouterr()
     assert code == 3
     lines = err.strip().splitlines()
@@ -351,8 +442,9 @@ def test_convergence_is_the_librarys_verdict(tmp_path, capsys, monkeypatch):
 
     def times_not_converged(**kw):
         r = real(**kw)
-        return dataclasses.replace(r, converged=False, status="times-not-converged", time_converged=False,
-                                   ep_residual_rel=1.0)        # far above any ep_tol: the CLI must not look
+        return dataclasses.replace(
+            r, converged=False, status="times-not-converged", time_converged=False, ep_residual_rel=1.0
+        )  # far above any ep_tol: the CLI must not look
 
     monkeypatch.setattr(cli_via, "solve_via", times_not_converged)
     argv = ["via", "--criterion", "hj", *POS, "--via", "0.05,0.48@0.3", "--json", str(tmp_path / "r.json")]

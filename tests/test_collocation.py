@@ -10,8 +10,15 @@ from armtraj._solvers.kernels import collocation
 
 def _polished_via_solve():
     # two segments at K = 40: the scaled Jacobian's condition number is about 1e6 here
-    r = armtraj.solve_via("tc", (-0.15, 0.35), (0.20, 0.40), 0.77, [(0.05, 0.48)], via_times=[0.25],
-                          options=armtraj.SolverOptions(certificate="residual"))
+    r = armtraj.solve_via(
+        "tc",
+        (-0.15, 0.35),
+        (0.20, 0.40),
+        0.77,
+        [(0.05, 0.48)],
+        via_times=[0.25],
+        options=armtraj.SolverOptions(certificate="residual"),
+    )
     assert r.basis_size == 40
     return r, r.trajectory.derivatives(np.linspace(0.0, 0.77, 21), 2)
 

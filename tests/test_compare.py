@@ -16,6 +16,7 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 # -- whole deviation ----------------------------------------------------------------------
 
+
 def test_whole_deviation_straight_path_is_zero():
     s = np.linspace(0, 1, 50)[:, None]
     path = np.array([0.1, 0.3]) + s * np.array([0.2, 0.15])
@@ -54,6 +55,7 @@ def test_whole_deviation_bad_input():
 
 # -- statistics against SciPy -------------------------------------------------------------
 
+
 def test_table3_row_matches_scipy(rng):
     x = rng.normal(size=25)
     y = 1.7 * x + rng.normal(scale=0.8, size=25)
@@ -72,7 +74,7 @@ def test_table3_known_values():
     x = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
     y = np.array([2.0, 4.1, 5.9, 8.2, 9.8])
     row = C.table3_rows(x, y)
-    assert row["slope"] == pytest.approx(1.97, abs=1e-12)       # sum((x-3)(y-6)) / 10 = 19.7 / 10
+    assert row["slope"] == pytest.approx(1.97, abs=1e-12)  # sum((x-3)(y-6)) / 10 = 19.7 / 10
     assert row["r"] == pytest.approx(19.7 / np.sqrt(10 * 38.9), rel=1e-12)
     assert row["df"] == 3
 
@@ -104,8 +106,27 @@ def test_paired_test_matches_scipy_with_bonferroni(rng):
 
 def _fake(subject, mses, wd_m, wd_p):
     preds = {c: {"wd": wd_p[c], **{f"mse_{m}": mses[c][m] for m in C.MEASURES}} for c in mses}
-    return C.MovementResult(subject, "1", "horizontal", False, armtraj.Arm(), 100, 200.0, 0, 1, 1,
-                            np.zeros(2), np.ones(2), wd_m, 1.0, 0.5, preds, np.zeros(3), np.zeros((3, 2)), {})
+    return C.MovementResult(
+        subject,
+        "1",
+        "horizontal",
+        False,
+        armtraj.Arm(),
+        100,
+        200.0,
+        0,
+        1,
+        1,
+        np.zeros(2),
+        np.ones(2),
+        wd_m,
+        1.0,
+        0.5,
+        preds,
+        np.zeros(3),
+        np.zeros((3, 2)),
+        {},
+    )
 
 
 def test_tables_group_by_subject_and_pairs(rng):
@@ -113,8 +134,10 @@ def test_tables_group_by_subject_and_pairs(rng):
     for s in ("A", "B"):
         for _ in range(8):
             base = rng.uniform(1, 2)
-            mses = {c: {m: base * k + rng.normal(0, 0.01) for m in C.MEASURES}
-                    for k, c in zip((1.0, 2.0, 3.0), ("HJ", "AJ", "CTC"), strict=True)}
+            mses = {
+                c: {m: base * k + rng.normal(0, 0.01) for m in C.MEASURES}
+                for k, c in zip((1.0, 2.0, 3.0), ("HJ", "AJ", "CTC"), strict=True)
+            }
             w = rng.normal()
             ms.append(_fake(s, mses, w, {"HJ": 0.0, "AJ": 2 * w, "CTC": w}))
     t3 = C.table3(ms)
@@ -125,13 +148,15 @@ def test_tables_group_by_subject_and_pairs(rng):
     assert {r["pair"] for r in t4} == {"HJ-AJ", "HJ-CTC", "AJ-CTC"}
     assert all(r["smaller"] == r["a"] for r in t4)  # HJ < AJ < CTC everywhere
     a_rows = [m for m in ms if m.subject == "A"]
-    ref = stats.ttest_rel([m.predictions["HJ"]["mse_torque"] for m in a_rows],
-                          [m.predictions["AJ"]["mse_torque"] for m in a_rows])
+    ref = stats.ttest_rel(
+        [m.predictions["HJ"]["mse_torque"] for m in a_rows], [m.predictions["AJ"]["mse_torque"] for m in a_rows]
+    )
     row = next(r for r in t4 if r["subject"] == "A" and r["pair"] == "HJ-AJ" and r["measure"] == "torque")
     assert row["t"] == pytest.approx(ref.statistic) and row["p"] == pytest.approx(min(1, 3 * ref.pvalue))
 
 
 # -- identification on synthetic data -----------------------------------------------------
+
 
 def _means(ms, crit):
     return {m: np.mean([x.predictions[crit][f"mse_{m}"] for x in ms]) for m in C.MEASURES}
@@ -161,12 +186,14 @@ def test_predictions_solved_together_equal_one_movement_at_a_time():
     # analyse() solves the TC and CTC predictions of a subject's movements together (solve_many, one
     # stacked batch per arm); analyse_movement() one movement at a time. Same numbers, to the
     # Gomi-Osu fixed point's tolerance (docs/batch.md: 1e-10 in the cost).
-    subjects = {"S1": R.SubjectArm("S1", armtraj.Arm().scaled(0.29, 0.34), np.array([0.12, -0.25]),
-                                   np.array([0.0, 1.0]), "right"),
-                "S2": R.SubjectArm("S2", armtraj.Arm().scaled(0.26, 0.31), np.array([0.0, 0.0]),
-                                   np.array([0.0, 1.0]), "right")}
+    subjects = {
+        "S1": R.SubjectArm(
+            "S1", armtraj.Arm().scaled(0.29, 0.34), np.array([0.12, -0.25]), np.array([0.0, 1.0]), "right"
+        ),
+        "S2": R.SubjectArm("S2", armtraj.Arm().scaled(0.26, 0.31), np.array([0.0, 0.0]), np.array([0.0, 1.0]), "right"),
+    }
     recs, arms = C.synthetic_movements("CTC", 6, subjects=subjects, seed=4)
-    assert len({r.subject for r in recs}) == 2                         # two arms: two batches
+    assert len({r.subject for r in recs}) == 2  # two arms: two batches
     opts = C.CompareOptions()
     an = C.analyse(recs, arms, opts, workers=1)
     assert an.skipped == [] and len(an.movements) == 6
@@ -200,6 +227,7 @@ def test_measured_and_predicted_agree_for_noise_free_generator():
 
 # -- bad input is reported per movement ---------------------------------------------------
 
+
 def _write_dataset(tmp_path, n=4, criterion="HJ", extra_csv="", arms_text=None, **kw):
     recs, arms = C.synthetic_movements(criterion, n, seed=2, **kw)
     mov = tmp_path / "mov.csv"
@@ -215,17 +243,32 @@ def test_bad_movements_are_skipped_with_reasons(tmp_path, capsys):
     t = [float(v) for v in np.arange(60) * 0.005]
     still = [(0.1, 0.1)] * 60
     moving = [(0.1 + 0.5 * tk, 0.1) for tk in t]
-    extra = ("S1,bad-t,0.0,0.1,0.1\nS1,bad-t,0.01,0.1,0.1\nS1,bad-t,0.01,0.1,0.1\n"
-             "S1,nan,0.0,0.1,0.1\nS1,nan,0.01,nan,0.1\n"
-             "S1,short,0.0,0.1,0.1\nS1,short,0.01,0.1,0.1\n"
-             + "".join(f"S1,moving,{tk!r},{x!r},{y!r}\n" for tk, (x, y) in zip(t, moving, strict=True))
-             + "".join(f"S1,still,{tk!r},{x!r},{y!r}\n" for tk, (x, y) in zip(t, still, strict=True)))
+    extra = (
+        "S1,bad-t,0.0,0.1,0.1\nS1,bad-t,0.01,0.1,0.1\nS1,bad-t,0.01,0.1,0.1\n"
+        "S1,nan,0.0,0.1,0.1\nS1,nan,0.01,nan,0.1\n"
+        "S1,short,0.0,0.1,0.1\nS1,short,0.01,0.1,0.1\n"
+        + "".join(f"S1,moving,{tk!r},{x!r},{y!r}\n" for tk, (x, y) in zip(t, moving, strict=True))
+        + "".join(f"S1,still,{tk!r},{x!r},{y!r}\n" for tk, (x, y) in zip(t, still, strict=True))
+    )
     recs, _ = C.synthetic_movements("HJ", 1, seed=9)
     nobody = R.movements_csv_text([R.Recording("NOARM", "1", recs[0].t, recs[0].xy)]).split("\n", 1)[1]
     mov, arm_file = _write_dataset(tmp_path, 4, extra_csv=extra + nobody)
     out = tmp_path / "out"
-    code = compare_main(["compare", str(mov), "--arms", str(arm_file), "--out", str(out), "--criteria", "hj,aj",
-                         "--no-progress", "--workers", "1"])
+    code = compare_main(
+        [
+            "compare",
+            str(mov),
+            "--arms",
+            str(arm_file),
+            "--out",
+            str(out),
+            "--criteria",
+            "hj,aj",
+            "--no-progress",
+            "--workers",
+            "1",
+        ]
+    )
     stdout, err = capsys.readouterr()
     assert code == 0, err
     s = json.loads((out / "summary.json").read_text())
@@ -236,8 +279,13 @@ def test_bad_movements_are_skipped_with_reasons(tmp_path, capsys):
     assert reasons["nan"].startswith("too short: 2 samples")
     assert reasons["short"].startswith("too short: 2 samples")
     cats = {p["trial"] if p["subject"] == "S1" else p["subject"]: p["category"] for p in s["skipped"]}
-    assert cats == {"bad-t": "too-short", "nan": "too-short", "short": "too-short", "moving": "not-at-rest",
-                    "still": "no-movement"}
+    assert cats == {
+        "bad-t": "too-short",
+        "nan": "too-short",
+        "short": "too-short",
+        "moving": "not-at-rest",
+        "still": "no-movement",
+    }
     assert s["skipped_by_reason"] == {"too-short": 3, "not-at-rest": 1, "no-movement": 1}
     # the default arm with the shoulder at the data's origin: the postures are implausible, and
     # the command says so on one line naming the subject
@@ -254,35 +302,57 @@ def test_bad_movements_are_skipped_with_reasons(tmp_path, capsys):
 def test_missing_arm_skip_option(tmp_path, capsys):
     mov, arm_file = _write_dataset(tmp_path, 3, arms_text="[OTHER]\nL1 = 0.3\nL2 = 0.3\n")
     out = tmp_path / "o"
-    assert compare_main(["compare", str(mov), "--arms", str(arm_file), "--out", str(out), "--criteria", "hj",
-                         "--missing-arm", "skip", "--no-progress"]) == 2
+    assert (
+        compare_main(
+            [
+                "compare",
+                str(mov),
+                "--arms",
+                str(arm_file),
+                "--out",
+                str(out),
+                "--criteria",
+                "hj",
+                "--missing-arm",
+                "skip",
+                "--no-progress",
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert "no movement could be analysed" in err and "no arm lengths" in err and not out.exists()
 
 
 def test_default_arm_is_used_and_reported():
-    recs, _ = C.synthetic_movements("HJ", 2, seed=4, subjects={
-        "X": R.SubjectArm("X", armtraj.Arm(), default_arm=True)})
+    recs, _ = C.synthetic_movements("HJ", 2, seed=4, subjects={"X": R.SubjectArm("X", armtraj.Arm(), default_arm=True)})
     an = C.analyse(recs, {}, C.CompareOptions(criteria=("HJ",)), workers=1)
     assert len(an.movements) == 2 and an.default_arm_subjects == ["X"]
     assert all(m.default_arm for m in an.movements)
     assert "default" in C.movements_csv_text(an.movements)
 
 
-@pytest.mark.parametrize("args, match", [
-    (["nope.csv"], "cannot read"),
-    (["{mov}", "--arms", "nope.toml"], "cannot read"),
-    (["{mov}", "--arms", "{bad_toml}"], "not valid TOML"),
-    (["{mov}", "--criteria", "xx"], "--criteria"),
-    (["{mov}", "--plane", "vertical"], "--plane"),
-    (["{mov}", "--alpha", "2"], "--alpha"),
-    (["{header_only}"], "no movement"),
-    (["{no_y}"], "missing column"),
-])
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (["nope.csv"], "cannot read"),
+        (["{mov}", "--arms", "nope.toml"], "cannot read"),
+        (["{mov}", "--arms", "{bad_toml}"], "not valid TOML"),
+        (["{mov}", "--criteria", "xx"], "--criteria"),
+        (["{mov}", "--plane", "vertical"], "--plane"),
+        (["{mov}", "--alpha", "2"], "--alpha"),
+        (["{header_only}"], "no movement"),
+        (["{no_y}"], "missing column"),
+    ],
+)
 def test_unusable_input_exits_2(tmp_path, capsys, args, match):
     mov, _ = _write_dataset(tmp_path, 1)
-    files = {"mov": mov, "bad_toml": tmp_path / "bad.toml", "header_only": tmp_path / "h.csv",
-             "no_y": tmp_path / "noy.csv"}
+    files = {
+        "mov": mov,
+        "bad_toml": tmp_path / "bad.toml",
+        "header_only": tmp_path / "h.csv",
+        "no_y": tmp_path / "noy.csv",
+    }
     files["bad_toml"].write_text("[S1\n")
     files["header_only"].write_text("subject,trial,t,x,y\n")
     files["no_y"].write_text("subject,trial,t,x\nS,1,0,0\n")
@@ -297,13 +367,35 @@ def test_unusable_input_exits_2(tmp_path, capsys, args, match):
 
 # -- the command ----------------------------------------------------------------------------
 
+
 def test_compare_command_outputs(tmp_path, capsys):
-    mov, arm_file = _write_dataset(tmp_path, 6, criterion="AJ", plane="sagittal",
-                                   subjects={"MM": R.SubjectArm("MM", armtraj.Arm().scaled(0.3, 0.33),
-                                                                np.array([0.5, 1.2]), np.array([1.0, 0.0]))})
+    mov, arm_file = _write_dataset(
+        tmp_path,
+        6,
+        criterion="AJ",
+        plane="sagittal",
+        subjects={
+            "MM": R.SubjectArm("MM", armtraj.Arm().scaled(0.3, 0.33), np.array([0.5, 1.2]), np.array([1.0, 0.0]))
+        },
+    )
     out = tmp_path / "res"
-    code = compare_main(["compare", str(mov), "--arms", str(arm_file), "--plane", "sagittal", "--out", str(out),
-                         "--no-progress", "--workers", "2", "--criteria", "hj,aj"])
+    code = compare_main(
+        [
+            "compare",
+            str(mov),
+            "--arms",
+            str(arm_file),
+            "--plane",
+            "sagittal",
+            "--out",
+            str(out),
+            "--no-progress",
+            "--workers",
+            "2",
+            "--criteria",
+            "hj,aj",
+        ]
+    )
     stdout, err = capsys.readouterr()
     assert code == 0, err
     assert "Table 3 - subject MM" in stdout and "Table 4 - subject MM" in stdout
@@ -352,8 +444,23 @@ def test_registered_in_armtraj_cli(tmp_path, capsys):
 
     mov, arm_file = _write_dataset(tmp_path, 3)
     out = tmp_path / "o"
-    assert main(["compare", str(mov), "--arms", str(arm_file), "--out", str(out), "--criteria", "hj",
-                 "--no-progress", "--no-plots"]) == 0
+    assert (
+        main(
+            [
+                "compare",
+                str(mov),
+                "--arms",
+                str(arm_file),
+                "--out",
+                str(out),
+                "--criteria",
+                "hj",
+                "--no-progress",
+                "--no-plots",
+            ]
+        )
+        == 0
+    )
     assert json.loads((out / "summary.json").read_text())["n_analysed"] == 3
 
 

@@ -54,8 +54,9 @@ def _three(options, **kw):
     many = armtraj.solve_many("ctc", [START], [END], T, options=options, backend="serial", **kw)[0]
     ref = armtraj.solve("ctc", START, END, T, **kw)
     t_via = 0.3
-    via = armtraj.solve_via("ctc", START, END, T, [ref.trajectory.hand([t_via])[0]], via_times=[t_via],
-                            options=options, throw=False, **kw)
+    via = armtraj.solve_via(
+        "ctc", START, END, T, [ref.trajectory.hand([t_via])[0]], via_times=[t_via], options=options, throw=False, **kw
+    )
     return one, many, via, ref
 
 
@@ -92,9 +93,16 @@ def test_an_iteration_limit_reaches_every_entry_point():
 
 
 def test_status_table():
-    assert {s.value for s in Status} == {"closed-form", "converged", "not-converged", "viscosity-not-converged",
-                                          "cost-not-certified", "residual-too-large", "not-a-minimum",
-                                          "times-not-converged"}
+    assert {s.value for s in Status} == {
+        "closed-form",
+        "converged",
+        "not-converged",
+        "viscosity-not-converged",
+        "cost-not-certified",
+        "residual-too-large",
+        "not-a-minimum",
+        "times-not-converged",
+    }
     assert set(MESSAGES) == set(Status)
     assert [s for s in Status if s.converged] == [Status.CLOSED_FORM, Status.CONVERGED]
     r = armtraj.solve("hj", START, END, T)
@@ -139,8 +147,8 @@ def test_the_minimum_check_can_fail_either_way():
     stage = pw.PiecewiseStage(Layout(prob, 12))
     opt = core.certify_cost(pw.PiecewiseKernel(prob), armtraj.SolverOptions(basis_size=12), False)[0]
     u = opt.solution.u[None]
-    assert core.minimum_check(stage, u, np.zeros_like(u)) == [""]          # the optimum passes
-    why = core.minimum_check(stage, np.zeros_like(u), u)[0]                # the angle-jerk start, bounded by it
+    assert core.minimum_check(stage, u, np.zeros_like(u)) == [""]  # the optimum passes
+    why = core.minimum_check(stage, np.zeros_like(u), u)[0]  # the angle-jerk start, bounded by it
     assert "is above" in why
 
 
@@ -153,7 +161,7 @@ def test_no_converged_collocation_result_is_above_the_galerkin_optimum(method):
     opts = armtraj.SolverOptions(max_iter=40, auto_sizes=(24, 32, 40, 48, 56, 64, 80, 96))
     converged = 0
     for _ in range(4):
-        a = np.radians([rng.uniform(0, 90), rng.uniform(3, 12)])            # one end near a straight elbow
+        a = np.radians([rng.uniform(0, 90), rng.uniform(3, 12)])  # one end near a straight elbow
         b = np.radians([rng.uniform(0, 90), rng.uniform(30, 150)])
         kw = dict(start_angles=a, end_angles=b, duration=rng.uniform(0.4, 1.0))
         best = armtraj.solve("tc", **kw)
@@ -168,17 +176,28 @@ def test_no_converged_collocation_result_is_above_the_galerkin_optimum(method):
 # --------------------------------------------------------------------------------------------
 # physical validity: the criteria have no joint limits, and a result says where its elbow went
 
-BACKWARDS = dict(start_angles=np.radians([33.0, 7.0]), end_angles=np.radians([117.0, 5.0]), duration=0.4,
-                 plane="sagittal", viscosity="table")
+BACKWARDS = dict(
+    start_angles=np.radians([33.0, 7.0]),
+    end_angles=np.radians([117.0, 5.0]),
+    duration=0.4,
+    plane="sagittal",
+    viscosity="table",
+)
 
 
 def test_an_elbow_bent_backwards_is_reported_by_every_entry_point():
     r = armtraj.solve("ctc", **BACKWARDS)
-    assert r.converged and not r.within_joint_limits                   # the true optimum, and impossible
+    assert r.converged and not r.within_joint_limits  # the true optimum, and impossible
     assert np.degrees(r.elbow_range[0]) == pytest.approx(-57.73, abs=0.05)
     assert np.degrees(r.elbow_range[1]) == pytest.approx(7.0, abs=1e-6)
-    many = armtraj.solve_many("ctc", start_angles=[BACKWARDS["start_angles"]], end_angles=[BACKWARDS["end_angles"]],
-                              durations=0.4, plane="sagittal", viscosity="table")[0]
+    many = armtraj.solve_many(
+        "ctc",
+        start_angles=[BACKWARDS["start_angles"]],
+        end_angles=[BACKWARDS["end_angles"]],
+        durations=0.4,
+        plane="sagittal",
+        viscosity="table",
+    )[0]
     assert not many.within_joint_limits and many.elbow_range == pytest.approx(r.elbow_range, abs=1e-9)
     d = r.to_dict()
     assert d["within_joint_limits"] is False and len(d["elbow_range"]) == 2
@@ -191,18 +210,26 @@ def test_an_elbow_bent_backwards_is_reported_by_every_entry_point():
 @pytest.mark.parametrize("shoulder", [-720.0, 181.0, 400.0])
 def test_shoulder_angles_outside_one_turn_are_rejected(shoulder):
     with pytest.raises(armtraj.InputError, match=r"shoulder angle .* outside \[-180, 180\] deg"):
-        armtraj.solve("ctc", start_angles=np.radians([shoulder, 90.0]), end_angles=np.radians([60.0, 60.0]),
-                      duration=0.5)
+        armtraj.solve(
+            "ctc", start_angles=np.radians([shoulder, 90.0]), end_angles=np.radians([60.0, 60.0]), duration=0.5
+        )
     with pytest.raises(armtraj.InputError, match="shoulder angle"):
-        armtraj.solve_many("tc", start_angles=np.radians([[10.0, 90.0], [shoulder, 90.0]]),
-                           end_angles=np.radians([[60.0, 60.0], [60.0, 60.0]]), durations=0.5)
+        armtraj.solve_many(
+            "tc",
+            start_angles=np.radians([[10.0, 90.0], [shoulder, 90.0]]),
+            end_angles=np.radians([[60.0, 60.0], [60.0, 60.0]]),
+            durations=0.5,
+        )
 
 
-@pytest.mark.parametrize("B,match", [
-    ([[-1.0, 0.0], [0.0, 1.0]], "dissipate energy"),
-    ([[0.5, 2.0], [2.0, 0.5]], "dissipate energy"),
-    ([[1 + 1j, 0], [0, 1]], "real 2x2 matrix"),
-])
+@pytest.mark.parametrize(
+    "B,match",
+    [
+        ([[-1.0, 0.0], [0.0, 1.0]], "dissipate energy"),
+        ([[0.5, 2.0], [2.0, 0.5]], "dissipate energy"),
+        ([[1 + 1j, 0], [0, 1]], "real 2x2 matrix"),
+    ],
+)
 def test_a_viscosity_that_adds_energy_or_is_complex_is_rejected(B, match):
     with pytest.raises(armtraj.InputError, match=match):
         armtraj.solve("ctc", START, END, T, viscosity=B)
@@ -220,9 +247,12 @@ def test_sampled_sweep_no_converged_result_of_any_method_is_above_the_galerkin_o
     is never above the default (galerkin, cost-certified) optimum by more than the certificates'
     tolerance; the methods that stop at stationary points report it (not-a-minimum), not converged."""
     rng = np.random.default_rng(2026)
-    variants = [dict(method="newton"), dict(method="wada2001"),
-                dict(options=armtraj.SolverOptions(certificate="residual")),
-                dict(options=armtraj.SolverOptions(certificate="cost", cost_tol=1e-11))]
+    variants = [
+        dict(method="newton"),
+        dict(method="wada2001"),
+        dict(options=armtraj.SolverOptions(certificate="residual")),
+        dict(options=armtraj.SolverOptions(certificate="cost", cost_tol=1e-11)),
+    ]
     worst, n_converged = 0.0, 0
     for k in range(40):
         straight = k % 3 == 0
@@ -246,4 +276,4 @@ def test_sampled_sweep_no_converged_result_of_any_method_is_above_the_galerkin_o
                 assert excess <= 1e-8, (k, crit, plane, v, r.cost, best.cost)
             else:
                 assert r.status != "converged"
-    assert n_converged >= 100          # the sweep tests something: most variants converge
+    assert n_converged >= 100  # the sweep tests something: most variants converge

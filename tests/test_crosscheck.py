@@ -52,8 +52,15 @@ def _reference(crit, plane, ths, thf, T, visc):
 @pytest.mark.parametrize("crit,plane,start,end,T,visc", CASES, ids=_ids())
 def test_cost_agrees_with_casadi_ipopt(crit, plane, start, end, T, visc, certificate):
     ths, thf = np.radians(start), np.radians(end)
-    ours = armtraj.solve(crit, start_angles=ths, end_angles=thf, duration=T, plane=plane, viscosity=visc,
-                         options=armtraj.SolverOptions(certificate=certificate))
+    ours = armtraj.solve(
+        crit,
+        start_angles=ths,
+        end_angles=thf,
+        duration=T,
+        plane=plane,
+        viscosity=visc,
+        options=armtraj.SolverOptions(certificate=certificate),
+    )
     assert ours.converged
     ref = _reference(crit, plane, ths, thf, T, visc)
     if isinstance(visc, str) and visc == "gomi-osu":

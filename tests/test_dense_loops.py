@@ -22,8 +22,7 @@ def _stage(rng, n=3, K=8):
     B[1] *= 1.3
     s0 = np.zeros((n, 2, 2))
     s0[0, 0] = [0.3, -0.2]
-    probs = StackedProblems(get_arm(None), "horizontal", rng.uniform(0.3, 1.0, n), ths, thf, B, s0,
-                            np.zeros((n, 2, 2)))
+    probs = StackedProblems(get_arm(None), "horizontal", rng.uniform(0.3, 1.0, n), ths, thf, B, s0, np.zeros((n, 2, 2)))
     return st.StackedStage(probs, np.arange(n), K)
 
 
@@ -52,14 +51,13 @@ def test_gradient_and_hessian_are_the_derivatives_of_the_cost(rng):
 def test_spd_solve_solves_and_detects_indefinite_rows(rng):
     A = rng.normal(size=(3, 6, 6))
     H = A @ A.transpose(0, 2, 1) + 0.1 * np.eye(6)
-    H[1] -= 5 * np.eye(6)                     # indefinite
+    H[1] -= 5 * np.eye(6)  # indefinite
     g = rng.normal(size=(3, 6))
     step, ok = _stage(rng).spd_solve(H, g)
     assert ok.tolist() == [True, False, True]
     for r in (0, 2):
         np.testing.assert_allclose(H[r] @ step[r], -g[r], rtol=1e-10, atol=1e-12)
     assert np.all(step[1] == 0)
-
 
 
 @pytest.mark.parametrize("N", [3, 26, 42])

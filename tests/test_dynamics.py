@@ -9,13 +9,24 @@ PLANES = ["horizontal", "sagittal"]
 
 def _eq7_scalar(arm, th, w, a, B, g):
     """Eq. (7) of Wada et al. 2001 written out term by term, one sample."""
-    M1, M2, L1, S1, S2, I1, I2 = arm.M1, arm.M2, arm.L1, arm.S1, arm.S2, arm.I1, arm.I2   # (L2 does not enter Eq. 7)
+    M1, M2, L1, S1, S2, I1, I2 = arm.M1, arm.M2, arm.L1, arm.S1, arm.S2, arm.I1, arm.I2  # (L2 does not enter Eq. 7)
     c2, s2 = np.cos(th[1]), np.sin(th[1])
-    t1 = ((I1 + I2 + 2 * M2 * L1 * S2 * c2 + M2 * L1**2) * a[0] + (I2 + M2 * L1 * S2 * c2) * a[1]
-          - M2 * L1 * S2 * (2 * w[0] + w[1]) * w[1] * s2 + B[0][0] * w[0] + B[0][1] * w[1]
-          + g * ((M1 * S1 + M2 * L1) * np.sin(th[0]) + M2 * S2 * np.sin(th[0] + th[1])))
-    t2 = ((I2 + M2 * L1 * S2 * c2) * a[0] + I2 * a[1] + M2 * L1 * S2 * w[0] ** 2 * s2
-          + B[1][1] * w[1] + B[1][0] * w[0] + g * M2 * S2 * np.sin(th[0] + th[1]))
+    t1 = (
+        (I1 + I2 + 2 * M2 * L1 * S2 * c2 + M2 * L1**2) * a[0]
+        + (I2 + M2 * L1 * S2 * c2) * a[1]
+        - M2 * L1 * S2 * (2 * w[0] + w[1]) * w[1] * s2
+        + B[0][0] * w[0]
+        + B[0][1] * w[1]
+        + g * ((M1 * S1 + M2 * L1) * np.sin(th[0]) + M2 * S2 * np.sin(th[0] + th[1]))
+    )
+    t2 = (
+        (I2 + M2 * L1 * S2 * c2) * a[0]
+        + I2 * a[1]
+        + M2 * L1 * S2 * w[0] ** 2 * s2
+        + B[1][1] * w[1]
+        + B[1][0] * w[0]
+        + g * M2 * S2 * np.sin(th[0] + th[1])
+    )
     return np.array([t1, t2])
 
 
@@ -48,8 +59,9 @@ def test_forward_dynamics_inverts_inverse_dynamics(arm, rng, plane):
 
 
 def test_simulation_reproduces_a_planned_movement(arm):
-    r = armtraj.solve("aj", start_angles=[0.3, 1.6], end_angles=[0.9, 1.0], duration=0.5, plane="sagittal",
-                      viscosity="table")
+    r = armtraj.solve(
+        "aj", start_angles=[0.3, 1.6], end_angles=[0.9, 1.0], duration=0.5, plane="sagittal", viscosity="table"
+    )
     traj = r.trajectory
     t = np.linspace(0, 0.5, 11)
     th, w = armtraj.simulate(arm, lambda s: traj.torque([s])[0], t, traj.theta([0])[0], [0, 0], "sagittal", arm.B)
@@ -68,6 +80,7 @@ def test_inverse_dynamics_with_one_viscosity_per_movement(arm, rng):
     B = rng.uniform(0, 2, (3, 2, 2))
     both = armtraj.inverse_dynamics(arm, th, dth, ddth, "sagittal", B[:, None])
     for k in range(3):
-        np.testing.assert_allclose(both[k], armtraj.inverse_dynamics(arm, th[k], dth[k], ddth[k], "sagittal", B[k]),
-                                   rtol=1e-14, atol=1e-14)
+        np.testing.assert_allclose(
+            both[k], armtraj.inverse_dynamics(arm, th[k], dth[k], ddth[k], "sagittal", B[k]), rtol=1e-14, atol=1e-14
+        )
     assert not np.allclose(both[0], armtraj.inverse_dynamics(arm, th[0], dth[0], ddth[0], "sagittal", B[1]))

@@ -34,8 +34,8 @@ def test_known_via_points_are_extracted_back(recording):
     ex = extract_via_points(t, xy, 1e-3, viscosity="table", segment="none")
     assert ex.within_tolerance and ex.max_error <= 1e-3
     assert ex.count <= len(VIAS)
-    assert ex.count == len(VIAS)             # fewer cannot pass through all three
-    np.testing.assert_allclose(ex.via_times, TIMES, atol=3 * 0.01)   # within a few samples
+    assert ex.count == len(VIAS)  # fewer cannot pass through all three
+    np.testing.assert_allclose(ex.via_times, TIMES, atol=3 * 0.01)  # within a few samples
     assert ex.result.converged
     np.testing.assert_allclose(ex.hand, xy, atol=1e-3)
     # nothing filtered: the recording as given is the signal the tolerance was checked on
@@ -48,8 +48,22 @@ def test_rms_metric_and_greedy_only(recording):
     assert ex.rms_error <= 5e-4 and ex.metric == "rms"
     assert ex.count >= 1
     d = ex.to_dict()
-    for key in ("count", "via", "max_error", "rms_error", "tolerance", "t", "hand", "onset_s", "offset_s",
-                "recorded_max_error", "recorded_rms_error", "filtered", "recorded_t", "recorded"):
+    for key in (
+        "count",
+        "via",
+        "max_error",
+        "rms_error",
+        "tolerance",
+        "t",
+        "hand",
+        "onset_s",
+        "offset_s",
+        "recorded_max_error",
+        "recorded_rms_error",
+        "filtered",
+        "recorded_t",
+        "recorded",
+    ):
         assert key in d
     assert len(d["via"]) == ex.count and set(d["via"][0]) == {"t", "x", "y"}
 
@@ -69,7 +83,7 @@ def test_times_are_in_the_recordings_clock(aj_reach):
     kin = hand_kinematics(t, xy, 10.0)
     above = np.flatnonzero(kin.speed >= 0.05 * kin.speed.max())
     assert ex.onset_s == pytest.approx(t[above[0]]) and ex.offset_s == pytest.approx(t[above[-1]])
-    assert 12.3 < ex.onset_s < 12.4 and 13.0 < ex.offset_s < 13.1          # the movement runs 12.3 to 13.1 s
+    assert 12.3 < ex.onset_s < 12.4 and 13.0 < ex.offset_s < 13.1  # the movement runs 12.3 to 13.1 s
     assert ex.t[0] == ex.onset_s and ex.t[-1] == ex.offset_s
     assert ex.count >= 1
     assert np.all((ex.via_times > ex.onset_s) & (ex.via_times < ex.offset_s))
@@ -111,35 +125,41 @@ def test_measured_boundary_starts_with_the_measured_velocity():
     rest = extract_via_points(t, xy, 2e-3, criterion="aj", refine=False)
     measured = extract_via_points(t, xy, 2e-3, criterion="aj", boundary="measured")
     assert measured.count < rest.count
-    d = measured.result.trajectory.hand_derivatives([0.0, measured.result.duration], 2)   # (order, time, 2)
-    np.testing.assert_allclose(d[1, 0], seg.v[0], atol=1e-9)       # m/s: starts as the recording moves
-    np.testing.assert_allclose(d[2, 0], seg.a[0], atol=1e-6)       # m/s^2
-    np.testing.assert_allclose(d[1, 1], seg.v[-1], atol=1e-9)      # and ends so
-    assert np.linalg.norm(seg.v[0]) > 0.02                            # which is not rest
+    d = measured.result.trajectory.hand_derivatives([0.0, measured.result.duration], 2)  # (order, time, 2)
+    np.testing.assert_allclose(d[1, 0], seg.v[0], atol=1e-9)  # m/s: starts as the recording moves
+    np.testing.assert_allclose(d[2, 0], seg.a[0], atol=1e-6)  # m/s^2
+    np.testing.assert_allclose(d[1, 1], seg.v[-1], atol=1e-9)  # and ends so
+    assert np.linalg.norm(seg.v[0]) > 0.02  # which is not rest
 
 
-@pytest.mark.parametrize("t,xy,match", [
-    (np.linspace(0, 1, 5), np.zeros((5, 2)) + 0.4, "too few"),
-    (np.array([0, 0.1, 0.1] + list(np.linspace(0.2, 1, 20))), np.full((23, 2), 0.4), "not strictly increasing"),
-    (np.linspace(0, 1, 23), np.vstack([np.full((22, 2), 0.4), [[np.nan, 0.4]]]), "NaN"),
-    (np.linspace(0, 1, 30), np.full((30, 2), 0.4), "no movement"),
-])
+@pytest.mark.parametrize(
+    "t,xy,match",
+    [
+        (np.linspace(0, 1, 5), np.zeros((5, 2)) + 0.4, "too few"),
+        (np.array([0, 0.1, 0.1] + list(np.linspace(0.2, 1, 20))), np.full((23, 2), 0.4), "not strictly increasing"),
+        (np.linspace(0, 1, 23), np.vstack([np.full((22, 2), 0.4), [[np.nan, 0.4]]]), "NaN"),
+        (np.linspace(0, 1, 30), np.full((30, 2), 0.4), "no movement"),
+    ],
+)
 def test_bad_recordings(t, xy, match):
     with pytest.raises(InputError, match=match):
         extract_via_points(t, xy, 1e-3)
 
 
-@pytest.mark.parametrize("kw,match", [
-    (dict(tolerance=-1.0), "tolerance"),
-    (dict(max_via=-1), "max_via: expected an integer >= 0, got -1"),
-    (dict(max_via=2.5), "max_via"),
-    (dict(min_gap=0), "min_gap"),
-    (dict(cutoff=0.0), "cutoff: expected a positive"),
-    (dict(cutoff=float("nan")), "cutoff"),
-    (dict(boundary="moving"), "boundary: unknown value 'moving'"),
-    (dict(segment="all"), "segment: unknown value"),
-    (dict(progress=3), "progress"),
-])
+@pytest.mark.parametrize(
+    "kw,match",
+    [
+        (dict(tolerance=-1.0), "tolerance"),
+        (dict(max_via=-1), "max_via: expected an integer >= 0, got -1"),
+        (dict(max_via=2.5), "max_via"),
+        (dict(min_gap=0), "min_gap"),
+        (dict(cutoff=0.0), "cutoff: expected a positive"),
+        (dict(cutoff=float("nan")), "cutoff"),
+        (dict(boundary="moving"), "boundary: unknown value 'moving'"),
+        (dict(segment="all"), "segment: unknown value"),
+        (dict(progress=3), "progress"),
+    ],
+)
 def test_bad_arguments(recording, kw, match):
     t, xy = recording
     kw = {"tolerance": 1e-3, **kw}
@@ -151,6 +171,6 @@ def test_progress_reports_every_search_regeneration(aj_reach):
     t, xy = aj_reach
     calls = []
     ex = extract_via_points(t, xy, 1e-3, criterion="aj", progress=lambda *a: calls.append(a))
-    assert len(calls) == ex.solves - 1 == len(ex.history)       # the final, certified solve is not part of the search
+    assert len(calls) == ex.solves - 1 == len(ex.history)  # the final, certified solve is not part of the search
     assert calls[0][0] == "start" and calls[0][1] == 0
     assert [c[2] for c in calls] == [h["max_error"] for h in ex.history]

@@ -21,8 +21,16 @@ from armtraj.cli.app import main  # noqa: E402
 from armtraj.plotting import _figure as F  # noqa: E402
 from armtraj.plotting import reproduce as R  # noqa: E402
 from armtraj.plotting.compare import build_whole_deviation_figure  # noqa: E402
-from armtraj.plotting.solve import (build_figure, build_time_convergence_figure, build_via_figure,  # noqa: E402
-                                    joint_angles_panel, plot_result, plot_via, torque_panel, workspace_panel)
+from armtraj.plotting.solve import (
+    build_figure,
+    build_time_convergence_figure,
+    build_via_figure,  # noqa: E402
+    joint_angles_panel,
+    plot_result,
+    plot_via,
+    torque_panel,
+    workspace_panel,
+)
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 POS = ["--start", "-0.1,0.35", "--end", "0.2,0.45", "--duration", "0.6"]
@@ -48,14 +56,15 @@ def _check_file(data: bytes, fmt: str) -> None:
     else:
         root = ET.fromstring(data)
         assert root.tag.endswith("svg")
-        assert len(list(root.iter())) > 100        # a drawing, not an empty document
+        assert len(list(root.iter())) > 100  # a drawing, not an empty document
 
 
 # -- formats, dpi, errors -------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("fmt", ["png", "pdf", "svg"])
 def test_every_format_opens(tmp_path, hj, fmt):
-    path = tmp_path / f"fig.{fmt.upper() if fmt == 'pdf' else fmt}"    # the extension is case-insensitive
+    path = tmp_path / f"fig.{fmt.upper() if fmt == 'pdf' else fmt}"  # the extension is case-insensitive
     plot_result(hj, path)
     _check_file(path.read_bytes(), fmt)
     assert [p.name for p in tmp_path.iterdir()] == [path.name]
@@ -82,8 +91,30 @@ def test_cli_writes_pdf_svg_and_dpi(tmp_path, capsys):
     pdf, svg, png = tmp_path / "s.pdf", tmp_path / "s.svg", tmp_path / "s.png"
     assert main(["solve", "--criterion", "hj", *POS, "--plot", str(pdf)]) == 0
     _check_file(pdf.read_bytes(), "pdf")
-    assert main(["via", "--criterion", "aj", "--start", "-0.15,0.35", "--end", "0.2,0.4", "--duration", "0.77",
-                 "--via", "0.05,0.48@0.3", "--plot", str(svg), "--convergence-plot", str(png), "--dpi", "50"]) == 0
+    assert (
+        main(
+            [
+                "via",
+                "--criterion",
+                "aj",
+                "--start",
+                "-0.15,0.35",
+                "--end",
+                "0.2,0.4",
+                "--duration",
+                "0.77",
+                "--via",
+                "0.05,0.48@0.3",
+                "--plot",
+                str(svg),
+                "--convergence-plot",
+                str(png),
+                "--dpi",
+                "50",
+            ]
+        )
+        == 0
+    )
     _check_file(svg.read_bytes(), "svg")
     im = Image.open(png)
     assert im.info["dpi"] == pytest.approx((50, 50), abs=0.05) and im.size == (500, 220)
@@ -104,15 +135,18 @@ def test_compare_dpi_reaches_its_pngs_and_is_refused_without_figures(tmp_path, c
     assert "--dpi:" in capsys.readouterr().err and not (tmp_path / "c").exists()
 
 
-@pytest.mark.parametrize("extra, words", [
-    (["--plot", "FIG.gif"], ["--plot:", "'.gif'", ".png, .pdf or .svg"]),
-    (["--plot", "FIG"], ["--plot:", "no extension", ".png, .pdf or .svg"]),
-    (["--plot", "FIG.png", "--dpi", "0"], ["--dpi:", "from 20 to 1200", "got 0"]),
-    (["--plot", "FIG.png", "--dpi", "5e3"], ["--dpi:", "got 5000"]),
-    (["--plot", "FIG.png", "--dpi", "nan"], ["--dpi:", "got nan"]),
-    (["--plot", "FIG.png", "--dpi", "many"], ["--dpi:", "got 'many'"]),
-    (["--dpi", "300"], ["--dpi:", "only with a figure file"]),
-])
+@pytest.mark.parametrize(
+    "extra, words",
+    [
+        (["--plot", "FIG.gif"], ["--plot:", "'.gif'", ".png, .pdf or .svg"]),
+        (["--plot", "FIG"], ["--plot:", "no extension", ".png, .pdf or .svg"]),
+        (["--plot", "FIG.png", "--dpi", "0"], ["--dpi:", "from 20 to 1200", "got 0"]),
+        (["--plot", "FIG.png", "--dpi", "5e3"], ["--dpi:", "got 5000"]),
+        (["--plot", "FIG.png", "--dpi", "nan"], ["--dpi:", "got nan"]),
+        (["--plot", "FIG.png", "--dpi", "many"], ["--dpi:", "got 'many'"]),
+        (["--dpi", "300"], ["--dpi:", "only with a figure file"]),
+    ],
+)
 def test_bad_extension_or_dpi_one_line(tmp_path, capsys, extra, words):
     extra = [e.replace("FIG", str(tmp_path / "fig")) for e in extra]
     assert main(["solve", "--criterion", "hj", *POS, *extra]) == 2
@@ -147,12 +181,17 @@ def test_missing_matplotlib_is_an_import_error(monkeypatch, tmp_path, capsys):
 
 # -- panels -----------------------------------------------------------------------------------
 
+
 def test_via_figure_panels(via):
     fig = build_via_figure(via)
-    assert len(fig.axes) == 6 and not fig.axes[5].axison      # five panels and the legend/caption strip
-    assert [a.get_ylabel() for a in fig.axes[1:5]] == ["speed (m/s)", "joint angle (deg)", "torque (N·m)",
-                                                        "torque rate (N·m/s)"]
-    for a in fig.axes[1:5]:            # the via time on every time panel
+    assert len(fig.axes) == 6 and not fig.axes[5].axison  # five panels and the legend/caption strip
+    assert [a.get_ylabel() for a in fig.axes[1:5]] == [
+        "speed (m/s)",
+        "joint angle (deg)",
+        "torque (N·m)",
+        "torque rate (N·m/s)",
+    ]
+    for a in fig.axes[1:5]:  # the via time on every time panel
         xs = [ln.get_xdata()[0] for ln in a.lines if len(ln.get_xdata()) == 2 and np.ptp(ln.get_xdata()) == 0]
         assert xs == pytest.approx([0.3])
     (via_line,) = [ln for ln in fig.axes[0].lines if ln.get_label() == "via points"]
@@ -173,18 +212,19 @@ def test_convergence_figure_panels(via):
 
 # -- composition ------------------------------------------------------------------------------
 
+
 def test_fig_and_ax_compose(hj, via):
     root = F.blank_figure(26, 8)
     left, right = root.subfigures(1, 2)
     assert build_figure(hj, fig=left) is left
     assert build_via_figure(via, fig=right) is right
     assert len(left.axes) == 6 and len(right.axes) == 6
-    _check_file(F.png_bytes(left, dpi=30), "png")         # a SubFigure is saved through its Figure
+    _check_file(F.png_bytes(left, dpi=30), "png")  # a SubFigure is saved through its Figure
     fig = F.blank_figure(8, 3)
     a, b = fig.subplots(1, 2)
     assert workspace_panel(hj, ax=a) is a and joint_angles_panel(hj, ax=b) is b
     assert a.get_ylabel() == "y (m), forward" and b.get_ylabel() == "joint angle (deg)"
-    assert torque_panel(hj).get_ylabel() == "torque (N·m)"            # without ax: a figure of its own
+    assert torque_panel(hj).get_ylabel() == "torque (N·m)"  # without ax: a figure of its own
     ax = F.blank_figure(6, 4).subplots()
     assert R.fig4(_fig4_data(), ax=ax) is ax.figure and ax.get_yscale() == "log"
 
@@ -202,6 +242,7 @@ def test_fig_and_ax_checked(hj):
 
 # -- layout: legends, log ticks, titles, shared axes ------------------------------------------
 
+
 def _legend_overlaps(fig) -> list:
     """(legend owner, axes, label) of every data vertex drawn inside a legend's box."""
     fig.canvas.draw()
@@ -212,24 +253,31 @@ def _legend_overlaps(fig) -> list:
         for a in fig.axes:
             for ln in a.lines:
                 xy = a.transData.transform(np.asarray(ln.get_xydata(), float))
-                inside = ((xy[:, 0] > box.x0) & (xy[:, 0] < box.x1) & (xy[:, 1] > box.y0) & (xy[:, 1] < box.y1))
+                inside = (xy[:, 0] > box.x0) & (xy[:, 0] < box.x1) & (xy[:, 1] > box.y0) & (xy[:, 1] < box.y1)
                 if np.any(inside):
                     out.append((owner, a, ln.get_label()))
     return out
 
 
 def test_legends_do_not_cover_data(hj, via):
-    for fig in (build_figure(hj), build_via_figure(via), R.fig7(_fig7_data()), R.fig4(_fig4_data()),
-                build_whole_deviation_figure(*_wd_data())):
+    for fig in (
+        build_figure(hj),
+        build_via_figure(via),
+        R.fig7(_fig7_data()),
+        R.fig4(_fig4_data()),
+        build_whole_deviation_figure(*_wd_data()),
+    ):
         assert _legend_overlaps(fig) == []
 
 
 def _labels(ax):
     ax.figure.canvas.draw()
     lo, hi = ax.get_ylim()
-    ticks = [(t, lab.get_text()) for which in (False, True)
-             for t, lab in zip(ax.yaxis.get_ticklocs(minor=which), ax.get_yticklabels(minor=which),
-                                   strict=False)]
+    ticks = [
+        (t, lab.get_text())
+        for which in (False, True)
+        for t, lab in zip(ax.yaxis.get_ticklocs(minor=which), ax.get_yticklabels(minor=which), strict=False)
+    ]
     return [txt for t, txt in ticks if lo <= t <= hi and txt]
 
 
@@ -251,10 +299,18 @@ def test_log_axes_of_the_figures_have_three_labels():
 
 
 def _wada(**kw):
-    d = dict(criterion="commanded-torque-change", duration=0.77, cost=55.917, via_times=np.array([0.34916]),
-             cost_history=[163.8, 69.3, 58.6, 65.3, 57.2, 63.9, 56.6], dt_std_history=[420, 84, 70, 70, 62, 64, 59],
-             time_iterations=24, time_converged=False, times_method="wada2004",
-             request={"time_options": armtraj.TimeOptions(beta=0.65)})
+    d = dict(
+        criterion="commanded-torque-change",
+        duration=0.77,
+        cost=55.917,
+        via_times=np.array([0.34916]),
+        cost_history=[163.8, 69.3, 58.6, 65.3, 57.2, 63.9, 56.6],
+        dt_std_history=[420, 84, 70, 70, 62, 64, 59],
+        time_iterations=24,
+        time_converged=False,
+        times_method="wada2004",
+        request={"time_options": armtraj.TimeOptions(beta=0.65)},
+    )
     d.update(kw)
     return SimpleNamespace(**d)
 
@@ -289,28 +345,47 @@ def test_fig4_caption_counts_the_bands():
 
 # -- small synthetic inputs (no solves) -------------------------------------------------------
 
+
 def _fig4_data():
     s = np.linspace(0, 1, 21)
     newt = np.full((21, 2), 1e-4) * (1 + s[:, None])
-    newt[::5] = 1e-12                                   # five samples on mesh nodes
+    newt[::5] = 1e-12  # five samples on mesh nodes
     return {"movement": "A", "s": s.tolist(), "ours": np.full((21, 2), 1e-6).tolist(), "newton": newt.tolist()}
 
 
 def _fig7_data():
-    runs = [{"key": "initial", "label": "initial", "converged": True, "cost_history": [163.8],
-             "dt_std_history": [420.0]},
-            {"key": "wada065", "label": "wada2004, β = 0.65 s", "converged": False,
-             "cost_history": [163.8, 69.3, 58.6, 65.3, 57.2, 63.9], "dt_std_history": [420, 84, 70, 70, 62, 64]},
-            {"key": "optimal", "label": "optimal", "converged": True, "cost_history": [163.8, 53.6, 51.5],
-             "dt_std_history": [420, 14.8, 13.3]}]
+    runs = [
+        {"key": "initial", "label": "initial", "converged": True, "cost_history": [163.8], "dt_std_history": [420.0]},
+        {
+            "key": "wada065",
+            "label": "wada2004, β = 0.65 s",
+            "converged": False,
+            "cost_history": [163.8, 69.3, 58.6, 65.3, 57.2, 63.9],
+            "dt_std_history": [420, 84, 70, 70, 62, 64],
+        },
+        {
+            "key": "optimal",
+            "label": "optimal",
+            "converged": True,
+            "cost_history": [163.8, 53.6, 51.5],
+            "dt_std_history": [420, 14.8, 13.3],
+        },
+    ]
     return {"runs": runs}
 
 
 def _wd_data():
     rng = np.random.default_rng(3)
     wd = rng.uniform(-0.004, 0.004, 8)
-    ms = [SimpleNamespace(subject="S1" if k < 4 else "S2", wd_measured=w,
-                          predictions={"HJ": {"wd": 1e-5 * w}, "AJ": {"wd": w}}) for k, w in enumerate(wd)]
-    rows = [{"subject": s, "criterion": c, "slope": sl, "intercept": 0.0, "r": 0.9}
-            for s in ("S1", "S2") for c, sl in (("HJ", 0.0), ("AJ", 1.0))]
+    ms = [
+        SimpleNamespace(
+            subject="S1" if k < 4 else "S2", wd_measured=w, predictions={"HJ": {"wd": 1e-5 * w}, "AJ": {"wd": w}}
+        )
+        for k, w in enumerate(wd)
+    ]
+    rows = [
+        {"subject": s, "criterion": c, "slope": sl, "intercept": 0.0, "r": 0.9}
+        for s in ("S1", "S2")
+        for c, sl in (("HJ", 0.0), ("AJ", 1.0))
+    ]
     return ms, rows

@@ -17,21 +17,45 @@ from armtraj import InputError
 from armtraj._solvers.batch import BatchResult
 from armtraj._solvers import frames
 from armtraj._solvers.frames import handwriting_frame, handwriting_repr, plain
-from armtraj.analysis.compare import (CompareOptions, analyse, movement_columns, movements_csv_text,
-                                      synthetic_movements)
+from armtraj.analysis.compare import CompareOptions, analyse, movement_columns, movements_csv_text, synthetic_movements
 from armtraj.analysis.extract import extract_via_points
 from armtraj.analysis.handwriting import handwriting_experiment
 
 P0, P1, T = (-0.1, 0.35), (0.2, 0.45), 0.6
 
 SAMPLE_COLUMNS_H = [
-    "t_s", "shoulder_rad", "elbow_rad", "shoulder_vel_rad_s", "elbow_vel_rad_s", "shoulder_acc_rad_s2",
-    "elbow_acc_rad_s2", "x_m", "y_m", "vx_m_s", "vy_m_s", "ax_m_s2", "ay_m_s2", "speed_m_s",
-    "shoulder_torque_N_m", "elbow_torque_N_m", "shoulder_torque_rate_N_m_s", "elbow_torque_rate_N_m_s"]
+    "t_s",
+    "shoulder_rad",
+    "elbow_rad",
+    "shoulder_vel_rad_s",
+    "elbow_vel_rad_s",
+    "shoulder_acc_rad_s2",
+    "elbow_acc_rad_s2",
+    "x_m",
+    "y_m",
+    "vx_m_s",
+    "vy_m_s",
+    "ax_m_s2",
+    "ay_m_s2",
+    "speed_m_s",
+    "shoulder_torque_N_m",
+    "elbow_torque_N_m",
+    "shoulder_torque_rate_N_m_s",
+    "elbow_torque_rate_N_m_s",
+]
 SAMPLE_COLUMNS_S = [c.replace("y_m", "z_m") for c in SAMPLE_COLUMNS_H]
-UNITS = {"t_s": "s", "shoulder_rad": "rad", "shoulder_vel_rad_s": "rad/s", "shoulder_acc_rad_s2": "rad/s^2",
-         "x_m": "m", "vx_m_s": "m/s", "ax_m_s2": "m/s^2", "speed_m_s": "m/s", "shoulder_torque_N_m": "N*m",
-         "shoulder_torque_rate_N_m_s": "N*m/s"}
+UNITS = {
+    "t_s": "s",
+    "shoulder_rad": "rad",
+    "shoulder_vel_rad_s": "rad/s",
+    "shoulder_acc_rad_s2": "rad/s^2",
+    "x_m": "m",
+    "vx_m_s": "m/s",
+    "ax_m_s2": "m/s^2",
+    "speed_m_s": "m/s",
+    "shoulder_torque_N_m": "N*m",
+    "shoulder_torque_rate_N_m_s": "N*m/s",
+}
 COST = armtraj.SolverOptions(certificate="cost")
 
 
@@ -53,11 +77,17 @@ def aj():
 def batch():
     starts = np.array([[-0.1, 0.35], [0.0, 0.30], [0.1, 0.30]])
     ends = np.array([[0.2, 0.45], [0.1, 0.50], [-0.1, 0.45]])
-    return starts, ends, armtraj.solve_many("ctc", starts, ends, [0.5, 0.6, 0.7], viscosity="table", options=COST,
-                                            samples=21, backend="serial")
+    return (
+        starts,
+        ends,
+        armtraj.solve_many(
+            "ctc", starts, ends, [0.5, 0.6, 0.7], viscosity="table", options=COST, samples=21, backend="serial"
+        ),
+    )
 
 
 # -- one movement -------------------------------------------------------------------------------
+
 
 def test_solve_frame_columns_units_and_values(aj):
     df = aj.to_dataframe()
@@ -80,8 +110,12 @@ def test_solve_frame_columns_units_and_values(aj):
     np.testing.assert_allclose(np.hypot(df["vx_m_s"], df["vy_m_s"]), aj.speed, rtol=1e-12, atol=1e-14)
     fine = armtraj.solve("aj", P0, P1, T, samples=2001)
     rate = np.gradient(fine.torque, fine.t, axis=0)
-    np.testing.assert_allclose(fine.to_dataframe()[["shoulder_torque_rate_N_m_s", "elbow_torque_rate_N_m_s"]][5:-5],
-                               rate[5:-5], rtol=0, atol=2e-3 * np.abs(rate).max())
+    np.testing.assert_allclose(
+        fine.to_dataframe()[["shoulder_torque_rate_N_m_s", "elbow_torque_rate_N_m_s"]][5:-5],
+        rate[5:-5],
+        rtol=0,
+        atol=2e-3 * np.abs(rate).max(),
+    )
 
 
 def test_solve_frame_attrs(aj):
@@ -107,14 +141,20 @@ def test_torque_rate_uses_the_results_viscosity(batch):
     B = np.array([[0.7, 0.18], [0.18, 0.8]])
     np.testing.assert_allclose(r.viscosity, B)
     df = r.to_dataframe()
-    np.testing.assert_allclose(df[["shoulder_torque_N_m", "elbow_torque_N_m"]], r.trajectory.torque(r.t, B=B),
-                               rtol=1e-10, atol=1e-10)
-    np.testing.assert_allclose(df[["shoulder_torque_rate_N_m_s", "elbow_torque_rate_N_m_s"]],
-                               r.trajectory.torque_rate(r.t, B=B), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        df[["shoulder_torque_N_m", "elbow_torque_N_m"]], r.trajectory.torque(r.t, B=B), rtol=1e-10, atol=1e-10
+    )
+    np.testing.assert_allclose(
+        df[["shoulder_torque_rate_N_m_s", "elbow_torque_rate_N_m_s"]],
+        r.trajectory.torque_rate(r.t, B=B),
+        rtol=1e-12,
+        atol=1e-12,
+    )
     assert df.attrs["K"] == r.basis_size and isinstance(df.attrs["K"], int)
 
 
 # -- plain dicts ----------------------------------------------------------------------------------
+
 
 def test_to_dict_document_is_plain_and_json(batch):
     for r in (batch[2][0], armtraj.solve("hj", P0, P1, T, samples=5)):
@@ -132,10 +172,9 @@ def test_to_dict_tables_through_pandas_and_json(aj, orient):
     assert _only_plain(d if orient == "list" else {"r": d}) == []
     pd.testing.assert_frame_equal(pd.DataFrame(d), df, check_exact=True)
     text = json.dumps(d)
-    back = pd.read_json(io.StringIO(text), orient="records" if orient == "records" else "columns",
-                        precise_float=True)
+    back = pd.read_json(io.StringIO(text), orient="records" if orient == "records" else "columns", precise_float=True)
     assert list(back.columns) == list(df.columns)
-    np.testing.assert_array_equal(back.to_numpy(), df.to_numpy())     # json keeps doubles bit for bit
+    np.testing.assert_array_equal(back.to_numpy(), df.to_numpy())  # json keeps doubles bit for bit
 
 
 def test_to_dict_rejects_unknown_orient(aj):
@@ -144,8 +183,15 @@ def test_to_dict_rejects_unknown_orient(aj):
 
 
 def test_plain_converts_numpy_and_enums():
-    out = plain({"a": np.float32(1.5), "b": np.int64(3), "c": np.bool_(True), 4: (np.arange(2), None),
-                 "s": armtraj._solvers.status.Status.CONVERGED})
+    out = plain(
+        {
+            "a": np.float32(1.5),
+            "b": np.int64(3),
+            "c": np.bool_(True),
+            4: (np.arange(2), None),
+            "s": armtraj._solvers.status.Status.CONVERGED,
+        }
+    )
     assert out == {"a": 1.5, "b": 3, "c": True, "4": [[0, 1], None], "s": "converged"}
     assert _only_plain(out) == []
     with pytest.raises(TypeError, match="object"):
@@ -153,6 +199,7 @@ def test_plain_converts_numpy_and_enums():
 
 
 # -- batches --------------------------------------------------------------------------------------
+
 
 def test_batch_result_is_a_sequence(batch):
     _, _, res = batch
@@ -167,9 +214,20 @@ def test_batch_frame_one_row_per_movement(batch):
     starts, ends, res = batch
     df = res.to_dataframe()
     assert df.shape == (3, 20)
-    assert list(df.columns[:12]) == ["movement", "criterion", "plane", "duration_s", "start_shoulder_rad",
-                                     "start_elbow_rad", "end_shoulder_rad", "end_elbow_rad", "start_x_m",
-                                     "start_y_m", "end_x_m", "end_y_m"]
+    assert list(df.columns[:12]) == [
+        "movement",
+        "criterion",
+        "plane",
+        "duration_s",
+        "start_shoulder_rad",
+        "start_elbow_rad",
+        "end_shoulder_rad",
+        "end_elbow_rad",
+        "start_x_m",
+        "start_y_m",
+        "end_x_m",
+        "end_y_m",
+    ]
     np.testing.assert_allclose(df[["start_x_m", "start_y_m"]], starts, rtol=0, atol=1e-12)
     np.testing.assert_allclose(df[["end_x_m", "end_y_m"]], ends, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(df["duration_s"], [0.5, 0.6, 0.7])
@@ -188,12 +246,33 @@ def test_batch_frame_one_row_per_movement(batch):
 
 def test_batch_frame_ends_from_the_trajectory_or_the_samples(batch):
     _, _, res = batch
-    fields = ("criterion", "plane", "duration", "cost", "status", "converged", "basis_size", "iterations",
-              "viscosity_iterations", "within_joint_limits", "solve_time_s", "theta", "hand")
+    fields = (
+        "criterion",
+        "plane",
+        "duration",
+        "cost",
+        "status",
+        "converged",
+        "basis_size",
+        "iterations",
+        "viscosity_iterations",
+        "within_joint_limits",
+        "solve_time_s",
+        "theta",
+        "hand",
+    )
     # result-like objects without a trajectory: the ends are their first and last samples
     bare = [SimpleNamespace(**{k: getattr(r, k) for k in fields}, trajectory=None) for r in res]
-    ends = ["start_shoulder_rad", "start_elbow_rad", "end_shoulder_rad", "end_elbow_rad", "start_x_m", "start_y_m",
-            "end_x_m", "end_y_m"]
+    ends = [
+        "start_shoulder_rad",
+        "start_elbow_rad",
+        "end_shoulder_rad",
+        "end_elbow_rad",
+        "start_x_m",
+        "start_y_m",
+        "end_x_m",
+        "end_y_m",
+    ]
     want = frames.batch_frame(bare)[ends].to_numpy()
     np.testing.assert_array_equal(frames.batch_frame(res.results)[ends].to_numpy(), want)
     assert want[0, 3] == res[0].theta[-1, 1] and want[2, 6] == res[2].hand[-1, 0]
@@ -231,10 +310,10 @@ def test_batch_with_unconverged_members():
 
 # -- via points -----------------------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def via():
-    return armtraj.solve_via("aj", P0, P1, T, via=[(0.05, 0.48), (0.12, 0.47)], via_times=[0.24, 0.42],
-                             samples=61)
+    return armtraj.solve_via("aj", P0, P1, T, via=[(0.05, 0.48), (0.12, 0.47)], via_times=[0.24, 0.42], samples=61)
 
 
 def test_via_frames(via):
@@ -269,11 +348,14 @@ def test_via_repr(via):
 
 # -- reprs ----------------------------------------------------------------------------------------
 
+
 def test_solve_repr_is_short(batch, aj):
     r = batch[2][0]
     text = repr(r)
-    assert text == (f"<SolveResult commanded-torque-change, horizontal, T = 0.5 s: converged, "
-                    f"cost = {r.cost:.4g} N^2*m^2/s, K = {r.basis_size}, 21 samples>")
+    assert text == (
+        f"<SolveResult commanded-torque-change, horizontal, T = 0.5 s: converged, "
+        f"cost = {r.cost:.4g} N^2*m^2/s, K = {r.basis_size}, 21 samples>"
+    )
     big = armtraj.solve("aj", P0, P1, T, samples=20000)
     assert len(repr(big)) < 300 and "20000 samples" in repr(big)
     html = aj._repr_html_()
@@ -300,6 +382,7 @@ def test_trajectory_reprs(aj, via, batch):
 
 # -- analysis results ---------------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def extraction():
     t = np.linspace(0.0, T, 121)
@@ -310,7 +393,7 @@ def extraction():
 def test_extraction_frames_and_repr(extraction):
     e = extraction
     df = e.to_dataframe()
-    assert tuple(df.columns) == extraction_csv_columns() and len(df) == len(e.t)   # the columns of extract --csv
+    assert tuple(df.columns) == extraction_csv_columns() and len(df) == len(e.t)  # the columns of extract --csv
     np.testing.assert_array_equal(df[["x_filtered_m", "y_filtered_m"]], e.filtered)
     np.testing.assert_array_equal(df[["x_recorded_m", "y_recorded_m"]], e.recorded_on_grid)
     np.testing.assert_array_equal(df[["x_m", "y_m"]], e.hand)
@@ -364,17 +447,29 @@ def _check_handwriting(h):
 def test_handwriting_frame_from_attributes():
     """The frame reads the documented attributes of a HandwritingResult (here on a stand-in object)."""
     rt = np.array([[0.2, 0.4], [0.25, 0.35], [0.1, 0.3]])
-    h = SimpleNamespace(name="demo", t=np.linspace(0.0, 0.6, 7), via_count=2, errors_b=np.array([1e-3, 2e-3, 3e-3]),
-                        errors_c=np.array([4e-3, 5e-3, 6e-3]), converged_b=[True, False, True], random_times=rt,
-                        optimized_times=rt + 0.01, cost_histories=[[5.0, 4.0], [6.0, 5.5, 5.4], [7.0]],
-                        err_a=0.001, err_b=0.002, err_c=0.003, via_times_extracted=np.array([0.22, 0.38]),
-                        settings={"criterion": "commanded-torque-change"})
+    h = SimpleNamespace(
+        name="demo",
+        t=np.linspace(0.0, 0.6, 7),
+        via_count=2,
+        errors_b=np.array([1e-3, 2e-3, 3e-3]),
+        errors_c=np.array([4e-3, 5e-3, 6e-3]),
+        converged_b=[True, False, True],
+        random_times=rt,
+        optimized_times=rt + 0.01,
+        cost_histories=[[5.0, 4.0], [6.0, 5.5, 5.4], [7.0]],
+        err_a=0.001,
+        err_b=0.002,
+        err_c=0.003,
+        via_times_extracted=np.array([0.22, 0.38]),
+        settings={"criterion": "commanded-torque-change"},
+    )
     _check_handwriting(h)
     assert handwriting_frame(h).attrs["units"]["final_cost"] == "N^2*m^2/s"
 
 
 def test_handwriting_experiment_frame(extraction):
     t = np.linspace(0.0, T, 121)
-    h = handwriting_experiment(t, extraction.data, tolerance=0.002, criterion="aj", viscosity=None, n_sets=2,
-                               half=False, workers=1)
+    h = handwriting_experiment(
+        t, extraction.data, tolerance=0.002, criterion="aj", viscosity=None, n_sets=2, half=False, workers=1
+    )
     _check_handwriting(h)

@@ -29,7 +29,7 @@ import record  # noqa: E402
 from armtraj.analysis import datasets  # noqa: E402
 
 RTOL = 1e-10
-TIME_OPTIMIZED_RTOL = {"cost": 1e-10, "": 1e-7}     # by key; "" for every other float
+TIME_OPTIMIZED_RTOL = {"cost": 1e-10, "": 1e-7}  # by key; "" for every other float
 GOLDEN = json.load(open(record.GOLDEN))
 CALLS = record.calls()
 SKIP_KEYS = {"time_s", "solve_time_s"}
@@ -59,8 +59,7 @@ def _compare(path, want, got, problems):
         if len(want) != len(got) or any(set(a) != set(b) for a, b in zip(want, got)):
             problems.append(f"{path}: {len(got)} rows or their keys differ from the {len(want)} expected")
             return
-        _compare(path, {k: [r[k] for r in want] for k in want[0]}, {k: [r[k] for r in got] for k in want[0]},
-                 problems)
+        _compare(path, {k: [r[k] for r in want] for k in want[0]}, {k: [r[k] for r in got] for k in want[0]}, problems)
         return
     if isinstance(want, (list, float)) and not isinstance(want, bool):
         try:
@@ -102,6 +101,7 @@ def test_every_golden_call_is_recorded():
 
 def test_the_comparison_can_fail():
     problems: list = []
-    _compare("x", {"a": [1.0, 2.0], "s": "converged", "K": 12}, {"a": [1.0, 2.0 + 1e-9], "s": "converged",
-                                                                 "K": 13}, problems)
+    _compare(
+        "x", {"a": [1.0, 2.0], "s": "converged", "K": 12}, {"a": [1.0, 2.0 + 1e-9], "s": "converged", "K": 13}, problems
+    )
     assert len(problems) == 2

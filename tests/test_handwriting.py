@@ -16,7 +16,7 @@ needs_lasa = pytest.mark.skipif(not datasets.lasa_available(), reason="the datas
 
 
 def test_default_placement_fits_in_front_of_the_body():
-    xy = np.array([[0.0, 0.0], [0.04, 0.01], [0.02, 0.03]])        # a 4 cm tablet shape
+    xy = np.array([[0.0, 0.0], [0.04, 0.01], [0.02, 0.03]])  # a 4 cm tablet shape
     p, scale, offset = hw.place_in_workspace(xy)
     ext = p.max(0) - p.min(0)
     assert max(ext) == pytest.approx(hw.DEFAULT_SIZE)
@@ -43,17 +43,26 @@ def test_prepare_recording_cuts_at_the_5_percent_onset_and_offset():
     v = np.linalg.norm(np.gradient(xy, t, axis=0), axis=1)
     on = int(np.argmax(v >= 0.05 * v.max()))
     assert p.shape == (len(tt), 2)
-    assert tt[0] == pytest.approx(7.0 + t[on], abs=0.015)         # the onset, in the recording's clock
-    np.testing.assert_allclose(p[0], xy[on], atol=2e-4)           # filtered, so close, not equal
+    assert tt[0] == pytest.approx(7.0 + t[on], abs=0.015)  # the onset, in the recording's clock
+    np.testing.assert_allclose(p[0], xy[on], atol=2e-4)  # filtered, so close, not equal
     assert 1.2 < tt[-1] - tt[0] < 1.6
 
 
 def test_experiment_errors_are_ordered_on_synthetic_data():
     t, xy = _synthetic()
     calls = []
-    res = hw.handwriting_experiment(t, xy, tolerance=5e-4, criterion="aj", n_sets=4, seed=1, workers=1,
-                                    times="optimal", progress=lambda done, total: calls.append((done, total)))
-    assert calls == [(1, 4), (2, 4), (3, 4), (4, 4)]                # progress may be a callable
+    res = hw.handwriting_experiment(
+        t,
+        xy,
+        tolerance=5e-4,
+        criterion="aj",
+        n_sets=4,
+        seed=1,
+        workers=1,
+        times="optimal",
+        progress=lambda done, total: calls.append((done, total)),
+    )
+    assert calls == [(1, 4), (2, 4), (3, 4), (4, 4)]  # progress may be a callable
     assert res.via_count >= 1
     assert res.err_a <= res.err_b < res.err_c
     d = res.to_dict()
@@ -69,7 +78,7 @@ def test_lasa_loader():
     assert len(shapes) == 30 and "GShape" in shapes
     rec = datasets.load_lasa("gshape", 3)
     assert rec.trial == "GShape/3" and rec.xy.shape == (1000, 2) and rec.t[0] == 0
-    assert 0.01 < np.ptp(rec.xy, axis=0).max() < 0.2          # mm in the file, m here
+    assert 0.01 < np.ptp(rec.xy, axis=0).max() < 0.2  # mm in the file, m here
     with pytest.raises(InputError, match="unknown shape"):
         datasets.load_lasa("Circle")
     with pytest.raises(InputError, match="demo"):
@@ -95,14 +104,27 @@ def test_lasa_shapes_regenerate_within_tolerance_and_in_the_papers_order(shape):
 @needs_lasa
 def test_cli_handwriting(tmp_path, capsys):
     out = tmp_path / "hw"
-    code = main(["handwriting", "--lasa", "Angle", "--out", str(out), "--sets", "2", "--seed", "3",
-                 "--tolerance", "0.003", "--no-progress"])
+    code = main(
+        [
+            "handwriting",
+            "--lasa",
+            "Angle",
+            "--out",
+            str(out),
+            "--sets",
+            "2",
+            "--seed",
+            "3",
+            "--tolerance",
+            "0.003",
+            "--no-progress",
+        ]
+    )
     assert code == 0
     d = json.loads((out / "results.json").read_text())
     for key in ("err_a", "err_b", "err_c", "via_count", "via_times_mean", "via_times_sd"):
         assert key in d
     assert d["err_a"] <= d["err_b"] < d["err_c"]
-    for stem in ("fig8_random_times", "fig9_10_optimized", "fig11_convergence", "fig12_half_duration",
-                 "extraction"):
+    for stem in ("fig8_random_times", "fig9_10_optimized", "fig11_convergence", "fig12_half_duration", "extraction"):
         assert (out / f"{stem}.png").read_bytes().startswith(b"\x89PNG")
     assert "Err_a" in capsys.readouterr().out

@@ -10,8 +10,16 @@ import pytest
 
 import armtraj
 from armtraj import InputError
-from armtraj.io.results import (check_output_path, csv_columns, json_text, read_csv, read_json, write_csv, write_files,
-                                write_json)
+from armtraj.io.results import (
+    check_output_path,
+    csv_columns,
+    json_text,
+    read_csv,
+    read_json,
+    write_csv,
+    write_files,
+    write_json,
+)
 
 START, END, T = (-0.1, 0.35), (0.2, 0.45), 0.6
 
@@ -23,13 +31,12 @@ def hj():
 
 @pytest.fixture(scope="module")
 def aj_sagittal():
-    return armtraj.solve("aj", start=(0.3, -0.3), end=(0.35, 0.1), duration=0.8,
-                         plane="sagittal", samples=13)
+    return armtraj.solve("aj", start=(0.3, -0.3), end=(0.35, 0.1), duration=0.8, plane="sagittal", samples=13)
 
 
 def _assert_same_json(loaded, expected):
     """A JSON document equals a to_dict(), key by key (arrays element by element, exactly)."""
-    assert loaded["provenance"]["software"] == "armtraj"    # the file also records what produced it
+    assert loaded["provenance"]["software"] == "armtraj"  # the file also records what produced it
     assert set(loaded) - {"provenance"} == set(expected)
     for k, v in expected.items():
         if isinstance(v, (list, tuple)) and v and isinstance(v[0], (list, float, int)):
@@ -48,8 +55,9 @@ def test_json_round_trip(tmp_path, hj):
 
 
 def test_json_non_finite_become_null(tmp_path, hj):
-    bad = dataclasses.replace(hj, ep_residual_max=float("nan"), ep_residual_rel=float("inf"),
-                              residual_history=[1.0, float("-inf")])
+    bad = dataclasses.replace(
+        hj, ep_residual_max=float("nan"), ep_residual_rel=float("inf"), residual_history=[1.0, float("-inf")]
+    )
     text = json_text(bad)
     assert "NaN" not in text and "Infinity" not in text
     path = tmp_path / "r.json"
@@ -61,8 +69,7 @@ def test_json_non_finite_become_null(tmp_path, hj):
 
 def test_json_accepts_dict_and_numpy_scalars(tmp_path):
     path = tmp_path / "d.json"
-    write_json({"a": np.float64(1.5), "b": np.int64(3), "c": np.array([[1.0, np.nan]]), "d": np.bool_(True)},
-               path)
+    write_json({"a": np.float64(1.5), "b": np.int64(3), "c": np.array([[1.0, np.nan]]), "d": np.bool_(True)}, path)
     d = read_json(path)
     assert d.pop("provenance")["version"] == armtraj.__version__
     assert d == {"a": 1.5, "b": 3, "c": [[1.0, None]], "d": True}
@@ -72,7 +79,7 @@ def test_csv_round_trip_full_precision(tmp_path, hj):
     path = tmp_path / "r.csv"
     write_csv(hj, path)
     lines = path.read_text().splitlines()
-    assert lines[0].startswith(f"# armtraj {armtraj.__version__} {{")    # the provenance line
+    assert lines[0].startswith(f"# armtraj {armtraj.__version__} {{")  # the provenance line
     assert lines[1] == "t_s,theta1_rad,theta2_rad,x_m,y_m,speed_m_per_s,tau1_Nm,tau2_Nm"
     assert len(lines) == 2 + 21
     cols = read_csv(path)
@@ -195,15 +202,18 @@ def test_check_out_dir_accepts_existing_and_creatable(tmp_path):
     assert check_out_dir(tmp_path, "--out") == tmp_path
     new = tmp_path / "new"
     assert check_out_dir(str(new), "--out") == new
-    assert not new.exists()                                  # checking creates nothing
+    assert not new.exists()  # checking creates nothing
 
 
-@pytest.mark.parametrize("case, words", [
-    ("file", ["--out:", "exists and is not a directory"]),
-    ("no-parent", ["--out: cannot create", "the parent directory", "does not exist"]),
-    ("parent-is-file", ["--out: cannot create", "is not a directory"]),
-    ("empty", ["--out: expected a directory path"]),
-])
+@pytest.mark.parametrize(
+    "case, words",
+    [
+        ("file", ["--out:", "exists and is not a directory"]),
+        ("no-parent", ["--out: cannot create", "the parent directory", "does not exist"]),
+        ("parent-is-file", ["--out: cannot create", "is not a directory"]),
+        ("empty", ["--out: expected a directory path"]),
+    ],
+)
 def test_check_out_dir_rejects(tmp_path, case, words):
     f = tmp_path / "f"
     f.write_text("x")
@@ -216,7 +226,7 @@ def test_check_out_dir_rejects(tmp_path, case, words):
 def test_check_out_dir_not_writable(tmp_path, monkeypatch):
     import armtraj.io.results as aio
 
-    monkeypatch.setattr(aio.os, "access", lambda path, mode: False)   # root may write anywhere
+    monkeypatch.setattr(aio.os, "access", lambda path, mode: False)  # root may write anywhere
     with pytest.raises(InputError, match=r"--out: directory .* is not writable"):
         check_out_dir(tmp_path, "--out")
     with pytest.raises(InputError, match=r"--out: cannot create .* the parent directory .* is not writable"):
@@ -225,7 +235,7 @@ def test_check_out_dir_not_writable(tmp_path, monkeypatch):
 
 def test_make_out_dir(tmp_path, monkeypatch):
     d = make_out_dir(tmp_path / "d", "--out")
-    assert d.is_dir() and make_out_dir(d, "--out") == d      # existing: fine
+    assert d.is_dir() and make_out_dir(d, "--out") == d  # existing: fine
     with pytest.raises(InputError, match="parent directory"):
         make_out_dir(tmp_path / "a" / "b", "--out")
 
@@ -244,8 +254,7 @@ def test_the_three_commands_share_the_out_dir_check(tmp_path, capsys):
     f.write_text("x")
     rec = tmp_path / "rec.csv"
     rec.write_text("t,x,y\n0,0.1,0.4\n")
-    commands = {"compare": ["compare", str(rec)], "handwriting": ["handwriting", str(rec)],
-                "reproduce": ["reproduce"]}
+    commands = {"compare": ["compare", str(rec)], "handwriting": ["handwriting", str(rec)], "reproduce": ["reproduce"]}
     for out in (f, tmp_path / "missing" / "out"):
         expected = None
         try:
@@ -260,6 +269,7 @@ def test_the_three_commands_share_the_out_dir_check(tmp_path, capsys):
 
 # -- via-point files ----------------------------------------------------------------------------
 
+
 def test_read_via_points(tmp_path):
     p = tmp_path / "via.csv"
     p.write_text("X_m, z_m ,t_s\n0.05,0.48,0.25\n\n-0.1, 0.4 ,\n")
@@ -267,23 +277,26 @@ def test_read_via_points(tmp_path):
     np.testing.assert_array_equal(points, [[0.05, 0.48], [-0.1, 0.4]])
     assert points.shape == (2, 2) and times.shape == (2,)
     assert times[0] == 0.25 and np.isnan(times[1])
-    p.write_text("y,x\n0.48,0.05\n")                        # any column order, no t column
+    p.write_text("y,x\n0.48,0.05\n")  # any column order, no t column
     points, times = read_via_points(str(p))
     np.testing.assert_array_equal(points, [[0.05, 0.48]])
     assert np.isnan(times).all()
 
 
-@pytest.mark.parametrize("text, words", [
-    (None, ["cannot read"]),
-    ("", ["empty (no header line)"]),
-    ("x,y\n", ["has a header but no via point"]),
-    ("x,q\n1,2\n", ["unknown column 'q'"]),
-    ("x,x_m,y\n1,2,3\n", ["column 'x' appears twice"]),
-    ("x,t\n1,2\n", ["missing column(s) y"]),
-    ("x,y\n1,2\n3\n", ["line 3: 1 fields, expected 2"]),
-    ("x,y,t\n1,abc,2\n", ["line 2: column y: expected a number, got 'abc'"]),
-    ("x,y\n1,inf\n", ["line 2: column y: expected a finite number"]),
-])
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        (None, ["cannot read"]),
+        ("", ["empty (no header line)"]),
+        ("x,y\n", ["has a header but no via point"]),
+        ("x,q\n1,2\n", ["unknown column 'q'"]),
+        ("x,x_m,y\n1,2,3\n", ["column 'x' appears twice"]),
+        ("x,t\n1,2\n", ["missing column(s) y"]),
+        ("x,y\n1,2\n3\n", ["line 3: 1 fields, expected 2"]),
+        ("x,y,t\n1,abc,2\n", ["line 2: column y: expected a number, got 'abc'"]),
+        ("x,y\n1,inf\n", ["line 2: column y: expected a finite number"]),
+    ],
+)
 def test_read_via_points_errors_name_the_file(tmp_path, text, words):
     p = tmp_path / "via.csv"
     if text is not None:
@@ -297,13 +310,14 @@ def test_read_via_points_errors_name_the_file(tmp_path, text, words):
 
 # -- recordings and extraction CSV --------------------------------------------------------------
 
+
 def test_read_recording_txy_and_long_form(tmp_path):
     p = tmp_path / "shape.csv"
     p.write_text("t,x,y,extra\n0,0.1,0.4,a\n\n0.01,0.11,0.41,b\n")
     rec = read_recording(p)
     assert (rec.subject, rec.trial) == ("file", "shape")
     np.testing.assert_array_equal(rec.t, [0.0, 0.01])
-    assert rec.xy.shape == (2, 2) and rec.lines.tolist() == [2, 4]   # the blank line 3 is skipped
+    assert rec.xy.shape == (2, 2) and rec.lines.tolist() == [2, 4]  # the blank line 3 is skipped
     p.write_text("x,y,t\n0.1,0.4,0\n\n0.1,0.4,0\n")
     with pytest.raises(InputError, match=r"too short: 2 samples.*time is not increasing at sample 2 \(line 4\)"):
         read_recording(p)
@@ -322,12 +336,26 @@ def test_extraction_csv_text():
     """Rows at the recording's own samples carry it as given; an instant without a sample has NaN there."""
     fields = ["t", "filtered", "hand", "recorded_on_grid", "result"]
     ex = dataclasses.make_dataclass("Ex", fields)(
-        np.array([0.0, 0.1]), np.array([[0.0, 0.4], [0.1, 0.4]]), np.array([[0.0, 0.4], [0.1, 0.43]]),
-        recorded_at([0.0, 0.1], [0.1], [[0.1, 0.41]]), None)
+        np.array([0.0, 0.1]),
+        np.array([[0.0, 0.4], [0.1, 0.4]]),
+        np.array([[0.0, 0.4], [0.1, 0.43]]),
+        recorded_at([0.0, 0.1], [0.1], [[0.1, 0.41]]),
+        None,
+    )
     lines = extraction_csv_text(ex).splitlines()
-    assert lines[0] == ("t_s,x_recorded_m,y_recorded_m,x_filtered_m,y_filtered_m,x_m,y_m,error_recorded_m,"
-                        "error_filtered_m")
+    assert lines[0] == (
+        "t_s,x_recorded_m,y_recorded_m,x_filtered_m,y_filtered_m,x_m,y_m,error_recorded_m,error_filtered_m"
+    )
     first = lines[1].split(",")
     assert first[1:3] == ["nan", "nan"] and first[7] == "nan"
-    assert [float(v) for v in lines[2].split(",")] == [0.1, 0.1, 0.41, 0.1, 0.4, 0.1, 0.43, pytest.approx(0.02),
-                                                       pytest.approx(0.03)]
+    assert [float(v) for v in lines[2].split(",")] == [
+        0.1,
+        0.1,
+        0.41,
+        0.1,
+        0.4,
+        0.1,
+        0.43,
+        pytest.approx(0.02),
+        pytest.approx(0.03),
+    ]

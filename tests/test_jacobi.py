@@ -18,7 +18,7 @@ def test_paper_monic_polynomials_are_proportional():
     x = np.linspace(-1, 1, 9)
     P = jacobi(2, 6, x)
     np.testing.assert_allclose(P[1] / P[1][-1], x)
-    np.testing.assert_allclose(P[2] / (P[2][-1] - P[2][4]) , x**2 - 1 / 15)
+    np.testing.assert_allclose(P[2] / (P[2][-1] - P[2][4]), x**2 - 1 / 15)
 
 
 def test_derivatives_match_finite_differences():

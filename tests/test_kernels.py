@@ -53,7 +53,7 @@ def test_the_second_process_starts_after_the_shared_part_and_is_waited_for(steps
     kernels.compile_all()
     assert steps == ["shared", "driver", "helpers", "piecewise"]
     assert len(started) == 1 and started[0].returncode == 0
-    assert mark.read_text() == "x"       # waited for: the child had finished before compile_all returned
+    assert mark.read_text() == "x"  # waited for: the child had finished before compile_all returned
 
 
 def test_the_second_process_imports_this_very_package(steps, monkeypatch, tmp_path):
@@ -79,7 +79,7 @@ def test_a_failing_second_process_changes_nothing_but_the_time(steps, monkeypatc
     started = _child(monkeypatch, "raise SystemExit(3)")
     kernels.compile_all()
     assert started[0].returncode == 3
-    assert steps == ["shared", "driver", "helpers", "piecewise"]   # the piecewise kernel compiled here instead
+    assert steps == ["shared", "driver", "helpers", "piecewise"]  # the piecewise kernel compiled here instead
 
 
 def test_a_second_process_that_cannot_start_changes_nothing_but_the_time(steps, monkeypatch):
@@ -102,15 +102,16 @@ def test_an_interrupted_compile_leaves_no_process_behind(steps, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         kernels.compile_all()
     assert time.perf_counter() - t0 < 30
-    assert started[0].poll() is not None          # ended and reaped, not left running
+    assert started[0].poll() is not None  # ended and reaped, not left running
     assert "piecewise" not in steps and "helpers" not in steps
 
 
 def test_the_real_child_script_names_what_exists():
     """The script the second process runs imports and names what exists (a rename would otherwise
     only make the first compile slower, silently)."""
-    code = (kernels._ELSEWHERE.replace("_piecewise_loops.compile_all()", "print(_piecewise_loops.compile_all)")
-            .replace("_dense_loops.compile_helpers()", "print(_dense_loops.compile_helpers)"))
+    code = kernels._ELSEWHERE.replace("_piecewise_loops.compile_all()", "print(_piecewise_loops.compile_all)").replace(
+        "_dense_loops.compile_helpers()", "print(_dense_loops.compile_helpers)"
+    )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr[-2000:]
     assert "compile_all" in res.stdout and "compile_helpers" in res.stdout

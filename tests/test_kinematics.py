@@ -23,8 +23,9 @@ def test_frames_follow_conventions(arm):
     # horizontal: theta1 from +x counter-clockwise; straight arm along +y at theta1 = pi/2
     np.testing.assert_allclose(armtraj.forward_kinematics(arm, [np.pi / 2, 0.0]), [0, arm.L1 + arm.L2], atol=1e-15)
     # sagittal: theta1 = 0 is hanging straight down, positive is forward (+x)
-    np.testing.assert_allclose(armtraj.forward_kinematics(arm, [0.0, 0.0], "sagittal"), [0, -(arm.L1 + arm.L2)],
-                               atol=1e-15)
+    np.testing.assert_allclose(
+        armtraj.forward_kinematics(arm, [0.0, 0.0], "sagittal"), [0, -(arm.L1 + arm.L2)], atol=1e-15
+    )
     x, z = armtraj.forward_kinematics(arm, [0.1, 0.0], "sagittal")
     assert x > 0
     # elbow flexion moves the hand counter-clockwise around the elbow
@@ -51,8 +52,9 @@ def test_hand_derivative_maps_match_finite_differences(arm, rng, plane):
     hd = armtraj.hand_derivatives(arm, q(t, 0), q(t, 1), q(t, 2), q(t, 3), plane=plane)
     h = 1e-4
     for n in range(3):
-        fd = central_diff(lambda tt: armtraj.hand_derivatives(arm, q(tt, 0), q(tt, 1), q(tt, 2), q(tt, 3),
-                                                              plane=plane)[n], t, h)
+        fd = central_diff(
+            lambda tt: armtraj.hand_derivatives(arm, q(tt, 0), q(tt, 1), q(tt, 2), q(tt, 3), plane=plane)[n], t, h
+        )
         np.testing.assert_allclose(hd[n + 1], fd, rtol=1e-7, atol=1e-7 * np.max(np.abs(hd[n + 1])))
 
 
@@ -96,7 +98,8 @@ def test_ik_picks_human_elbow_branch(arm, rng):
 def test_check_plane_takes_every_spelling_choice_takes():
     from armtraj._model.kinematics import PLANES, check_plane
     from armtraj._validate import choice
-    assert all(k == k.strip().lower() for k in PLANES)      # what the lookup of the spelling as given relies on
+
+    assert all(k == k.strip().lower() for k in PLANES)  # what the lookup of the spelling as given relies on
     for value in [*PLANES, " Horizontal", "SAGITTAL ", "S", "vertical", "", 3, None, ["h"]]:
         try:
             want = choice("plane", value, PLANES)
@@ -110,11 +113,14 @@ def test_check_plane_takes_every_spelling_choice_takes():
 def test_inverse_kinematics_is_the_formula_bit_for_bit():
     from armtraj._model.kinematics import inverse_kinematics, plane_offset
 
-    def reference(arm, p, plane):        # the formula as first written (np.sum, np.stack)
+    def reference(arm, p, plane):  # the formula as first written (np.sum, np.stack)
         p = np.asarray(p, dtype=float)
         th2 = np.arccos((np.sum(p**2, axis=-1) - arm.L1**2 - arm.L2**2) / (2 * arm.L1 * arm.L2))
-        th1 = (np.arctan2(p[..., 1], p[..., 0]) - np.arctan2(arm.L2 * np.sin(th2), arm.L1 + arm.L2 * np.cos(th2))
-               - plane_offset(plane))
+        th1 = (
+            np.arctan2(p[..., 1], p[..., 0])
+            - np.arctan2(arm.L2 * np.sin(th2), arm.L1 + arm.L2 * np.cos(th2))
+            - plane_offset(plane)
+        )
         return np.stack([(th1 + np.pi) % (2 * np.pi) - np.pi, th2], axis=-1)
 
     rng = np.random.default_rng(11)

@@ -37,12 +37,27 @@ SKIP_DIRS = ("armtraj/_basis/_generated/",)
 # The layer table. A layer is named by its group; a group may always import itself.
 # ---------------------------------------------------------------------------------------------
 
-FACE = "armtraj"                   # armtraj/__init__.py, the curated public API
+FACE = "armtraj"  # armtraj/__init__.py, the curated public API
 _BELOW_TRAJECTORY = {"_model", "_basis", "_errors", "_validate"}
 _BELOW_SOLVERS = {"_trajectory", "_model", "_basis", "_errors", "_validate", "_parallel", "_version"}
 _BELOW_IO = {"_trajectory", "_model", "_basis", "_errors", "_validate", "_version"}
-_ALL = {"_errors", "_version", "_validate", "_parallel", "_model", "_basis", "_trajectory",
-        "_solvers", "analysis", "baselines", "io", "plotting", "reproduce", "cli", "data"}
+_ALL = {
+    "_errors",
+    "_version",
+    "_validate",
+    "_parallel",
+    "_model",
+    "_basis",
+    "_trajectory",
+    "_solvers",
+    "analysis",
+    "baselines",
+    "io",
+    "plotting",
+    "reproduce",
+    "cli",
+    "data",
+}
 
 ALLOWED: dict[str, set[str]] = {
     "_errors": set(),
@@ -115,21 +130,21 @@ def solvers_group(module: str) -> tuple[str, int] | None:
 
 @dataclass(frozen=True)
 class Module:
-    name: str          # armtraj._solvers.core
-    path: str          # armtraj/_solvers/core.py (relative to the repository root)
+    name: str  # armtraj._solvers.core
+    path: str  # armtraj/_solvers/core.py (relative to the repository root)
     source: str
-    is_package: bool   # an __init__.py
+    is_package: bool  # an __init__.py
 
 
 @dataclass(frozen=True)
 class Import:
-    source: str        # importing module
+    source: str  # importing module
     path: str
     line: int
-    target: str        # imported armtraj module (after resolution)
+    target: str  # imported armtraj module (after resolution)
     in_function: bool
-    face: bool         # imports the package face (import armtraj / from armtraj import non-module)
-    text: str          # the statement, for messages
+    face: bool  # imports the package face (import armtraj / from armtraj import non-module)
+    text: str  # the statement, for messages
 
 
 def module_name(path: str) -> tuple[str, bool]:
@@ -187,8 +202,7 @@ class _Collector(ast.NodeVisitor):
 
     def _add(self, node, target: str, face: bool):
         text = self.lines[node.lineno - 1].strip() if node.lineno <= len(self.lines) else ""
-        self.found.append(Import(self.mod.name, self.mod.path, node.lineno, target,
-                                 self.depth > 0, face, text))
+        self.found.append(Import(self.mod.name, self.mod.path, node.lineno, target, self.depth > 0, face, text))
 
     def _function(self, node):
         self.depth += 1
@@ -206,7 +220,7 @@ class _Collector(ast.NodeVisitor):
         base = _resolve_relative(self.mod, node.level, node.module) if node.level else node.module
         if not base or not _is_own(base):
             return
-        plain = False          # some name is not a submodule: the edge goes to `base` itself
+        plain = False  # some name is not a submodule: the edge goes to `base` itself
         for alias in node.names:
             sub = f"{base}.{alias.name}"
             if alias.name != "*" and sub in self.known:
@@ -219,9 +233,13 @@ class _Collector(ast.NodeVisitor):
     def visit_Call(self, node: ast.Call):
         f = node.func
         fname = f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else None
-        if (fname in ("import_module", "__import__") and node.args
-                and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str)
-                and _is_own(node.args[0].value)):
+        if (
+            fname in ("import_module", "__import__")
+            and node.args
+            and isinstance(node.args[0], ast.Constant)
+            and isinstance(node.args[0].value, str)
+            and _is_own(node.args[0].value)
+        ):
             self._add(node, node.args[0].value, face=node.args[0].value == PACKAGE)
         self.generic_visit(node)
 
@@ -245,7 +263,7 @@ def _where(imp: Import) -> str:
 def _layer_problem(imp: Import) -> str | None:
     """Why ``imp`` breaks the layer table (rule a), or None."""
     if imp.face:
-        return None                                   # rule (d)
+        return None  # rule (d)
     src, dst = layer_of(imp.source), layer_of(imp.target)
     if src is None:
         return f"{imp.source} is in no layer of the table (add it to ALLOWED in tests/test_layers.py)"
@@ -258,10 +276,11 @@ def _layer_problem(imp: Import) -> str | None:
     if src == dst == "_solvers":
         s, t = solvers_group(imp.source), solvers_group(imp.target)
         if s is None:
-            return None                               # unlisted: reported in a note
+            return None  # unlisted: reported in a note
         if t is None:
-            return (f"_solvers.{s[0]} may import only lower groups of the _solvers order; "
-                    f"{imp.target} is not in that order")
+            return (
+                f"_solvers.{s[0]} may import only lower groups of the _solvers order; {imp.target} is not in that order"
+            )
         if t[0] != s[0] and t[1] >= s[1]:
             return f"_solvers.{s[0]} may not import _solvers.{t[0]} ({imp.target})"
     return None
@@ -271,7 +290,7 @@ def find_cycles(edges: dict[str, dict[str, Import]]) -> list[list[Import]]:
     """One cycle (as its list of import edges) per strongly connected component that has one."""
     index, low, on_stack, stack, sccs, counter = {}, {}, set(), [], [], [0]
 
-    def strongconnect(v):                             # Tarjan, iterative
+    def strongconnect(v):  # Tarjan, iterative
         work = [(v, iter(sorted(edges.get(v, {}))))]
         index[v] = low[v] = counter[0]
         counter[0] += 1
@@ -338,7 +357,7 @@ def find_cycles(edges: dict[str, dict[str, Import]]) -> list[list[Import]]:
 
 @dataclass
 class Report:
-    violations: dict[str, list[str]]   # rule letter -> messages "file:line: ..."
+    violations: dict[str, list[str]]  # rule letter -> messages "file:line: ..."
     notes: list[str]
 
     @property
@@ -364,7 +383,7 @@ def check(modules: dict[str, Module], known: set[str] | None = None) -> Report:
     v: dict[str, list[str]] = {"a": [], "b": [], "c": [], "d": []}
     notes = []
 
-    lazy: dict[str, list[Import]] = {}               # one message per statement for (c) and (d)
+    lazy: dict[str, list[Import]] = {}  # one message per statement for (c) and (d)
     for imp in imports:
         why = _layer_problem(imp)
         if why:
@@ -387,11 +406,12 @@ def check(modules: dict[str, Module], known: set[str] | None = None) -> Report:
         steps = "; ".join(f"{_where(e)} imports {e.target}" for e in cyc)
         v["b"].append(f"{chain}  ({steps})")
 
-    unlisted = sorted(m for m in modules if m.startswith(PACKAGE + "._solvers.")
-                      and solvers_group(m) is None)
+    unlisted = sorted(m for m in modules if m.startswith(PACKAGE + "._solvers.") and solvers_group(m) is None)
     if unlisted:
-        notes.append("modules of armtraj._solvers outside SOLVERS_ORDER (options, status, problem < "
-                     "kernels < core < plan < point_to_point < batch, via): " + ", ".join(unlisted))
+        notes.append(
+            "modules of armtraj._solvers outside SOLVERS_ORDER (options, status, problem < "
+            "kernels < core < plan < point_to_point < batch, via): " + ", ".join(unlisted)
+        )
     return Report(v, notes)
 
 
@@ -435,8 +455,9 @@ def test_checker_reports_every_rule():
         "armtraj/_solvers/options.py": "from armtraj._errors import InputError\nfrom . import status\n",
         "armtraj/_solvers/status.py": "import enum\nfrom armtraj._solvers.options import X\n",
         # (a) core may not import plan (internal order); (c) lazy own import
-        "armtraj/_solvers/core.py": ("from armtraj._solvers.options import X\n"
-                                     "def f():\n    from armtraj._solvers.plan import Planner\n"),
+        "armtraj/_solvers/core.py": (
+            "from armtraj._solvers.options import X\ndef f():\n    from armtraj._solvers.plan import Planner\n"
+        ),
         "armtraj/_solvers/plan.py": "from armtraj._solvers.core import f\n",
         # (a) batch and via may not import each other
         "armtraj/_solvers/batch.py": "from armtraj._solvers.via import solve_via\n",
@@ -445,12 +466,15 @@ def test_checker_reports_every_rule():
         "armtraj/_solvers/extra.py": "from armtraj._solvers.core import f\n",
         "armtraj/analysis/__init__.py": "",
         # (d) face imported; (a) analysis may not import baselines
-        "armtraj/analysis/compare.py": ("import armtraj\nfrom armtraj import __version__\n"
-                                        "from armtraj.baselines import firm\n"),
+        "armtraj/analysis/compare.py": (
+            "import armtraj\nfrom armtraj import __version__\nfrom armtraj.baselines import firm\n"
+        ),
         "armtraj/baselines/__init__.py": "",
-        "armtraj/baselines/firm.py": ("class C:\n    def m(self):\n"
-                                      "        import importlib\n"
-                                      "        return importlib.import_module('armtraj.analysis.compare')\n"),
+        "armtraj/baselines/firm.py": (
+            "class C:\n    def m(self):\n"
+            "        import importlib\n"
+            "        return importlib.import_module('armtraj.analysis.compare')\n"
+        ),
         # (a) cli is imported by nobody but the face may not either; reproduce may not import cli
         "armtraj/cli/__init__.py": "",
         "armtraj/reproduce/__init__.py": "from armtraj.cli import main\n",
@@ -472,21 +496,26 @@ def test_checker_reports_every_rule():
     assert has(a, "armtraj/analysis/compare.py:3", "analysis may not import baselines"), text
     assert has(a, "armtraj/baselines/firm.py:4", "baselines may not import analysis"), text
     assert has(a, "armtraj/reproduce/__init__.py:1", "reproduce may not import cli"), text
-    assert not has(a, "armtraj/_solvers/via.py:1"), text              # via -> plan is downward
+    assert not has(a, "armtraj/_solvers/via.py:1"), text  # via -> plan is downward
     assert not has(a, "armtraj/_solvers/point_to_point.py:1"), text
-    assert not has(a, "armtraj/_solvers/extra.py:1"), text            # unlisted: a note only
-    assert not has(a, "armtraj/_solvers/options.py:2"), text          # own group
-    assert not has(a, "armtraj/analysis/compare.py:1"), text          # the face is rule (d)'s
+    assert not has(a, "armtraj/_solvers/extra.py:1"), text  # unlisted: a note only
+    assert not has(a, "armtraj/_solvers/options.py:2"), text  # own group
+    assert not has(a, "armtraj/analysis/compare.py:1"), text  # the face is rule (d)'s
     assert any("armtraj._solvers.extra" in n for n in report.notes), text
     assert not has(a, "armtraj/newthing.py:1")
-    assert "armtraj/newthing.py" not in text                          # imports nothing: no message
+    assert "armtraj/newthing.py" not in text  # imports nothing: no message
 
-    assert any("armtraj._solvers.options -> armtraj._solvers.status -> armtraj._solvers.options" in m
-               and "armtraj/_solvers/options.py:2" in m and "armtraj/_solvers/status.py:2" in m
-               for m in b), text
+    assert any(
+        "armtraj._solvers.options -> armtraj._solvers.status -> armtraj._solvers.options" in m
+        and "armtraj/_solvers/options.py:2" in m
+        and "armtraj/_solvers/status.py:2" in m
+        for m in b
+    ), text
     # core -> plan is inside a function, so core <-> plan is not a module-level cycle ...
-    assert not any("armtraj._solvers.core -> armtraj._solvers.plan" in m
-                   or "armtraj._solvers.plan -> armtraj._solvers.core" in m for m in b), text
+    assert not any(
+        "armtraj._solvers.core -> armtraj._solvers.plan" in m or "armtraj._solvers.plan -> armtraj._solvers.core" in m
+        for m in b
+    ), text
     assert len(b) == 1, text
 
     assert has(c, "armtraj/_solvers/core.py:3", "armtraj._solvers.plan"), text
@@ -501,13 +530,13 @@ def test_checker_reports_every_rule():
 
 def test_checker_resolution_and_cycle_edge_cases():
     sources = {
-        "armtraj/__init__.py": "from armtraj import _errors\n",            # a submodule: not face
+        "armtraj/__init__.py": "from armtraj import _errors\n",  # a submodule: not face
         "armtraj/_errors.py": "",
         "armtraj/_model/__init__.py": "from .arm import Arm\n",
         "armtraj/_model/arm.py": "from armtraj._model import kinematics\nclass Arm:\n    pass\n",
-        "armtraj/_model/kinematics.py": "from .. import _model\n",          # -> package __init__
+        "armtraj/_model/kinematics.py": "from .. import _model\n",  # -> package __init__
         "armtraj/_basis/__init__.py": "",
-        "armtraj/_basis/jacobi.py": "import armtraj._basis.jacobi\n",       # self-loop
+        "armtraj/_basis/jacobi.py": "import armtraj._basis.jacobi\n",  # self-loop
     }
     mods = modules_from_sources(sources)
     imps = {(i.source, i.target) for m in mods.values() for i in collect_imports(m, set(mods))}
@@ -516,13 +545,14 @@ def test_checker_resolution_and_cycle_edge_cases():
     assert ("armtraj._model.arm", "armtraj._model.kinematics") in imps
     assert ("armtraj._model.kinematics", "armtraj._model") in imps
     report = check(mods)
-    assert not report.violations["a"] and not report.violations["c"] and not report.violations["d"], \
-        report.text()
+    assert not report.violations["a"] and not report.violations["c"] and not report.violations["d"], report.text()
     b = report.violations["b"]
     assert len(b) == 2, report.text()
     assert any(m.startswith("armtraj._basis.jacobi -> armtraj._basis.jacobi") for m in b), report.text()
-    assert any(m.startswith("armtraj._model -> armtraj._model.arm -> armtraj._model.kinematics -> "
-                            "armtraj._model  (") for m in b), report.text()
+    assert any(
+        m.startswith("armtraj._model -> armtraj._model.arm -> armtraj._model.kinematics -> armtraj._model  (")
+        for m in b
+    ), report.text()
 
 
 if __name__ == "__main__":

@@ -27,14 +27,17 @@ BIN = Path(sys.executable).parent
 
 # -- metadata and licence ------------------------------------------------------------------------
 
+
 def test_license_file_and_metadata():
     text = (ROOT / "LICENSE").read_text()
     assert text.startswith("MIT License\n") and "Copyright (c) 2026 the armtraj developers" in text
     project = PYPROJECT["project"]
     assert project["license"] == "MIT"
     # an SPDX licence expression needs setuptools >= 77 (PEP 639), and forbids License classifiers
-    assert any(re.fullmatch(r"setuptools>=(\d+)", r) and int(r.split(">=")[1]) >= 77
-               for r in PYPROJECT["build-system"]["requires"])
+    assert any(
+        re.fullmatch(r"setuptools>=(\d+)", r) and int(r.split(">=")[1]) >= 77
+        for r in PYPROJECT["build-system"]["requires"]
+    )
     assert not any(c.startswith("License ::") for c in project["classifiers"])
     assert "Typing :: Typed" in project["classifiers"]
     assert {"Homepage", "Source", "Issues", "Documentation"} <= set(project["urls"])
@@ -52,8 +55,13 @@ def test_version_everywhere():
 
 
 def test_python_dash_m_runs_the_command_line():
-    p = subprocess.run([sys.executable, "-m", "armtraj", "solve", "--criterion", "nonsense"],
-                       capture_output=True, text=True, timeout=120, cwd=ROOT)
+    p = subprocess.run(
+        [sys.executable, "-m", "armtraj", "solve", "--criterion", "nonsense"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+    )
     assert p.returncode == 2 and p.stderr.startswith("armtraj")
 
 
@@ -61,13 +69,27 @@ def test_python_dash_m_runs_the_command_line():
 
 # Files that must be in the sdist for the tests to run from it, beyond the package itself.
 SDIST_REQUIRED = [
-    "LICENSE", "README.md", "pyproject.toml", "MANIFEST.in", "Makefile",
-    "armtraj/py.typed", "armtraj/__main__.py",
+    "LICENSE",
+    "README.md",
+    "pyproject.toml",
+    "MANIFEST.in",
+    "Makefile",
+    "armtraj/py.typed",
+    "armtraj/__main__.py",
     *[f"armtraj/data/{n}" for n in armtraj.data.names()],
-    "tests/conftest.py", "tests/helpers.py", "tests/casadi_reference.py",
-    "tests/golden/golden.json", "tests/golden/record.py",
-    "tests/test_package.py", "tests/test_docs.py", "tests/test_layers.py",
-    "docs/conventions.md", "docs/architecture.md", "docs/tutorial.md", "docs/api/conf.py", "docs/api/index.rst",
+    "tests/conftest.py",
+    "tests/helpers.py",
+    "tests/casadi_reference.py",
+    "tests/golden/golden.json",
+    "tests/golden/record.py",
+    "tests/test_package.py",
+    "tests/test_docs.py",
+    "tests/test_layers.py",
+    "docs/conventions.md",
+    "docs/architecture.md",
+    "docs/tutorial.md",
+    "docs/api/conf.py",
+    "docs/api/index.rst",
     "benchmarks/sweep_robustness.py",
 ]
 
@@ -81,12 +103,26 @@ def _build_sdist(tmp: Path) -> Path:
     way (``license = {text = "MIT"}``). What is checked, the list of files, is the same.
     """
     src = tmp / "src"
-    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(
-        ".venv", ".git", "__pycache__", "*.egg-info", "build", "dist", "out", "_build", ".pytest_cache",
-        ".hypothesis"))
+    shutil.copytree(
+        ROOT,
+        src,
+        ignore=shutil.ignore_patterns(
+            ".venv",
+            ".git",
+            "__pycache__",
+            "*.egg-info",
+            "build",
+            "dist",
+            "out",
+            "_build",
+            ".pytest_cache",
+            ".hypothesis",
+        ),
+    )
     dist = tmp / "dist"
     try:
         import build  # noqa: F401
+
         have_build = True
     except ImportError:
         have_build = False
@@ -94,6 +130,7 @@ def _build_sdist(tmp: Path) -> Path:
         cmd = [sys.executable, "-m", "build", "--sdist", "--outdir", str(dist), str(src)]
     else:
         import setuptools
+
         if int(setuptools.__version__.split(".")[0]) < 77:
             pp = src / "pyproject.toml"
             pp.write_text(pp.read_text().replace('license = "MIT"', 'license = {text = "MIT"}'))
@@ -111,7 +148,7 @@ def sdist_names(tmp_path_factory):
         names = tar.getnames()
     prefix = f"armtraj-{armtraj.__version__}/"
     assert all(n == prefix.rstrip("/") or n.startswith(prefix) for n in names)
-    return {n[len(prefix):] for n in names if n.startswith(prefix)}
+    return {n[len(prefix) :] for n in names if n.startswith(prefix)}
 
 
 def test_sdist_holds_what_the_tests_need(sdist_names):
@@ -127,6 +164,7 @@ def test_sdist_holds_what_the_tests_need(sdist_names):
 
 # -- example data ---------------------------------------------------------------------------------
 
+
 def test_example_files_exist_and_are_package_data():
     assert armtraj.data.names() == ["reach.csv", "stroke.csv", "movements.csv", "arms.toml", "arm.toml", "via.csv"]
     for name in armtraj.data.names():
@@ -137,8 +175,9 @@ def test_example_files_exist_and_are_package_data():
 
 
 def test_unknown_example_is_an_input_error():
-    with pytest.raises(armtraj.InputError,
-                       match=r"^name: expected one of the example files reach.csv, .* got 'nope.csv'"):
+    with pytest.raises(
+        armtraj.InputError, match=r"^name: expected one of the example files reach.csv, .* got 'nope.csv'"
+    ):
         armtraj.data.path("nope.csv")
 
 
@@ -147,7 +186,7 @@ def test_example_files_say_what_the_table_says():
     reach = R.read_recording(armtraj.data.path("reach.csv"))
     assert len(reach.t) == 181
     np.testing.assert_allclose(np.diff(reach.t), 0.005, atol=1e-9)
-    np.testing.assert_allclose(reach.xy[0], (-0.15, 0.35), atol=1e-3)     # noise 2e-4 m
+    np.testing.assert_allclose(reach.xy[0], (-0.15, 0.35), atol=1e-3)  # noise 2e-4 m
     np.testing.assert_allclose(reach.xy[-1], (0.20, 0.40), atol=1e-3)
     stroke = R.read_recording(armtraj.data.path("stroke.csv"))
     assert len(stroke.t) == 281 and np.allclose(np.diff(stroke.t), 0.005, atol=1e-9)
@@ -169,15 +208,37 @@ def test_example_files_say_what_the_table_says():
 
 # -- provenance of the output files ------------------------------------------------------------
 
+
 def _cli(args, cwd):
     return subprocess.run([str(BIN / "armtraj"), *args], capture_output=True, text=True, timeout=300, cwd=cwd)
 
 
 def test_solve_files_record_version_criterion_arm_and_options(tmp_path):
     arm_file = armtraj.data.path("arm.toml")
-    p = _cli(["solve", "--criterion", "ctc", "--start", "-0.15,0.30", "--end", "0.20,0.45", "--duration", "0.6",
-              "--arm", str(arm_file), "--certificate", "residual", "--samples", "5",
-              "--json", "r.json", "--csv", "r.csv"], tmp_path)
+    p = _cli(
+        [
+            "solve",
+            "--criterion",
+            "ctc",
+            "--start",
+            "-0.15,0.30",
+            "--end",
+            "0.20,0.45",
+            "--duration",
+            "0.6",
+            "--arm",
+            str(arm_file),
+            "--certificate",
+            "residual",
+            "--samples",
+            "5",
+            "--json",
+            "r.json",
+            "--csv",
+            "r.csv",
+        ],
+        tmp_path,
+    )
     assert p.returncode == 0, p.stderr
     js = read_json(tmp_path / "r.json")
     assert list(js)[0] == "provenance"
@@ -192,19 +253,20 @@ def test_solve_files_record_version_criterion_arm_and_options(tmp_path):
         assert prov["method"] == "galerkin" and prov["basis_size"] == js["basis_size"]
     first = (tmp_path / "r.csv").read_text().splitlines()[0]
     assert first.startswith(f"# armtraj {armtraj.__version__} {{")
-    assert len(read_csv(tmp_path / "r.csv")["t_s"]) == 5          # the reader skips the line
+    assert len(read_csv(tmp_path / "r.csv")["t_s"]) == 5  # the reader skips the line
     pd = pytest.importorskip("pandas")
     assert pd.read_csv(tmp_path / "r.csv", comment="#").shape == (5, 8)
 
 
 def test_library_writers_record_provenance(tmp_path):
     from armtraj.io import write_csv, write_json
+
     r = armtraj.solve("aj", start=(0.3, -0.3), end=(0.35, 0.1), duration=0.8, plane="sagittal", samples=4)
     write_json(r, tmp_path / "a.json")
     write_csv(r, tmp_path / "a.csv", provenance={"options": armtraj.SolverOptions(tol=1e-10)})
     a, b = read_provenance(tmp_path / "a.json"), read_provenance(tmp_path / "a.csv")
     assert a["criterion"] == b["criterion"] == "angle-jerk" and a["plane"] == "sagittal"
-    assert a["options"] is None                      # not told: recorded as unknown, not as the defaults
+    assert a["options"] is None  # not told: recorded as unknown, not as the defaults
     assert b["options"]["tol"] == 1e-10
     (tmp_path / "plain.json").write_text(json.dumps({"a": 1}))
     with pytest.raises(armtraj.InputError, match="records no provenance"):
@@ -212,8 +274,21 @@ def test_library_writers_record_provenance(tmp_path):
 
 
 def test_extract_files_record_the_arm(tmp_path):
-    p = _cli(["extract", str(armtraj.data.path("reach.csv")), "--criterion", "aj", "--tolerance", "0.003",
-              "--json", "e.json", "--csv", "e.csv"], tmp_path)
+    p = _cli(
+        [
+            "extract",
+            str(armtraj.data.path("reach.csv")),
+            "--criterion",
+            "aj",
+            "--tolerance",
+            "0.003",
+            "--json",
+            "e.json",
+            "--csv",
+            "e.csv",
+        ],
+        tmp_path,
+    )
     assert p.returncode == 0, p.stderr
     for prov in (read_provenance(tmp_path / "e.json"), read_provenance(tmp_path / "e.csv")):
         assert prov["version"] == armtraj.__version__ and prov["criterion"] == "angle-jerk"
@@ -223,8 +298,16 @@ def test_extract_files_record_the_arm(tmp_path):
 def test_import_leaves_the_heavy_optional_parts_unloaded():
     """`import armtraj` stays quick: SciPy's linalg and special, pandas, matplotlib and the peers are
     loaded by the functions that use them (scipy.linalg alone was a fifth of the import)."""
-    heavy = ("scipy.linalg", "scipy.special", "scipy.integrate", "scipy.sparse", "pandas", "matplotlib",
-             "casadi", "dask")
+    heavy = (
+        "scipy.linalg",
+        "scipy.special",
+        "scipy.integrate",
+        "scipy.sparse",
+        "pandas",
+        "matplotlib",
+        "casadi",
+        "dask",
+    )
     code = f"import sys, armtraj; print([m for m in {heavy!r} if m in sys.modules])"
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr[-2000:]
@@ -236,15 +319,28 @@ def test_the_command_line_starts_without_the_heavy_parts():
     by the commands that use them (scipy.interpolate, scipy.io and scipy.linalg, imported by the
     parsers' modules, were 0.8 s of every command's start), and with the kernels in Numba's cache
     a closed-form solve loads none of them."""
-    heavy = ("scipy.linalg", "scipy.special", "scipy.integrate", "scipy.sparse", "scipy.interpolate", "scipy.io",
-             "scipy.optimize", "pandas", "matplotlib", "casadi", "dask")
-    code = ("import sys, contextlib, io, armtraj.cli.app as app\n"
-            f"loaded = [m for m in {heavy!r} if m in sys.modules]\n"
-            "with contextlib.redirect_stdout(io.StringIO()):\n"
-            "    rc = app.main(['solve', '--criterion', 'hj', '--start', '-0.1,0.35', '--end', '0.2,0.45',"
-            " '--duration', '0.6'])\n"
-            "from armtraj._solvers import kernels\n"
-            "print(rc, loaded, [f.__name__ for f in kernels.compiled_functions() if f.signatures])")
+    heavy = (
+        "scipy.linalg",
+        "scipy.special",
+        "scipy.integrate",
+        "scipy.sparse",
+        "scipy.interpolate",
+        "scipy.io",
+        "scipy.optimize",
+        "pandas",
+        "matplotlib",
+        "casadi",
+        "dask",
+    )
+    code = (
+        "import sys, contextlib, io, armtraj.cli.app as app\n"
+        f"loaded = [m for m in {heavy!r} if m in sys.modules]\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    rc = app.main(['solve', '--criterion', 'hj', '--start', '-0.1,0.35', '--end', '0.2,0.45',"
+        " '--duration', '0.6'])\n"
+        "from armtraj._solvers import kernels\n"
+        "print(rc, loaded, [f.__name__ for f in kernels.compiled_functions() if f.signatures])"
+    )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-2000:]
     assert res.stdout.strip() == "0 [] []"

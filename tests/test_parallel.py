@@ -18,8 +18,9 @@ from armtraj._parallel import MissingDependencyError, map_chunks, single_thread_
 
 # Module-level, so that the process pool can pickle them.
 
+
 def _slow_square(x):
-    time.sleep(0.02 * ((7 - x) % 4))            # later items often finish first
+    time.sleep(0.02 * ((7 - x) % 4))  # later items often finish first
     return x * x
 
 
@@ -53,8 +54,10 @@ def _drop_one(chunk):
     return chunk[1:]
 
 
-@pytest.mark.parametrize("backend,chunk", [("serial", None), ("serial", 3), ("thread", 1), ("thread", 3),
-                                           ("process", 1), ("process", 3), ("process", None)])
+@pytest.mark.parametrize(
+    "backend,chunk",
+    [("serial", None), ("serial", 3), ("thread", 1), ("thread", 3), ("process", 1), ("process", 3), ("process", None)],
+)
 def test_results_in_input_order(backend, chunk):
     items = list(range(11))
     out = map_chunks(_slow_square, items, backend=backend, workers=2, chunk_size=chunk)
@@ -91,8 +94,13 @@ def test_threads_run_chunks_at_once_and_the_kernels_release_the_gil():
 
     def chunk(items):
         barrier.wait()
-        res = armtraj.solve_many("tc", start_angles=[(0.3, 1.6)] * len(items), end_angles=[(0.9, 1.2)] * len(items),
-                                 durations=0.6, backend="serial")
+        res = armtraj.solve_many(
+            "tc",
+            start_angles=[(0.3, 1.6)] * len(items),
+            end_angles=[(0.9, 1.2)] * len(items),
+            durations=0.6,
+            backend="serial",
+        )
         return [r.cost for r in res]
 
     out = map_chunks(chunk, range(8), backend="thread", workers=2, chunk_size=4, batched=True)
@@ -103,39 +111,54 @@ def test_threads_run_chunks_at_once_and_the_kernels_release_the_gil():
 def test_batched_chunks():
     items = [(k, 10 * k) for k in range(7)]
     for backend in ("serial", "thread", "process"):
-        assert map_chunks(_pair_sums, items, backend=backend, workers=2, chunk_size=3,
-                          batched=True) == [11 * k for k in range(7)]
+        assert map_chunks(_pair_sums, items, backend=backend, workers=2, chunk_size=3, batched=True) == [
+            11 * k for k in range(7)
+        ]
     with pytest.raises(ValueError, match="returned 2 results for a chunk of 3"):
         map_chunks(_drop_one, items, backend="serial", chunk_size=3, batched=True)
 
 
 def test_default_backend_follows_workers_and_chunks():
     me = os.getpid()
-    assert set(map_chunks(_pid, range(4), workers=1)) == {me}                 # one worker: this process
-    assert set(map_chunks(_pid, range(4), workers=4, chunk_size=4)) == {me}   # one chunk: this process
+    assert set(map_chunks(_pid, range(4), workers=1)) == {me}  # one worker: this process
+    assert set(map_chunks(_pid, range(4), workers=4, chunk_size=4)) == {me}  # one chunk: this process
     pids = set(map_chunks(_pid, range(4), workers=2, chunk_size=1))
     assert me not in pids and 1 <= len(pids) <= 2
     assert map_chunks(_pid, [], workers=2) == []
 
 
-@pytest.mark.parametrize("backend,chunk,expected_steps", [("serial", None, [1] * 7), ("serial", 3, [1] * 7),
-                                                           ("thread", 3, [3, 3, 1]), ("process", 3, [3, 3, 1])])
+@pytest.mark.parametrize(
+    "backend,chunk,expected_steps",
+    [("serial", None, [1] * 7), ("serial", 3, [1] * 7), ("thread", 3, [3, 3, 1]), ("process", 3, [3, 3, 1])],
+)
 def test_progress_callback(backend, chunk, expected_steps):
     calls = []
-    out = map_chunks(_slow_square, range(7), backend=backend, workers=2, chunk_size=chunk,
-                     progress=lambda done, total: calls.append((done, total)))
+    out = map_chunks(
+        _slow_square,
+        range(7),
+        backend=backend,
+        workers=2,
+        chunk_size=chunk,
+        progress=lambda done, total: calls.append((done, total)),
+    )
     assert out == [x * x for x in range(7)]
     assert all(total == 7 for _, total in calls)
     done = [d for d, _ in calls]
     assert done == sorted(done) and done[-1] == 7
     steps = sorted(np.diff([0] + done).tolist())
-    assert steps == sorted(expected_steps)          # one call per item (serial) or per chunk (process)
+    assert steps == sorted(expected_steps)  # one call per item (serial) or per chunk (process)
 
 
 def test_progress_callback_batched_serial_counts_chunks():
     calls = []
-    map_chunks(_pair_sums, [(1, 2)] * 5, backend="serial", chunk_size=2, batched=True,
-               progress=lambda d, t: calls.append((d, t)))
+    map_chunks(
+        _pair_sums,
+        [(1, 2)] * 5,
+        backend="serial",
+        chunk_size=2,
+        batched=True,
+        progress=lambda d, t: calls.append((d, t)),
+    )
     assert calls == [(2, 5), (4, 5), (5, 5)]
 
 
@@ -173,7 +196,7 @@ def test_bad_arguments():
 def test_a_worker_error_propagates_and_the_pool_is_shut_down(backend, chunk):
     with pytest.raises(ValueError, match="item 5 is bad"):
         map_chunks(_fail_on_five, range(12), backend=backend, workers=2, chunk_size=chunk)
-    assert multiprocessing.active_children() == []          # no worker left behind
+    assert multiprocessing.active_children() == []  # no worker left behind
     # and the next call works
     assert map_chunks(_fail_on_five, [1, 2], backend=backend, workers=2, chunk_size=1) == [1, 2]
 
@@ -217,14 +240,14 @@ def test_single_thread_blas_leaves_a_single_threaded_blas_alone(monkeypatch):
         monkeypatch.setattr(lib, "set_num_threads", lambda n, setter=setter: calls.append(n) or setter(n))
     with single_thread_blas():
         set_once = len(calls)
-        with single_thread_blas():                     # already one thread: not limited again
+        with single_thread_blas():  # already one thread: not limited again
             assert blas() == {1}
         assert blas() == {1} and len(calls) == set_once > 0 and set(calls) == {1}
-    assert blas() - {1} and len(calls) == 2 * set_once    # and restored
+    assert blas() - {1} and len(calls) == 2 * set_once  # and restored
 
 
 def test_dask_missing_names_the_extra(monkeypatch):
-    monkeypatch.setitem(sys.modules, "distributed", None)          # import distributed -> ImportError
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
     with pytest.raises(MissingDependencyError, match=r"pip install 'armtraj\[distributed\]'") as exc:
         map_chunks(abs, [1, -2], backend="dask")
     assert isinstance(exc.value, ImportError) and isinstance(exc.value, InputError)
@@ -235,8 +258,9 @@ def dask_client():
     distributed = pytest.importorskip("distributed")
     import logging
 
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                       silence_logs=logging.CRITICAL)
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.CRITICAL
+    )
     client = distributed.Client(cluster)
     yield client
     client.close()
@@ -247,8 +271,9 @@ def test_dask_local_cluster_of_its_own():
     pytest.importorskip("distributed")
     calls = []
     items = [float(k) for k in range(9)]
-    out = map_chunks(math.sqrt, items, backend="dask", workers=2, chunk_size=2,
-                     progress=lambda d, t: calls.append((d, t)))
+    out = map_chunks(
+        math.sqrt, items, backend="dask", workers=2, chunk_size=2, progress=lambda d, t: calls.append((d, t))
+    )
     assert out == [math.sqrt(x) for x in items]
     assert calls[-1] == (9, 9) and len(calls) == 5
 
@@ -259,10 +284,11 @@ def test_dask_existing_client_and_address(dask_client):
     addr = dask_client.scheduler.address
     assert map_chunks(abs, items, backend="dask", scheduler=addr, chunk_size=4) == [abs(x) for x in items]
     pairs = [(k, k) for k in range(5)]
-    summed = map_chunks(functools.partial(map, sum), pairs, backend="dask", scheduler=dask_client,
-                        chunk_size=2, batched=True)
+    summed = map_chunks(
+        functools.partial(map, sum), pairs, backend="dask", scheduler=dask_client, chunk_size=2, batched=True
+    )
     assert summed == [2 * k for k in range(5)]
-    assert dask_client.status == "running"                   # a user's client is left open
+    assert dask_client.status == "running"  # a user's client is left open
 
 
 def test_dask_worker_error_propagates(dask_client):
@@ -289,8 +315,9 @@ def test_single_thread_blas_limits_the_blas_the_kernels_load_from_the_first_bloc
     import sys
 
     env = dict(os.environ, OPENBLAS_NUM_THREADS="2")
-    res = subprocess.run([sys.executable, "-c", _BLAS_IN_THE_FIRST_BLOCK], capture_output=True, text=True,
-                         timeout=300, env=env)
+    res = subprocess.run(
+        [sys.executable, "-c", _BLAS_IN_THE_FIRST_BLOCK], capture_output=True, text=True, timeout=300, env=env
+    )
     assert res.returncode == 0, res.stderr[-2000:]
     n, inside = res.stdout.split(maxsplit=1)
     assert int(n) >= 2 and inside.strip() == "[1]"
@@ -313,7 +340,8 @@ def test_the_first_solve_of_a_process_is_the_same_bits_as_the_next():
     import sys
 
     env = dict(os.environ, OPENBLAS_NUM_THREADS="2")
-    res = subprocess.run([sys.executable, "-c", _FIRST_AND_SECOND_SOLVE], capture_output=True, text=True,
-                         timeout=300, env=env)
+    res = subprocess.run(
+        [sys.executable, "-c", _FIRST_AND_SECOND_SOLVE], capture_output=True, text=True, timeout=300, env=env
+    )
     assert res.returncode == 0, res.stderr[-2000:]
     assert res.stdout.split() == ["True"]

@@ -24,7 +24,7 @@ def _problem(rng, n_seg=4, plane="sagittal", h=None):
 
 def _unknowns(rng, layout):
     u = rng.normal(0, 0.03, layout.N)
-    u[layout.n_coef:] = rng.normal(0, 0.5, layout.N - layout.n_coef)   # knot velocities and accelerations
+    u[layout.n_coef :] = rng.normal(0, 0.5, layout.N - layout.n_coef)  # knot velocities and accelerations
     return u
 
 
@@ -45,7 +45,7 @@ def test_tables_reproduce_the_layouts_affine_map(rng, n_seg):
         full[:, :, lay.index(j)] = X
         np.testing.assert_array_equal(rebuilt, full)
         np.testing.assert_array_equal(c[j].transpose(2, 0, 1).reshape(len(s), 8), cj)
-        assert np.all(F[j, :, :, nf[j]:] == 0)
+        assert np.all(F[j, :, :, nf[j] :] == 0)
     np.testing.assert_allclose(tw.sum(axis=1), lay.h, rtol=1e-14)
 
 
@@ -69,7 +69,7 @@ def test_gradient_and_hessian_are_the_derivatives_of_the_cost(rng):
     _, g2, Hgn = pw.cost_grad_hess(lay, u, gauss_newton=True)
     np.testing.assert_array_equal(g2, g)
     assert np.linalg.eigvalsh(Hgn).min() >= -1e-10 * np.abs(Hgn).max()
-    assert np.abs(Hgn - H).max() > 1e-6 * np.abs(H).max()     # away from the optimum they differ
+    assert np.abs(Hgn - H).max() > 1e-6 * np.abs(H).max()  # away from the optimum they differ
 
 
 def test_stage_is_the_kernel_functions_in_cores_shapes(rng):
@@ -94,7 +94,7 @@ def _banded_spd(rng, lay, shift=0.1):
         idx = lay.index(j)
         R = rng.normal(size=(len(idx), len(idx)))
         A[np.ix_(idx, idx)] += R @ R.T + shift * np.eye(len(idx))
-    scale = np.exp(rng.uniform(-6, 6, lay.N))      # rows of very different size, as the local functions'
+    scale = np.exp(rng.uniform(-6, 6, lay.N))  # rows of very different size, as the local functions'
     return A * scale[:, None] * scale[None, :]
 
 
@@ -146,14 +146,14 @@ def test_knot_rows_band_is_wider(rng):
     """The collocation polish's normal equations couple neighbouring segments: the wider band solves them."""
     lay = Layout(_problem(rng, 5), 4)
     A = _banded_spd(rng, lay)
-    for j in range(lay.n_seg - 1):      # a knot condition row couples segments j and j + 1
+    for j in range(lay.n_seg - 1):  # a knot condition row couples segments j and j + 1
         idx = np.concatenate([lay.index(j), lay.index(j + 1)])
         r = rng.normal(size=len(idx)) * np.sqrt(np.diag(A)[idx])
         A[np.ix_(idx, idx)] += np.outer(r, r)
     g = rng.normal(size=lay.N)
     x = pw.spd_solve_banded(A, g, lay, knot_rows=True)
     np.testing.assert_allclose(A @ x, -g, rtol=1e-7, atol=1e-9 * np.abs(g).max())
-    narrow = pw.spd_solve_banded(A, g, lay)       # the Hessian's band misses the coupling
+    narrow = pw.spd_solve_banded(A, g, lay)  # the Hessian's band misses the coupling
     assert narrow is None or not np.allclose(A @ narrow, -g, rtol=1e-3)
 
 

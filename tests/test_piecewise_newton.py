@@ -48,7 +48,7 @@ def _compare(stage, U0, tol, max_iter, final_step):
     assert got[3] == ref[3]
     assert len(got[4]) == len(ref[4]) == 1 and len(got[4][0]) == len(ref[4][0])
     np.testing.assert_allclose(got[4][0], ref[4][0], rtol=1e-13)
-    assert core.newton(stage, U0, tol, max_iter, final_step)[3] == got[3]     # the core dispatches to it
+    assert core.newton(stage, U0, tol, max_iter, final_step)[3] == got[3]  # the core dispatches to it
     return got
 
 
@@ -59,28 +59,33 @@ def _far(U0, spread, seed=11):
 
 @pytest.mark.parametrize("plane", ["horizontal", "sagittal"])
 @pytest.mark.parametrize("n_seg, gomi", [(4, False), (4, True), (2, False), (7, True)])
-@pytest.mark.parametrize("tol, max_iter, final_step, spread", [
-    (1e-11, 50, True, 0.0),      # the cost certificate's rule from the angle-jerk spline
-    (1e-11, 50, False, 0.0),     # stop where the decrement is small, that step not taken
-    (1e-11, 12, True, 2.0),      # far away: indefinite Hessians, Gauss-Newton steps, short line searches
-    (1e-11, 2, True, 0.0),       # out of iterations
-    (0.0, 40, True, 0.0),        # a decrement that never counts as small: steps at rounding level to the end
-    (1e-11, 20, True, 1e30),     # every trial cost overflows: the line search fails
-    (1e-11, 20, False, 1e60),    # infinite derivatives: neither matrix positive definite
-])
-def test_compiled_newton_is_the_batched_newton_through_via_points(plane, n_seg, gomi, tol, max_iter, final_step,
-                                                                   spread):
+@pytest.mark.parametrize(
+    "tol, max_iter, final_step, spread",
+    [
+        (1e-11, 50, True, 0.0),  # the cost certificate's rule from the angle-jerk spline
+        (1e-11, 50, False, 0.0),  # stop where the decrement is small, that step not taken
+        (1e-11, 12, True, 2.0),  # far away: indefinite Hessians, Gauss-Newton steps, short line searches
+        (1e-11, 2, True, 0.0),  # out of iterations
+        (0.0, 40, True, 0.0),  # a decrement that never counts as small: steps at rounding level to the end
+        (1e-11, 20, True, 1e30),  # every trial cost overflows: the line search fails
+        (1e-11, 20, False, 1e60),  # infinite derivatives: neither matrix positive definite
+    ],
+)
+def test_compiled_newton_is_the_batched_newton_through_via_points(
+    plane, n_seg, gomi, tol, max_iter, final_step, spread
+):
     stage, U0 = _via_stage(n_seg, plane, gomi=gomi)
     U0 = _far(U0, spread) if spread else U0
     keep = U0.copy()
     with np.errstate(over="ignore", invalid="ignore"):
         _compare(stage, U0, tol, max_iter, final_step)
-    np.testing.assert_array_equal(U0, keep)          # the start is not modified
+    np.testing.assert_array_equal(U0, keep)  # the start is not modified
 
 
 @pytest.mark.parametrize("plane", ["horizontal", "sagittal"])
-@pytest.mark.parametrize("tol, max_iter, final_step", [(1e-12, 200, False), (1e-12, 200, True), (1e-12, 1, False),
-                                                       (0.0, 40, False)])
+@pytest.mark.parametrize(
+    "tol, max_iter, final_step", [(1e-12, 200, False), (1e-12, 200, True), (1e-12, 1, False), (0.0, 40, False)]
+)
 def test_compiled_newton_is_the_batched_newton_on_one_segment(plane, tol, max_iter, final_step):
     """solve_fixed_B's Newton solve (the residual certificate's; final_step is its ``lean``)."""
     stage, U0 = _one_segment_stage(plane)
@@ -97,9 +102,15 @@ def test_the_compiled_newton_cases_reach_every_stop():
     seen = {}
     stage, U0 = _via_stage(4, "sagittal")
     with np.errstate(over="ignore", invalid="ignore"):
-        for tol, max_iter, final_step, spread in [(1e-11, 50, True, 0.0), (1e-11, 50, False, 0.0),
-                                                  (1e-11, 2, True, 0.0), (0.0, 40, True, 0.0), (1e-11, 12, True, 2.0),
-                                                  (1e-11, 20, True, 1e30), (1e-11, 20, False, 1e60)]:
+        for tol, max_iter, final_step, spread in [
+            (1e-11, 50, True, 0.0),
+            (1e-11, 50, False, 0.0),
+            (1e-11, 2, True, 0.0),
+            (0.0, 40, True, 0.0),
+            (1e-11, 12, True, 2.0),
+            (1e-11, 20, True, 1e30),
+            (1e-11, 20, False, 1e60),
+        ]:
             got = _compare(stage, _far(U0, spread) if spread else U0, tol, max_iter, final_step)
             seen[(tol, max_iter, final_step, spread)] = (got[3][0].split(" in ")[0].split(":")[0], int(got[1][0]))
     assert seen[(1e-11, 50, True, 0.0)][0] == seen[(1e-11, 50, False, 0.0)][0] == "Newton decrement below tolerance"
@@ -112,7 +123,7 @@ def test_the_compiled_newton_cases_reach_every_stop():
     far = _far(U0, 2.0)
     _, g, H = stage.derivatives(far)
     step, pd = stage.spd_solve(H, g)
-    assert not (pd[0] and g[0] @ step[0] < 0)                      # the exact step is refused there
+    assert not (pd[0] and g[0] @ step[0] < 0)  # the exact step is refused there
     # singular: no inertia, no viscosity, no gravity: tau' = 0, H = 0 and the Gauss-Newton matrix 0
     flat = pw.PiecewiseStage(stage.layout)
     flat._P = np.zeros_like(stage._P)
@@ -153,7 +164,7 @@ def test_sums_are_numpys_bit_for_bit(rng, n):
             tr = 0.0
             for x in np.diag(A):
                 tr += x
-            assert tr == np.einsum("bii->b", A[None])[0]     # the ridge's trace: in sequence
+            assert tr == np.einsum("bii->b", A[None])[0]  # the ridge's trace: in sequence
 
 
 def test_via_solves_match_the_reference_loop(monkeypatch):
@@ -185,8 +196,10 @@ def test_the_band_stored_step_is_the_dense_step(n_seg, spread):
         np.testing.assert_array_equal(a, b)
     if spread:
         _, _, H = stage.derivatives(U)
-        assert not stage.spd_solve(H, np.zeros((1, H.shape[-1])))[1][0] or \
-            np.einsum("bi,bi->b", ref[1], stage.spd_solve(H, ref[1])[0])[0] >= 0      # the fallback ran
+        assert (
+            not stage.spd_solve(H, np.zeros((1, H.shape[-1])))[1][0]
+            or np.einsum("bi,bi->b", ref[1], stage.spd_solve(H, ref[1])[0])[0] >= 0
+        )  # the fallback ran
     cost, g, H = stage.derivatives(U)
     np.testing.assert_array_equal(stage.positive_definite(U)[0], cost)
     np.testing.assert_array_equal(stage.positive_definite(U)[1], stage.spd_solve(H, g)[1])

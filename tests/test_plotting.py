@@ -87,8 +87,9 @@ def test_matplotlib_imported_lazily():
     import subprocess
 
     code = "import sys, armtraj, armtraj.io, armtraj.cli, armtraj.plotting; print('matplotlib' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         env={**os.environ, "MPLBACKEND": ""})
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, env={**os.environ, "MPLBACKEND": ""}
+    )
     assert out.stdout.strip() == "False"
 
 
@@ -98,12 +99,21 @@ def test_joint_panels_show_the_trajectory(hj):
     ang, tau, rate = fig.axes[2:5]
     tt = ang.lines[0].get_xdata()
     assert tt[0] == 0.0 and tt[-1] == pytest.approx(hj.duration)
-    np.testing.assert_allclose(np.column_stack([ln.get_ydata() for ln in ang.lines[:2]]),
-                               np.degrees(hj.trajectory.theta(tt)), rtol=1e-12)
-    np.testing.assert_allclose(np.column_stack([ln.get_ydata() for ln in tau.lines[:2]]),
-                               hj.trajectory.torque(tt, B=hj.viscosity), rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(np.column_stack([ln.get_ydata() for ln in rate.lines[:2]]),
-                               hj.trajectory.torque_rate(tt, B=hj.viscosity), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        np.column_stack([ln.get_ydata() for ln in ang.lines[:2]]), np.degrees(hj.trajectory.theta(tt)), rtol=1e-12
+    )
+    np.testing.assert_allclose(
+        np.column_stack([ln.get_ydata() for ln in tau.lines[:2]]),
+        hj.trajectory.torque(tt, B=hj.viscosity),
+        rtol=1e-12,
+        atol=1e-12,
+    )
+    np.testing.assert_allclose(
+        np.column_stack([ln.get_ydata() for ln in rate.lines[:2]]),
+        hj.trajectory.torque_rate(tt, B=hj.viscosity),
+        rtol=1e-12,
+        atol=1e-12,
+    )
     # At rest with zero acceleration at the start (horizontal plane, B = 0): the torques start at zero.
     np.testing.assert_allclose([ln.get_ydata()[0] for ln in tau.lines[:2]], 0.0, atol=1e-9)
     assert "B = 0" in tau.get_title()

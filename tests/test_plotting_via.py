@@ -8,7 +8,7 @@ from armtraj import InputError
 
 pytest.importorskip("matplotlib")
 
-from armtraj.plotting.solve import (build_time_convergence_figure, build_via_figure, plot_time_convergence, plot_via)
+from armtraj.plotting.solve import build_time_convergence_figure, build_via_figure, plot_time_convergence, plot_via
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 START, END, T = (-0.15, 0.35), (0.20, 0.40), 0.77
@@ -22,8 +22,9 @@ def given():
 
 @pytest.fixture(scope="module")
 def wada():
-    return armtraj.solve_via("aj", START, END, T, VIA[:1], via_times=[0.25], times="wada2004",
-                             time_options=armtraj.TimeOptions(beta=0.2))
+    return armtraj.solve_via(
+        "aj", START, END, T, VIA[:1], via_times=[0.25], times="wada2004", time_options=armtraj.TimeOptions(beta=0.2)
+    )
 
 
 def test_via_figure_labels_and_title(given):
@@ -76,12 +77,11 @@ def test_convergence_figure(wada):
 
 
 def test_convergence_figure_sagittal_tc():
-    r = armtraj.solve_via("tc", (0.3, -0.3), (0.35, 0.1), 0.8, [(0.45, -0.15)], via_times=[0.4],
-                          plane="sagittal")
+    r = armtraj.solve_via("tc", (0.3, -0.3), (0.35, 0.1), 0.8, [(0.45, -0.15)], via_times=[0.4], plane="sagittal")
     fig = build_via_figure(r)
     assert fig.axes[0].get_ylabel() == "z (m), up"
     assert "N^2" in fig._suptitle.get_text()
-    fig = build_time_convergence_figure(r)      # given times: one point per history
+    fig = build_time_convergence_figure(r)  # given times: one point per history
     assert len(fig.axes[0].lines[0].get_ydata()) == 1
     assert "N^2" in fig.axes[0].get_ylabel() and "s^2" in fig.axes[1].get_ylabel()
 

@@ -27,8 +27,8 @@ def test_a_segment_map_is_shared_exactly_where_it_cannot_differ():
         fresh = a._affine(j, S, 3)
         np.testing.assert_array_equal(a.affine(j, S, 3)[1], fresh[1])
         np.testing.assert_array_equal(a.affine(j, S, 3)[0], fresh[0])
-    assert b.affine(0, S, 3)[1] is a.affine(0, S, 3)[1]              # same duration, ends and states
-    assert b.affine(1, S, 3)[1] is not a.affine(1, S, 3)[1]          # its duration changed
+    assert b.affine(0, S, 3)[1] is a.affine(0, S, 3)[1]  # same duration, ends and states
+    assert b.affine(1, S, 3)[1] is not a.affine(1, S, 3)[1]  # its duration changed
     assert not a.affine(0, S, 3)[1].flags.writeable
     with pytest.raises(ValueError):
         a.affine(0, S, 3)[0][0, 0] = 1.0

@@ -39,12 +39,15 @@ def test_csv_missing_header_column_is_an_error():
         R.parse_movements("")
 
 
-@pytest.mark.parametrize("bad_row, reason", [
-    ("S,2,0.02,abc,0.1", r"sample 3 \(line 7\): column x is not a number \('abc'\)"),
-    ("S,2,0.02,inf,0.1", r"sample 3 \(line 7\): column x is inf \(expected a finite number\)"),
-    ("S,2,0.02,0.1", r"sample 3 \(line 7\): 4 fields, expected 5"),
-    ("S,2,0.02,0.1,0.1,7", r"sample 3 \(line 7\): 6 fields, expected 5"),
-])
+@pytest.mark.parametrize(
+    "bad_row, reason",
+    [
+        ("S,2,0.02,abc,0.1", r"sample 3 \(line 7\): column x is not a number \('abc'\)"),
+        ("S,2,0.02,inf,0.1", r"sample 3 \(line 7\): column x is inf \(expected a finite number\)"),
+        ("S,2,0.02,0.1", r"sample 3 \(line 7\): 4 fields, expected 5"),
+        ("S,2,0.02,0.1,0.1,7", r"sample 3 \(line 7\): 6 fields, expected 5"),
+    ],
+)
 def test_csv_unreadable_rows_are_reported_per_movement(bad_row, reason):
     good = _rows("S", "1", [0.0, 0.01, 0.02], [(0, 0)] * 3)
     text = HEADER + good + "S,2,0.0,0,0\nS,2,0.01,0,0\n" + bad_row + "\nS,2,0.03,0,0\n"
@@ -54,8 +57,9 @@ def test_csv_unreadable_rows_are_reported_per_movement(bad_row, reason):
     assert __import__("re").search(reason, problems[0].reason), problems[0].reason
 
 
-@pytest.mark.parametrize("row, x, t", [("S,2,0.02,nan,0.1", np.nan, 0.02), ("S,2,0.02,,0.1", np.nan, 0.02),
-                                       ("S,2,0.01,0.1,0.1", 0.1, 0.01)])
+@pytest.mark.parametrize(
+    "row, x, t", [("S,2,0.02,nan,0.1", np.nan, 0.02), ("S,2,0.02,,0.1", np.nan, 0.02), ("S,2,0.01,0.1,0.1", 0.1, 0.01)]
+)
 def test_csv_missing_values_and_repeated_stamps_are_read_as_they_are(row, x, t):
     # NaN/empty cells are missing samples and a repeated stamp is a receipt artefact: both are
     # repaired later (repair_recording), by the stated policy, never rejected while reading
@@ -67,9 +71,11 @@ def test_csv_missing_values_and_repeated_stamps_are_read_as_they_are(row, x, t):
 
 def test_csv_delimiters_bom_comments_and_aliases():
     want = np.array([[0.1, 0.4], [0.11, 0.41]])
-    for text in ("\ufeff# armtraj 1.0 compare\nsubject,trial,t_s,x_m,y_m\nS,1,0,0.1,0.4\n\nS,1,0.01,0.11,0.41\n",
-                 "subject\ttrial\ttime\tx\tz_m\nS\t1\t0\t0.1\t0.4\nS\t1\t0.01\t0.11\t0.41\n",
-                 "subject;trial;t;x;y\nS;1;0;0,1;0,4\nS;1;0,01;0,11;0,41\n"):
+    for text in (
+        "\ufeff# armtraj 1.0 compare\nsubject,trial,t_s,x_m,y_m\nS,1,0,0.1,0.4\n\nS,1,0.01,0.11,0.41\n",
+        "subject\ttrial\ttime\tx\tz_m\nS\t1\t0\t0.1\t0.4\nS\t1\t0.01\t0.11\t0.41\n",
+        "subject;trial;t;x;y\nS;1;0;0,1;0,4\nS;1;0,01;0,11;0,41\n",
+    ):
         recs, problems = R.parse_movements(text)
         assert problems == [] and len(recs) == 1, text
         np.testing.assert_array_equal(recs[0].xy, want)
@@ -85,8 +91,10 @@ def test_read_movements_missing_file(tmp_path):
 
 def test_arms_toml(tmp_path):
     p = tmp_path / "arms.toml"
-    p.write_text('[MM]\nL1 = 0.30\nL2 = 0.33\nshoulder = [0.1, -0.2]\nfacing = [0, 2]\nside = "left"\n'
-                 '["S 2"]\nshoulder = [0.0, 0.0]\n')
+    p.write_text(
+        '[MM]\nL1 = 0.30\nL2 = 0.33\nshoulder = [0.1, -0.2]\nfacing = [0, 2]\nside = "left"\n'
+        '["S 2"]\nshoulder = [0.0, 0.0]\n'
+    )
     arms = R.read_arms(p)
     mm = arms["MM"]
     assert mm.arm == armtraj.Arm().scaled(0.30, 0.33) and not mm.default_arm
@@ -98,15 +106,18 @@ def test_arms_toml(tmp_path):
     assert back["MM"].arm == mm.arm and back["S 2"].default_arm
 
 
-@pytest.mark.parametrize("text, match", [
-    ("L1 = 0.3\n", "not a table"),
-    ("[A]\nL1 = 0.3\n", "both L1 and L2"),
-    ("[A]\nL1 = 0.3\nL2 = 0.3\nfacing = [0, 0]\n", "non-zero"),
-    ("[A]\nL1 = 0.3\nL2 = 0.3\nside = \"up\"\n", "side"),
-    ("[A]\nL1 = 0.3\nL2 = 0.3\nshoulder = [1]\n", "shoulder"),
-    ("[A]\nL1 = 0.3\nL2 = 0.3\nwrong = 1\n", "unknown key"),
-    ("[A\n", "not valid TOML"),
-])
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("L1 = 0.3\n", "not a table"),
+        ("[A]\nL1 = 0.3\n", "both L1 and L2"),
+        ("[A]\nL1 = 0.3\nL2 = 0.3\nfacing = [0, 0]\n", "non-zero"),
+        ('[A]\nL1 = 0.3\nL2 = 0.3\nside = "up"\n', "side"),
+        ("[A]\nL1 = 0.3\nL2 = 0.3\nshoulder = [1]\n", "shoulder"),
+        ("[A]\nL1 = 0.3\nL2 = 0.3\nwrong = 1\n", "unknown key"),
+        ("[A\n", "not valid TOML"),
+    ],
+)
 def test_arms_toml_errors(tmp_path, text, match):
     p = tmp_path / "arms.toml"
     p.write_text(text)
@@ -128,8 +139,9 @@ def test_frames_meaning():
     h = R.to_arm_frame([[1.0, 0.0], [0.0, -1.0]], (0, 0), (1, 0), "horizontal")
     np.testing.assert_allclose(h, [[0, 1], [1, 0]], atol=1e-15)
     # A left arm is mirrored: the body's right becomes -x.
-    np.testing.assert_allclose(R.to_arm_frame([[0.0, -1.0]], (0, 0), (1, 0), "horizontal", "left"), [[-1, 0]],
-                               atol=1e-15)
+    np.testing.assert_allclose(
+        R.to_arm_frame([[0.0, -1.0]], (0, 0), (1, 0), "horizontal", "left"), [[-1, 0]], atol=1e-15
+    )
     # Sagittal data with x forward, y up: facing [1, 0] is the identity.
     np.testing.assert_allclose(R.to_arm_frame([[0.2, 0.3]], (0, 0), (1, 0), "sagittal"), [[0.2, 0.3]])
     # Shoulder offset: the shoulder maps to the origin.
@@ -156,7 +168,7 @@ def test_differentiate_analytic():
     v = R.differentiate(x, fs, 1)
     a = R.differentiate(x, fs, 2)
     np.testing.assert_allclose(v, w * np.cos(w * t), atol=2e-3 * w)
-    np.testing.assert_allclose(a[2:-2], -w**2 * np.sin(w * t)[2:-2], atol=3e-3 * w**2)
+    np.testing.assert_allclose(a[2:-2], -(w**2) * np.sin(w * t)[2:-2], atol=3e-3 * w**2)
     p = 3 * t**2 - t  # quadratics are exact
     np.testing.assert_allclose(R.differentiate(p, fs, 1), 6 * t - 1, atol=1e-9)
     np.testing.assert_allclose(R.differentiate(p, fs, 2), 6.0, atol=1e-6)
@@ -217,7 +229,7 @@ def test_segment_min_jerk_reach():
 
 def _reach_from(fraction, noise=0.0, seed=0, fs=100.0, T=0.6):
     """A minimum-jerk reach recorded from the instant its speed is `fraction` of the peak (rising), resting after."""
-    s0 = 0.0 if fraction == 0 else float(np.roots([16, -32, 16, 0, -fraction])[-1].real)   # 16 s^2 (1-s)^2 = f
+    s0 = 0.0 if fraction == 0 else float(np.roots([16, -32, 16, 0, -fraction])[-1].real)  # 16 s^2 (1-s)^2 = f
     for r in np.roots([16, -32, 16, 0, -fraction]):
         if abs(r.imag) < 1e-12 and 0 <= r.real <= 0.5:
             s0 = float(r.real)
@@ -233,7 +245,7 @@ def test_rest_is_judged_on_the_recording_not_on_the_filter_edges():
     # the raw speed over the first 50 ms does not
     rec = _reach_from(0.40)
     kin = R.hand_kinematics(rec.t, rec.xy)
-    assert kin.speed[0] < 0.1 * kin.speed.max()                 # what the filter shows at the edge
+    assert kin.speed[0] < 0.1 * kin.speed.max()  # what the filter shows at the edge
     assert R.rest_speeds(rec.t, rec.xy)[0] > 0.4 * kin.speed.max()
     with pytest.raises(R.MovementError, match="starts while moving") as info:
         R.segment(rec)
@@ -249,18 +261,18 @@ def test_rest_is_judged_on_the_recording_not_on_the_filter_edges():
     # at rest before the onset, with the same noise: analysed, and the rest speeds are small
     for seed in range(3):
         seg = R.segment(_reach_from(0.0, noise=2e-4, seed=seed))
-        assert max(seg.rest_speeds) < 0.03 * seg.peak_speed      # noise: about 5 mm/s, 2 sd 1 cm/s
-        assert 10.0 < seg.onset_s < 10.1                       # in the file's time base
+        assert max(seg.rest_speeds) < 0.03 * seg.peak_speed  # noise: about 5 mm/s, 2 sd 1 cm/s
+        assert 10.0 < seg.onset_s < 10.1  # in the file's time base
 
 
 def test_repeated_stamps_are_retimed_and_the_peak_speed_kept():
     rec = _reach_from(0.0)
     clean = R.segment(rec)
     t = rec.t.copy()
-    t[[30, 31]] = t[31]            # a pair handed over together: the first stamp repeats the second
-    t[50] = t[50] + 0.004          # receipt jitter
+    t[[30, 31]] = t[31]  # a pair handed over together: the first stamp repeats the second
+    t[50] = t[50] + 0.004  # receipt jitter
     seg = R.segment(R.Recording("S", "j", np.round(t, 3), rec.xy))
     assert seg.repair.clock == "retimed" and seg.repair.n_repeated_stamps == 1
     assert seg.repair.max_time_correction_ms == pytest.approx(10.0, abs=0.6)
     assert seg.peak_speed == pytest.approx(clean.peak_speed, rel=2e-3)
-    assert seg.onset_s == pytest.approx(clean.onset_s, abs=1e-3)      # the recording's own time base
+    assert seg.onset_s == pytest.approx(clean.onset_s, abs=1e-3)  # the recording's own time base

@@ -28,11 +28,26 @@ from armtraj.cli.reproduce import add as add_reproduce  # noqa: E402
 from armtraj.reproduce.pipeline import run_reproduce  # noqa: E402
 
 TINY = dataclasses.replace(
-    reproduce.SIZES["quick"], name="tiny", fig1_K=(16, 40), fig2_iterations=20, fig3_movements=4, firm_n_grid=40,
-    robustness_movements=1, robustness_factors=(0.0, 10.0), via_betas=(0.65,), handwriting_sets=0)
+    reproduce.SIZES["quick"],
+    name="tiny",
+    fig1_K=(16, 40),
+    fig2_iterations=20,
+    fig3_movements=4,
+    firm_n_grid=40,
+    robustness_movements=1,
+    robustness_factors=(0.0, 10.0),
+    via_betas=(0.65,),
+    handwriting_sets=0,
+)
 
-FIGURES = ["fig1_ep_vs_K.png", "fig2_ep_vs_iteration.png", "fig3_workspace.png", "fig4_ep_along.png",
-           "fig5_6_via_path_speed.png", "fig7_via_convergence.png"]
+FIGURES = [
+    "fig1_ep_vs_K.png",
+    "fig2_ep_vs_iteration.png",
+    "fig3_workspace.png",
+    "fig4_ep_along.png",
+    "fig5_6_via_path_speed.png",
+    "fig7_via_convergence.png",
+]
 
 
 @pytest.fixture(scope="module")
@@ -50,6 +65,7 @@ def run(tmp_path_factory):
 def _strict(text):
     def bad(c):
         raise ValueError(f"non-strict JSON constant {c}")
+
     return json.loads(text, parse_constant=bad)
 
 
@@ -61,7 +77,7 @@ def test_files_written(run):
     for f in FIGURES:
         assert (out / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not [n for n in names if n.endswith(".tmp")]
-    assert not any(n.startswith("handwriting_") for n in names)        # handwriting disabled in this size
+    assert not any(n.startswith("handwriting_") for n in names)  # handwriting disabled in this size
 
 
 def test_progress_counts_every_unit_of_work(run):
@@ -85,9 +101,13 @@ def test_results_json(run):
         for k in ("plane", "movement", "method", "cost", "converged"):
             assert k in r
         assert r["method"] in methods
-        assert (r["cost"] is None) == (not r["converged"])                # '–' in the table is a null cost
-    assert {(r["plane"], r["movement"]) for r in rows} == {("horizontal", "1"), ("horizontal", "2"),
-                                                           ("sagittal", "1"), ("sagittal", "2")}
+        assert (r["cost"] is None) == (not r["converged"])  # '–' in the table is a null cost
+    assert {(r["plane"], r["movement"]) for r in rows} == {
+        ("horizontal", "1"),
+        ("horizontal", "2"),
+        ("sagittal", "1"),
+        ("sagittal", "2"),
+    }
     # numbers are finite where present
     assert all(math.isfinite(r["cost"]) for r in rows if r["cost"] is not None)
 
@@ -112,9 +132,10 @@ def test_ours_never_above_a_converged_baseline(run):
 def test_newton_fails_where_ours_converges(run):
     _, res, _ = run
     t2 = res["table2"]
-    assert "horizontal 2" in t2["newton_failures_ours_converged"]      # the case of docs/baselines.md
-    newton2 = next(r for r in t2["rows"] if r["plane"] == "horizontal" and r["movement"] == "2"
-                   and r["method"] == "newton-like")
+    assert "horizontal 2" in t2["newton_failures_ours_converged"]  # the case of docs/baselines.md
+    newton2 = next(
+        r for r in t2["rows"] if r["plane"] == "horizontal" and r["movement"] == "2" and r["method"] == "newton-like"
+    )
     assert not newton2["converged"] and newton2["cost"] is None and newton2["ours_le"] == "n/a"
 
 
@@ -123,7 +144,7 @@ def test_report(run):
     text = (out / "report.md").read_text(encoding="utf-8")
     assert "our cost ≤ every converged baseline's" in text
     assert "CHECK FAILED" not in text
-    assert "| horizontal | 2 | Newton-like | – (" in text                  # '–' with the status
+    assert "| horizontal | 2 | Newton-like | – (" in text  # '–' with the status
     for f in FIGURES:
         assert f"]({f})" in text
     assert "Skipped: disabled by the run size" in text
@@ -136,18 +157,18 @@ def test_figure_data(run):
     assert len(f1["curves"]) == 4 * len(TINY.fig1_methods)
     for c in f1["curves"]:
         assert [r["K"] for r in c["rows"]] == list(TINY.fig1_K)
-        assert c["rows"][-1]["ep_max"] < c["rows"][0]["ep_max"]          # |E|max falls with K
+        assert c["rows"][-1]["ep_max"] < c["rows"][0]["ep_max"]  # |E|max falls with K
     for c in res["fig2"]["curves"]:
         assert len(c["history"]) == TINY.fig2_iterations
         assert c["converged"] and c["history"][-1] < 1e-3 * c["history"][0]
     assert len(res["fig3"]["movements"]) == TINY.fig3_movements
     f4 = res["fig4"]
     assert np.asarray(f4["ours"]).shape == (201, 2)
-    assert f4["ours_max"] < f4["newton_max"]                             # ours satisfies E-P better (Fig. 4)
+    assert f4["ours_max"] < f4["newton_max"]  # ours satisfies E-P better (Fig. 4)
     runs = {r["key"]: r for r in res["via"]["runs"]}
     assert set(runs) == {"initial", "wada2004-beta0.65", "optimal"}
     assert runs["optimal"]["converged"] and runs["optimal"]["cost"] <= min(r["cost"] for r in runs.values())
-    assert not runs["wada2004-beta0.65"]["converged"]                  # the 2-cycle of docs/via.md, shown as is
+    assert not runs["wada2004-beta0.65"]["converged"]  # the 2-cycle of docs/via.md, shown as is
 
 
 def test_robustness_summary(run):
@@ -204,7 +225,7 @@ def test_handwriting_skipped_without_lasa(monkeypatch):
 def test_sizes_in_one_place():
     q, f = reproduce.SIZES["quick"], reproduce.SIZES["full"]
     assert q.robustness_movements < f.robustness_movements
-    assert q.handwriting_sets < f.handwriting_sets == 15                # the paper's 15 sets
+    assert q.handwriting_sets < f.handwriting_sets == 15  # the paper's 15 sets
     assert set(q.robustness_factors) == {0.0, 1.0, 3.0, 10.0}
 
 
@@ -227,7 +248,7 @@ def test_cli_options_and_bad_out(tmp_path):
     with pytest.raises(InputError, match="parent directory"):
         run_reproduce(tmp_path / "missing" / "out", TINY, progress=False)
     with pytest.raises(SystemExit):
-        p.parse_args(["reproduce"])                                      # --out is required
+        p.parse_args(["reproduce"])  # --out is required
 
 
 def test_figures_drawn_on_two_processes_are_the_same_bytes_as_drawn_here(run):

@@ -30,7 +30,7 @@ def test_all_methods_reach_the_same_optimum(crit, move):
 def test_constant_inertia_limit_is_the_angle_jerk_quintic(arm):
     """With massless links (inertias only) and no gravity, tau = M theta'' with M constant:
     the minimum torque change trajectory is the quintic, with cost 360/T^5 * d^T M^2 d."""
-    light = armtraj.Arm.idealized(arm, M1=1e-12, M2=1e-12)     # outside the human range on purpose
+    light = armtraj.Arm.idealized(arm, M1=1e-12, M2=1e-12)  # outside the human range on purpose
     ths, thf, T = np.array([0.3, 1.9]), np.array([1.2, 0.9]), 0.45
     r = armtraj.solve("tc", start_angles=ths, end_angles=thf, duration=T, arm=light)
     M = np.array([[light.I1 + light.I2, light.I2], [light.I2, light.I2]])
@@ -49,15 +49,16 @@ def test_cost_converges_geometrically_with_K(arm):
     ref = cost(48)
     Ks = np.array([4, 8, 12, 16, 20])
     err = np.array([abs(cost(K) - ref) / ref for K in Ks])
-    assert np.all(np.diff(np.log(err)) < -1.0), err            # each +4 cuts the error by > e
+    assert np.all(np.diff(np.log(err)) < -1.0), err  # each +4 cuts the error by > e
     slope = np.polyfit(Ks, np.log(err), 1)[0]
-    assert slope < -0.6, (slope, err)                           # geometric rate
+    assert slope < -0.6, (slope, err)  # geometric rate
     assert err[-1] < 1e-8
 
 
 def test_euler_poisson_residual_falls_as_K_grows(arm):
-    prob = Problem.point_to_point(arm, "horizontal", 0.5, H_MOVE["start_angles"], H_MOVE["end_angles"],
-                                  np.zeros((2, 2)))
+    prob = Problem.point_to_point(
+        arm, "horizontal", 0.5, H_MOVE["start_angles"], H_MOVE["end_angles"], np.zeros((2, 2))
+    )
     sols = [solve_fixed_B(prob, K, "newton") for K in (24, 32, 40, 48)]
     rel = [ep_residual(s.layout, s.u)[1] for s in sols]
     assert all(b < a / 3 for a, b in zip(rel, rel[1:])), rel
@@ -70,7 +71,7 @@ def test_gomi_osu_viscosity_is_a_fixed_point(plane):
     B = gomi_osu(mean_abs_torque(r.trajectory))
     np.testing.assert_allclose(r.viscosity, B, atol=1e-11)
     assert r.viscosity_iterations >= 1
-    assert r.cost == pytest.approx(r.trajectory.cost("ctc"), rel=1e-10)   # cost with its own Gomi-Osu B
+    assert r.cost == pytest.approx(r.trajectory.cost("ctc"), rel=1e-10)  # cost with its own Gomi-Osu B
 
 
 @pytest.mark.parametrize("crit", ["tc", "ctc"])
@@ -83,8 +84,10 @@ def test_boundary_conditions_hold_exactly(crit):
 
 def test_each_solution_is_optimal_for_its_criterion():
     kw = dict(start=(-0.2, 0.3), end=(0.15, 0.5), duration=0.6)
-    tr = {c: armtraj.solve(c, **kw, viscosity="table" if c == "ctc" else None).trajectory
-          for c in ("hj", "aj", "tc", "ctc")}
+    tr = {
+        c: armtraj.solve(c, **kw, viscosity="table" if c == "ctc" else None).trajectory
+        for c in ("hj", "aj", "tc", "ctc")
+    }
     for other in ("hj", "aj", "ctc"):
         assert tr["tc"].cost("tc") < tr[other].cost("tc")
     for other in ("hj", "aj", "tc"):
@@ -142,7 +145,9 @@ def test_import_and_first_solve_do_not_load_sympy():
     import subprocess
     import sys
 
-    code = ("import sys, armtraj; armtraj.solve('ctc', start=(-0.1, 0.35), end=(0.2, 0.45), duration=0.6); "
-            "print('sympy' in sys.modules, 'matplotlib' in sys.modules)")
+    code = (
+        "import sys, armtraj; armtraj.solve('ctc', start=(-0.1, 0.35), end=(0.2, 0.45), duration=0.6); "
+        "print('sympy' in sys.modules, 'matplotlib' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]

@@ -83,20 +83,23 @@ def _compare_newtons(tol, max_iter, final_step, spread):
     assert got[3] == ref[3]
     for a, b in zip(got[4], ref[4]):
         np.testing.assert_allclose(a, b, rtol=1e-12)
-    assert core.newton(stage, U0, tol, max_iter, final_step)[3] == got[3]     # the core dispatches to it
+    assert core.newton(stage, U0, tol, max_iter, final_step)[3] == got[3]  # the core dispatches to it
     return got[3], stage, U0
 
 
-@pytest.mark.parametrize("tol, max_iter, final_step, spread", [
-    (1e-11, 50, True, 0.02),     # the default certificate's stopping rule, near the optimum
-    (1e-11, 50, False, 0.02),    # stop where the decrement is small (the step not taken)
-    # far away: indefinite Hessians, Gauss-Newton steps, short line searches (a few iterations only: the
-    # reference sums the decrement with NumPy, whose last bits depend on the arrays' alignment, and a
-    # long path from so far away is chaotic enough to amplify them)
-    (1e-11, 10, True, 3.0),
-    (1e-11, 3, True, 3.0),       # out of iterations
-    (0.0, 60, True, 0.02),       # a decrement that never counts as small: ends in a failed line search
-])
+@pytest.mark.parametrize(
+    "tol, max_iter, final_step, spread",
+    [
+        (1e-11, 50, True, 0.02),  # the default certificate's stopping rule, near the optimum
+        (1e-11, 50, False, 0.02),  # stop where the decrement is small (the step not taken)
+        # far away: indefinite Hessians, Gauss-Newton steps, short line searches (a few iterations only: the
+        # reference sums the decrement with NumPy, whose last bits depend on the arrays' alignment, and a
+        # long path from so far away is chaotic enough to amplify them)
+        (1e-11, 10, True, 3.0),
+        (1e-11, 3, True, 3.0),  # out of iterations
+        (0.0, 60, True, 0.02),  # a decrement that never counts as small: ends in a failed line search
+    ],
+)
 def test_compiled_newton_is_the_batched_newton(tol, max_iter, final_step, spread):
     """The same iterations, stops, messages and histories, and the same iterates (the loops sum
     the decrement in other orders, so equal to rounding)."""
@@ -130,8 +133,14 @@ def _outcomes_and_reference(monkeypatch, probs, opts, gomi, warm_K=None, start=N
 
 def _assert_same_outcomes(got, ref):
     for a, b in zip(got, ref, strict=True):
-        assert (a.status, a.message, a.K, a.iterations, a.viscosity_iterations, a.certificate) == \
-               (b.status, b.message, b.K, b.iterations, b.viscosity_iterations, b.certificate)
+        assert (a.status, a.message, a.K, a.iterations, a.viscosity_iterations, a.certificate) == (
+            b.status,
+            b.message,
+            b.K,
+            b.iterations,
+            b.viscosity_iterations,
+            b.certificate,
+        )
         assert a.cost == pytest.approx(b.cost, rel=1e-13)
         assert np.isnan(a.cost_change) == np.isnan(b.cost_change)
         if not np.isnan(b.cost_change):
@@ -144,14 +153,18 @@ def _assert_same_outcomes(got, ref):
 
 
 @pytest.mark.parametrize("gomi", [False, True], ids=["constant-B", "gomi-osu"])
-@pytest.mark.parametrize("opts, statuses", [
-    (COST, {"converged"}),
-    (armtraj.SolverOptions(certificate="cost", viscosity_max_iter=2), None),       # out of updates (Gomi-Osu)
-    (armtraj.SolverOptions(certificate="cost", max_iter=2), {"not-converged"}),    # Newton fails
-    (armtraj.SolverOptions(certificate="cost", cost_sizes=(6, 8, 10)), None),      # at the largest size
-    (armtraj.SolverOptions(certificate="cost", basis_size=9), None),               # a fixed size: no enrichment
-    (armtraj.SolverOptions(certificate="cost", certify=False), {"cost-not-certified"}),
-], ids=["default", "few-updates", "few-newton-iterations", "small-sizes", "fixed-size", "certify-false"])
+@pytest.mark.parametrize(
+    "opts, statuses",
+    [
+        (COST, {"converged"}),
+        (armtraj.SolverOptions(certificate="cost", viscosity_max_iter=2), None),  # out of updates (Gomi-Osu)
+        (armtraj.SolverOptions(certificate="cost", max_iter=2), {"not-converged"}),  # Newton fails
+        (armtraj.SolverOptions(certificate="cost", cost_sizes=(6, 8, 10)), None),  # at the largest size
+        (armtraj.SolverOptions(certificate="cost", basis_size=9), None),  # a fixed size: no enrichment
+        (armtraj.SolverOptions(certificate="cost", certify=False), {"cost-not-certified"}),
+    ],
+    ids=["default", "few-updates", "few-newton-iterations", "small-sizes", "fixed-size", "certify-false"],
+)
 def test_compiled_certificate_is_the_reference_loop(monkeypatch, gomi, opts, statuses):
     """The whole certificate in one compiled call (Newton, the enrichment steps, with the Gomi-Osu
     rule the fixed point at each size, the minimum check) gives what the core's Python loop gives:
@@ -174,7 +187,7 @@ def test_compiled_certificate_reaches_every_ending(monkeypatch):
     (the compiled loop's history buffer grows), and a row the minimum check rejects."""
     probs = _problems(8, "horizontal", seed=3, moving=True)
     rng = np.random.default_rng(2)
-    start = rng.normal(0, 0.5, (8, 2, 21))           # far from the optimum: long Newton histories
+    start = rng.normal(0, 0.5, (8, 2, 21))  # far from the optimum: long Newton histories
     for gomi in (False, True):
         got, ref = _outcomes_and_reference(monkeypatch, probs, COST, gomi, warm_K=20, start=start)
         _assert_same_outcomes(got, ref)
@@ -190,9 +203,9 @@ def test_rows_beyond_the_first_tables_are_run_again_with_all(monkeypatch, gomi):
     got, ref = _outcomes_and_reference(monkeypatch, probs, COST, gomi)
     _assert_same_outcomes(got, ref)
     sizes = COST.levels(1)
-    assert {o.K for o in got} & set(sizes[2:])          # some rows went beyond the first two sizes
+    assert {o.K for o in got} & set(sizes[2:])  # some rows went beyond the first two sizes
     if not gomi:
-        assert {o.K for o in got} - set(sizes[2:])      # and some did not (one call was enough for them)
+        assert {o.K for o in got} - set(sizes[2:])  # and some did not (one call was enough for them)
 
 
 def test_compiled_minimum_check_is_the_minimum_check():
@@ -201,13 +214,25 @@ def test_compiled_minimum_check_is_the_minimum_check():
     probs = _problems(4, "sagittal", seed=5, moving=True)
     kern = st.StackedKernel(probs)
     U0, _ = kern.initial(12, need_torque=False)
-    out = kern.certify((12, 16, 20), U0, np.zeros((4, 2)), probs.B, tol=1e-11, max_iter=50, gomi=False,
-                       certify=True, enrich=True, cost_tol=1e-9, tol_gomi=1e-9, viscosity_tol=1e-12,
-                       viscosity_max_iter=50)
+    out = kern.certify(
+        (12, 16, 20),
+        U0,
+        np.zeros((4, 2)),
+        probs.B,
+        tol=1e-11,
+        max_iter=50,
+        gomi=False,
+        certify=True,
+        enrich=True,
+        cost_tol=1e-9,
+        tol_gomi=1e-9,
+        viscosity_tol=1e-12,
+        viscosity_max_iter=50,
+    )
     for r in range(4):
         K = int(out["K"][r])
-        stage = kern.stage(np.array([r]), K, probs.B[r:r + 1])
-        U = out["U"][r:r + 1, :, :K + 1]
+        stage = kern.stage(np.array([r]), K, probs.B[r : r + 1])
+        U = out["U"][r : r + 1, :, : K + 1]
         cost, g, H = stage.derivatives(U)
         _, pd = stage.spd_solve(H, g)
         assert out["check_cost"][r] == cost[0] and out["positive_definite"][r] == pd[0]
@@ -225,9 +250,15 @@ def test_stacked_optimum_is_the_layout_optimum():
     U, its, ok, _, _ = core.newton(st.StackedStage(probs, np.arange(4), K), np.zeros((4, 2, K + 1)), 1e-14, 50)
     assert ok.all()
     for b in range(4):
-        prob = Problem(ARM, "sagittal", np.array([0.0, probs.T[b]]),
-                          np.stack([probs.theta_start[b], probs.theta_end[b]]), probs.B[b],
-                          probs.start_state[b], probs.end_state[b])
+        prob = Problem(
+            ARM,
+            "sagittal",
+            np.array([0.0, probs.T[b]]),
+            np.stack([probs.theta_start[b], probs.theta_end[b]]),
+            probs.B[b],
+            probs.start_state[b],
+            probs.end_state[b],
+        )
         ref = core.solve_fixed_B(prob, K, polish=False)
         # the two use different quadratures (K + 10 and 2K + 32 nodes): the optima agree to
         # their discretization, the costs (second order in the difference) to rounding
@@ -240,22 +271,44 @@ def test_rows_are_independent_of_the_batch():
     probs = _problems(6, seed=4, per_movement_B=True)
     full = core.certify_cost(st.StackedKernel(probs), COST, False)
     for b in (0, 5):
-        one = core.certify_cost(st.StackedKernel(StackedProblems(
-            ARM, "horizontal", probs.T[b:b + 1], probs.theta_start[b:b + 1], probs.theta_end[b:b + 1],
-            probs.B[b:b + 1], probs.start_state[b:b + 1], probs.end_state[b:b + 1])), COST, False)
+        one = core.certify_cost(
+            st.StackedKernel(
+                StackedProblems(
+                    ARM,
+                    "horizontal",
+                    probs.T[b : b + 1],
+                    probs.theta_start[b : b + 1],
+                    probs.theta_end[b : b + 1],
+                    probs.B[b : b + 1],
+                    probs.start_state[b : b + 1],
+                    probs.end_state[b : b + 1],
+                )
+            ),
+            COST,
+            False,
+        )
         assert one[0].K == full[b].K and one[0].iterations == full[b].iterations
         np.testing.assert_allclose(one[0].coeffs, full[b].coeffs, rtol=0, atol=1e-13)
 
 
-CASES = [("tc", "horizontal", (20, 100), (80, 40), 0.5), ("tc", "sagittal", (10, 90), (60, 60), 0.8),
-         ("ctc", "horizontal", (-10, 140), (70, 25), 1.6), ("ctc", "sagittal", (100, 40), (0, 100), 2.0),
-         ("ctc", "horizontal", (60, 160), (0, 20), 0.25)]
+CASES = [
+    ("tc", "horizontal", (20, 100), (80, 40), 0.5),
+    ("tc", "sagittal", (10, 90), (60, 60), 0.8),
+    ("ctc", "horizontal", (-10, 140), (70, 25), 1.6),
+    ("ctc", "sagittal", (100, 40), (0, 100), 2.0),
+    ("ctc", "horizontal", (60, 160), (0, 20), 0.25),
+]
 
 
 @pytest.mark.parametrize("crit,plane,a,b,T", CASES)
 def test_cost_certificate_agrees_with_the_residual_certificate(crit, plane, a, b, T):
-    kw = dict(start_angles=np.radians(a), end_angles=np.radians(b), duration=T, plane=plane,
-              viscosity="table" if crit == "ctc" else None)
+    kw = dict(
+        start_angles=np.radians(a),
+        end_angles=np.radians(b),
+        duration=T,
+        plane=plane,
+        viscosity="table" if crit == "ctc" else None,
+    )
     ref = armtraj.solve(crit, **kw, options=armtraj.SolverOptions(certificate="residual"))
     fast = armtraj.solve(crit, **kw, options=COST)
     assert fast.converged and fast.status == "converged" and fast.cost_change <= COST.cost_tol
@@ -268,8 +321,14 @@ def test_cost_certificate_agrees_with_the_residual_certificate(crit, plane, a, b
 
 
 def test_cost_certificate_can_fail():
-    kw = dict(start_angles=np.radians([-10, 140]), end_angles=np.radians([70, 25]), duration=1.6,
-              plane="sagittal", viscosity="table", throw=False)
+    kw = dict(
+        start_angles=np.radians([-10, 140]),
+        end_angles=np.radians([70, 25]),
+        duration=1.6,
+        plane="sagittal",
+        viscosity="table",
+        throw=False,
+    )
     small = armtraj.solve("ctc", **kw, basis_size=5, options=COST)
     assert not small.converged and small.status == "cost-not-certified" and small.basis_size == 5
     assert small.cost_change > COST.cost_tol
@@ -281,16 +340,21 @@ def test_cost_certificate_can_fail():
 
 
 def test_certify_false_is_never_converged():
-    r = armtraj.solve("ctc", start_angles=np.radians([20, 100]), end_angles=np.radians([80, 40]), duration=0.8,
-                      viscosity="table", throw=False,
-                      options=armtraj.SolverOptions(certificate="cost", certify=False, basis_size=16))
+    r = armtraj.solve(
+        "ctc",
+        start_angles=np.radians([20, 100]),
+        end_angles=np.radians([80, 40]),
+        duration=0.8,
+        viscosity="table",
+        throw=False,
+        options=armtraj.SolverOptions(certificate="cost", certify=False, basis_size=16),
+    )
     assert not r.converged and r.status == "cost-not-certified" and r.basis_size == 16
     assert "certify=False" in r.message
 
 
 def test_fixed_basis_size_returns_that_size():
-    kw = dict(start_angles=np.radians([20, 100]), end_angles=np.radians([80, 40]), duration=0.8,
-              viscosity="table")
+    kw = dict(start_angles=np.radians([20, 100]), end_angles=np.radians([80, 40]), duration=0.8, viscosity="table")
     r = armtraj.solve("ctc", **kw, basis_size=24, options=COST)
     assert r.converged and r.basis_size == 24 and r.trajectory.coeffs.shape == (25, 2)
 
@@ -305,34 +369,51 @@ def test_start_and_end_states_and_torque_change():
 
 
 def test_via_points_and_gomi_osu():
-    kw = dict(start_angles=np.radians([20, 100]), end_angles=np.radians([80, 40]), duration=1.0,
-              via_angles=np.radians([[50, 60], [70, 70]]), via_times=[0.35, 0.7], samples=11)
+    kw = dict(
+        start_angles=np.radians([20, 100]),
+        end_angles=np.radians([80, 40]),
+        duration=1.0,
+        via_angles=np.radians([[50, 60], [70, 70]]),
+        via_times=[0.35, 0.7],
+        samples=11,
+    )
     for visc in ("table", "gomi-osu"):
         ref = armtraj.solve_via("ctc", **kw, viscosity=visc)
         fast = armtraj.solve_via("ctc", **kw, viscosity=visc, options=COST)
         assert fast.converged and fast.cost == pytest.approx(ref.cost, rel=1e-9)
     p2p = dict(start_angles=np.radians([45, 30]), end_angles=np.radians([100, 150]), duration=0.3)
-    ref = armtraj.solve("ctc", **p2p)                       # Gomi-Osu by default
+    ref = armtraj.solve("ctc", **p2p)  # Gomi-Osu by default
     fast = armtraj.solve("ctc", **p2p, options=COST)
     assert fast.converged and fast.cost == pytest.approx(ref.cost, rel=1e-9)
     np.testing.assert_allclose(fast.viscosity, ref.viscosity, rtol=1e-8)
 
 
-@pytest.mark.parametrize("opts,match", [
-    (dict(certificate="energy"), "certificate"),
-    (dict(certificate="cost", method="wada2001"), "galerkin"),
-    (dict(certificate="cost", cost_tol=0.0), "cost_tol"),
-])
+@pytest.mark.parametrize(
+    "opts,match",
+    [
+        (dict(certificate="energy"), "certificate"),
+        (dict(certificate="cost", method="wada2001"), "galerkin"),
+        (dict(certificate="cost", cost_tol=0.0), "cost_tol"),
+    ],
+)
 def test_bad_certificate_options(opts, match):
     with pytest.raises(armtraj.InputError, match=match):
-        armtraj.solve("tc", start_angles=[0.3, 1.2], end_angles=[0.6, 1.0], duration=0.5,
-                      options=armtraj.SolverOptions(**opts))
+        armtraj.solve(
+            "tc", start_angles=[0.3, 1.2], end_angles=[0.6, 1.0], duration=0.5, options=armtraj.SolverOptions(**opts)
+        )
 
 
 def test_warm_started_solves_do_not_climb_in_basis_size():
     # the via-time optimization re-solves warm-started from each previous (enriched) solution
-    kw = dict(start_angles=np.radians([20, 100]), end_angles=np.radians([80, 40]), duration=1.0,
-              via_angles=np.radians([[50, 60], [70, 70]]), viscosity="table", times="optimal", samples=11)
+    kw = dict(
+        start_angles=np.radians([20, 100]),
+        end_angles=np.radians([80, 40]),
+        duration=1.0,
+        via_angles=np.radians([[50, 60], [70, 70]]),
+        viscosity="table",
+        times="optimal",
+        samples=11,
+    )
     ref = armtraj.solve_via("ctc", **kw)
     fast = armtraj.solve_via("ctc", **kw, options=COST)
     assert fast.converged and fast.time_iterations >= 3
@@ -352,8 +433,17 @@ def test_stacked_mean_abs_torque_is_that_of_the_trajectory():
     from armtraj._model.viscosity import mean_abs_torque
 
     for b in range(5):
-        traj = SpectralTrajectory(ARM, "sagittal", probs.T[b], probs.theta_start[b], probs.theta_end[b], U[b].T,
-                                  None, probs.start_state[b], probs.end_state[b])
+        traj = SpectralTrajectory(
+            ARM,
+            "sagittal",
+            probs.T[b],
+            probs.theta_start[b],
+            probs.theta_end[b],
+            U[b].T,
+            None,
+            probs.start_state[b],
+            probs.end_state[b],
+        )
         np.testing.assert_allclose(got[b], mean_abs_torque(traj), rtol=1e-13)
 
 
@@ -374,8 +464,11 @@ def test_stacked_gomi_osu_batch():
         assert r.cost == pytest.approx(one.cost, rel=1e-10)
         np.testing.assert_allclose(r.torque, one.torque, rtol=1e-8, atol=1e-8)
         assert r.trajectory.torque(np.array([0.2 * T[k]]))[0] == pytest.approx(
-            armtraj.inverse_dynamics(ARM, *r.trajectory.derivatives(np.array([0.2 * T[k]]), 2)[:, 0], "horizontal",
-                                     r.viscosity), rel=1e-12)
+            armtraj.inverse_dynamics(
+                ARM, *r.trajectory.derivatives(np.array([0.2 * T[k]]), 2)[:, 0], "horizontal", r.viscosity
+            ),
+            rel=1e-12,
+        )
     few = armtraj.SolverOptions(certificate="cost", viscosity_max_iter=2)
     bad = armtraj.solve_many("ctc", start_angles=a[:2], end_angles=b[:2], durations=T[:2], options=few)
     assert [x.status for x in bad] == ["viscosity-not-converged"] * 2

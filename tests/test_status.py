@@ -38,17 +38,41 @@ def test_outcome_init_takes_the_fields_with_their_defaults():
         Outcome(Status.CONVERGED, "m", 12, 1.5, 3)
 
 
-def _judge_before(opts, *, newton_ok, viscosity_ok, detail, K, certificate, cost_change=math.nan, ep_max=math.nan,
-                  ep_rel=math.nan, viscosity_iterations=0, viscosity_change=0.0, minimum=""):
+def _judge_before(
+    opts,
+    *,
+    newton_ok,
+    viscosity_ok,
+    detail,
+    K,
+    certificate,
+    cost_change=math.nan,
+    ep_max=math.nan,
+    ep_rel=math.nan,
+    viscosity_iterations=0,
+    viscosity_change=0.0,
+    minimum="",
+):
     """judge as it was written before it filled each template with its own fields only."""
     cost_cert = certificate == "cost"
     if cost_cert:
         where = f"(relative cost change {cost_change:.3g} on enriching the basis, K = {K})"
     else:
         where = f"(|E|max {ep_max:.3g}, relative {ep_rel:.3g}, K = {K})"
-    fill = dict(method=opts.method, detail=detail, where=where, K=K, cost_change=cost_change,
-                cost_tol=opts.cost_tol, ep_max=ep_max, ep_rel=ep_rel, ep_tol=opts.ep_tol,
-                viscosity_iterations=viscosity_iterations, viscosity_change=viscosity_change, minimum=minimum)
+    fill = dict(
+        method=opts.method,
+        detail=detail,
+        where=where,
+        K=K,
+        cost_change=cost_change,
+        cost_tol=opts.cost_tol,
+        ep_max=ep_max,
+        ep_rel=ep_rel,
+        ep_tol=opts.ep_tol,
+        viscosity_iterations=viscosity_iterations,
+        viscosity_change=viscosity_change,
+        minimum=minimum,
+    )
     if not newton_ok:
         status = Status.NOT_CONVERGED
     elif not viscosity_ok:
@@ -64,8 +88,9 @@ def _judge_before(opts, *, newton_ok, viscosity_ok, detail, K, certificate, cost
     elif cost_cert:
         status = Status.CONVERGED
     else:
-        return Status.CONVERGED, ("{method}: Euler-Poisson residual {ep_rel:.2g} relative (|E|max {ep_max:.3g}) "
-                                  "at K = {K}").format(**fill)
+        return Status.CONVERGED, (
+            "{method}: Euler-Poisson residual {ep_rel:.2g} relative (|E|max {ep_max:.3g}) at K = {K}"
+        ).format(**fill)
     return status, MESSAGES[status].format(**fill)
 
 
@@ -75,11 +100,27 @@ def test_judge_gives_what_it_gave():
         opts = resolve_options(armtraj.SolverOptions(method=method, certificate="residual"), None, None)
         cost_opts = resolve_options(armtraj.SolverOptions(cost_tol=1e-7), None, None)
         for o, newton_ok, v_ok, cert, change, rel, minimum in itertools.product(
-                (opts, cost_opts), (True, False), (True, False), ("cost", "residual"), (math.nan, 1e-12, 1e-3),
-                (math.nan, 1e-9, 1e-2), ("", "its cost 2 is above 1")):
-            kw = dict(newton_ok=newton_ok, viscosity_ok=v_ok, detail="Newton decrement below tolerance", K=24,
-                      certificate=cert, cost_change=change, ep_max=3.5e-4, ep_rel=rel, viscosity_iterations=7,
-                      viscosity_change=2.5e-9, minimum=minimum)
+            (opts, cost_opts),
+            (True, False),
+            (True, False),
+            ("cost", "residual"),
+            (math.nan, 1e-12, 1e-3),
+            (math.nan, 1e-9, 1e-2),
+            ("", "its cost 2 is above 1"),
+        ):
+            kw = dict(
+                newton_ok=newton_ok,
+                viscosity_ok=v_ok,
+                detail="Newton decrement below tolerance",
+                K=24,
+                certificate=cert,
+                cost_change=change,
+                ep_max=3.5e-4,
+                ep_rel=rel,
+                viscosity_iterations=7,
+                viscosity_change=2.5e-9,
+                minimum=minimum,
+            )
             got, want = judge(o, **kw), _judge_before(o, **kw)
             assert got == want and type(got[0]) is Status
             seen.add(got[0])

@@ -1,6 +1,5 @@
 """The generated Euler–Poisson code: reproducible from SymPy, and correct."""
 
-
 import os
 import sys
 
@@ -25,10 +24,12 @@ def test_committed_code_matches_a_fresh_derivation():
     pytest.importorskip("sympy")
     from armtraj._basis import symbolic as _symbolic
 
-    assert _symbolic.OUTPUT.read_text() == _symbolic.generate(), \
+    assert _symbolic.OUTPUT.read_text() == _symbolic.generate(), (
         "armtraj/_basis/_generated/euler_poisson.py is stale: run python -m armtraj._basis.symbolic"
-    assert record_symbolic.digests() == record_symbolic.recorded(), \
+    )
+    assert record_symbolic.digests() == record_symbolic.recorded(), (
         "the derivation checks; record that: python tests/golden/record_symbolic.py"
+    )
 
 
 @pytest.mark.slow
@@ -45,7 +46,7 @@ def test_the_compiled_collocation_expressions_are_their_numpy_forms_bit_for_bit(
     arm = armtraj.Arm()
     for name in _symbolic.COLLOCATION:
         space = {"numpy": np, "np": np}
-        exec(_symbolic._emit_function(name, derived[name], printer), space)   # noqa: S102 - generated here
+        exec(_symbolic._emit_function(name, derived[name], printer), space)  # noqa: S102 - generated here
         for B, g in ((np.zeros((2, 2)), 0.0), (arm.B, 9.81)):
             want = space[name](_params(arm, B, g), q)
             assert getattr(gen, name)(_params(arm, B, g), q).tobytes() == want.tobytes(), name
@@ -55,8 +56,10 @@ def test_generator_and_generated_code_are_those_last_checked_against_a_fresh_der
     """Neither symbolic.py nor the file it generates changed since the fresh derivation last equalled
     the committed file (tests/golden/symbolic.json, written only then by tests/golden/record_symbolic.py)."""
     changed = [f for f, h in record_symbolic.digests().items() if record_symbolic.recorded().get(f) != h]
-    assert not changed, (f"{changed} changed since the derivation was last checked: run "
-                         "python tests/golden/record_symbolic.py (minutes; it re-derives and re-stamps)")
+    assert not changed, (
+        f"{changed} changed since the derivation was last checked: run "
+        "python tests/golden/record_symbolic.py (minutes; it re-derives and re-stamps)"
+    )
 
 
 def _params(arm, B, g):
@@ -82,8 +85,8 @@ def test_taudot_matches_hand_written_dynamics(arm, rng, sample, g):
 def test_gradient_and_hessian_match_finite_differences(arm, sample):
     p = _params(arm, arm.B, 9.8)
     q = sample[:4].copy()
-    G = gen.taudot_grad(p, q)        # (2, 8, m)
-    H = gen.taudot_hess(p, q)        # (2, 8, 8, m)
+    G = gen.taudot_grad(p, q)  # (2, 8, m)
+    H = gen.taudot_hess(p, q)  # (2, 8, 8, m)
     for k in range(8):
         n, j = divmod(k, 2)
         h = 1e-6 * max(1.0, np.abs(q[n, j]).max())
@@ -138,14 +141,14 @@ def test_E_is_the_variational_derivative_of_the_cost(arm, plane):
     dC = (cost(c0 + h * eta) - cost(c0 - h * eta)) / (2 * h)
     q = _states(layout, 0, s, layout.pack(c0[None]), 6)[0]
     terms = gen.ep_terms(prob.params, q)
-    E = terms[:, 0] - terms[:, 1] + terms[:, 2] - terms[:, 3]          # (2, m)
-    eta_t = (basis(s, 4, 0)[0] @ eta).T                                # (2, m)
+    E = terms[:, 0] - terms[:, 1] + terms[:, 2] - terms[:, 3]  # (2, m)
+    eta_t = (basis(s, 4, 0)[0] @ eta).T  # (2, m)
     assert 0.5 * T * np.sum(w * np.sum(E * eta_t, axis=0)) == pytest.approx(dC, rel=1e-7)
 
 
 def test_constant_inertia_limit(arm):
     """With vanishing masses and gravity off, E = -2 d^3/dt^3 (M^T M theta''') with M constant."""
-    light = armtraj.Arm.idealized(arm, M1=1e-300, M2=1e-300)   # outside the human range on purpose
+    light = armtraj.Arm.idealized(arm, M1=1e-300, M2=1e-300)  # outside the human range on purpose
     p = _params(light, np.zeros((2, 2)), 0.0)
     q = np.random.default_rng(1).normal(size=(7, 2, 5))
     t = gen.ep_terms(p, q)
@@ -226,8 +229,9 @@ def test_compile_all_leaves_every_kernel_ready():
     gen.compile_all()
     assert gen.kernels_cached() is True
     assert all(loop.signatures for loop in gen.LOOPS)
-    assert {f.__name__ for f in gen.NEWTON_LOOPS} == {f"{n}_loop" for n in ("taudot", "taudot_grad", "taudot_hess",
-                                                                            "galerkin_point")}
+    assert {f.__name__ for f in gen.NEWTON_LOOPS} == {
+        f"{n}_loop" for n in ("taudot", "taudot_grad", "taudot_hess", "galerkin_point")
+    }
     assert {f.__name__ for f in gen.COLLOCATION_LOOPS} == {"ep_terms_loop", "ep_affine_loop"}
     assert gen.LOOPS == gen.NEWTON_LOOPS + gen.COLLOCATION_LOOPS
 

@@ -72,16 +72,22 @@ def test_each_closed_form_is_optimal_for_its_own_criterion():
 def test_gomi_osu_torques_for_kinematic_criteria():
     r = armtraj.solve("aj", START, END, 0.5, viscosity="gomi-osu")
     from armtraj._model.viscosity import gomi_osu, mean_abs_torque
+
     np.testing.assert_allclose(r.viscosity, gomi_osu(mean_abs_torque(r.trajectory)))
     assert r.viscosity[0, 1] == r.viscosity[1, 0] > 0.175
 
 
 def test_mean_abs_torque_with_sign_changes():
     from armtraj._model.viscosity import mean_abs_torque
+
     traj = armtraj.solve("aj", START, END, 0.5).trajectory
     for i in range(2):
-        ref = quad(lambda t: abs(traj.torque([t], B=np.zeros((2, 2)))[0, i]), 0, 0.5, limit=400,
-                   epsabs=1e-14, epsrel=1e-13)[0] / 0.5
+        ref = (
+            quad(
+                lambda t: abs(traj.torque([t], B=np.zeros((2, 2)))[0, i]), 0, 0.5, limit=400, epsabs=1e-14, epsrel=1e-13
+            )[0]
+            / 0.5
+        )
         assert mean_abs_torque(traj)[i] == pytest.approx(ref, rel=1e-10)
 
 
@@ -108,20 +114,20 @@ def _trajectories():
 
 @pytest.mark.parametrize("traj", list(_trajectories()), ids=["spectral", "aj", "via", "hand-spline"])
 def test_samples_and_uniform_derivatives_are_the_trajectorys_values(traj):
-    n, B = 31, np.array([[1.4, 0.3], [0.3, 1.6]])     # none of the trajectories carries this B
+    n, B = 31, np.array([[1.4, 0.3], [0.3, 1.6]])  # none of the trajectories carries this B
     t, theta, hand, speed, torque = traj.samples(n, B)
     np.testing.assert_array_equal(t, traj.sample_times(n))
     np.testing.assert_array_equal(theta, traj.theta(t))
     np.testing.assert_allclose(hand, traj.hand(t), rtol=0, atol=1e-15)
     np.testing.assert_allclose(speed, traj.speed(t), rtol=0, atol=1e-14)
     np.testing.assert_allclose(torque, traj.torque(t, B=B), rtol=0, atol=1e-12)
-    assert not np.allclose(torque, traj.torque(t))        # B given, not the trajectory's own
+    assert not np.allclose(torque, traj.torque(t))  # B given, not the trajectory's own
     for order in (0, 2):
         want = traj.derivatives(t, order)
         got = traj.uniform_derivatives(n, order)
         scale = np.max(np.abs(want), axis=(1, 2), keepdims=True)
         assert got.shape == want.shape and np.all(np.abs(got - want) <= 1e-13 * scale)
-        again = traj.uniform_derivatives(n, order)          # from the kept tables: the same numbers
+        again = traj.uniform_derivatives(n, order)  # from the kept tables: the same numbers
         np.testing.assert_array_equal(again, got)
 
 
@@ -132,7 +138,7 @@ def test_uniform_derivatives_past_the_kept_tables_and_at_every_order():
     n = _TABLE_NUMBERS // (2 * (traj.basis_size + 6)) + 1
     misses = _uniform_tables.cache_info().misses
     np.testing.assert_array_equal(traj.uniform_derivatives(n, 1), traj.derivatives(traj.sample_times(n), 1))
-    assert _uniform_tables.cache_info().misses == misses                  # too large to keep: not kept
+    assert _uniform_tables.cache_info().misses == misses  # too large to keep: not kept
     traj.uniform_derivatives(n - 1, 1)
     assert _uniform_tables.cache_info().misses == misses + 1
     assert traj.uniform_derivatives(5, 6).shape == (7, 5, 2)
@@ -148,14 +154,23 @@ def test_hand_path_through_the_unreachable_disc_is_rejected():
 def test_uniform_elbow_is_that_of_uniform_derivatives():
     # the joint-limit verdict of every point-to-point result reads the elbow alone: the same numbers, bit for bit
     from armtraj._trajectory import PiecewiseTrajectory, SpectralTrajectory
+
     rng = np.random.default_rng(7)
     arm = armtraj.Arm()
     for _ in range(200):
         K = int(rng.integers(-1, 60))
         coeffs = None if K < 0 else rng.normal(size=(K + 1, 2)) * 10.0 ** rng.integers(-8, 2)
         states = [rng.normal(size=(2, 2)) if rng.random() < 0.5 else None for _ in range(2)]
-        traj = SpectralTrajectory(arm, "sagittal", float(rng.uniform(0.05, 3.0)), rng.uniform(-3, 3, 2),
-                                  rng.uniform(0.1, 3, 2), coeffs, None, *states)
+        traj = SpectralTrajectory(
+            arm,
+            "sagittal",
+            float(rng.uniform(0.05, 3.0)),
+            rng.uniform(-3, 3, 2),
+            rng.uniform(0.1, 3, 2),
+            coeffs,
+            None,
+            *states,
+        )
         for n in (2, 101, 401):
             elbow = traj.uniform_elbow(n)
             assert elbow.tobytes() == traj.uniform_derivatives(n, 0)[0][:, 1].tobytes()

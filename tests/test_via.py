@@ -59,19 +59,26 @@ def test_angle_jerk_via_is_a_C4_quintic_spline():
     jumps = r.trajectory.knot_jumps(5)
     scale = np.abs(r.trajectory.derivatives(np.linspace(0, T1, 50), 5)).max(axis=(1, 2))
     assert np.all(np.abs(jumps[:, :5]).max(axis=(0, 2)) <= 1e-9 * scale[:5])
-    assert np.all(np.abs(jumps[:, 5]).max(axis=-1) > 1e-3 * scale[5])   # only the 5th derivative jumps
+    assert np.all(np.abs(jumps[:, 5]).max(axis=-1) > 1e-3 * scale[5])  # only the 5th derivative jumps
 
 
 @pytest.mark.parametrize("crit", ["tc", "ctc"])
 def test_derivatives_0_to_4_continuous_at_via_points(crit):
     # the residual certificate: the natural conditions at the knots hold pointwise
-    r = armtraj.solve_via(crit, START, END, 1.0, [(0.0, 0.45), (0.12, 0.30), (0.18, 0.36)],
-                          via_times=[0.25, 0.5, 0.72], options=armtraj.SolverOptions(certificate="residual"))
+    r = armtraj.solve_via(
+        crit,
+        START,
+        END,
+        1.0,
+        [(0.0, 0.45), (0.12, 0.30), (0.18, 0.36)],
+        via_times=[0.25, 0.5, 0.72],
+        options=armtraj.SolverOptions(certificate="residual"),
+    )
     traj = r.trajectory
     jumps = np.abs(traj.knot_jumps(5)).max(axis=(0, 2))
     scale = np.abs(traj.derivatives(np.linspace(0, 1.0, 200), 5)).max(axis=(1, 2))
     assert np.all(jumps[:5] <= 1e-7 * scale[:5]), jumps / scale
-    assert jumps[5] > 1e-4 * scale[5]           # the 5th may jump: the test can tell
+    assert jumps[5] > 1e-4 * scale[5]  # the 5th may jump: the test can tell
     assert np.all(r.knot_jumps <= 1e-7 * scale[:5])
     assert r.converged and r.ep_residual_rel <= 1e-6
 
@@ -81,12 +88,21 @@ ARM = armtraj.Arm()
 ARM_DICT = {k: getattr(ARM, k) for k in ("M1", "M2", "L1", "L2", "S1", "S2", "I1", "I2")}
 
 
-@pytest.mark.parametrize("crit,plane,vias,times,T,visc", [
-    ("tc", "horizontal", [(0.05, 0.48)], [0.3], 0.77, None),
-    ("ctc", "sagittal", [(0.25, -0.30), (0.35, -0.10), (0.20, 0.05)], [0.3, 0.6, 0.9], 1.2, "table"),
-    ("ctc", "horizontal", [(-0.1, 0.45), (0.0, 0.5), (0.1, 0.42), (0.15, 0.3), (0.05, 0.25)],
-     [0.2, 0.4, 0.65, 0.9, 1.1], 1.4, "gomi-osu"),
-])
+@pytest.mark.parametrize(
+    "crit,plane,vias,times,T,visc",
+    [
+        ("tc", "horizontal", [(0.05, 0.48)], [0.3], 0.77, None),
+        ("ctc", "sagittal", [(0.25, -0.30), (0.35, -0.10), (0.20, 0.05)], [0.3, 0.6, 0.9], 1.2, "table"),
+        (
+            "ctc",
+            "horizontal",
+            [(-0.1, 0.45), (0.0, 0.5), (0.1, 0.42), (0.15, 0.3), (0.05, 0.25)],
+            [0.2, 0.4, 0.65, 0.9, 1.1],
+            1.4,
+            "gomi-osu",
+        ),
+    ],
+)
 def test_via_costs_agree_with_casadi_ipopt(crit, plane, vias, times, T, visc):
     start, end = ((0.1, -0.45), (0.3, -0.2)) if plane == "sagittal" else (START, END)
     r = armtraj.solve_via(crit, start, end, T, vias, via_times=times, plane=plane, viscosity=visc)
@@ -106,32 +122,34 @@ def test_via_costs_agree_with_casadi_ipopt(crit, plane, vias, times, T, visc):
 
 def test_envelope_gradient_matches_finite_differences_of_the_optimal_cost():
     r = armtraj.solve_via("ctc", START, END, T1, VIA, via_times=[0.33], viscosity="table")
-    g = r.duration_gradient                                   # dC*/dh for h = (t_v, T - t_v)
+    g = r.duration_gradient  # dC*/dh for h = (t_v, T - t_v)
 
     def cost(tv, T):
         return armtraj.solve_via("ctc", START, END, T, VIA, via_times=[tv], viscosity="table").cost
 
     d = 1e-5
-    dh1 = (cost(0.33 + d, T1 + d) - cost(0.33 - d, T1 - d)) / (2 * d)   # first segment longer
-    dh2 = (cost(0.33, T1 + d) - cost(0.33, T1 - d)) / (2 * d)           # second segment longer
+    dh1 = (cost(0.33 + d, T1 + d) - cost(0.33 - d, T1 - d)) / (2 * d)  # first segment longer
+    dh2 = (cost(0.33, T1 + d) - cost(0.33, T1 - d)) / (2 * d)  # second segment longer
     np.testing.assert_allclose(g, [dh1, dh2], rtol=1e-6)
 
 
 @pytest.mark.parametrize("crit", ["hj", "aj", "tc", "ctc"])
 def test_optimal_times_are_never_worse_than_wada2004(crit):
-    w = armtraj.solve_via(crit, START, END, T1, VIA, via_times=[0.25], times="wada2004",
-                          time_options=TimeOptions(beta=0.12), throw=False)
+    w = armtraj.solve_via(
+        crit, START, END, T1, VIA, via_times=[0.25], times="wada2004", time_options=TimeOptions(beta=0.12), throw=False
+    )
     o = armtraj.solve_via(crit, START, END, T1, VIA, via_times=[0.25], times="optimal")
     assert o.converged and o.time_converged
     assert o.cost <= w.cost * (1 + 1e-12)
     g = o.duration_gradient
-    if crit != "ctc":     # at the optimum all dC*/dt_i are equal (Eq. 19 of the 2004 paper)
+    if crit != "ctc":  # at the optimum all dC*/dt_i are equal (Eq. 19 of the 2004 paper)
         assert np.ptp(g) <= 1e-5 * abs(g.mean())
 
 
 def test_wada2004_lowers_the_cost_monotonically_on_the_one_via_example():
-    r = armtraj.solve_via("aj", START, END, T1, VIA, via_times=[0.25], times="wada2004",
-                          time_options=TimeOptions(beta=0.2))
+    r = armtraj.solve_via(
+        "aj", START, END, T1, VIA, via_times=[0.25], times="wada2004", time_options=TimeOptions(beta=0.2)
+    )
     h = np.array(r.cost_history)
     assert r.time_converged and r.time_iterations > 3
     assert np.all(np.diff(h) <= 1e-12 * h[0])
@@ -149,8 +167,9 @@ def test_wada2004_with_the_papers_beta_on_a_short_movement_reports_its_cycle():
 
 def test_wada2004_fixed_point_is_not_the_optimum_for_ctc():
     """The paper's condition (B): its iteration settles where the dC*/dt_i differ."""
-    w = armtraj.solve_via("ctc", START, END, T1, VIA, via_times=[0.25], times="wada2004",
-                          time_options=TimeOptions(beta=0.12))
+    w = armtraj.solve_via(
+        "ctc", START, END, T1, VIA, via_times=[0.25], times="wada2004", time_options=TimeOptions(beta=0.12)
+    )
     o = armtraj.solve_via("ctc", START, END, T1, VIA, via_times=[0.25], times="optimal")
     assert w.time_converged
     assert abs(w.via_times[0] - o.via_times[0]) > 1e-3
@@ -168,7 +187,7 @@ def test_replanning_on_the_move_follows_the_rest_of_the_plan():
             rp = armtraj.replan(r, t_now)
             t = np.linspace(0, 0.9 - t_now, 40)
             np.testing.assert_allclose(rp.trajectory.theta(t), r.trajectory.theta(t + t_now), atol=1e-7)
-        last = armtraj.replan(r, 0.7)           # no via point left: a point-to-point solve from a moving state
+        last = armtraj.replan(r, 0.7)  # no via point left: a point-to-point solve from a moving state
         t = np.linspace(0, 0.2, 20)
         np.testing.assert_allclose(last.trajectory.theta(t), r.trajectory.theta(t + 0.7), atol=1e-7)
 
@@ -176,8 +195,7 @@ def test_replanning_on_the_move_follows_the_rest_of_the_plan():
 def test_point_to_point_from_a_moving_state():
     full = armtraj.solve("tc", START, END, 0.8)
     q = full.trajectory.derivatives([0.3], 2)[:, 0]
-    tail = armtraj.solve("tc", start_angles=q[0], end_angles=full.theta[-1], duration=0.5,
-                         start_state=[q[1], q[2]])
+    tail = armtraj.solve("tc", start_angles=q[0], end_angles=full.theta[-1], duration=0.5, start_state=[q[1], q[2]])
     t = np.linspace(0, 0.5, 30)
     np.testing.assert_allclose(tail.trajectory.theta(t), full.trajectory.theta(t + 0.3), atol=1e-7)
 
@@ -192,26 +210,47 @@ def test_rescale_starts_from_the_papers_rescaled_times():
 
 
 def test_random_initial_times_are_seeded_and_ordered():
-    a = armtraj.solve_via("aj", START, END, T1, [(0.0, 0.45), (0.12, 0.30)], times="wada2004",
-                          initial_times="random", seed=3, time_options=TimeOptions(beta=0.2))
-    b = armtraj.solve_via("aj", START, END, T1, [(0.0, 0.45), (0.12, 0.30)], times="wada2004",
-                          initial_times="random", seed=3, time_options=TimeOptions(beta=0.2))
+    a = armtraj.solve_via(
+        "aj",
+        START,
+        END,
+        T1,
+        [(0.0, 0.45), (0.12, 0.30)],
+        times="wada2004",
+        initial_times="random",
+        seed=3,
+        time_options=TimeOptions(beta=0.2),
+    )
+    b = armtraj.solve_via(
+        "aj",
+        START,
+        END,
+        T1,
+        [(0.0, 0.45), (0.12, 0.30)],
+        times="wada2004",
+        initial_times="random",
+        seed=3,
+        time_options=TimeOptions(beta=0.2),
+    )
     np.testing.assert_array_equal(a.initial_times, b.initial_times)
     assert np.all(np.diff(np.concatenate([[0], a.initial_times, [T1]])) > 0)
 
 
-@pytest.mark.parametrize("kw,match", [
-    (dict(via=VIA, via_times=[0.9]), "strictly increasing"),
-    (dict(via=[(0.0, 0.45), (0.1, 0.4)], via_times=[0.5, 0.3]), "strictly increasing"),
-    (dict(via=VIA, via_times=[0.0]), "strictly increasing"),
-    (dict(via=[(0.0, 0.45), (0.1, 0.4)], via_times=[0.3]), "one per via point"),
-    (dict(via=[(0.9, 0.4)], via_times=[0.3]), "via point 1"),
-    (dict(via=[(0.0, 0.45), (0.0, 0.45)], via_times=[0.3, 0.5]), "same place"),
-    (dict(via=[START], via_times=[0.3]), "same place"),
-    (dict(via=VIA, times="given"), "needs via_times"),
-    (dict(via=VIA, via_times=[0.3], times="later"), "times"),
-    (dict(via=[], via_times=[]), "at least one"),
-])
+@pytest.mark.parametrize(
+    "kw,match",
+    [
+        (dict(via=VIA, via_times=[0.9]), "strictly increasing"),
+        (dict(via=[(0.0, 0.45), (0.1, 0.4)], via_times=[0.5, 0.3]), "strictly increasing"),
+        (dict(via=VIA, via_times=[0.0]), "strictly increasing"),
+        (dict(via=[(0.0, 0.45), (0.1, 0.4)], via_times=[0.3]), "one per via point"),
+        (dict(via=[(0.9, 0.4)], via_times=[0.3]), "via point 1"),
+        (dict(via=[(0.0, 0.45), (0.0, 0.45)], via_times=[0.3, 0.5]), "same place"),
+        (dict(via=[START], via_times=[0.3]), "same place"),
+        (dict(via=VIA, times="given"), "needs via_times"),
+        (dict(via=VIA, via_times=[0.3], times="later"), "times"),
+        (dict(via=[], via_times=[]), "at least one"),
+    ],
+)
 def test_bad_via_input(kw, match):
     with pytest.raises(InputError, match=match):
         armtraj.solve_via("aj", START, END, T1, **kw)
@@ -229,8 +268,7 @@ def test_knot_jumps_and_joint_limits_are_made_when_first_read(monkeypatch):
     calls = []
     real = via_module._knot_jumps
     monkeypatch.setattr(via_module, "_knot_jumps", lambda *a: calls.append(1) or real(*a))
-    r = armtraj.solve_via("ctc", start=(-0.1, 0.35), end=(0.2, 0.45), via=[(0.05, 0.5)], via_times=[0.5],
-                          duration=1.0)
+    r = armtraj.solve_via("ctc", start=(-0.1, 0.35), end=(0.2, 0.45), via=[(0.05, 0.5)], via_times=[0.5], duration=1.0)
     assert calls == []
     again = pickle.loads(pickle.dumps(r))
     limits = trajectory_limit_fields(r.trajectory)
@@ -238,7 +276,7 @@ def test_knot_jumps_and_joint_limits_are_made_when_first_read(monkeypatch):
     np.testing.assert_array_equal(r.knot_jumps, real(r.trajectory, np.r_[0.0, r.via_times, r.duration]))
     assert len(calls) == 1
     r.knot_jumps
-    assert len(calls) == 1                       # kept, not made again
+    assert len(calls) == 1  # kept, not made again
     assert again.elbow_range == r.elbow_range and again.within_joint_limits == r.within_joint_limits
     np.testing.assert_array_equal(again.knot_jumps, r.knot_jumps)
     assert r.to_dict()["knot_jumps"] == np.asarray(r.knot_jumps).tolist()

@@ -16,7 +16,7 @@ def _mean_with(traj, panels):
 
 def test_panel_count_grows_with_the_basis_size():
     assert [V.panel_count(K) for K in (0, 12, 24, 80)] == [16, 28, 40, 96]
-    assert V.panel_count(None) == 64               # angles that are not polynomials
+    assert V.panel_count(None) == 64  # angles that are not polynomials
 
 
 @pytest.mark.parametrize("T, plane", [(0.5, "horizontal"), (3.0, "sagittal"), (6.0, "horizontal")])
@@ -27,7 +27,7 @@ def test_the_panel_rule_agrees_with_a_thousand_panels(T, plane):
     traj = r.trajectory
     got = V.mean_abs_torque(traj)
     np.testing.assert_allclose(got, _mean_with(traj, 1024), rtol=1e-13)
-    assert traj.segment_coeffs.shape[1] - 1 == r.basis_size          # the rule took the result's own K
+    assert traj.segment_coeffs.shape[1] - 1 == r.basis_size  # the rule took the result's own K
 
 
 def test_a_hand_space_trajectory_keeps_64_panels():
@@ -42,8 +42,12 @@ def test_the_dissipation_check_decides_as_the_eigenvalues_do():
     rng = np.random.default_rng(7)
     mats = [rng.normal(size=(2, 2)) * 10.0 ** rng.uniform(-3, 3) for _ in range(400)]
     # on the boundary: semi-definite (eigenvalue 0, accepted), and just past it (rejected)
-    mats += [np.array([[1.0, 1.0], [1.0, 1.0]]), np.array([[2.0, 1.0 + 1e-9], [1.0 + 1e-9, 0.5]]),
-             np.array([[1.0, 3.0], [-1.0, 1.0]]), np.zeros((2, 2))]
+    mats += [
+        np.array([[1.0, 1.0], [1.0, 1.0]]),
+        np.array([[2.0, 1.0 + 1e-9], [1.0 + 1e-9, 0.5]]),
+        np.array([[1.0, 3.0], [-1.0, 1.0]]),
+        np.zeros((2, 2)),
+    ]
     for B in mats:
         low = np.linalg.eigvalsh((B + B.T) / 2)[0]
         ok = low >= -1e-12 * max(np.abs(B).max(), 1.0)

@@ -38,8 +38,16 @@ def gammaln(x) -> np.ndarray:
     return np.asarray(_lgamma(np.asarray(x, dtype=float)), dtype=float)
 
 
-__all__ = ["jacobi", "basis", "angle_jerk_profile", "gauss_legendre", "hermite_basis", "hermite_weights",
-           "series_derivatives", "series_tables"]
+__all__ = [
+    "jacobi",
+    "basis",
+    "angle_jerk_profile",
+    "gauss_legendre",
+    "hermite_basis",
+    "hermite_weights",
+    "series_derivatives",
+    "series_tables",
+]
 
 ALPHA = 6
 
@@ -61,7 +69,8 @@ def jacobi(n_max: int, a: float, x: np.ndarray) -> np.ndarray:
     for k in range(2, n_max + 1):
         c = 2 * k + 2 * a
         out[k] = ((c - 1) * c * (c - 2) * x * out[k - 1] - 2 * (k + a - 1) ** 2 * c * out[k - 2]) / (
-            2 * k * (k + 2 * a) * (c - 2))
+            2 * k * (k + 2 * a) * (c - 2)
+        )
     return out
 
 
@@ -78,8 +87,13 @@ def gauss_legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _log_norm(k: np.ndarray, a: float) -> np.ndarray:
     # log h_k for weight (1-x)^a (1+x)^a on [-1, 1]
-    return ((2 * a + 1) * np.log(2.0) - np.log(2 * k + 2 * a + 1)
-            + 2 * gammaln(k + a + 1) - gammaln(k + 2 * a + 1) - gammaln(k + 1))
+    return (
+        (2 * a + 1) * np.log(2.0)
+        - np.log(2 * k + 2 * a + 1)
+        + 2 * gammaln(k + a + 1)
+        - gammaln(k + 2 * a + 1)
+        - gammaln(k + 1)
+    )
 
 
 def basis(s, K: int, n_deriv: int = 3) -> np.ndarray:
@@ -103,9 +117,9 @@ def basis(s, K: int, n_deriv: int = 3) -> np.ndarray:
     return _basis_cached(s.tobytes(), s.shape, int(K), int(n_deriv)).copy()
 
 
-_W = P.polypow([1.0, 0.0, -1.0], 3)                       # (1 - x^2)^3
+_W = P.polypow([1.0, 0.0, -1.0], 3)  # (1 - x^2)^3
 _W_DERIVS = [P.polyder(_W, r) for r in range(7)]
-_SIGMA = np.array([0.0, 0.0, 0.0, 10.0, -15.0, 6.0])       # 10 s^3 - 15 s^4 + 6 s^5
+_SIGMA = np.array([0.0, 0.0, 0.0, 10.0, -15.0, 6.0])  # 10 s^3 - 15 s^4 + 6 s^5
 _SIGMA_DERIVS = [P.polyder(_SIGMA, r) for r in range(6)]
 
 
@@ -152,14 +166,16 @@ def angle_jerk_profile(s, n_deriv: int = 3) -> np.ndarray:
 
 # Quintic Hermite basis on [0, 1]: value, first and second derivative at s = 0 (H00, H01, H02)
 # and at s = 1 (H10, H11, H12); each is 1 in its own slot and 0 in the five others.
-_HERMITE = np.array([
-    [1.0, 0.0, 0.0, -10.0, 15.0, -6.0],
-    [0.0, 1.0, 0.0, -6.0, 8.0, -3.0],
-    [0.0, 0.0, 0.5, -1.5, 1.5, -0.5],
-    [0.0, 0.0, 0.0, 10.0, -15.0, 6.0],
-    [0.0, 0.0, 0.0, -4.0, 7.0, -3.0],
-    [0.0, 0.0, 0.0, 0.5, -1.0, 0.5],
-])
+_HERMITE = np.array(
+    [
+        [1.0, 0.0, 0.0, -10.0, 15.0, -6.0],
+        [0.0, 1.0, 0.0, -6.0, 8.0, -3.0],
+        [0.0, 0.0, 0.5, -1.5, 1.5, -0.5],
+        [0.0, 0.0, 0.0, 10.0, -15.0, 6.0],
+        [0.0, 0.0, 0.0, -4.0, 7.0, -3.0],
+        [0.0, 0.0, 0.0, 0.5, -1.0, 0.5],
+    ]
+)
 _HERMITE_DERIVS = [[P.polyder(c, m) for c in _HERMITE] for m in range(6)]
 
 
@@ -205,7 +221,7 @@ def hermite_weights(start, end, h) -> np.ndarray:
     Hermite functions of :func:`series_derivatives`, from the knot states ``start``, ``end``
     (b, 3, 2) (angle rad, velocity rad/s, acceleration rad/s²) and the durations ``h`` (b,), s."""
     h = np.asarray(h, float)
-    hp = np.stack([np.ones_like(h), h, h * h], axis=1)[:, :, None]       # (b, 3, 1): h^m, exact products
+    hp = np.stack([np.ones_like(h), h, h * h], axis=1)[:, :, None]  # (b, 3, 1): h^m, exact products
     return np.concatenate([np.asarray(start, float) * hp, np.asarray(end, float) * hp], axis=1)
 
 
@@ -248,11 +264,11 @@ def series_derivatives(s, order: int, start, end, coeffs, h, tables=None) -> np.
     a, b_, c = np.asarray(start, float), np.asarray(end, float), np.asarray(coeffs, float)
     h = np.asarray(h, float)
     n_seg, n_ord, m = len(h), int(order) + 1, len(s)
-    w = hermite_weights(a, b_, h)                                        # (b, 6, 2)
+    w = hermite_weights(a, b_, h)  # (b, 6, 2)
     Hb, Q = tables if tables is not None else series_tables(s, order, c.shape[1] - 1)
     # matrix products (BLAS) over all segments and joints at once: (2b, 6) @ (6, n m)
     x = w.transpose(0, 2, 1).reshape(2 * n_seg, 6) @ Hb.T
     if c.shape[1]:
         x = c.transpose(0, 2, 1).reshape(2 * n_seg, -1) @ Q.T + x
-    x = x.reshape(n_seg, 2, n_ord, m).transpose(2, 0, 3, 1)          # (n, b, m, 2)
+    x = x.reshape(n_seg, 2, n_ord, m).transpose(2, 0, 3, 1)  # (n, b, m, 2)
     return x * (h[None, :] ** -np.arange(float(n_ord))[:, None])[:, :, None, None]

@@ -24,10 +24,15 @@ import numpy as np
 
 from armtraj._basis.jacobi import gauss_legendre, hermite_basis
 
-__all__ = ["quintic_spline_states", "spline_derivatives", "spline_cost", "spline_segment_costs",
-           "spline_duration_gradient"]
+__all__ = [
+    "quintic_spline_states",
+    "spline_derivatives",
+    "spline_cost",
+    "spline_segment_costs",
+    "spline_duration_gradient",
+]
 
-_H = hermite_basis(np.array([0.0, 1.0]), 5)     # (6 orders, s in {0, 1}, 6 functions)
+_H = hermite_basis(np.array([0.0, 1.0]), 5)  # (6 orders, s in {0, 1}, 6 functions)
 
 
 def quintic_spline_states(knots, positions, start_state=None, end_state=None) -> np.ndarray:
@@ -70,7 +75,7 @@ def quintic_spline_states(knots, positions, start_state=None, end_state=None) ->
     # position to acceleration), all rows at once: the fixed ones to the right side, the free
     # ones to their column of A (a term of the other kind adds an exact zero, to a dummy column)
     fixed = col == 2 * m
-    terms = np.where(fixed[..., None], coef[..., None] * states[knot, order], 0.0)     # (2m, 12, d)
+    terms = np.where(fixed[..., None], coef[..., None] * states[knot, order], 0.0)  # (2m, 12, d)
     rhs = np.zeros((2 * m, d))
     for j in range(12):
         rhs -= terms[:, j]
@@ -139,16 +144,16 @@ def spline_cost(knots, states) -> float:
     for j in range(len(knots) - 1):
         a, b = knots[j], knots[j + 1]
         tt = (b - a) / 2 * xg + (a + b) / 2
-        jerk = spline_derivatives(knots[j:j + 2], states[j:j + 2], tt, 3)[3]
+        jerk = spline_derivatives(knots[j : j + 2], states[j : j + 2], tt, 3)[3]
         total += 0.5 * (b - a) / 2 * float(np.sum(wg[:, None] * jerk**2))
     return total
 
 
 def _segment_parts(knots, states, j, s, order):
     """A_m^(n)(s) of segment j: the parts of the derivatives that scale as h^(m-n)."""
-    Hb = hermite_basis(s, order)                       # (order+1, q, 6)
+    Hb = hermite_basis(s, order)  # (order+1, q, 6)
     a, b = states[j], states[j + 1]
-    return [Hb[..., m:m + 1] * a[m] + Hb[..., 3 + m:4 + m] * b[m] for m in range(3)]   # each (order+1, q, d)
+    return [Hb[..., m : m + 1] * a[m] + Hb[..., 3 + m : 4 + m] * b[m] for m in range(3)]  # each (order+1, q, d)
 
 
 def _segment_jerks(knots, states):
@@ -179,5 +184,9 @@ def spline_duration_gradient(knots, states) -> np.ndarray:
     :math:`C_j = \tfrac h2\int_0^1 |x'''|^2 ds` and
     :math:`\partial C_j/\partial h = \tfrac12\int|x'''|^2 ds + h\int x'''\cdot\sum_m (m-3)h^{m-4}A_m'''\,ds`.
     """
-    return np.array([0.5 * float(np.sum(w * jerk**2)) + h * float(np.sum(w * jerk * djerk))
-                     for h, w, jerk, djerk in _segment_jerks(knots, states)])
+    return np.array(
+        [
+            0.5 * float(np.sum(w * jerk**2)) + h * float(np.sum(w * jerk * djerk))
+            for h, w, jerk, djerk in _segment_jerks(knots, states)
+        ]
+    )

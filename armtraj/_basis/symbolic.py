@@ -67,8 +67,9 @@ def _symbols():
 
 def _D(expr, q, times=1):
     for _ in range(times):
-        expr = sum(sp.diff(expr, q[j][n]) * q[j][n + 1]
-                   for j in range(2) for n in range(MAX_ORDER + 1) if expr.has(q[j][n]))
+        expr = sum(
+            sp.diff(expr, q[j][n]) * q[j][n + 1] for j in range(2) for n in range(MAX_ORDER + 1) if expr.has(q[j][n])
+        )
     return expr
 
 
@@ -81,14 +82,22 @@ def derive():
     w1, w2 = q[0][1], q[1][1]
     a1, a2 = q[0][2], q[1][2]
     # Eq. (7) of Wada et al. 2001.
-    tau1 = ((I1 + I2 + 2 * M2 * L1 * S2 * sp.cos(th2) + M2 * L1**2) * a1
-            + (I2 + M2 * L1 * S2 * sp.cos(th2)) * a2
-            - M2 * L1 * S2 * (2 * w1 + w2) * w2 * sp.sin(th2)
-            + B11 * w1 + B12 * w2
-            + g * ((M1 * S1 + M2 * L1) * sp.sin(th1) + M2 * S2 * sp.sin(th1 + th2)))
-    tau2 = ((I2 + M2 * L1 * S2 * sp.cos(th2)) * a1 + I2 * a2
-            + M2 * L1 * S2 * w1**2 * sp.sin(th2)
-            + B22 * w2 + B21 * w1 + g * M2 * S2 * sp.sin(th1 + th2))
+    tau1 = (
+        (I1 + I2 + 2 * M2 * L1 * S2 * sp.cos(th2) + M2 * L1**2) * a1
+        + (I2 + M2 * L1 * S2 * sp.cos(th2)) * a2
+        - M2 * L1 * S2 * (2 * w1 + w2) * w2 * sp.sin(th2)
+        + B11 * w1
+        + B12 * w2
+        + g * ((M1 * S1 + M2 * L1) * sp.sin(th1) + M2 * S2 * sp.sin(th1 + th2))
+    )
+    tau2 = (
+        (I2 + M2 * L1 * S2 * sp.cos(th2)) * a1
+        + I2 * a2
+        + M2 * L1 * S2 * w1**2 * sp.sin(th2)
+        + B22 * w2
+        + B21 * w1
+        + g * M2 * S2 * sp.sin(th1 + th2)
+    )
     taudot = [_D(tau1, q), _D(tau2, q)]
     x8 = [q[j][n] for n in range(4) for j in range(2)]  # (th1, th2, w1, w2, a1, a2, j1, j2)
     grad = [[sp.diff(td, v) for v in x8] for td in taudot]
@@ -124,8 +133,11 @@ def galerkin_point_entries() -> list:
     m of joint 1) (the block that couples the joints).
     """
     pairs = [(n, m) for n in range(4) for m in range(n, 4)]
-    return ([(2 * n, 2 * m) for n, m in pairs] + [(2 * n + 1, 2 * m + 1) for n, m in pairs]
-            + [(2 * n, 2 * m + 1) for n in range(4) for m in range(4)])
+    return (
+        [(2 * n, 2 * m) for n, m in pairs]
+        + [(2 * n + 1, 2 * m + 1) for n, m in pairs]
+        + [(2 * n, 2 * m + 1) for n in range(4) for m in range(4)]
+    )
 
 
 _SHAPES = {
@@ -135,8 +147,11 @@ _SHAPES = {
     "ep_terms": ("(2, 4)", "the four terms of E_i: dF/dth_i, D dF/dth_i', D^2 dF/dth_i'', D^3 dF/dth_i'''"),
     "ep_affine": ("(3*2*2 + 2,)", "A4, A5, A6 (each 2x2, row i = equation, column j = joint) then R (2)"),
     "ep_jac": ("(7, 2, 2)", "dE_i/d theta_j^(n), n = 0..6"),
-    "galerkin_point": ("(54,)", "dtau_i/dt (2), its gradient d(dtau_i/dt)/dx_k (2 x 8), then the entries\n"
-                       "    GALERKIN_POINT_XY of the point matrix sum_i (grad_i grad_i^T + dtau_i/dt hess_i)"),
+    "galerkin_point": (
+        "(54,)",
+        "dtau_i/dt (2), its gradient d(dtau_i/dt)/dx_k (2 x 8), then the entries\n"
+        "    GALERKIN_POINT_XY of the point matrix sum_i (grad_i grad_i^T + dtau_i/dt hess_i)",
+    ),
 }
 
 #: The expression sets compiled as loops over points (the rest stay vectorised NumPy).
@@ -149,8 +164,15 @@ COMPILED = ("taudot", "taudot_grad", "taudot_hess", "ep_terms", "ep_affine", "ga
 #: without LLVM's optimizations), for a tenth of the time the other two save.
 COLLOCATION = ("ep_terms", "ep_affine")
 
-_ORDER_NEEDED = {"taudot": 3, "taudot_grad": 3, "taudot_hess": 3, "ep_terms": 6, "ep_affine": 3, "ep_jac": 6,
-                 "galerkin_point": 3}
+_ORDER_NEEDED = {
+    "taudot": 3,
+    "taudot_grad": 3,
+    "taudot_hess": 3,
+    "ep_terms": 6,
+    "ep_affine": 3,
+    "ep_jac": 6,
+    "galerkin_point": 3,
+}
 
 
 def _emit_function(name, exprs, printer):
@@ -158,15 +180,20 @@ def _emit_function(name, exprs, printer):
     order = _ORDER_NEEDED[name]
     replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("x"), optimizations="basic")
     shape, doc = _SHAPES[name]
-    lines = [f"def {name}(p, q):",
-             f'    """{doc}.',
-             "",
-             f"    ``p``: the parameters {', '.join(PARAMS)}; ``q``: array (>= {order + 1}, 2, ...) of",
-             f"    joint-angle derivatives q[n, j]. Returns an array of shape {shape} + q.shape[2:].",
-             '    """']
+    lines = [
+        f"def {name}(p, q):",
+        f'    """{doc}.',
+        "",
+        f"    ``p``: the parameters {', '.join(PARAMS)}; ``q``: array (>= {order + 1}, 2, ...) of",
+        f"    joint-angle derivatives q[n, j]. Returns an array of shape {shape} + q.shape[2:].",
+        '    """',
+    ]
     lines.append(f"    {', '.join(PARAMS)} = p")
-    used = set().union(*(e.free_symbols for e in reduced)) | set().union(
-        *(e.free_symbols for _, e in replacements)) if replacements else set().union(*(e.free_symbols for e in reduced))
+    used = (
+        set().union(*(e.free_symbols for e in reduced)) | set().union(*(e.free_symbols for _, e in replacements))
+        if replacements
+        else set().union(*(e.free_symbols for e in reduced))
+    )
     for n in range(order + 1):
         for j in range(2):
             if q[j][n] in used:
@@ -176,8 +203,15 @@ def _emit_function(name, exprs, printer):
     lines.append(f"    out = np.empty(({len(reduced)},) + np.shape(q)[2:])")
     for k, e in enumerate(reduced):
         lines.append(f"    out[{k}] = {printer.doprint(e)}")
-    reshape = {"taudot": "(2,)", "taudot_grad": "(2, 8)", "taudot_hess": "(2, 8, 8)", "ep_terms": "(2, 4)",
-               "ep_affine": f"({len(reduced)},)", "ep_jac": "(7, 2, 2)", "galerkin_point": "(54,)"}[name]
+    reshape = {
+        "taudot": "(2,)",
+        "taudot_grad": "(2, 8)",
+        "taudot_hess": "(2, 8, 8)",
+        "ep_terms": "(2, 4)",
+        "ep_affine": f"({len(reduced)},)",
+        "ep_jac": "(7, 2, 2)",
+        "galerkin_point": "(54,)",
+    }[name]
     lines.append(f"    return out.reshape({reshape} + np.shape(q)[2:])")
     return "\n".join(lines)
 
@@ -192,9 +226,7 @@ def _emit_compiled(name, exprs, printer):
     order = _ORDER_NEEDED[name]
     replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("x"), optimizations="basic")
     shape, doc = _SHAPES[name]
-    lines = ["@numba.njit(cache=True, nogil=True)",
-             f"def {name}_loop(P, q, out):",
-             "    for r in range(q.shape[2]):"]
+    lines = ["@numba.njit(cache=True, nogil=True)", f"def {name}_loop(P, q, out):", "    for r in range(q.shape[2]):"]
     lines += [f"        {n} = P[r, {k}]" for k, n in enumerate(PARAMS)]
     lines.append("        for m in range(q.shape[3]):")
     used = set().union(*(e.free_symbols for e in reduced))
@@ -208,16 +240,27 @@ def _emit_compiled(name, exprs, printer):
         lines.append(f"            {sym} = {printer.doprint(e)}")
     for k, e in enumerate(reduced):
         lines.append(f"            out[{k}, r, m] = {printer.doprint(e)}")
-    reshape = {"taudot": "(2,)", "taudot_grad": "(2, 8)", "taudot_hess": "(2, 8, 8)", "ep_terms": "(2, 4)",
-               "ep_affine": f"({len(reduced)},)", "ep_jac": "(7, 2, 2)", "galerkin_point": "(54,)"}[name]
-    lines += ["", "", f"def {name}(p, q):",
-              f'    """{doc}.',
-              "",
-              f"    ``p``: the parameters {', '.join(PARAMS)} (numbers, or (R, 1) columns: one value per",
-              f"    index of q's third axis); ``q``: array (>= {order + 1}, 2, ...) of joint-angle derivatives",
-              f"    q[n, j]. Returns an array of shape {shape} + q.shape[2:] (compiled: {name}_loop).",
-              '    """',
-              f"    return _call({name}_loop, {len(reduced)}, {order + 1}, p, q).reshape({reshape} + np.shape(q)[2:])"]
+    reshape = {
+        "taudot": "(2,)",
+        "taudot_grad": "(2, 8)",
+        "taudot_hess": "(2, 8, 8)",
+        "ep_terms": "(2, 4)",
+        "ep_affine": f"({len(reduced)},)",
+        "ep_jac": "(7, 2, 2)",
+        "galerkin_point": "(54,)",
+    }[name]
+    lines += [
+        "",
+        "",
+        f"def {name}(p, q):",
+        f'    """{doc}.',
+        "",
+        f"    ``p``: the parameters {', '.join(PARAMS)} (numbers, or (R, 1) columns: one value per",
+        f"    index of q's third axis); ``q``: array (>= {order + 1}, 2, ...) of joint-angle derivatives",
+        f"    q[n, j]. Returns an array of shape {shape} + q.shape[2:] (compiled: {name}_loop).",
+        '    """',
+        f"    return _call({name}_loop, {len(reduced)}, {order + 1}, p, q).reshape({reshape} + np.shape(q)[2:])",
+    ]
     return "\n".join(lines)
 
 
@@ -273,21 +316,30 @@ def generate() -> str:
     printer = NumPyPrinter({"fully_qualified_modules": True, "allow_unknown_functions": False})
     scalar = PythonCodePrinter({"fully_qualified_modules": True})
     derived = derive()
-    header = ('"""Generated by armtraj._basis.symbolic from Eq. (7) of Wada et al. 2001. Do not edit.\n\n'
-              "Regenerate with ``python -m armtraj._basis.symbolic``; tests/test_symbolic.py checks that\n"
-              'this file matches a fresh derivation.\n"""\n\nimport math\n\nimport numba\nimport numpy\n'
-              'import numpy as np\n\n'
-              f"GALERKIN_POINT_XY = {tuple(galerkin_point_entries())!r}\n\n" + _CALL + "\n\n")
-    body = "\n\n\n".join(_emit_compiled(name, exprs, scalar) if name in COMPILED
-                          else _emit_function(name, exprs, printer) for name, exprs in derived.items())
+    header = (
+        '"""Generated by armtraj._basis.symbolic from Eq. (7) of Wada et al. 2001. Do not edit.\n\n'
+        "Regenerate with ``python -m armtraj._basis.symbolic``; tests/test_symbolic.py checks that\n"
+        'this file matches a fresh derivation.\n"""\n\nimport math\n\nimport numba\nimport numpy\n'
+        "import numpy as np\n\n"
+        f"GALERKIN_POINT_XY = {tuple(galerkin_point_entries())!r}\n\n" + _CALL + "\n\n"
+    )
+    body = "\n\n\n".join(
+        _emit_compiled(name, exprs, scalar) if name in COMPILED else _emit_function(name, exprs, printer)
+        for name, exprs in derived.items()
+    )
     newton = ", ".join(f"{name}_loop" for name in derived if name in COMPILED and name not in COLLOCATION)
     collocation = ", ".join(f"{name}_loop" for name in derived if name in COLLOCATION)
-    return header + body + (
-        "\n\n\n#: The loops of the Galerkin-Newton iteration (every torque-change solve).\n"
-        f"NEWTON_LOOPS = ({newton})\n"
-        "#: The loops of the collocation methods, the residual certificate and the baselines.\n"
-        f"COLLOCATION_LOOPS = ({collocation},)\n"
-        "LOOPS = NEWTON_LOOPS + COLLOCATION_LOOPS\n")
+    return (
+        header
+        + body
+        + (
+            "\n\n\n#: The loops of the Galerkin-Newton iteration (every torque-change solve).\n"
+            f"NEWTON_LOOPS = ({newton})\n"
+            "#: The loops of the collocation methods, the residual certificate and the baselines.\n"
+            f"COLLOCATION_LOOPS = ({collocation},)\n"
+            "LOOPS = NEWTON_LOOPS + COLLOCATION_LOOPS\n"
+        )
+    )
 
 
 def main(argv=None) -> int:

@@ -100,9 +100,9 @@ REFERENCE_SUBJECT: dict[str, tuple[float, float]] = {"male": (1.741, 73.0), "fem
 SEXES = {"male": "male", "m": "male", "female": "female", "f": "female"}
 
 # Plausible ranges of the inputs (an adult or a child; the table itself describes young adults).
-_HEIGHT_RANGE = (0.5, 2.6)      # m
+_HEIGHT_RANGE = (0.5, 2.6)  # m
 _BODY_MASS_RANGE = (5.0, 400.0)  # kg
-_MAX_SEGMENT_LENGTH = 1.0       # m, a measured upper arm, forearm or hand
+_MAX_SEGMENT_LENGTH = 1.0  # m, a measured upper arm, forearm or hand
 
 
 def _number(name: str, value, unit: str, lo: float, hi: float, *, open_low: bool = False) -> float:
@@ -119,8 +119,9 @@ def _number(name: str, value, unit: str, lo: float, hi: float, *, open_low: bool
     return x
 
 
-def anthropometric_links(height, mass, sex: str = "male", *, upper_arm_length=None, forearm_length=None,
-                         hand_length=None) -> dict[str, float]:
+def anthropometric_links(
+    height, mass, sex: str = "male", *, upper_arm_length=None, forearm_length=None, hand_length=None
+) -> dict[str, float]:
     """The two links' parameters of a subject, from de Leva (1996), Table 4.
 
     Parameters
@@ -173,12 +174,23 @@ def anthropometric_links(height, mass, sex: str = "male", *, upper_arm_length=No
     # Forearm and hand, rigidly joined; distances from the elbow.
     mf, mh = fa.mass_pct / 100.0 * mass, ha.mass_pct / 100.0 * mass
     sf = fa.com_pct / 100.0 * lf
-    sh = lf + ha.com_pct / 100.0 * lh       # the hand's centre of mass = the end of link 2
+    sh = lf + ha.com_pct / 100.0 * lh  # the hand's centre of mass = the end of link 2
     if_com = mf * (fa.r_transverse_pct / 100.0 * lf) ** 2
     ih_com = mh * (ha.r_transverse_pct / 100.0 * lh) ** 2
     m2 = mf + mh
     s2 = (mf * sf + mh * sh) / m2
-    i2 = if_com + mf * sf**2 + ih_com + mh * sh**2          # about the elbow
-    return {"M1": m1, "M2": m2, "L1": lu, "L2": sh, "S1": s1, "S2": s2,
-            "I1": i1_com + m1 * s1**2, "I2": i2, "I1_com": i1_com, "I2_com": i2 - m2 * s2**2,
-            "forearm_length": lf, "hand_length": lh}
+    i2 = if_com + mf * sf**2 + ih_com + mh * sh**2  # about the elbow
+    return {
+        "M1": m1,
+        "M2": m2,
+        "L1": lu,
+        "L2": sh,
+        "S1": s1,
+        "S2": s2,
+        "I1": i1_com + m1 * s1**2,
+        "I2": i2,
+        "I1_com": i1_com,
+        "I2_com": i2 - m2 * s2**2,
+        "forearm_length": lf,
+        "hand_length": lh,
+    }

@@ -88,39 +88,59 @@ def _check_parameters(p: Mapping[str, float], where: str) -> None:
     for i in "12":
         M, L, S = p["M" + i], p["L" + i], p["S" + i]
         if not MIN_MASS <= M <= MAX_MASS:
-            raise _ParamError(where, f"M{i} = {_num(M)} kg is not a plausible link mass; "
-                                     f"expected {MIN_MASS:g} <= M{i} <= {MAX_MASS:g} kg")
+            raise _ParamError(
+                where,
+                f"M{i} = {_num(M)} kg is not a plausible link mass; expected {MIN_MASS:g} <= M{i} <= {MAX_MASS:g} kg",
+            )
         if not MIN_LENGTH <= L <= MAX_LENGTH:
-            raise _ParamError(where, f"L{i} = {_num(L)} m is not a plausible link length; "
-                                     f"expected {MIN_LENGTH:g} <= L{i} <= {MAX_LENGTH:g} m")
+            raise _ParamError(
+                where,
+                f"L{i} = {_num(L)} m is not a plausible link length; "
+                f"expected {MIN_LENGTH:g} <= L{i} <= {MAX_LENGTH:g} m",
+            )
         if not 0.0 < S <= L:
-            raise _ParamError(where, f"S{i} = {_num(S)} m puts the centre of mass outside link {i} "
-                                     "(beyond the link end or behind the joint); "
-                                     f"expected 0 < S{i} <= L{i} = {_num(L)} m")
+            raise _ParamError(
+                where,
+                f"S{i} = {_num(S)} m puts the centre of mass outside link {i} "
+                "(beyond the link end or behind the joint); "
+                f"expected 0 < S{i} <= L{i} = {_num(L)} m",
+            )
     for i in "12":
         M, L, S, inertia = p["M" + i], p["L" + i], p["S" + i], p["I" + i]
         if not math.isfinite(inertia):
             raise _ParamError(where, f"I{i} must be a finite number (kg·m²), got {_num(inertia)}")
         lo, hi = M * S * S, M * L * L
         if not inertia > 0.0 or inertia < lo * (1.0 - _REL_SLACK):
-            raise _ParamError(where, f"I{i} = {_num(inertia)} kg·m² (about {_JOINT[i]}) is below M{i}·S{i}² = "
-                                     f"{lo:.6g} kg·m², which would make the inertia about the centre of mass "
-                                     f"negative; expected M{i}·S{i}² <= I{i} <= M{i}·L{i}² = {hi:.6g} kg·m² "
-                                     "(I is about the proximal joint; give I_com keys for inertia about the "
-                                     "centre of mass)")
+            raise _ParamError(
+                where,
+                f"I{i} = {_num(inertia)} kg·m² (about {_JOINT[i]}) is below M{i}·S{i}² = "
+                f"{lo:.6g} kg·m², which would make the inertia about the centre of mass "
+                f"negative; expected M{i}·S{i}² <= I{i} <= M{i}·L{i}² = {hi:.6g} kg·m² "
+                "(I is about the proximal joint; give I_com keys for inertia about the "
+                "centre of mass)",
+            )
         if inertia > hi * (1.0 + _REL_SLACK):
-            raise _ParamError(where, f"I{i} = {_num(inertia)} kg·m² (about {_JOINT[i]}) is above M{i}·L{i}² = "
-                                     f"{hi:.6g} kg·m², more than if all of the link's mass were at its end; "
-                                     f"expected M{i}·S{i}² = {lo:.6g} <= I{i} <= {hi:.6g} kg·m²")
+            raise _ParamError(
+                where,
+                f"I{i} = {_num(inertia)} kg·m² (about {_JOINT[i]}) is above M{i}·L{i}² = "
+                f"{hi:.6g} kg·m², more than if all of the link's mass were at its end; "
+                f"expected M{i}·S{i}² = {lo:.6g} <= I{i} <= {hi:.6g} kg·m²",
+            )
     for f in _B_FIELDS:
         if abs(p[f]) > MAX_VISCOSITY:
-            raise _ParamError(where, f"{f} = {_num(p[f])} N·m·s/rad is not a plausible joint viscosity; "
-                                     f"expected |{f}| <= {MAX_VISCOSITY:g} N·m·s/rad")
+            raise _ParamError(
+                where,
+                f"{f} = {_num(p[f])} N·m·s/rad is not a plausible joint viscosity; "
+                f"expected |{f}| <= {MAX_VISCOSITY:g} N·m·s/rad",
+            )
     b11, b22, b12 = p["B11"], p["B22"], 0.5 * (p["B12"] + p["B21"])
     if b11 < 0.0 or b22 < 0.0 or b11 * b22 - b12 * b12 < -_REL_SLACK * max(b11 * b22, b12 * b12):
-        raise _ParamError(where, f"viscosity B = [[{_num(p['B11'])}, {_num(p['B12'])}], [{_num(p['B21'])}, "
-                                 f"{_num(p['B22'])}]] N·m·s/rad would feed energy into the arm; expected "
-                                 "B11 >= 0, B22 >= 0 and B11·B22 >= ((B12 + B21)/2)²")
+        raise _ParamError(
+            where,
+            f"viscosity B = [[{_num(p['B11'])}, {_num(p['B12'])}], [{_num(p['B21'])}, "
+            f"{_num(p['B22'])}]] N·m·s/rad would feed energy into the arm; expected "
+            "B11 >= 0, B22 >= 0 and B11·B22 >= ((B12 + B21)/2)²",
+        )
 
 
 @dataclass(frozen=True)
@@ -255,17 +275,37 @@ class Arm:
         v = {k: _as_real("arm", k, x) for k, x in vals.items()}
         for k in _COM_FIELDS:
             if not math.isfinite(v[k]) or v[k] < 0.0:
-                raise _ParamError("arm", f"{k} = {_num(v[k])} kg·m² must be a finite number >= 0 "
-                                         "(moment of inertia about the centre of mass)")
-        return cls(M1=M1, M2=M2, L1=L1, L2=L2, S1=S1, S2=S2,
-                   I1=v["I1_com"] + v["M1"] * v["S1"] * v["S1"], I2=v["I2_com"] + v["M2"] * v["S2"] * v["S2"],
-                   **others)
+                raise _ParamError(
+                    "arm",
+                    f"{k} = {_num(v[k])} kg·m² must be a finite number >= 0 "
+                    "(moment of inertia about the centre of mass)",
+                )
+        return cls(
+            M1=M1,
+            M2=M2,
+            L1=L1,
+            L2=L2,
+            S1=S1,
+            S2=S2,
+            I1=v["I1_com"] + v["M1"] * v["S1"] * v["S1"],
+            I2=v["I2_com"] + v["M2"] * v["S2"] * v["S2"],
+            **others,
+        )
 
     @classmethod
-    def from_anthropometry(cls, height: float, mass: float, sex: str = "male", *,
-                           upper_arm_length: float | None = None, forearm_length: float | None = None,
-                           hand_length: float | None = None, hand_load: float = 0.0,
-                           name: str | None = None, **viscosity) -> Arm:
+    def from_anthropometry(
+        cls,
+        height: float,
+        mass: float,
+        sex: str = "male",
+        *,
+        upper_arm_length: float | None = None,
+        forearm_length: float | None = None,
+        hand_length: float | None = None,
+        hand_load: float = 0.0,
+        name: str | None = None,
+        **viscosity,
+    ) -> Arm:
         """A subject's arm from stature and body mass, by de Leva (1996), Table 4.
 
         de Leva, P. (1996). Adjustments to Zatsiorsky-Seluyanov's segment inertia parameters.
@@ -308,10 +348,14 @@ class Arm:
         InputError
             If an argument is out of range (the message names it).
         """
-        links = anthropometric_links(height, mass, sex, upper_arm_length=upper_arm_length,
-                                     forearm_length=forearm_length, hand_length=hand_length)
-        label = name if name is not None else (
-            f"de Leva 1996, {SEXES[str(sex).strip().lower()]}, {float(height):g} m, {float(mass):g} kg")
+        links = anthropometric_links(
+            height, mass, sex, upper_arm_length=upper_arm_length, forearm_length=forearm_length, hand_length=hand_length
+        )
+        label = (
+            name
+            if name is not None
+            else (f"de Leva 1996, {SEXES[str(sex).strip().lower()]}, {float(height):g} m, {float(mass):g} kg")
+        )
         arm = cls(**{f: links[f] for f in _LINK_FIELDS}, **viscosity, name=label)
         load = _as_real("arm", "hand_load", hand_load)
         if not (math.isfinite(load) and 0.0 <= load <= MAX_MASS):
@@ -319,8 +363,15 @@ class Arm:
         loaded = arm.with_load(load)
         return loaded if name is None else loaded.replace(name=name)
 
-    def scaled(self, L1: float | None = None, L2: float | None = None, *, M1: float | None = None,
-               M2: float | None = None, mass_factor: float | None = None) -> Arm:
+    def scaled(
+        self,
+        L1: float | None = None,
+        L2: float | None = None,
+        *,
+        M1: float | None = None,
+        M2: float | None = None,
+        mass_factor: float | None = None,
+    ) -> Arm:
         """Scale to a subject's segment lengths and/or masses.
 
         **Lengths**, by geometric similarity. Each link is assumed to be a uniformly scaled copy of
@@ -352,6 +403,7 @@ class Arm:
             If a value is not a positive finite number, ``mass_factor`` is combined with
             ``M1``/``M2``, or the result is not a plausible arm.
         """
+
         def pos(k, v):
             x = _as_real("arm.scaled", k, v)
             if not math.isfinite(x) or x <= 0.0:
@@ -362,25 +414,40 @@ class Arm:
             raise _ParamError("arm.scaled", "give mass_factor or the masses M1, M2, not both")
         L1 = self.L1 if L1 is None else pos("L1", L1)
         L2 = self.L2 if L2 is None else pos("L2", L2)
-        for i, L in (("1", L1), ("2", L2)):   # before the powers below, which would overflow
+        for i, L in (("1", L1), ("2", L2)):  # before the powers below, which would overflow
             if L > MAX_LENGTH:
-                raise _ParamError("arm.scaled", f"L{i} = {_num(L)} m is not a plausible link length; "
-                                                f"expected 0 < L{i} <= {MAX_LENGTH:g} m")
+                raise _ParamError(
+                    "arm.scaled",
+                    f"L{i} = {_num(L)} m is not a plausible link length; expected 0 < L{i} <= {MAX_LENGTH:g} m",
+                )
         r1, r2 = L1 / self.L1, L2 / self.L2
-        try:   # the same expressions as ever: scaled arms stay bit-identical
-            p = dict(L1=L1, L2=L2, S1=self.S1 * r1, S2=self.S2 * r2,
-                     M1=self.M1 * r1**3, M2=self.M2 * r2**3,
-                     I1=self.I1 * r1**5, I2=self.I2 * r2**5)
+        try:  # the same expressions as ever: scaled arms stay bit-identical
+            p = dict(
+                L1=L1,
+                L2=L2,
+                S1=self.S1 * r1,
+                S2=self.S2 * r2,
+                M1=self.M1 * r1**3,
+                M2=self.M2 * r2**3,
+                I1=self.I1 * r1**5,
+                I2=self.I2 * r2**5,
+            )
         except OverflowError:
-            raise _ParamError("arm.scaled", f"scaling from L = ({_num(self.L1)}, {_num(self.L2)}) m to "
-                                            f"({_num(L1)}, {_num(L2)}) m overflows the masses and inertias") from None
+            raise _ParamError(
+                "arm.scaled",
+                f"scaling from L = ({_num(self.L1)}, {_num(self.L2)}) m to "
+                f"({_num(L1)}, {_num(L2)}) m overflows the masses and inertias",
+            ) from None
         label = f"{self.name} scaled to L=({L1:g}, {L2:g}) m"
         if mass_factor is not None:
             k = pos("mass_factor", mass_factor)
             for i in "12":
                 if p["M" + i] * k > MAX_MASS:
-                    raise _ParamError("arm.scaled", f"mass_factor = {_num(k)} makes M{i} = {_num(p['M' + i] * k)} kg; "
-                                                    f"expected masses up to {MAX_MASS:g} kg")
+                    raise _ParamError(
+                        "arm.scaled",
+                        f"mass_factor = {_num(k)} makes M{i} = {_num(p['M' + i] * k)} kg; "
+                        f"expected masses up to {MAX_MASS:g} kg",
+                    )
             p.update(M1=p["M1"] * k, M2=p["M2"] * k, I1=p["I1"] * k, I2=p["I2"] * k)
             label += f", masses ×{k:g}"
         for i, target in (("1", M1), ("2", M2)):
@@ -420,17 +487,24 @@ class Arm:
         """
         m = _as_real("arm.with_load", "mass", mass)
         if not math.isfinite(m) or not 0.0 <= m <= MAX_MASS:
-            raise _ParamError("arm.with_load", f"mass = {_num(m)} kg (the load): expected a mass from 0 to "
-                                               f"{MAX_MASS:g} kg")
+            raise _ParamError(
+                "arm.with_load", f"mass = {_num(m)} kg (the load): expected a mass from 0 to {MAX_MASS:g} kg"
+            )
         d = self.L2 if distance is None else _as_real("arm.with_load", "distance", distance)
         if not math.isfinite(d) or not 0.0 < d <= self.L2:
-            raise _ParamError("arm.with_load", f"distance = {_num(d)} m (of the load from the elbow): expected "
-                                               f"0 < distance <= L2 = {_num(self.L2)} m")
+            raise _ParamError(
+                "arm.with_load",
+                f"distance = {_num(d)} m (of the load from the elbow): expected 0 < distance <= L2 = {_num(self.L2)} m",
+            )
         if m == 0.0:
             return self
         M2 = self.M2 + m
-        return self.replace(M2=M2, S2=(self.M2 * self.S2 + m * d) / M2, I2=self.I2 + m * d * d,
-                            name=f"{self.name} + {m:g} kg in the hand")
+        return self.replace(
+            M2=M2,
+            S2=(self.M2 * self.S2 + m * d) / M2,
+            I2=self.I2 + m * d * d,
+            name=f"{self.name} + {m:g} kg in the hand",
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """Parameters as a plain dict (JSON friendly), with ``B`` as a 2×2 list."""
@@ -459,8 +533,9 @@ class Arm:
         key = p.resolve()
         if key in _chain:
             cycle = " -> ".join(c.name for c in (*_chain, key))
-            raise InputError(f"{where}: the presets form a cycle ({cycle}); a preset must not name a file "
-                             "that is already being read")
+            raise InputError(
+                f"{where}: the presets form a cycle ({cycle}); a preset must not name a file that is already being read"
+            )
         if len(_chain) >= _MAX_PRESET_DEPTH:
             raise InputError(f"{where}: more than {_MAX_PRESET_DEPTH} arm files name each other as presets")
         try:
@@ -478,8 +553,14 @@ class Arm:
         return cls.from_mapping(data, source=where, _chain=(*_chain, key), _base_dir=p.parent)
 
     @classmethod
-    def from_mapping(cls, data: Mapping[str, Any], source: str = "arm", *, _chain: tuple[Path, ...] = (),
-                     _base_dir: Path | None = None) -> Arm:
+    def from_mapping(
+        cls,
+        data: Mapping[str, Any],
+        source: str = "arm",
+        *,
+        _chain: tuple[Path, ...] = (),
+        _base_dir: Path | None = None,
+    ) -> Arm:
         """Build an arm from a mapping with the keys of an arm TOML file (docs/arm.md).
 
         One of three forms, then the modifiers:
@@ -518,21 +599,32 @@ class Arm:
 
     @classmethod
     def _from_mapping(cls, data, source, chain, base_dir) -> Arm:
-        known = (set(_LINK_FIELDS) | set(_B_FIELDS) | set(_COM_FIELDS) | set(_ANTHRO_KEYS)
-                 | set(_MODIFIER_KEYS) | set(_FRAME_KEYS) | {"preset", "name"})
+        known = (
+            set(_LINK_FIELDS)
+            | set(_B_FIELDS)
+            | set(_COM_FIELDS)
+            | set(_ANTHRO_KEYS)
+            | set(_MODIFIER_KEYS)
+            | set(_FRAME_KEYS)
+            | {"preset", "name"}
+        )
         unknown = sorted(set(data) - known, key=str)
         if unknown:
-            raise InputError(f"{source}: unknown key(s) {', '.join(map(str, unknown))}; expected "
-                             f"{', '.join(_LINK_FIELDS + _COM_FIELDS + _B_FIELDS)}, or height, body_mass, sex, "
-                             "upper_arm_length, forearm_length, hand_length; and optional preset, mass_factor, "
-                             "hand_load, name (docs/arm.md)")
+            raise InputError(
+                f"{source}: unknown key(s) {', '.join(map(str, unknown))}; expected "
+                f"{', '.join(_LINK_FIELDS + _COM_FIELDS + _B_FIELDS)}, or height, body_mass, sex, "
+                "upper_arm_length, forearm_length, hand_length; and optional preset, mass_factor, "
+                "hand_load, name (docs/arm.md)"
+            )
         numeric = set(_LINK_FIELDS) | set(_B_FIELDS) | set(_COM_FIELDS) | set(_ANTHRO_KEYS) | set(_MODIFIER_KEYS)
         numeric -= {"sex"}
         for k in sorted(set(data) & numeric):
             _as_real(source, k, data[k])
         if not set(data) - set(_FRAME_KEYS) - {"name"}:
-            raise InputError(f"{source}: no arm parameters; give M1 M2 L1 L2 S1 S2 I1 I2, or L1 and L2 to scale "
-                             "the preset, or height and body_mass (docs/arm.md)")
+            raise InputError(
+                f"{source}: no arm parameters; give M1 M2 L1 L2 S1 S2 I1 I2, or L1 and L2 to scale "
+                "the preset, or height and body_mass (docs/arm.md)"
+            )
         name = str(data.get("name", source))
         b = {f: data[f] for f in _B_FIELDS if f in data}
         links = [f for f in _LINK_FIELDS + _COM_FIELDS if f in data]
@@ -541,40 +633,55 @@ class Arm:
         if anthro:
             clash = [k for k in (*links, "preset", "mass_factor") if k in data]
             if clash:
-                raise InputError(f"{source}: {', '.join(clash)} cannot be combined with the anthropometric keys "
-                                 f"({', '.join(anthro)}); the arm comes from height and body_mass alone")
+                raise InputError(
+                    f"{source}: {', '.join(clash)} cannot be combined with the anthropometric keys "
+                    f"({', '.join(anthro)}); the arm comes from height and body_mass alone"
+                )
             missing = [k for k in ("height", "body_mass") if k not in data]
             if missing:
-                raise InputError(f"{source}: an anthropometric arm needs height (m) and body_mass (kg); "
-                                 f"missing {', '.join(missing)}")
+                raise InputError(
+                    f"{source}: an anthropometric arm needs height (m) and body_mass (kg); missing {', '.join(missing)}"
+                )
             try:
                 arm = cls.from_anthropometry(
-                    data["height"], data["body_mass"], data.get("sex", "male"),
+                    data["height"],
+                    data["body_mass"],
+                    data.get("sex", "male"),
                     **{k: data[k] for k in ("upper_arm_length", "forearm_length", "hand_length") if k in data},
-                    **b, name=name)
+                    **b,
+                    name=name,
+                )
             except _ParamError:
                 raise
-            except InputError as exc:   # the argument names of from_anthropometry are the keys, bar one
+            except InputError as exc:  # the argument names of from_anthropometry are the keys, bar one
                 raise InputError(f"{source}: {str(exc).replace('mass:', 'body_mass:', 1)}") from None
             return cls._loaded(arm, data, name, source)
 
         base = cls._preset(data.get("preset", "wada2004"), source, chain, base_dir)
         for i in "12":
             if f"I{i}" in data and f"I{i}_com" in data:
-                raise InputError(f"{source}: give I{i} (about {_JOINT[i]}) or I{i}_com (about the centre of "
-                                 "mass), not both")
+                raise InputError(
+                    f"{source}: give I{i} (about {_JOINT[i]}) or I{i}_com (about the centre of mass), not both"
+                )
         full = all(f in data for f in ("M1", "M2", "L1", "L2", "S1", "S2")) and all(
-            f"I{i}" in data or f"I{i}_com" in data for i in "12")
+            f"I{i}" in data or f"I{i}_com" in data for i in "12"
+        )
         if full:
             p = {f: data[f] for f in ("M1", "M2", "L1", "L2", "S1", "S2")}
-            for i in "12":   # the parallel-axis theorem for a centre-of-mass inertia
-                p[f"I{i}"] = (data[f"I{i}"] if f"I{i}" in data
-                              else float(data[f"I{i}_com"]) + float(data[f"M{i}"]) * float(data[f"S{i}"])
-                              * float(data[f"S{i}"]))   # S * S: a product overflows to inf, ** raises
-                if f"I{i}_com" in data and not (math.isfinite(float(data[f"I{i}_com"]))
-                                                and float(data[f"I{i}_com"]) >= 0.0):
-                    raise _ParamError(source, f"I{i}_com = {_num(data[f'I{i}_com'])} kg·m² must be a finite "
-                                              "number >= 0 (moment of inertia about the centre of mass)")
+            for i in "12":  # the parallel-axis theorem for a centre-of-mass inertia
+                p[f"I{i}"] = (
+                    data[f"I{i}"]
+                    if f"I{i}" in data
+                    else float(data[f"I{i}_com"]) + float(data[f"M{i}"]) * float(data[f"S{i}"]) * float(data[f"S{i}"])
+                )  # S * S: a product overflows to inf, ** raises
+                if f"I{i}_com" in data and not (
+                    math.isfinite(float(data[f"I{i}_com"])) and float(data[f"I{i}_com"]) >= 0.0
+                ):
+                    raise _ParamError(
+                        source,
+                        f"I{i}_com = {_num(data[f'I{i}_com'])} kg·m² must be a finite "
+                        "number >= 0 (moment of inertia about the centre of mass)",
+                    )
             if "mass_factor" in data:
                 k = cls._positive(source, "mass_factor", data["mass_factor"])
                 for i in "12":
@@ -590,9 +697,11 @@ class Arm:
             arm = base.scaled(**kw) if kw else base
             return cls._loaded(arm.replace(**b, name=name), data, name, source)
         missing = [f for f in _LINK_FIELDS if f not in data and not (f[0] == "I" and f"{f}_com" in data)]
-        raise InputError(f"{source}: incomplete arm; missing {', '.join(missing)} "
-                         "(give all of M1 M2 L1 L2 S1 S2 I1 I2 (or I1_com I2_com), or only L1 and L2 and/or M1 "
-                         "and M2 to scale the preset)")
+        raise InputError(
+            f"{source}: incomplete arm; missing {', '.join(missing)} "
+            "(give all of M1 M2 L1 L2 S1 S2 I1 I2 (or I1_com I2_com), or only L1 and L2 and/or M1 "
+            "and M2 to scale the preset)"
+        )
 
     @staticmethod
     def _positive(source, k, v) -> float:

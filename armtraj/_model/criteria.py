@@ -28,8 +28,18 @@ from armtraj._errors import InputError
 from armtraj._model.viscosity import resolve_viscosity
 from armtraj._validate import choice
 
-__all__ = ["Criterion", "CRITERIA", "CRITERION_INFO", "COST_UNITS", "LABELS", "CRITERION_HELP",
-           "canonical_criterion", "criterion_label", "criterion_viscosity", "solved_by_euler_poisson"]
+__all__ = [
+    "Criterion",
+    "CRITERIA",
+    "CRITERION_INFO",
+    "COST_UNITS",
+    "LABELS",
+    "CRITERION_HELP",
+    "canonical_criterion",
+    "criterion_label",
+    "criterion_viscosity",
+    "solved_by_euler_poisson",
+]
 
 
 @dataclass(frozen=True)
@@ -60,19 +70,28 @@ class Criterion:
     default_viscosity: str
 
 
-CRITERION_INFO = {c.name: c for c in (
-    Criterion("hand-jerk", "hj", "HJ", "m^2/s^5", False, "none"),
-    Criterion("angle-jerk", "aj", "AJ", "rad^2/s^5", False, "none"),
-    Criterion("torque-change", "tc", "TC", "N^2*m^2/s", True, "none"),
-    Criterion("commanded-torque-change", "ctc", "CTC", "N^2*m^2/s", True, "gomi-osu"),
-)}
+CRITERION_INFO = {
+    c.name: c
+    for c in (
+        Criterion("hand-jerk", "hj", "HJ", "m^2/s^5", False, "none"),
+        Criterion("angle-jerk", "aj", "AJ", "rad^2/s^5", False, "none"),
+        Criterion("torque-change", "tc", "TC", "N^2*m^2/s", True, "none"),
+        Criterion("commanded-torque-change", "ctc", "CTC", "N^2*m^2/s", True, "gomi-osu"),
+    )
+}
 
 #: Accepted criterion names and aliases -> canonical name.
 CRITERIA = {
-    "hand-jerk": "hand-jerk", "hj": "hand-jerk", "minimum-hand-jerk": "hand-jerk",
-    "angle-jerk": "angle-jerk", "aj": "angle-jerk", "minimum-angle-jerk": "angle-jerk",
-    "torque-change": "torque-change", "tc": "torque-change",
-    "commanded-torque-change": "commanded-torque-change", "ctc": "commanded-torque-change",
+    "hand-jerk": "hand-jerk",
+    "hj": "hand-jerk",
+    "minimum-hand-jerk": "hand-jerk",
+    "angle-jerk": "angle-jerk",
+    "aj": "angle-jerk",
+    "minimum-angle-jerk": "angle-jerk",
+    "torque-change": "torque-change",
+    "tc": "torque-change",
+    "commanded-torque-change": "commanded-torque-change",
+    "ctc": "commanded-torque-change",
 }
 
 #: Cost units by canonical name.
@@ -112,8 +131,10 @@ def criterion_viscosity(crit: str, viscosity, arm):
         if viscosity is not None:
             kind, B = resolve_viscosity(viscosity, arm)
             if kind != "constant" or np.any(B != 0):
-                raise InputError("viscosity: the torque-change criterion has B = 0 by definition; "
-                                 "use commanded-torque-change for a non-zero viscosity")
+                raise InputError(
+                    "viscosity: the torque-change criterion has B = 0 by definition; "
+                    "use commanded-torque-change for a non-zero viscosity"
+                )
         spec = info.default_viscosity
     else:
         spec = info.default_viscosity if viscosity is None else viscosity

@@ -155,8 +155,9 @@ def forward_dynamics(arm, theta, dtheta, tau, plane: str = "horizontal", B=None)
     return np.linalg.solve(mass_matrix(arm, theta), rhs[..., None])[..., 0]
 
 
-def simulate(arm, torque, t_eval, theta0, dtheta0, plane: str = "horizontal", B=None,
-             rtol: float = 1e-10, atol: float = 1e-12):
+def simulate(
+    arm, torque, t_eval, theta0, dtheta0, plane: str = "horizontal", B=None, rtol: float = 1e-10, atol: float = 1e-12
+):
     r"""Integrate the arm driven by a torque command.
 
     Parameters

@@ -30,8 +30,13 @@ from armtraj._errors import InputError
 from armtraj._validate import choice, vector2
 
 __all__ = [
-    "PLANES", "plane_offset", "forward_kinematics", "inverse_kinematics", "jacobian",
-    "hand_derivatives", "joint_derivatives",
+    "PLANES",
+    "plane_offset",
+    "forward_kinematics",
+    "inverse_kinematics",
+    "jacobian",
+    "hand_derivatives",
+    "joint_derivatives",
 ]
 
 #: Accepted plane names and aliases.
@@ -84,12 +89,13 @@ def jacobian(arm, theta, plane: str = "horizontal") -> np.ndarray:
     theta = np.asarray(theta, dtype=float)
     e1, e2 = _phases(theta, plane)
     c1 = _to_xy(1j * (arm.L1 * e1 + arm.L2 * e2))  # d p / d theta1
-    c2 = _to_xy(1j * arm.L2 * e2)                   # d p / d theta2
+    c2 = _to_xy(1j * arm.L2 * e2)  # d p / d theta2
     return np.stack([c1, c2], axis=-1)
 
 
-def hand_derivatives(arm, theta, dtheta=None, ddtheta=None, dddtheta=None,
-                     plane: str = "horizontal") -> list[np.ndarray]:
+def hand_derivatives(
+    arm, theta, dtheta=None, ddtheta=None, dddtheta=None, plane: str = "horizontal"
+) -> list[np.ndarray]:
     r"""Hand position and its time derivatives from joint derivatives.
 
     Parameters
@@ -123,8 +129,9 @@ def hand_derivatives(arm, theta, dtheta=None, ddtheta=None, dddtheta=None,
         return out
     ddd = np.asarray(dddtheta, dtype=float)
     j1, j2 = ddd[..., 0], ddd[..., 0] + ddd[..., 1]
-    out.append(_to_xy(arm.L1 * (1j * j1 - 3 * w1 * a1 - 1j * w1**3) * e1
-                      + arm.L2 * (1j * j2 - 3 * w2 * a2 - 1j * w2**3) * e2))
+    out.append(
+        _to_xy(arm.L1 * (1j * j1 - 3 * w1 * a1 - 1j * w1**3) * e1 + arm.L2 * (1j * j2 - 3 * w2 * a2 - 1j * w2**3) * e2)
+    )
     return out
 
 
@@ -137,8 +144,7 @@ def _solve2(J: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack([x0, x1], axis=-1)
 
 
-def joint_derivatives(arm, hand, dhand=None, ddhand=None, dddhand=None,
-                      plane: str = "horizontal") -> list[np.ndarray]:
+def joint_derivatives(arm, hand, dhand=None, ddhand=None, dddhand=None, plane: str = "horizontal") -> list[np.ndarray]:
     r"""Joint angles and their time derivatives from hand derivatives.
 
     The inverse of :func:`hand_derivatives`:
@@ -198,7 +204,8 @@ def inverse_kinematics(arm, hand, plane: str = "horizontal", name: str = "hand p
         r = float(np.hypot(*first))
         raise InputError(
             f"{name}: {np.round(first, 6).tolist()} m (distance {r:.4g} m from the shoulder) is "
-            f"outside the reachable annulus {rmin:.4g} m < r < {rmax:.4g} m of this arm")
+            f"outside the reachable annulus {rmin:.4g} m < r < {rmax:.4g} m of this arm"
+        )
     th2 = np.arccos(c2)
     off = plane_offset(plane)
     th1 = np.arctan2(p[..., 1], p[..., 0]) - np.arctan2(arm.L2 * np.sin(th2), arm.L1 + arm.L2 * np.cos(th2)) - off
@@ -209,8 +216,10 @@ def inverse_kinematics(arm, hand, plane: str = "horizontal", name: str = "hand p
 
 
 def _elbow_error(name: str, elbow: float, where: str = "") -> InputError:
-    return InputError(f"{name}: elbow angle {elbow:.6g} rad ({np.degrees(elbow):.4g} deg){where} is outside "
-                      "(0, pi); a human elbow is flexed between 0 and 180 deg")
+    return InputError(
+        f"{name}: elbow angle {elbow:.6g} rad ({np.degrees(elbow):.4g} deg){where} is outside "
+        "(0, pi); a human elbow is flexed between 0 and 180 deg"
+    )
 
 
 #: The elbow's range (rad, open): a straight arm is 0, an elbow folded onto the upper arm π.
@@ -222,8 +231,10 @@ SHOULDER_RANGE = (-np.pi, np.pi)
 
 
 def _shoulder_error(name: str, shoulder: float, where: str = "") -> InputError:
-    return InputError(f"{name}{where}: shoulder angle {float(np.degrees(shoulder)):.6g} deg is outside "
-                      f"[-180, 180] deg (one turn; give the same posture within it)")
+    return InputError(
+        f"{name}{where}: shoulder angle {float(np.degrees(shoulder)):.6g} deg is outside "
+        f"[-180, 180] deg (one turn; give the same posture within it)"
+    )
 
 
 def check_elbow(theta, name: str = "angles") -> np.ndarray:

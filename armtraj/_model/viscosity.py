@@ -39,9 +39,11 @@ def resolve_viscosity(spec, arm):
             return "constant", arm.B
         if key in ("none", "zero", "0"):
             return "constant", np.zeros((2, 2))
-        raise InputError(f"viscosity: unknown choice {spec!r}; expected gomi-osu, table, none, "
-                         "or a 2x2 matrix B11,B12,B21,B22 (N·m·s/rad)")
-    if np.iscomplexobj(spec):   # np.asarray(..., float) would drop the imaginary part silently
+        raise InputError(
+            f"viscosity: unknown choice {spec!r}; expected gomi-osu, table, none, "
+            "or a 2x2 matrix B11,B12,B21,B22 (N·m·s/rad)"
+        )
+    if np.iscomplexobj(spec):  # np.asarray(..., float) would drop the imaginary part silently
         raise InputError(f"viscosity: expected a real 2x2 matrix (N·m·s/rad), got {np.asarray(spec).tolist()}")
     try:
         B = np.asarray(spec, dtype=float)
@@ -61,8 +63,10 @@ def resolve_viscosity(spec, arm):
     # accurate to a few ulps of max |B|, far inside the tolerance
     low = 0.5 * (b11 + b22) - math.hypot(0.5 * (b11 - b22), 0.5 * (b12 + b21))
     if low < -1e-12 * max(abs(b11), abs(b12), abs(b21), abs(b22), 1.0):
-        raise InputError(f"viscosity: B must dissipate energy (its symmetric part positive semi-definite); "
-                         f"got {B.tolist()} N·m·s/rad, whose symmetric part has the eigenvalue {low:.6g}")
+        raise InputError(
+            f"viscosity: B must dissipate energy (its symmetric part positive semi-definite); "
+            f"got {B.tolist()} N·m·s/rad, whose symmetric part has the eigenvalue {low:.6g}"
+        )
     return "constant", B
 
 
@@ -114,13 +118,14 @@ def _tables():
 
     x, w = _lobatto(_NODES)
     vinv = np.linalg.inv(L.legvander(x, _NODES - 1))
+
     def padded(c, n):
         out = np.zeros(n)
-        out[:len(c)] = c
+        out[: len(c)] = c
         return out
 
     unit = np.eye(_NODES)
-    integ = np.stack([padded(L.legint(unit[k]), _NODES + 1) for k in range(_NODES)], 1)   # (N + 1, N)
+    integ = np.stack([padded(L.legint(unit[k]), _NODES + 1) for k in range(_NODES)], 1)  # (N + 1, N)
     return x, w, vinv, integ
 
 
@@ -278,5 +283,5 @@ def mean_abs_torque(traj) -> np.ndarray:
     K = None if coeffs is None else max(coeffs.shape[1] - 1, 0)
     t, half = panel_times(traj.breakpoints, panel_count(K))
     tau = traj.torque(t.ravel(), B=np.zeros((2, 2))).reshape(t.shape + (2,))
-    f = np.moveaxis(tau, -1, 0)                                     # (2, P, N)
+    f = np.moveaxis(tau, -1, 0)  # (2, P, N)
     return abs_integrals(f, np.broadcast_to(half, f.shape[:2])) / traj.duration

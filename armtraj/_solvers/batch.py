@@ -55,8 +55,15 @@ from armtraj._solvers import frames
 from armtraj._solvers.core import certify_cost
 from armtraj._solvers.kernels.stacked import StackedKernel
 from armtraj._solvers.options import SolverOptions, resolve_options
-from armtraj._solvers.point_to_point import (LIMIT_SAMPLES, Deferred, SolveResult, _check_samples, check_state,
-                                            cost_certified_result, solve)
+from armtraj._solvers.point_to_point import (
+    LIMIT_SAMPLES,
+    Deferred,
+    SolveResult,
+    _check_samples,
+    check_state,
+    cost_certified_result,
+    solve,
+)
 from armtraj._solvers.problem import StackedProblems
 from armtraj._trajectory import _uniform_tables
 from armtraj._validate import shown
@@ -139,16 +146,18 @@ class BatchResult(Sequence):
         if frames.check_orient(orient) != "document":
             return frames.frame_dict(self.to_dataframe(), orient)
         crits = sorted({r.criterion for r in self.results})
-        return {"criterion": crits[0] if len(crits) == 1 else crits,
-                "plane": self.results[0].plane if self.results else None,
-                "n_movements": len(self.results), "results": [r.to_dict() for r in self.results]}
+        return {
+            "criterion": crits[0] if len(crits) == 1 else crits,
+            "plane": self.results[0].plane if self.results else None,
+            "n_movements": len(self.results),
+            "results": [r.to_dict() for r in self.results],
+        }
 
     def __repr__(self) -> str:
         return frames.batch_repr(self.results)
 
     def _repr_html_(self) -> str:
         return frames.batch_html(self.results)
-
 
 
 def _as_pairs(name, value, n=None):
@@ -202,8 +211,7 @@ def _job_rows(a, b, d) -> list:
 
 
 # the keywords of armtraj.solve that apply to every movement of a batch
-SOLVE_OPTIONS = ("plane", "arm", "viscosity", "method", "basis_size", "start_state", "end_state", "samples",
-                 "options")
+SOLVE_OPTIONS = ("plane", "arm", "viscosity", "method", "basis_size", "start_state", "end_state", "samples", "options")
 
 
 def batched(crit: str, opts: SolverOptions) -> bool:
@@ -238,8 +246,11 @@ def batch_results(crit, plane, arm, T, ths, thf, ps, pf, s0, s1, kind, B, opts, 
     out = []
     for j, (o, d) in enumerate(zip(outcomes, probs.T.tolist(), strict=True)):
         limits = Deferred(functools.partial(verdicts.row, j), _LIMIT_FIELDS)
-        out.append(cost_certified_result(o, opts, crit, plane, arm, d, total_s, {"solve": solve_s, "total": total_s},
-                                         limits, limits, samples))
+        out.append(
+            cost_certified_result(
+                o, opts, crit, plane, arm, d, total_s, {"solve": solve_s, "total": total_s}, limits, limits, samples
+            )
+        )
     return out
 
 
@@ -306,10 +317,10 @@ def _uniform_elbows(probs: StackedProblems, rows, U) -> np.ndarray:
     _, (Hb, Q) = _uniform_tables(LIMIT_SAMPLES, 0, K1 - 1)
     start = np.concatenate([probs.theta_start[rows][:, None], probs.start_state[rows]], axis=1)
     end = np.concatenate([probs.theta_end[rows][:, None], probs.end_state[rows]], axis=1)
-    w = hermite_weights(start, end, probs.T[rows])                     # (b, 6, 2)
+    w = hermite_weights(start, end, probs.T[rows])  # (b, 6, 2)
     x = w.transpose(0, 2, 1).reshape(2 * b, 6) @ Hb.T
     y = np.ascontiguousarray(U, float).reshape(2 * b, K1) @ Q.T
-    y += x                                                             # (Jacobi part) + (Hermite part), in place
+    y += x  # (Jacobi part) + (Hermite part), in place
     return y.reshape(b, 2, -1)[:, 1]
 
 
@@ -317,45 +328,69 @@ def _batch_setup(criterion, options: dict):
     """The validated common inputs of a batch, if its movements are solved together; else None."""
     unknown = sorted(set(options) - set(SOLVE_OPTIONS))
     if unknown:
-        raise InputError(f"solve_many: unknown option(s) {', '.join(unknown)}; "
-                         f"expected keywords of armtraj.solve: {', '.join(sorted(SOLVE_OPTIONS))}")
+        raise InputError(
+            f"solve_many: unknown option(s) {', '.join(unknown)}; "
+            f"expected keywords of armtraj.solve: {', '.join(sorted(SOLVE_OPTIONS))}"
+        )
     crit = canonical_criterion(criterion)
     arm = get_arm(options.get("arm"))
     opts = resolve_options(options.get("options"), options.get("method"), options.get("basis_size"))
     kind, B = criterion_viscosity(crit, options.get("viscosity"), arm)
     if not batched(crit, opts):
         return None
-    return dict(crit=crit, plane=check_plane(options.get("plane", "horizontal")), arm=arm, kind=kind, B=B,
-                opts=opts, samples=_check_samples(options.get("samples", 101)),
-                s0=check_state("start_state", options.get("start_state")),
-                s1=check_state("end_state", options.get("end_state")))
+    return dict(
+        crit=crit,
+        plane=check_plane(options.get("plane", "horizontal")),
+        arm=arm,
+        kind=kind,
+        B=B,
+        opts=opts,
+        samples=_check_samples(options.get("samples", 101)),
+        s0=check_state("start_state", options.get("start_state")),
+        s1=check_state("end_state", options.get("end_state")),
+    )
 
 
 def _batch_chunk(setup, jobs, throw):
     """Solve a chunk of movements together (see :func:`batch_results`); validates the rows
     (:func:`_job_rows`; ``setup["angles"]``: they hold angles, else hand positions)."""
     arm, plane = setup["arm"], setup["plane"]
-    rows = np.array(jobs)                          # (n, 6); the columns are copied out, contiguous
+    rows = np.array(jobs)  # (n, 6); the columns are copied out, contiguous
     n = len(rows)
     T = rows[:, 4].copy()
     bad = np.nonzero(~(np.isfinite(T) & (T > 0)))[0]
     if len(bad):
-        raise InputError(f"durations: expected positive finite times (s), got {shown(T[bad[0]])} for movement "
-                         f"{int(rows[bad[0], 5])}")
+        raise InputError(
+            f"durations: expected positive finite times (s), got {shown(T[bad[0]])} for movement {int(rows[bad[0], 5])}"
+        )
     a, b = rows[:, 0:2].copy(), rows[:, 2:4].copy()
     if setup["angles"]:
         labels = rows[:, 5].astype(int).tolist()
         ths = check_elbows(a, "start_angles", labels)
         thf = check_elbows(b, "end_angles", labels)
-        ps = pf = None          # the hand positions: not needed by the solve or the results
+        ps = pf = None  # the hand positions: not needed by the solve or the results
     else:
         ps, pf = a, b
         ths, thf = inverse_kinematics(arm, ps, plane, "starts"), inverse_kinematics(arm, pf, plane, "ends")
     s0 = np.broadcast_to(setup["s0"], (n, 2, 2))
     s1 = np.broadcast_to(setup["s1"], (n, 2, 2))
     with single_thread_blas():
-        results = batch_results(setup["crit"], plane, arm, T, ths, thf, ps, pf, s0, s1, setup["kind"], setup["B"],
-                                setup["opts"], setup["samples"])
+        results = batch_results(
+            setup["crit"],
+            plane,
+            arm,
+            T,
+            ths,
+            thf,
+            ps,
+            pf,
+            s0,
+            s1,
+            setup["kind"],
+            setup["B"],
+            setup["opts"],
+            setup["samples"],
+        )
     if throw:
         for r in results:
             if not r.converged:
@@ -375,10 +410,22 @@ def _solve_chunk(criterion, jobs, options, setup=None):
 _THREAD_BATCH = 32
 
 
-def solve_many(criterion: str, starts=None, ends=None, durations=None, *, start_angles=None, end_angles=None,
-               backend: str | None = None, workers: int | None = None, chunk_size: int | None = None,
-               scheduler: Any = None, progress: bool | Callable[[int, int], Any] = False, throw: bool = False,
-               **options) -> BatchResult:
+def solve_many(
+    criterion: str,
+    starts=None,
+    ends=None,
+    durations=None,
+    *,
+    start_angles=None,
+    end_angles=None,
+    backend: str | None = None,
+    workers: int | None = None,
+    chunk_size: int | None = None,
+    scheduler: Any = None,
+    progress: bool | Callable[[int, int], Any] = False,
+    throw: bool = False,
+    **options,
+) -> BatchResult:
     """Solve many point-to-point movements of one criterion.
 
     Parameters
@@ -459,8 +506,19 @@ def solve_many(criterion: str, starts=None, ends=None, durations=None, *, start_
     if chunk_size is None and setup is not None and backend == "thread":
         # two chunks per thread: the movements differ in cost, and a thread that is done takes the next
         chunk_size = min(2000, -(-n // (2 * resolve_workers(workers))))
-    return BatchResult(tuple(map_chunks(functools.partial(_solve_chunk, criterion, options=options, setup=setup), jobs,
-                                        backend=backend, workers=workers, chunk_size=chunk_size,
-                                        scheduler=scheduler,
-                                        progress=progress, desc=f"solve_many {criterion}", unit="movement",
-                                        batched=True)))
+    return BatchResult(
+        tuple(
+            map_chunks(
+                functools.partial(_solve_chunk, criterion, options=options, setup=setup),
+                jobs,
+                backend=backend,
+                workers=workers,
+                chunk_size=chunk_size,
+                scheduler=scheduler,
+                progress=progress,
+                desc=f"solve_many {criterion}",
+                unit="movement",
+                batched=True,
+            )
+        )
+    )

@@ -58,8 +58,18 @@ from armtraj._solvers.options import SolverOptions
 from armtraj._solvers.problem import Layout, Problem, SpectralSolution
 from armtraj._solvers.status import Outcome, Status, judge
 
-__all__ = ["newton", "newton_batched", "newton_step", "newton_step_dense", "anderson", "certify_cost",
-           "certify_residual", "solve_fixed_B", "newton_tolerance", "minimum_check"]
+__all__ = [
+    "newton",
+    "newton_batched",
+    "newton_step",
+    "newton_step_dense",
+    "anderson",
+    "certify_cost",
+    "certify_residual",
+    "solve_fixed_B",
+    "newton_tolerance",
+    "minimum_check",
+]
 
 
 def newton_tolerance(opts: SolverOptions) -> float:
@@ -210,7 +220,7 @@ def minimum_check(stage, U, U_feasible) -> list:
     """
     own = getattr(stage, "positive_definite", None)
     if own is not None:
-        cost, pd = own(U)          # the piecewise kernel's, without a dense Hessian
+        cost, pd = own(U)  # the piecewise kernel's, without a dense Hessian
     else:
         cost, g, H = stage.derivatives(U)
         _, pd = stage.spd_solve(H, g)
@@ -221,8 +231,10 @@ def minimum_check(stage, U, U_feasible) -> list:
 def _not_a_minimum(cost: float, positive_definite: bool, bound: float) -> str:
     """The verdict of :func:`minimum_check` from its three numbers ("" for a minimum)."""
     if not cost <= bound * (1 + 1e-9):
-        return (f"its cost {cost:.10g} is above {bound:.10g}, the cost of the minimum angle-jerk "
-                "trajectory through the same points")
+        return (
+            f"its cost {cost:.10g} is above {bound:.10g}, the cost of the minimum angle-jerk "
+            "trajectory through the same points"
+        )
     if not positive_definite:
         return "the Hessian of the discretized cost there is not positive definite"
     return ""
@@ -270,8 +282,8 @@ class _Book:
     """The running record of a batch: per row what :class:`Outcome` will hold."""
 
     def __init__(self, n: int, B: np.ndarray):
-        self.B = B                                     # (n, 2, 2), updated in place by the fixed point
-        self.solved_B = B.copy()                       # the B of each row's last Newton solve
+        self.B = B  # (n, 2, 2), updated in place by the fixed point
+        self.solved_B = B.copy()  # the B of each row's last Newton solve
         self.iterations = np.zeros(n, int)
         self.v_its = np.zeros(n, int)
         self.v_change = np.zeros(n)
@@ -311,33 +323,64 @@ def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int |
     fixed = opts.basis_size != "auto"
     if warm_K is not None and not fixed:
         first = next((j for j, k in enumerate(sizes) if k >= warm_K), len(sizes) - 1)
-        sizes = sizes[max(0, min(first - 1, len(sizes) - 2)):]
+        sizes = sizes[max(0, min(first - 1, len(sizes) - 2)) :]
     enrich = not fixed
     ntol = newton_tolerance(opts)
     U0, G0 = kernel.initial(sizes[0], need_torque=gomi_osu_rule)
     B = np.array(kernel.B, dtype=float)
-    tau = np.zeros((n, 2))                               # Gomi-Osu: the mean |tau_i| B is made of
+    tau = np.zeros((n, 2))  # Gomi-Osu: the mean |tau_i| B is made of
     if gomi_osu_rule:
         tau[:] = G0
         B[:] = gomi_osu(tau)
     tol_gomi = 0.1 * opts.cost_tol if gomi_osu_rule else opts.cost_tol
     if hasattr(kernel, "certify"):
-        out = kernel.certify(sizes, U0, tau, B, tol=ntol, max_iter=opts.max_iter, gomi=gomi_osu_rule,
-                             certify=opts.certify, enrich=enrich, cost_tol=opts.cost_tol, tol_gomi=tol_gomi,
-                             viscosity_tol=opts.viscosity_tol, viscosity_max_iter=opts.viscosity_max_iter)
+        out = kernel.certify(
+            sizes,
+            U0,
+            tau,
+            B,
+            tol=ntol,
+            max_iter=opts.max_iter,
+            gomi=gomi_osu_rule,
+            certify=opts.certify,
+            enrich=enrich,
+            cost_tol=opts.cost_tol,
+            tol_gomi=tol_gomi,
+            viscosity_tol=opts.viscosity_tol,
+            viscosity_max_iter=opts.viscosity_max_iter,
+        )
         return _compiled_outcomes(kernel, opts, sizes, out)
     book = _Book(n, B)
 
     def record(r, U, K, cost, message, newton_ok=True, change=math.nan):
-        status, text = judge(opts, newton_ok=newton_ok, viscosity_ok=bool(book.v_ok[r]), detail=message, K=K,
-                             certificate="cost", cost_change=change, viscosity_iterations=int(book.v_its[r]),
-                             viscosity_change=float(book.v_change[r]))
+        status, text = judge(
+            opts,
+            newton_ok=newton_ok,
+            viscosity_ok=bool(book.v_ok[r]),
+            detail=message,
+            K=K,
+            certificate="cost",
+            cost_change=change,
+            viscosity_iterations=int(book.v_its[r]),
+            viscosity_change=float(book.v_change[r]),
+        )
         sol, coeffs, traj = kernel.solution(r, U, K, book.B[r].copy(), book.solved_B[r].copy())
-        book.final[r] = Outcome(status=status, message=text, K=int(K), cost=float(cost),
-                                iterations=int(book.iterations[r]), B=book.B[r].copy(),
-                                viscosity_iterations=int(book.v_its[r]), viscosity_change=float(book.v_change[r]),
-                                certificate="cost", cost_change=float(change), history=book.history[r],
-                                solution=sol, coeffs=coeffs, trajectory=traj)
+        book.final[r] = Outcome(
+            status=status,
+            message=text,
+            K=int(K),
+            cost=float(cost),
+            iterations=int(book.iterations[r]),
+            B=book.B[r].copy(),
+            viscosity_iterations=int(book.v_its[r]),
+            viscosity_change=float(book.v_change[r]),
+            certificate="cost",
+            cost_change=float(change),
+            history=book.history[r],
+            solution=sol,
+            coeffs=coeffs,
+            trajectory=traj,
+        )
 
     def converge_newton(idx, U, K):
         """Converge rows idx at K; record the failures; return (U, mask of the converged)."""
@@ -348,7 +391,7 @@ def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int |
         for j, r in enumerate(idx):
             book.history[r] += hist[j]
         for j in np.nonzero(~ok)[0]:
-            record(idx[j], U[j], K, stage.sub([j]).cost(U[j:j + 1])[0], msg[j], newton_ok=False)
+            record(idx[j], U[j], K, stage.sub([j]).cost(U[j : j + 1])[0], msg[j], newton_ok=False)
         return U, ok
 
     def converge(idx, U, K):
@@ -357,7 +400,7 @@ def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int |
             U, ok = converge_newton(idx, U, K)
             return idx[ok], U[ok]
         done_idx, done_U = [idx[:0]], [U[:0]]
-        updates = np.zeros(n, int)                       # viscosity_max_iter bounds one fixed point
+        updates = np.zeros(n, int)  # viscosity_max_iter bounds one fixed point
         history: dict = {}
         while len(idx):
             U, ok = converge_newton(idx, U, K)
@@ -377,8 +420,13 @@ def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int |
             over = ~fin & (updates[idx] >= opts.viscosity_max_iter)
             for j in np.nonzero(over)[0]:
                 book.v_ok[idx[j]] = False
-                record(idx[j], U[j], K, kernel.stage(idx[j:j + 1], K, book.B[idx[j:j + 1]]).cost(U[j:j + 1])[0],
-                       _NO_FIXED_POINT)
+                record(
+                    idx[j],
+                    U[j],
+                    K,
+                    kernel.stage(idx[j : j + 1], K, book.B[idx[j : j + 1]]).cost(U[j : j + 1])[0],
+                    _NO_FIXED_POINT,
+                )
             keep = ~fin & ~over
             idx, U = idx[keep], U[keep]
         return np.concatenate(done_idx), np.concatenate(done_U)
@@ -387,8 +435,13 @@ def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int |
         idx, U = converge(np.arange(n), U0, sizes[0])
         if not opts.certify:
             for j, r in enumerate(idx):
-                record(r, U[j], sizes[0], kernel.stage(idx[j:j + 1], sizes[0], book.B[idx[j:j + 1]]).cost(
-                    U[j:j + 1])[0], _NOT_CERTIFIED)
+                record(
+                    r,
+                    U[j],
+                    sizes[0],
+                    kernel.stage(idx[j : j + 1], sizes[0], book.B[idx[j : j + 1]]).cost(U[j : j + 1])[0],
+                    _NOT_CERTIFIED,
+                )
             return book.final
         for level in range(len(sizes) - 1):
             if not len(idx):
@@ -418,8 +471,14 @@ def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int |
                     if enrich and good[j]:
                         record(idx[j], Un[j], K2, c1[j], message if cert[j] else at_largest, change=change[j])
                     else:
-                        record(idx[j], U[j], K, c0[j], message if cert[j] else at_largest,
-                               change=change[j] if good[j] else math.nan)
+                        record(
+                            idx[j],
+                            U[j],
+                            K,
+                            c0[j],
+                            message if cert[j] else at_largest,
+                            change=change[j] if good[j] else math.nan,
+                        )
             else:
                 # B moves with K: bring the enriched solutions to their own fixed point; the
                 # cost change counts that move too
@@ -433,14 +492,20 @@ def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int |
                 total = np.array([max(ch[r], abs(c - c_K[r]) / max(c, 1e-300)) for r, c in zip(f_idx, f_cost)])
                 ok = (total <= tol_gomi) | last
                 for j in np.nonzero(ok)[0]:
-                    record(f_idx[j], f_U[j], K2, f_cost[j], message if total[j] <= opts.cost_tol else at_largest,
-                           change=total[j])
+                    record(
+                        f_idx[j],
+                        f_U[j],
+                        K2,
+                        f_cost[j],
+                        message if total[j] <= opts.cost_tol else at_largest,
+                        change=total[j],
+                    )
                 carry_idx, carry_U = f_idx[~ok], f_U[~ok]
             rest = ~ends
             nxt_idx, nxt_U = idx[rest], np.where(_rows(good[rest], U2), Un[rest], U2[rest])
             if gomi_osu_rule:
                 idx = np.concatenate([nxt_idx, carry_idx])
-                U = np.concatenate([nxt_U, carry_U])   # the next level re-converges them (with B) at K2
+                U = np.concatenate([nxt_U, carry_U])  # the next level re-converges them (with B) at K2
                 continue
             idx, U = nxt_idx, nxt_U
             redo = ~good[rest]
@@ -461,8 +526,20 @@ def _compiled_outcomes(kernel, opts: SolverOptions, sizes, out: dict) -> list:
     # the per-row numbers as Python ints and floats, each array converted once (the same values
     # element by element, for a batch of thousands of rows)
     levels, Ks, changes, updates, v_changes, costs, iterations, check_costs, positive, bounds = (
-        out[k].tolist() for k in ("level", "K", "change", "updates", "v_change", "cost", "iterations",
-                                  "check_cost", "positive_definite", "bound"))
+        out[k].tolist()
+        for k in (
+            "level",
+            "K",
+            "change",
+            "updates",
+            "v_change",
+            "cost",
+            "iterations",
+            "check_cost",
+            "positive_definite",
+            "bound",
+        )
+    )
     for r, how in enumerate(out["ended"]):
         lev, K, change = levels[r], Ks[r], changes[r]
         if how == "newton":
@@ -474,20 +551,50 @@ def _compiled_outcomes(kernel, opts: SolverOptions, sizes, out: dict) -> list:
         else:
             detail = _enriched(sizes[lev], sizes[lev + 1], how == "certified")
         v_its, v_change = updates[r], v_changes[r]
-        status, text = judge(opts, newton_ok=how != "newton", viscosity_ok=how != "viscosity", detail=detail, K=K,
-                             certificate="cost", cost_change=change, viscosity_iterations=v_its,
-                             viscosity_change=v_change)
+        status, text = judge(
+            opts,
+            newton_ok=how != "newton",
+            viscosity_ok=how != "viscosity",
+            detail=detail,
+            K=K,
+            certificate="cost",
+            cost_change=change,
+            viscosity_iterations=v_its,
+            viscosity_change=v_change,
+        )
         if status is Status.CONVERGED:
             why = _not_a_minimum(check_costs[r], positive[r], bounds[r])
             if why:
-                status, text = judge(opts, newton_ok=True, viscosity_ok=True, detail=text, K=K, certificate="cost",
-                                     cost_change=change, minimum=why)
+                status, text = judge(
+                    opts,
+                    newton_ok=True,
+                    viscosity_ok=True,
+                    detail=text,
+                    K=K,
+                    certificate="cost",
+                    cost_change=change,
+                    minimum=why,
+                )
         B = out["B"][r].copy()
-        sol, coeffs, traj = kernel.solution(r, out["U"][r, :, :K + 1], K, B, out["solved_B"][r].copy())
-        final.append(Outcome(status=status, message=text, K=K, cost=costs[r], iterations=iterations[r], B=B,
-                             viscosity_iterations=v_its, viscosity_change=v_change, certificate="cost",
-                             cost_change=change, history=out["histories"][r], solution=sol, coeffs=coeffs,
-                             trajectory=traj))
+        sol, coeffs, traj = kernel.solution(r, out["U"][r, :, : K + 1], K, B, out["solved_B"][r].copy())
+        final.append(
+            Outcome(
+                status=status,
+                message=text,
+                K=K,
+                cost=costs[r],
+                iterations=iterations[r],
+                B=B,
+                viscosity_iterations=v_its,
+                viscosity_change=v_change,
+                certificate="cost",
+                cost_change=change,
+                history=out["histories"][r],
+                solution=sol,
+                coeffs=coeffs,
+                trajectory=traj,
+            )
+        )
     return final
 
 
@@ -497,13 +604,20 @@ def _check_minima(kernel, book, opts) -> None:
     for K in sorted({book.final[r].K for r in rows}):
         idx = np.array([r for r in rows if book.final[r].K == K])
         U = kernel.unknowns(idx, [book.final[r] for r in idx], K)
-        why = minimum_check(kernel.stage(idx, K, np.stack([book.final[r].B for r in idx])), U,
-                            kernel.feasible(idx, K))
+        why = minimum_check(kernel.stage(idx, K, np.stack([book.final[r].B for r in idx])), U, kernel.feasible(idx, K))
         for r, w in zip(idx, why):
             if w:
                 o = book.final[r]
-                status, text = judge(opts, newton_ok=True, viscosity_ok=True, detail=o.message, K=K,
-                                     certificate="cost", cost_change=o.cost_change, minimum=w)
+                status, text = judge(
+                    opts,
+                    newton_ok=True,
+                    viscosity_ok=True,
+                    detail=o.message,
+                    K=K,
+                    certificate="cost",
+                    cost_change=o.cost_change,
+                    minimum=w,
+                )
                 book.final[r] = dataclasses.replace(o, status=status, message=text)
 
 
@@ -515,9 +629,18 @@ def _rows(mask, U):
 # ----------------------------------------------------------------------------------------
 # the residual certificate
 
-def solve_fixed_B(prob: Problem, K: int, method: str = "galerkin", start=None,
-                  tol: float = 1e-12, max_iter: int = 200, collocation_points: int | None = None,
-                  polish: bool = True, lean: bool = False) -> SpectralSolution:
+
+def solve_fixed_B(
+    prob: Problem,
+    K: int,
+    method: str = "galerkin",
+    start=None,
+    tol: float = 1e-12,
+    max_iter: int = 200,
+    collocation_points: int | None = None,
+    polish: bool = True,
+    lean: bool = False,
+) -> SpectralSolution:
     """Run one method at one basis size K on a constant-B problem.
 
     ``start`` warm-starts: a :class:`SpectralSolution` of the same knots (any
@@ -551,11 +674,22 @@ def solve_fixed_B(prob: Problem, K: int, method: str = "galerkin", start=None,
             p = newton_collocation(layout, g.u, 1e-10, 10, M)
             if not p.converged:
                 # Keep the Galerkin optimum (its cost is right); the certificate then tells.
-                return SpectralSolution(g.u, layout, g.iterations + p.iterations, True,
-                                        f"{g.message}; collocation polish failed ({p.message}), "
-                                        "Galerkin solution kept", g.history + p.history)
-            return SpectralSolution(p.u, layout, g.iterations + p.iterations, True,
-                                    f"{g.message}; collocation polish: {p.message}", g.history + p.history)
+                return SpectralSolution(
+                    g.u,
+                    layout,
+                    g.iterations + p.iterations,
+                    True,
+                    f"{g.message}; collocation polish failed ({p.message}), Galerkin solution kept",
+                    g.history + p.history,
+                )
+            return SpectralSolution(
+                p.u,
+                layout,
+                g.iterations + p.iterations,
+                True,
+                f"{g.message}; collocation polish: {p.message}",
+                g.history + p.history,
+            )
         if method == "wada2001":
             return wada2001(layout, u, tol, max_iter, M)
         if method == "newton":
@@ -577,8 +711,9 @@ def initial_solution(prob: Problem, gomi_osu_rule: bool, start):
         start = spline_start(prob)
     B = np.asarray(prob.B, dtype=float)
     if gomi_osu_rule:
-        base = start if start is not None else SpectralSolution(np.zeros(Layout(prob, 0).N), Layout(prob, 0),
-                                                                0, True, "")
+        base = (
+            start if start is not None else SpectralSolution(np.zeros(Layout(prob, 0).N), Layout(prob, 0), 0, True, "")
+        )
         B = gomi_osu(mean_abs_torque(base.layout.trajectory(base.u)))
     return start, B
 
@@ -619,8 +754,16 @@ def _certify_residual(prob: Problem, gomi_osu_rule: bool, opts: SolverOptions, s
 
     def run(K, sol0, B, polish):
         nonlocal its, hist
-        sol = solve_fixed_B(prob.replace(B=np.asarray(B, float)), K, opts.method, sol0, opts.tol, opts.max_iter,
-                            opts.collocation_points, polish)
+        sol = solve_fixed_B(
+            prob.replace(B=np.asarray(B, float)),
+            K,
+            opts.method,
+            sol0,
+            opts.tol,
+            opts.max_iter,
+            opts.collocation_points,
+            polish,
+        )
         its += sol.iterations
         hist += sol.history
         return sol
@@ -632,13 +775,36 @@ def _certify_residual(prob: Problem, gomi_osu_rule: bool, opts: SolverOptions, s
             layout = Layout(prob.replace(B=np.asarray(B, float)), sol.K)
             feasible = layout.repack(start.layout, start.u) if start is not None else np.zeros(layout.N)
             why = minimum_check(PiecewiseStage(layout), sol.u[None], feasible[None])[0]
-        status, text = judge(opts, newton_ok=ok, viscosity_ok=v_ok, detail=message, K=sol.K,
-                             certificate="residual", ep_max=emax, ep_rel=erel, viscosity_iterations=v_it,
-                             viscosity_change=v_change, minimum=why)
-        return Outcome(status=status, message=text, K=sol.K, cost=math.nan, iterations=its,
-                       B=np.asarray(B, float), viscosity_iterations=v_it, viscosity_change=v_change,
-                       certificate="residual", ep_max=emax, ep_rel=erel, ep_segments=per, history=hist,
-                       solution=sol, trajectory=sol.layout.trajectory(sol.u, np.asarray(B, float)))
+        status, text = judge(
+            opts,
+            newton_ok=ok,
+            viscosity_ok=v_ok,
+            detail=message,
+            K=sol.K,
+            certificate="residual",
+            ep_max=emax,
+            ep_rel=erel,
+            viscosity_iterations=v_it,
+            viscosity_change=v_change,
+            minimum=why,
+        )
+        return Outcome(
+            status=status,
+            message=text,
+            K=sol.K,
+            cost=math.nan,
+            iterations=its,
+            B=np.asarray(B, float),
+            viscosity_iterations=v_it,
+            viscosity_change=v_change,
+            certificate="residual",
+            ep_max=emax,
+            ep_rel=erel,
+            ep_segments=per,
+            history=hist,
+            solution=sol,
+            trajectory=sol.layout.trajectory(sol.u, np.asarray(B, float)),
+        )
 
     # phase 1: basis size
     sol, ki = start, 0

@@ -44,13 +44,33 @@ if TYPE_CHECKING:
     import pandas as pd
 
 __all__ = [
-    "ORIENTS", "axis_names", "plain", "check_orient", "frame_dict",
-    "solve_frame", "via_frame", "via_points_frame", "segments_frame",
-    "batch_frame", "batch_samples_frame",
-    "extraction_frame", "extraction_via_frame", "extraction_rows", "records_frame", "movements_frame",
+    "ORIENTS",
+    "axis_names",
+    "plain",
+    "check_orient",
+    "frame_dict",
+    "solve_frame",
+    "via_frame",
+    "via_points_frame",
+    "segments_frame",
+    "batch_frame",
+    "batch_samples_frame",
+    "extraction_frame",
+    "extraction_via_frame",
+    "extraction_rows",
+    "records_frame",
+    "movements_frame",
     "handwriting_frame",
-    "solve_repr", "via_repr", "batch_repr", "extraction_repr", "movement_repr", "analysis_repr",
-    "handwriting_repr", "html_table", "solve_html", "batch_html",
+    "solve_repr",
+    "via_repr",
+    "batch_repr",
+    "extraction_repr",
+    "movement_repr",
+    "analysis_repr",
+    "handwriting_repr",
+    "html_table",
+    "solve_html",
+    "batch_html",
 ]
 
 #: The ``orient`` values of the ``to_dict`` methods: the JSON document, or a table as pandas writes it.
@@ -58,6 +78,7 @@ ORIENTS = ("document", "list", "records")
 
 
 # -- plain values ---------------------------------------------------------------------------
+
 
 def plain(obj: Any) -> Any:
     """``obj`` with every value a plain Python type (for :func:`json.dumps` and pandas).
@@ -98,10 +119,11 @@ def check_orient(orient: Any) -> str:
 
 
 def _column_list(s: pd.Series) -> list:
-    import pandas as pd   # imported when a frame is asked for: it adds 0.2 s to `import armtraj`
-    if str(s.dtype) == "Int64":                      # nullable integers: missing values become None
+    import pandas as pd  # imported when a frame is asked for: it adds 0.2 s to `import armtraj`
+
+    if str(s.dtype) == "Int64":  # nullable integers: missing values become None
         return [None if v is pd.NA else int(v) for v in s.tolist()]
-    vals = s.tolist()                                # plain Python numbers for numeric columns
+    vals = s.tolist()  # plain Python numbers for numeric columns
     return vals if s.dtype.kind in "fiub" else [plain(v) for v in vals]
 
 
@@ -141,6 +163,7 @@ def _K(r) -> int | None:
 
 # -- one movement ---------------------------------------------------------------------------
 
+
 def _sample_columns(r) -> tuple[dict[str, np.ndarray], dict[str, str]]:
     """The tidy per-sample columns of a SolveResult-like object and their units."""
     a, b = axis_names(r.plane)
@@ -155,24 +178,42 @@ def _sample_columns(r) -> tuple[dict[str, np.ndarray], dict[str, str]]:
         hd = traj.hand_derivatives(t, 2)
         # the torque rate with the B the result's torques used (after the Gomi–Osu fixed point)
         rate = traj.torque_rate(t, B=np.asarray(r.viscosity, float))
-        cols.update({"shoulder_vel_rad_s": q[1][:, 0], "elbow_vel_rad_s": q[1][:, 1],
-                     "shoulder_acc_rad_s2": q[2][:, 0], "elbow_acc_rad_s2": q[2][:, 1]})
+        cols.update(
+            {
+                "shoulder_vel_rad_s": q[1][:, 0],
+                "elbow_vel_rad_s": q[1][:, 1],
+                "shoulder_acc_rad_s2": q[2][:, 0],
+                "elbow_acc_rad_s2": q[2][:, 1],
+            }
+        )
     cols.update({f"{a}_m": hand[:, 0], f"{b}_m": hand[:, 1]})
     if hd is not None:
-        cols.update({f"v{a}_m_s": hd[1][:, 0], f"v{b}_m_s": hd[1][:, 1],
-                     f"a{a}_m_s2": hd[2][:, 0], f"a{b}_m_s2": hd[2][:, 1]})
+        cols.update(
+            {f"v{a}_m_s": hd[1][:, 0], f"v{b}_m_s": hd[1][:, 1], f"a{a}_m_s2": hd[2][:, 0], f"a{b}_m_s2": hd[2][:, 1]}
+        )
     torque = np.asarray(r.torque, float)
-    cols.update({"speed_m_s": np.asarray(r.speed, float),
-                 "shoulder_torque_N_m": torque[:, 0], "elbow_torque_N_m": torque[:, 1]})
+    cols.update(
+        {"speed_m_s": np.asarray(r.speed, float), "shoulder_torque_N_m": torque[:, 0], "elbow_torque_N_m": torque[:, 1]}
+    )
     if rate is not None:
         cols.update({"shoulder_torque_rate_N_m_s": rate[:, 0], "elbow_torque_rate_N_m_s": rate[:, 1]})
     return cols, {c: _unit_of(c) for c in cols}
 
 
 # longest first: "_N_m_s" before "_m_s", "_rad_s2" before "_rad_s"
-_SUFFIX_UNITS = (("_rad_s2", "rad/s^2"), ("_rad_s", "rad/s"), ("_rad", "rad"), ("_N_m_s", "N*m/s"),
-                 ("_N_m", "N*m"), ("_m_s2", "m/s^2"), ("_m_s", "m/s"), ("_m2", "m^2"), ("_m", "m"), ("_ms", "ms"),
-                 ("_s", "s"))
+_SUFFIX_UNITS = (
+    ("_rad_s2", "rad/s^2"),
+    ("_rad_s", "rad/s"),
+    ("_rad", "rad"),
+    ("_N_m_s", "N*m/s"),
+    ("_N_m", "N*m"),
+    ("_m_s2", "m/s^2"),
+    ("_m_s", "m/s"),
+    ("_m2", "m^2"),
+    ("_m", "m"),
+    ("_ms", "ms"),
+    ("_s", "s"),
+)
 
 
 def _unit_of(column: str) -> str:
@@ -185,20 +226,29 @@ def _unit_of(column: str) -> str:
 def _result_attrs(r) -> dict[str, Any]:
     """One-number-per-result facts of a SolveResult-like object, for ``df.attrs``."""
     crit = r.criterion
-    return plain({
-        "criterion": crit, "plane": r.plane, "duration_s": float(r.duration),
-        "cost": float(r.cost), "cost_units": COST_UNITS.get(crit, ""),
-        "status": r.status, "converged": bool(r.converged), "K": _K(r),
-        "method": getattr(r, "method", None), "iterations": getattr(r, "iterations", None),
-        "viscosity_N_m_s_rad": np.asarray(r.viscosity, float),
-        "within_joint_limits": getattr(r, "within_joint_limits", None),
-        "armtraj_version": __version__,
-    })
+    return plain(
+        {
+            "criterion": crit,
+            "plane": r.plane,
+            "duration_s": float(r.duration),
+            "cost": float(r.cost),
+            "cost_units": COST_UNITS.get(crit, ""),
+            "status": r.status,
+            "converged": bool(r.converged),
+            "K": _K(r),
+            "method": getattr(r, "method", None),
+            "iterations": getattr(r, "iterations", None),
+            "viscosity_N_m_s_rad": np.asarray(r.viscosity, float),
+            "within_joint_limits": getattr(r, "within_joint_limits", None),
+            "armtraj_version": __version__,
+        }
+    )
 
 
 def solve_frame(r) -> pd.DataFrame:
     """One row per sample of a :class:`~armtraj.SolveResult` (see :meth:`SolveResult.to_dataframe`)."""
-    import pandas as pd   # imported when a frame is asked for: it adds 0.2 s to `import armtraj`
+    import pandas as pd  # imported when a frame is asked for: it adds 0.2 s to `import armtraj`
+
     cols, units = _sample_columns(r)
     df = pd.DataFrame(cols)
     df.attrs = _result_attrs(r) | {"units": units}
@@ -216,15 +266,24 @@ def via_frame(r) -> pd.DataFrame:
     df = solve_frame(r)
     df.insert(1, "segment", _segment_of(r, df["t_s"].to_numpy()))
     df.attrs["units"] = {"segment": "", **df.attrs["units"]}
-    df.attrs.update(plain({"via_times_s": np.asarray(r.via_times, float), "times_method": r.times_method,
-                           "time_iterations": r.time_iterations, "time_converged": r.time_converged,
-                           "solve_status": getattr(r, "solve_status", "")}))
+    df.attrs.update(
+        plain(
+            {
+                "via_times_s": np.asarray(r.via_times, float),
+                "times_method": r.times_method,
+                "time_iterations": r.time_iterations,
+                "time_converged": r.time_converged,
+                "solve_status": getattr(r, "solve_status", ""),
+            }
+        )
+    )
     return df
 
 
 def via_points_frame(r) -> pd.DataFrame:
     """One row per via point of a :class:`~armtraj.ViaResult`: time, hand, posture, initial time."""
-    import pandas as pd   # imported when a frame is asked for: it adds 0.2 s to `import armtraj`
+    import pandas as pd  # imported when a frame is asked for: it adds 0.2 s to `import armtraj`
+
     a, b = axis_names(r.plane)
     vt = np.asarray(r.via_times, float).reshape(-1)
     n = len(vt)
@@ -232,63 +291,138 @@ def via_points_frame(r) -> pd.DataFrame:
     ang = np.asarray(r.via_angles, float).reshape(n, 2)
     init = getattr(r, "initial_times", None)
     init = np.full(n, np.nan) if init is None else np.asarray(init, float).reshape(n)
-    df = pd.DataFrame({"via": np.arange(1, n + 1), "t_s": vt, f"{a}_m": hand[:, 0], f"{b}_m": hand[:, 1],
-                       "shoulder_rad": ang[:, 0], "elbow_rad": ang[:, 1], "initial_t_s": init})
+    df = pd.DataFrame(
+        {
+            "via": np.arange(1, n + 1),
+            "t_s": vt,
+            f"{a}_m": hand[:, 0],
+            f"{b}_m": hand[:, 1],
+            "shoulder_rad": ang[:, 0],
+            "elbow_rad": ang[:, 1],
+            "initial_t_s": init,
+        }
+    )
     df.attrs = _result_attrs(r) | {"units": {c: _unit_of(c) for c in df.columns if c != "via"} | {"via": ""}}
     return df
 
 
 def segments_frame(r) -> pd.DataFrame:
     """One row per segment of a :class:`~armtraj.ViaResult`: times, cost, and ∂C*/∂tᵢ."""
-    import pandas as pd   # imported when a frame is asked for: it adds 0.2 s to `import armtraj`
+    import pandas as pd  # imported when a frame is asked for: it adds 0.2 s to `import armtraj`
+
     knots = np.concatenate([[0.0], np.asarray(r.via_times, float).reshape(-1), [float(r.duration)]])
     n = len(knots) - 1
     costs = np.asarray(r.segment_costs, float).reshape(n)
     grad = getattr(r, "duration_gradient", None)
     grad = np.full(n, np.nan) if grad is None else np.asarray(grad, float).reshape(n)
-    df = pd.DataFrame({"segment": np.arange(n), "t_start_s": knots[:-1], "t_end_s": knots[1:],
-                       "duration_s": np.diff(knots), "cost": costs, "duration_gradient": grad})
+    df = pd.DataFrame(
+        {
+            "segment": np.arange(n),
+            "t_start_s": knots[:-1],
+            "t_end_s": knots[1:],
+            "duration_s": np.diff(knots),
+            "cost": costs,
+            "duration_gradient": grad,
+        }
+    )
     cu = COST_UNITS.get(r.criterion, "")
-    df.attrs = _result_attrs(r) | {"units": {"segment": "", "t_start_s": "s", "t_end_s": "s", "duration_s": "s",
-                                             "cost": cu, "duration_gradient": f"({cu})/s"}}
+    df.attrs = _result_attrs(r) | {
+        "units": {
+            "segment": "",
+            "t_start_s": "s",
+            "t_end_s": "s",
+            "duration_s": "s",
+            "cost": cu,
+            "duration_gradient": f"({cu})/s",
+        }
+    }
     return df
 
 
 # -- batches ----------------------------------------------------------------------------------
 
+
 def batch_frame(results) -> pd.DataFrame:
     """One row per movement of a batch (see :meth:`BatchResult.to_dataframe`)."""
-    import pandas as pd   # imported when a frame is asked for: it adds 0.2 s to `import armtraj`
+    import pandas as pd  # imported when a frame is asked for: it adds 0.2 s to `import armtraj`
+
     rows = []
     plane = results[0].plane if len(results) else "horizontal"
     a, b = axis_names(plane)
     for k, r in enumerate(results):
         th, hd = _ends(r)
-        rows.append({
-            "movement": k, "criterion": r.criterion, "plane": r.plane, "duration_s": float(r.duration),
-            "start_shoulder_rad": th[0, 0], "start_elbow_rad": th[0, 1],
-            "end_shoulder_rad": th[-1, 0], "end_elbow_rad": th[-1, 1],
-            f"start_{a}_m": hd[0, 0], f"start_{b}_m": hd[0, 1], f"end_{a}_m": hd[-1, 0], f"end_{b}_m": hd[-1, 1],
-            "cost": float(r.cost), "status": str(plain(r.status)), "converged": bool(r.converged), "K": _K(r),
-            "iterations": plain(getattr(r, "iterations", None)),
-            "viscosity_iterations": plain(getattr(r, "viscosity_iterations", None)),
-            "within_joint_limits": plain(getattr(r, "within_joint_limits", None)),
-            "solve_time_s": plain(getattr(r, "solve_time_s", None)),
-        })
-    columns = ["movement", "criterion", "plane", "duration_s", "start_shoulder_rad", "start_elbow_rad",
-               "end_shoulder_rad", "end_elbow_rad", f"start_{a}_m", f"start_{b}_m", f"end_{a}_m", f"end_{b}_m",
-               "cost", "status", "converged", "K", "iterations", "viscosity_iterations", "within_joint_limits",
-               "solve_time_s"]
+        rows.append(
+            {
+                "movement": k,
+                "criterion": r.criterion,
+                "plane": r.plane,
+                "duration_s": float(r.duration),
+                "start_shoulder_rad": th[0, 0],
+                "start_elbow_rad": th[0, 1],
+                "end_shoulder_rad": th[-1, 0],
+                "end_elbow_rad": th[-1, 1],
+                f"start_{a}_m": hd[0, 0],
+                f"start_{b}_m": hd[0, 1],
+                f"end_{a}_m": hd[-1, 0],
+                f"end_{b}_m": hd[-1, 1],
+                "cost": float(r.cost),
+                "status": str(plain(r.status)),
+                "converged": bool(r.converged),
+                "K": _K(r),
+                "iterations": plain(getattr(r, "iterations", None)),
+                "viscosity_iterations": plain(getattr(r, "viscosity_iterations", None)),
+                "within_joint_limits": plain(getattr(r, "within_joint_limits", None)),
+                "solve_time_s": plain(getattr(r, "solve_time_s", None)),
+            }
+        )
+    columns = [
+        "movement",
+        "criterion",
+        "plane",
+        "duration_s",
+        "start_shoulder_rad",
+        "start_elbow_rad",
+        "end_shoulder_rad",
+        "end_elbow_rad",
+        f"start_{a}_m",
+        f"start_{b}_m",
+        f"end_{a}_m",
+        f"end_{b}_m",
+        "cost",
+        "status",
+        "converged",
+        "K",
+        "iterations",
+        "viscosity_iterations",
+        "within_joint_limits",
+        "solve_time_s",
+    ]
     df = pd.DataFrame(rows, columns=columns)
     # K is None for closed forms: a nullable integer column instead of floats with NaN
     df["K"] = pd.array([r["K"] for r in rows], dtype="Int64")
     crits = sorted({r.criterion for r in results})
     units = {c: _unit_of(c) for c in columns}
-    units.update({"movement": "", "criterion": "", "plane": "", "status": "", "converged": "", "K": "",
-                  "iterations": "", "viscosity_iterations": "", "within_joint_limits": "",
-                  "cost": COST_UNITS.get(crits[0], "") if len(crits) == 1 else "units of each row's criterion"})
-    df.attrs = {"criterion": crits[0] if len(crits) == 1 else crits, "plane": plane,
-                "n_movements": len(results), "units": units, "armtraj_version": __version__}
+    units.update(
+        {
+            "movement": "",
+            "criterion": "",
+            "plane": "",
+            "status": "",
+            "converged": "",
+            "K": "",
+            "iterations": "",
+            "viscosity_iterations": "",
+            "within_joint_limits": "",
+            "cost": COST_UNITS.get(crits[0], "") if len(crits) == 1 else "units of each row's criterion",
+        }
+    )
+    df.attrs = {
+        "criterion": crits[0] if len(crits) == 1 else crits,
+        "plane": plane,
+        "n_movements": len(results),
+        "units": units,
+        "armtraj_version": __version__,
+    }
     return df
 
 
@@ -305,7 +439,8 @@ def _ends(r) -> tuple[np.ndarray, np.ndarray]:
 
 def batch_samples_frame(results) -> pd.DataFrame:
     """Every movement's samples (:func:`solve_frame`) in one long frame, with a ``movement`` column first."""
-    import pandas as pd   # imported when a frame is asked for: it adds 0.2 s to `import armtraj`
+    import pandas as pd  # imported when a frame is asked for: it adds 0.2 s to `import armtraj`
+
     if not len(results):
         return pd.DataFrame({"movement": pd.Series([], dtype=int)})
     parts = []
@@ -318,12 +453,18 @@ def batch_samples_frame(results) -> pd.DataFrame:
         f.attrs = {}
     df = pd.concat(parts, ignore_index=True)
     crits = sorted({r.criterion for r in results})
-    df.attrs = {"criterion": crits[0] if len(crits) == 1 else crits, "plane": results[0].plane,
-                "n_movements": len(results), "units": units, "armtraj_version": __version__}
+    df.attrs = {
+        "criterion": crits[0] if len(crits) == 1 else crits,
+        "plane": results[0].plane,
+        "n_movements": len(results),
+        "units": units,
+        "armtraj_version": __version__,
+    }
     return df
 
 
 # -- analysis results ---------------------------------------------------------------------------
+
 
 def _extraction_plane(e) -> str:
     return getattr(e, "plane", None) or getattr(getattr(e, "result", None), "plane", "horizontal")
@@ -332,49 +473,81 @@ def _extraction_plane(e) -> str:
 def extraction_frame(e) -> pd.DataFrame:
     """One row per sample of an extraction: recording as given and filtered, regenerated hand, distances
     (the columns of ``armtraj extract --csv``)."""
-    import pandas as pd   # imported when a frame is asked for: it adds 0.2 s to `import armtraj`
+    import pandas as pd  # imported when a frame is asked for: it adds 0.2 s to `import armtraj`
+
     plane = _extraction_plane(e)
     a, b = axis_names(plane)
     filt, hand = np.asarray(e.filtered, float), np.asarray(e.hand, float)
     rec = np.asarray(e.recorded_on_grid, float)
-    df = pd.DataFrame({"t_s": np.asarray(e.t, float), f"{a}_recorded_m": rec[:, 0], f"{b}_recorded_m": rec[:, 1],
-                       f"{a}_filtered_m": filt[:, 0], f"{b}_filtered_m": filt[:, 1],
-                       f"{a}_m": hand[:, 0], f"{b}_m": hand[:, 1],
-                       "error_recorded_m": np.linalg.norm(rec - hand, axis=-1),
-                       "error_filtered_m": np.linalg.norm(filt - hand, axis=-1)})
+    df = pd.DataFrame(
+        {
+            "t_s": np.asarray(e.t, float),
+            f"{a}_recorded_m": rec[:, 0],
+            f"{b}_recorded_m": rec[:, 1],
+            f"{a}_filtered_m": filt[:, 0],
+            f"{b}_filtered_m": filt[:, 1],
+            f"{a}_m": hand[:, 0],
+            f"{b}_m": hand[:, 1],
+            "error_recorded_m": np.linalg.norm(rec - hand, axis=-1),
+            "error_filtered_m": np.linalg.norm(filt - hand, axis=-1),
+        }
+    )
     df.attrs = _extraction_attrs(e, plane) | {"units": {c: _unit_of(c) for c in df.columns}}
     return df
 
 
 def _extraction_attrs(e, plane) -> dict:
     r = getattr(e, "result", None)
-    return plain({"criterion": e.criterion, "plane": plane, "count": e.count,
-                  "cost": None if r is None else float(r.cost), "cost_units": COST_UNITS.get(e.criterion, ""),
-                  "max_error_m": e.max_error, "rms_error_m": e.rms_error, "tolerance_m": e.tolerance,
-                  "metric": e.metric, "within_tolerance": e.within_tolerance, "solves": e.solves,
-                  "armtraj_version": __version__})
+    return plain(
+        {
+            "criterion": e.criterion,
+            "plane": plane,
+            "count": e.count,
+            "cost": None if r is None else float(r.cost),
+            "cost_units": COST_UNITS.get(e.criterion, ""),
+            "max_error_m": e.max_error,
+            "rms_error_m": e.rms_error,
+            "tolerance_m": e.tolerance,
+            "metric": e.metric,
+            "within_tolerance": e.within_tolerance,
+            "solves": e.solves,
+            "armtraj_version": __version__,
+        }
+    )
 
 
 def extraction_via_frame(e) -> pd.DataFrame:
     """One row per extracted via point: number, sample index, time, position."""
-    import pandas as pd   # imported when a frame is asked for: it adds 0.2 s to `import armtraj`
+    import pandas as pd  # imported when a frame is asked for: it adds 0.2 s to `import armtraj`
+
     plane = _extraction_plane(e)
     a, b = axis_names(plane)
     vt = np.asarray(e.via_times, float).reshape(-1)
     p = np.asarray(e.via, float).reshape(len(vt), 2)
-    df = pd.DataFrame({"via": np.arange(1, len(vt) + 1), "index": np.asarray(e.via_index, int).reshape(len(vt)),
-                       "t_s": vt, f"{a}_m": p[:, 0], f"{b}_m": p[:, 1]})
-    df.attrs = _extraction_attrs(e, plane) | {"units": {"via": "", "index": "", "t_s": "s", f"{a}_m": "m",
-                                                        f"{b}_m": "m"}}
+    df = pd.DataFrame(
+        {
+            "via": np.arange(1, len(vt) + 1),
+            "index": np.asarray(e.via_index, int).reshape(len(vt)),
+            "t_s": vt,
+            f"{a}_m": p[:, 0],
+            f"{b}_m": p[:, 1],
+        }
+    )
+    df.attrs = _extraction_attrs(e, plane) | {
+        "units": {"via": "", "index": "", "t_s": "s", f"{a}_m": "m", f"{b}_m": "m"}
+    }
     return df
 
 
 def records_frame(rows, columns, attrs: dict | None = None, units: dict | None = None) -> pd.DataFrame:
     """A frame of dict rows with the given column order (a table such as ``movements.csv``)."""
-    import pandas as pd   # imported when a frame is asked for: it adds 0.2 s to `import armtraj`
+    import pandas as pd  # imported when a frame is asked for: it adds 0.2 s to `import armtraj`
+
     df = pd.DataFrame([{c: plain(r.get(c)) for c in columns} for r in rows], columns=list(columns))
-    df.attrs = dict(attrs or {}) | {"units": dict(units) if units is not None else
-                                    {c: _unit_of(c) for c in columns}, "armtraj_version": __version__}
+    df.attrs = dict(attrs or {}) | {
+        "units": dict(units) if units is not None else {c: _unit_of(c) for c in columns},
+        "armtraj_version": __version__,
+    }
     return df
 
 
@@ -384,40 +557,65 @@ def movements_frame(rows, columns, plane: str, mse_units: Mapping[str, str]) -> 
     if plane == "sagittal":
         rows = [{k.replace("_y_m", "_z_m"): v for k, v in r.items()} for r in rows]
     units = {c: _unit_of(c) for c in columns}
-    units.update({"wd_measured_m2": "m^2", "wd_predicted_m2": "m^2", "peak_speed_measured_m_per_s": "m/s",
-                  "peak_speed_predicted_m_per_s": "m/s", "mse_position_m2": mse_units["position"],
-                  "mse_velocity_m2_per_s2": mse_units["velocity"],
-                  "mse_acceleration_m2_per_s4": mse_units["acceleration"], "mse_torque_N2m2": mse_units["torque"],
-                  "cost": "units of the row's criterion (m^2/s^5, rad^2/s^5 or N^2*m^2/s)"})
+    units.update(
+        {
+            "wd_measured_m2": "m^2",
+            "wd_predicted_m2": "m^2",
+            "peak_speed_measured_m_per_s": "m/s",
+            "peak_speed_predicted_m_per_s": "m/s",
+            "mse_position_m2": mse_units["position"],
+            "mse_velocity_m2_per_s2": mse_units["velocity"],
+            "mse_acceleration_m2_per_s4": mse_units["acceleration"],
+            "mse_torque_N2m2": mse_units["torque"],
+            "cost": "units of the row's criterion (m^2/s^5, rad^2/s^5 or N^2*m^2/s)",
+        }
+    )
     return records_frame(rows, columns, {"plane": plane}, units)
 
 
 def handwriting_frame(h) -> pd.DataFrame:
     """One row per random via-time set of the handwriting experiment (see ``HandwritingResult.to_dataframe``)."""
-    import pandas as pd   # imported when a frame is asked for: it adds 0.2 s to `import armtraj`
+    import pandas as pd  # imported when a frame is asked for: it adds 0.2 s to `import armtraj`
+
     rt, ot = np.atleast_2d(np.asarray(h.random_times, float)), np.atleast_2d(np.asarray(h.optimized_times, float))
     n_sets = len(np.asarray(h.errors_b).reshape(-1))
-    cols: dict[str, Any] = {"set": np.arange(n_sets), "err_b_m": np.asarray(h.errors_b, float).reshape(n_sets),
-                            "err_c_m": np.asarray(h.errors_c, float).reshape(n_sets),
-                            "converged_b": np.asarray(h.converged_b, bool).reshape(n_sets)}
+    cols: dict[str, Any] = {
+        "set": np.arange(n_sets),
+        "err_b_m": np.asarray(h.errors_b, float).reshape(n_sets),
+        "err_c_m": np.asarray(h.errors_c, float).reshape(n_sets),
+        "converged_b": np.asarray(h.converged_b, bool).reshape(n_sets),
+    }
     for i in range(rt.shape[1] if rt.size else 0):
         cols[f"random_t{i + 1}_s"] = rt[:, i]
     for i in range(ot.shape[1] if ot.size else 0):
         cols[f"optimized_t{i + 1}_s"] = ot[:, i]
     hist = list(getattr(h, "cost_histories", []) or [])
-    cols["final_cost"] = [float(c[-1]) if len(c) else math.nan for c in hist] if len(hist) == n_sets \
-        else np.full(n_sets, np.nan)
+    cols["final_cost"] = (
+        [float(c[-1]) if len(c) else math.nan for c in hist] if len(hist) == n_sets else np.full(n_sets, np.nan)
+    )
     df = pd.DataFrame(cols)
     crit = (getattr(h, "settings", {}) or {}).get("criterion", "")
     units = {c: _unit_of(c) for c in df.columns}
     units.update({"set": "", "converged_b": "", "final_cost": COST_UNITS.get(crit, "")})
-    df.attrs = plain({"name": h.name, "criterion": crit, "err_a_m": h.err_a, "err_b_m": h.err_b, "err_c_m": h.err_c,
-                      "via_count": h.via_count, "via_times_extracted_s": np.asarray(h.via_times_extracted, float),
-                      "duration_s": float(np.asarray(h.t)[-1]), "units": units, "armtraj_version": __version__})
+    df.attrs = plain(
+        {
+            "name": h.name,
+            "criterion": crit,
+            "err_a_m": h.err_a,
+            "err_b_m": h.err_b,
+            "err_c_m": h.err_c,
+            "via_count": h.via_count,
+            "via_times_extracted_s": np.asarray(h.via_times_extracted, float),
+            "duration_s": float(np.asarray(h.t)[-1]),
+            "units": units,
+            "armtraj_version": __version__,
+        }
+    )
     return df
 
 
 # -- reprs --------------------------------------------------------------------------------------
+
 
 def _status_text(r) -> str:
     return str(plain(r.status))
@@ -448,8 +646,7 @@ def via_repr(r) -> str:
     shown = ", ".join(_g(t, 3) for t in vt[:6]) + (", ..." if n > 6 else "")
     line2 = f"  {n} via point{'s' if n != 1 else ''} at t = {shown} s; times {r.times_method}"
     if r.times_method != "given":
-        line2 += (f": {r.time_iterations} iterations, "
-                  f"{'converged' if r.time_converged else 'not converged'}")
+        line2 += f": {r.time_iterations} iterations, {'converged' if r.time_converged else 'not converged'}"
     return _solve_head(r, type(r).__name__) + "\n" + line2 + ">"
 
 
@@ -480,9 +677,10 @@ def batch_repr(results, name: str = "BatchResult") -> str:
         verdict += ", ..."
     cu = COST_UNITS.get(crits[0], "") if len(crits) == 1 else ""
     Ks = [_K(r) for r in results]
-    line1 = (f"<{name}: {n} {'/'.join(crits)} movement{'s' if n != 1 else ''}, {'/'.join(planes)}: {verdict}")
-    line2 = (f"  cost {_range([r.cost for r in results], cu)}; T {_range([r.duration for r in results], 's')}"
-             + ("" if all(K is None for K in Ks) else f"; K {_range(Ks, '')}"))
+    line1 = f"<{name}: {n} {'/'.join(crits)} movement{'s' if n != 1 else ''}, {'/'.join(planes)}: {verdict}"
+    line2 = f"  cost {_range([r.cost for r in results], cu)}; T {_range([r.duration for r in results], 's')}" + (
+        "" if all(K is None for K in Ks) else f"; K {_range(Ks, '')}"
+    )
     return line1 + "\n" + line2 + ">"
 
 
@@ -492,62 +690,87 @@ def extraction_repr(e) -> str:
     shown = ", ".join(_g(t, 3) for t in vt[:6]) + (", ..." if len(vt) > 6 else "")
     at = f" at t = {shown} s" if len(vt) else ""
     verdict = "within" if e.within_tolerance else "NOT within"
-    return (f"<{type(e).__name__} {e.criterion}: {e.count} via point{'s' if e.count != 1 else ''}{at}\n"
-            f"  max error {_g(e.max_error)} m, rms {_g(e.rms_error)} m, {verdict} tolerance {_g(e.tolerance)} m "
-            f"({e.metric}); {e.solves} solves>")
+    return (
+        f"<{type(e).__name__} {e.criterion}: {e.count} via point{'s' if e.count != 1 else ''}{at}\n"
+        f"  max error {_g(e.max_error)} m, rms {_g(e.rms_error)} m, {verdict} tolerance {_g(e.tolerance)} m "
+        f"({e.metric}); {e.solves} solves>"
+    )
 
 
 def movement_repr(m) -> str:
     """One line: subject, trial, plane, T, whole deviation, criteria and their position MSEs."""
     preds = getattr(m, "predictions", {}) or {}
     mses = ", ".join(f"{c} {_g(p.get('mse_position'), 3)}" for c, p in list(preds.items())[:4])
-    return (f"<{type(m).__name__} {m.subject}/{m.trial}, {m.plane}, T = {_g(m.duration_s)} s: "
-            f"wd {_g(m.wd_measured, 3)} m^2; mse_position (m^2) {mses or 'none'}>")
+    return (
+        f"<{type(m).__name__} {m.subject}/{m.trial}, {m.plane}, T = {_g(m.duration_s)} s: "
+        f"wd {_g(m.wd_measured, 3)} m^2; mse_position (m^2) {mses or 'none'}>"
+    )
 
 
 def analysis_repr(a) -> str:
     """One line: movements analysed and skipped, plane, criteria."""
     o = a.options
-    return (f"<{type(a).__name__}: {len(a.movements)} of {a.n_movements} movements analysed, "
-            f"{len(a.skipped)} skipped; {o.plane}; criteria {' '.join(o.criteria)}>")
+    return (
+        f"<{type(a).__name__}: {len(a.movements)} of {a.n_movements} movements analysed, "
+        f"{len(a.skipped)} skipped; {o.plane}; criteria {' '.join(o.criteria)}>"
+    )
 
 
 def extraction_rows(e) -> list[tuple[str, Any]]:
     """(name, value) rows of an extraction for :func:`html_table`."""
     r = getattr(e, "result", None)
-    return [("criterion", e.criterion), ("via points", e.count),
-            ("via times", ", ".join(_g(t) for t in np.asarray(e.via_times, float).reshape(-1)) + " s"),
-            ("max error", f"{_g(e.max_error)} m"), ("rms error", f"{_g(e.rms_error)} m"),
-            ("tolerance", f"{_g(e.tolerance)} m ({e.metric})"), ("within tolerance", bool(e.within_tolerance)),
-            ("cost", "" if r is None else f"{_g(r.cost, 6)} {COST_UNITS.get(e.criterion, '')}"),
-            ("solves", e.solves)]
+    return [
+        ("criterion", e.criterion),
+        ("via points", e.count),
+        ("via times", ", ".join(_g(t) for t in np.asarray(e.via_times, float).reshape(-1)) + " s"),
+        ("max error", f"{_g(e.max_error)} m"),
+        ("rms error", f"{_g(e.rms_error)} m"),
+        ("tolerance", f"{_g(e.tolerance)} m ({e.metric})"),
+        ("within tolerance", bool(e.within_tolerance)),
+        ("cost", "" if r is None else f"{_g(r.cost, 6)} {COST_UNITS.get(e.criterion, '')}"),
+        ("solves", e.solves),
+    ]
 
 
 def handwriting_repr(h) -> str:
     """Two lines: name, via points, sets; the three errors."""
     n_sets = len(np.asarray(h.errors_b).reshape(-1))
-    return (f"<{type(h).__name__} {h.name}: {h.via_count} via points, {n_sets} random sets, "
-            f"T = {_g(float(np.asarray(h.t)[-1]))} s\n"
-            f"  mean errors (m): a {_g(h.err_a, 3)}, b {_g(h.err_b, 3)}, c {_g(h.err_c, 3)}>")
+    return (
+        f"<{type(h).__name__} {h.name}: {h.via_count} via points, {n_sets} random sets, "
+        f"T = {_g(float(np.asarray(h.t)[-1]))} s\n"
+        f"  mean errors (m): a {_g(h.err_a, 3)}, b {_g(h.err_b, 3)}, c {_g(h.err_c, 3)}>"
+    )
 
 
 # -- HTML (Jupyter) -----------------------------------------------------------------------------
 
+
 def html_table(title: str, rows) -> str:
     """A small two-column HTML table: a caption and one ``(name, value)`` row per item."""
-    body = "".join(f"<tr><th style='text-align:left'>{html.escape(str(k))}</th>"
-                   f"<td style='text-align:left'>{html.escape(str(v))}</td></tr>" for k, v in rows)
+    body = "".join(
+        f"<tr><th style='text-align:left'>{html.escape(str(k))}</th>"
+        f"<td style='text-align:left'>{html.escape(str(v))}</td></tr>"
+        for k, v in rows
+    )
     return f"<table><caption>{html.escape(title)}</caption>{body}</table>"
 
 
 def solve_html(r) -> str:
     """:func:`html_table` of a SolveResult or ViaResult."""
-    rows = [("criterion", r.criterion), ("plane", r.plane), ("T", f"{_g(r.duration)} s"),
-            ("status", str(plain(r.status))), ("cost", f"{_g(r.cost, 6)} {COST_UNITS.get(r.criterion, '')}"),
-            ("K", _K(r)), ("samples", len(np.asarray(r.t).reshape(-1)))]
+    rows = [
+        ("criterion", r.criterion),
+        ("plane", r.plane),
+        ("T", f"{_g(r.duration)} s"),
+        ("status", str(plain(r.status))),
+        ("cost", f"{_g(r.cost, 6)} {COST_UNITS.get(r.criterion, '')}"),
+        ("K", _K(r)),
+        ("samples", len(np.asarray(r.t).reshape(-1))),
+    ]
     if hasattr(r, "via_times"):
-        rows += [("via times", ", ".join(_g(t) for t in np.asarray(r.via_times, float).reshape(-1)) + " s"),
-                 ("times", r.times_method)]
+        rows += [
+            ("via times", ", ".join(_g(t) for t in np.asarray(r.via_times, float).reshape(-1)) + " s"),
+            ("times", r.times_method),
+        ]
     return html_table(type(r).__name__, rows)
 
 
@@ -556,8 +779,7 @@ def batch_html(results, name: str = "BatchResult") -> str:
     n = len(results)
     crits = sorted({r.criterion for r in results})
     cu = COST_UNITS.get(crits[0], "") if len(crits) == 1 else ""
-    rows = [("movements", n), ("criterion", "/".join(crits)),
-            ("converged", sum(bool(r.converged) for r in results))]
+    rows = [("movements", n), ("criterion", "/".join(crits)), ("converged", sum(bool(r.converged) for r in results))]
     if n:
         rows += [("cost", _range([r.cost for r in results], cu)), ("T", _range([r.duration for r in results], "s"))]
     return html_table(name, rows)

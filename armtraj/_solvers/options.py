@@ -175,11 +175,13 @@ def _check_count(name, value, minimum=1, owner="options"):
 
 
 def _check_sizes(name, value, owner="options"):
-    ok = isinstance(value, (tuple, list)) and len(value) >= 2 and all(
-        _real(k) and float(k) == int(k) and 4 <= int(k) <= 200 for k in value)
+    ok = (
+        isinstance(value, (tuple, list))
+        and len(value) >= 2
+        and all(_real(k) and float(k) == int(k) and 4 <= int(k) <= 200 for k in value)
+    )
     if not ok or any(b <= a for a, b in zip(value, value[1:])):
-        raise InputError(f"{owner}.{name}: expected at least two increasing integers from 4 to 200, "
-                         f"got {shown(value)}")
+        raise InputError(f"{owner}.{name}: expected at least two increasing integers from 4 to 200, got {shown(value)}")
 
 
 def resolve_options(options, method, basis_size) -> SolverOptions:
@@ -191,7 +193,7 @@ def resolve_options(options, method, basis_size) -> SolverOptions:
     """
     try:
         return _resolve_cached(options, method, basis_size)
-    except TypeError:   # unhashable arguments (not options we accept): _resolve says what is wrong
+    except TypeError:  # unhashable arguments (not options we accept): _resolve says what is wrong
         return _resolve(options, method, basis_size)
 
 
@@ -225,8 +227,9 @@ def check_basis_size(k, name: str = "basis_size"):
     try:
         kk = int(k)
     except (TypeError, ValueError, OverflowError):
-        raise InputError(f"{name}: expected 'auto' or an integer from 4 to 200 (the basis size K), "
-                         f"got {shown(k)}") from None
+        raise InputError(
+            f"{name}: expected 'auto' or an integer from 4 to 200 (the basis size K), got {shown(k)}"
+        ) from None
     if kk != k and not (isinstance(k, str) and k.strip().isdigit()) or not 4 <= kk <= 200:
         raise InputError(f"{name}: expected 'auto' or an integer from 4 to 200 (the basis size K), got {shown(k)}")
     return kk

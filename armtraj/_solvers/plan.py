@@ -38,8 +38,8 @@ class Plan:
     cost: float
     segment_costs: np.ndarray
     B: np.ndarray
-    outcome: Outcome | None = None          # spectral Outcome (tc, ctc) or None (closed forms)
-    states: np.ndarray | None = None       # knot states of the spline (hj: hand, aj: joints)
+    outcome: Outcome | None = None  # spectral Outcome (tc, ctc) or None (closed forms)
+    states: np.ndarray | None = None  # knot states of the spline (hj: hand, aj: joints)
 
 
 class Planner:
@@ -59,8 +59,19 @@ class Planner:
     options : SolverOptions
     """
 
-    def __init__(self, criterion, arm, plane, joint_positions, hand_positions, start_state, end_state,
-                 kind, B, options: SolverOptions):
+    def __init__(
+        self,
+        criterion,
+        arm,
+        plane,
+        joint_positions,
+        hand_positions,
+        start_state,
+        end_state,
+        kind,
+        B,
+        options: SolverOptions,
+    ):
         self.criterion = criterion
         self.arm, self.plane = arm, plane
         self.joint_positions = np.asarray(joint_positions, float)
@@ -80,25 +91,43 @@ class Planner:
         knots = np.asarray(knots, float)
         crit = self.criterion
         if crit == "hand-jerk":
-            states = quintic_spline_states(knots, self.hand_positions, self._hand_state(0, self.start_state),
-                                           self._hand_state(-1, self.end_state))
+            states = quintic_spline_states(
+                knots, self.hand_positions, self._hand_state(0, self.start_state), self._hand_state(-1, self.end_state)
+            )
             traj = HandSplineTrajectory(self.arm, self.plane, knots, states)
             seg = spline_segment_costs(knots, states)
             return self._kinematic(knots, traj, seg, states)
         if crit == "angle-jerk":
             states = quintic_spline_states(knots, self.joint_positions, self.start_state, self.end_state)
             if len(knots) == 2:
-                traj = SpectralTrajectory(self.arm, self.plane, knots[-1], states[0, 0], states[1, 0],
-                                          start_state=self.start_state, end_state=self.end_state)
+                traj = SpectralTrajectory(
+                    self.arm,
+                    self.plane,
+                    knots[-1],
+                    states[0, 0],
+                    states[1, 0],
+                    start_state=self.start_state,
+                    end_state=self.end_state,
+                )
             else:
                 traj = PiecewiseTrajectory(self.arm, self.plane, knots, states)
             seg = spline_segment_costs(knots, states)
             return self._kinematic(knots, traj, seg, states)
-        prob = Problem(self.arm, self.plane, knots, self.joint_positions,
-                       np.zeros((2, 2)) if self.B is None else np.asarray(self.B, float),
-                       self.start_state, self.end_state)
-        o = solve_torque_change(prob, self.kind == "gomi-osu", self.options,
-                                warm.outcome if (warm is not None and warm.outcome is not None) else None)
+        prob = Problem(
+            self.arm,
+            self.plane,
+            knots,
+            self.joint_positions,
+            np.zeros((2, 2)) if self.B is None else np.asarray(self.B, float),
+            self.start_state,
+            self.end_state,
+        )
+        o = solve_torque_change(
+            prob,
+            self.kind == "gomi-osu",
+            self.options,
+            warm.outcome if (warm is not None and warm.outcome is not None) else None,
+        )
         if o.solution is not None:
             seg = segment_costs(o.layout, o.solution.u)
         else:
@@ -147,8 +176,9 @@ def solve_torque_change(prob: Problem, gomi_osu_rule: bool, opts: SolverOptions,
     return certify_cost(kernel, opts, gomi_osu_rule, warm_K)[0]
 
 
-def certify_point(arm, plane, T: float, theta_start, theta_end, B, start_state, end_state, gomi_osu_rule: bool,
-                  opts: SolverOptions) -> Outcome:
+def certify_point(
+    arm, plane, T: float, theta_start, theta_end, B, start_state, end_state, gomi_osu_rule: bool, opts: SolverOptions
+) -> Outcome:
     """The :class:`Outcome` of one point-to-point torque-change movement with the cost certificate.
 
     What :meth:`Planner.solve` runs for it (:func:`solve_torque_change` on the stacked kernel,
@@ -156,13 +186,14 @@ def certify_point(arm, plane, T: float, theta_start, theta_end, B, start_state, 
     around it: :func:`armtraj.solve` calls this once per solve. ``B`` (2, 2), or None (zero;
     the Gomi–Osu rule starts from its own).
     """
-    probs = StackedProblems.single(arm, plane, T, theta_start, theta_end, _ZERO_B if B is None else B,
-                                   start_state, end_state)
+    probs = StackedProblems.single(
+        arm, plane, T, theta_start, theta_end, _ZERO_B if B is None else B, start_state, end_state
+    )
     return certify_cost(StackedKernel(probs, None), opts, gomi_osu_rule, None)[0]
 
 
 _ZERO_B = np.zeros((2, 2))
-_ZERO_B.setflags(write=False)        # copied into the problem, never written
+_ZERO_B.setflags(write=False)  # copied into the problem, never written
 
 
 def _coefficients(o) -> np.ndarray:

@@ -13,8 +13,14 @@ import numpy as np
 from armtraj._model.arm import Arm, get_arm
 from armtraj._parallel import single_thread_blas
 from armtraj._errors import ConvergenceError, InputError
-from armtraj._model.kinematics import (ELBOW_RANGE, check_elbow, check_plane, elbow_range, forward_kinematics,
-                                       inverse_kinematics)
+from armtraj._model.kinematics import (
+    ELBOW_RANGE,
+    check_elbow,
+    check_plane,
+    elbow_range,
+    forward_kinematics,
+    inverse_kinematics,
+)
 from armtraj._trajectory import PiecewiseTrajectory, Trajectory
 from armtraj._validate import positive_finite, vector2, shown
 from armtraj._model.criteria import COST_UNITS, CRITERION_INFO, canonical_criterion, criterion_viscosity
@@ -24,7 +30,6 @@ from armtraj._solvers.plan import Planner, certify_point
 from armtraj._solvers.status import MESSAGES, Outcome, Status
 
 __all__ = ["solve", "SolveResult", "SolverOptions"]
-
 
 
 @dataclass(frozen=True)
@@ -138,8 +143,10 @@ class SolveResult:
         for row in rows:
             d = common | row
             if d.keys() != cls.__dataclass_fields__.keys() or len(common) + len(row) != len(names):
-                raise TypeError(f"{cls.__name__}._batch: fields missing, unknown or given twice: "
-                                f"{sorted(set(names) ^ set(d)) or sorted(set(common) & set(row))}")
+                raise TypeError(
+                    f"{cls.__name__}._batch: fields missing, unknown or given twice: "
+                    f"{sorted(set(names) ^ set(d)) or sorted(set(common) & set(row))}"
+                )
             r = object.__new__(cls)
             r.__dict__.update(d)
             out.append(r)
@@ -155,16 +162,19 @@ class SolveResult:
         twice or unknown (checked).
         """
         template, required, factories = _layout(cls)
-        d = template.copy()                  # every field in order: its default, or a marker
+        d = template.copy()  # every field in order: its default, or a marker
         d.update(named)
         d.update(fields)
         if len(d) != len(template) or not named.keys().isdisjoint(fields):
-            raise TypeError(f"{cls.__name__}._make: fields unknown or given twice: "
-                            f"{sorted((d.keys() - template.keys()) | (named.keys() & fields.keys()))}")
+            raise TypeError(
+                f"{cls.__name__}._make: fields unknown or given twice: "
+                f"{sorted((d.keys() - template.keys()) | (named.keys() & fields.keys()))}"
+            )
         for name in required:
             if d[name] is _REQUIRED:
-                raise TypeError(f"{cls.__name__}._make: fields missing: "
-                                f"{sorted(k for k in required if d[k] is _REQUIRED)}")
+                raise TypeError(
+                    f"{cls.__name__}._make: fields missing: {sorted(k for k in required if d[k] is _REQUIRED)}"
+                )
         for name, make in factories:
             if d[name] is _REQUIRED:
                 d[name] = make()
@@ -187,22 +197,38 @@ class SolveResult:
         if frames.check_orient(orient) != "document":
             return frames.frame_dict(self.to_dataframe(), orient)
         d: dict[str, Any] = {
-            "criterion": self.criterion, "plane": self.plane, "duration": self.duration,
-            "cost": self.cost, "converged": self.converged, "status": self.status,
-            "message": self.message, "iterations": self.iterations,
-            "solve_time_s": self.solve_time_s, "arm": self.arm.to_dict(),
+            "criterion": self.criterion,
+            "plane": self.plane,
+            "duration": self.duration,
+            "cost": self.cost,
+            "converged": self.converged,
+            "status": self.status,
+            "message": self.message,
+            "iterations": self.iterations,
+            "solve_time_s": self.solve_time_s,
+            "arm": self.arm.to_dict(),
             "viscosity": np.asarray(self.viscosity).tolist(),
-            "method": self.method, "basis_size": self.basis_size,
-            "ep_residual_max": self.ep_residual_max, "ep_residual_rel": self.ep_residual_rel,
+            "method": self.method,
+            "basis_size": self.basis_size,
+            "ep_residual_max": self.ep_residual_max,
+            "ep_residual_rel": self.ep_residual_rel,
             "cost_change": self.cost_change,
             "residual_history": list(self.residual_history),
             "viscosity_iterations": self.viscosity_iterations,
             "elbow_range": None if self.elbow_range is None else list(self.elbow_range),
             "within_joint_limits": self.within_joint_limits,
-            "units": {"t": "s", "theta": "rad", "hand": "m", "speed": "m/s", "torque": "N*m",
-                      "viscosity": "N*m*s/rad", "cost": COST_UNITS[self.criterion], "duration": "s"},
+            "units": {
+                "t": "s",
+                "theta": "rad",
+                "hand": "m",
+                "speed": "m/s",
+                "torque": "N*m",
+                "viscosity": "N*m*s/rad",
+                "cost": COST_UNITS[self.criterion],
+                "duration": "s",
+            },
         }
-        d = frames.plain(d)     # no NumPy scalars or enums (json.dumps and pandas accept the dict)
+        d = frames.plain(d)  # no NumPy scalars or enums (json.dumps and pandas accept the dict)
         for k in ("t", "theta", "hand", "speed", "torque"):
             d[k] = np.asarray(getattr(self, k), dtype=float).tolist()
         return d
@@ -238,7 +264,7 @@ class SolveResult:
 
 
 _LAYOUTS: dict = {}
-_REQUIRED = object()      # the marker of a field without a value yet in SolveResult._make
+_REQUIRED = object()  # the marker of a field without a value yet in SolveResult._make
 
 
 def _layout(cls) -> tuple:
@@ -390,8 +416,9 @@ def hand_positions(arm, plane, ths, thf) -> np.ndarray:
     return forward_kinematics(arm, np.stack([ths, thf]), plane)
 
 
-def common_inputs(criterion, plane, arm, duration, samples, start, end, start_angles,
-                  end_angles, hand: bool = True) -> tuple[str, str, Arm, float, int, tuple]:
+def common_inputs(
+    criterion, plane, arm, duration, samples, start, end, start_angles, end_angles, hand: bool = True
+) -> tuple[str, str, Arm, float, int, tuple]:
     """The arguments every planning entry point validates the same way: (criterion, plane, arm,
     duration, samples, (start angles, end angles, start hand, end hand)).
 
@@ -445,8 +472,10 @@ def joint_limit_fields(theta) -> dict:
 
 def trajectory_limit_fields(trajectory: Trajectory) -> dict:
     """:func:`joint_limit_fields` of a trajectory on :data:`LIMIT_SAMPLES` uniform samples (angles only)."""
-    if isinstance(trajectory, PiecewiseTrajectory) and \
-            type(trajectory).uniform_derivatives is PiecewiseTrajectory.uniform_derivatives:
+    if (
+        isinstance(trajectory, PiecewiseTrajectory)
+        and type(trajectory).uniform_derivatives is PiecewiseTrajectory.uniform_derivatives
+    ):
         # one segment (every point-to-point solve): the elbow alone, the same numbers
         elbow = trajectory.uniform_elbow(LIMIT_SAMPLES)
         if elbow is not None:
@@ -470,11 +499,25 @@ def plan_cost(crit: str, plan) -> float:
 _EULER_POISSON = frozenset(name for name, info in CRITERION_INFO.items() if info.euler_poisson)
 
 
-def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=None, end_angles=None,
-          plane: str = "horizontal", arm: Arm | str | None = None, viscosity=None,
-          method: str | None = None, basis_size: int | str | None = None,
-          start_state=None, end_state=None,
-          samples: int = 101, options: SolverOptions | None = None, throw: bool = True) -> SolveResult:
+def solve(
+    criterion: str,
+    start=None,
+    end=None,
+    duration=None,
+    *,
+    start_angles=None,
+    end_angles=None,
+    plane: str = "horizontal",
+    arm: Arm | str | None = None,
+    viscosity=None,
+    method: str | None = None,
+    basis_size: int | str | None = None,
+    start_state=None,
+    end_state=None,
+    samples: int = 101,
+    options: SolverOptions | None = None,
+    throw: bool = True,
+) -> SolveResult:
     r"""Optimal trajectory of one criterion between two postures.
 
     Parameters
@@ -530,7 +573,8 @@ def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=N
     t_start = time.perf_counter()
     # validated in this order, before any work (the hand positions of angles only if a solve needs them)
     crit, plane, arm, T, samples, (ths, thf, ps, pf) = common_inputs(
-        criterion, plane, arm, duration, samples, start, end, start_angles, end_angles, hand=False)
+        criterion, plane, arm, duration, samples, start, end, start_angles, end_angles, hand=False
+    )
     s0, s1 = check_state("start_state", start_state), check_state("end_state", end_state)
     opts = resolve_options(options, method, basis_size)
     kind, B = criterion_viscosity(crit, viscosity, arm)
@@ -544,8 +588,10 @@ def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=N
             o = certify_point(arm, plane, T, ths, thf, B, s0, s1, kind == "gomi-osu", opts)
             timings["solve"] = time.perf_counter() - t_start
             # the joint-limit verdict when first read, as the samples: most solves are never asked
-            limits = Deferred(functools.partial(trajectory_limit_fields, cast(Trajectory, o.trajectory)),
-                              ("elbow_range", "within_joint_limits"))
+            limits = Deferred(
+                functools.partial(trajectory_limit_fields, cast(Trajectory, o.trajectory)),
+                ("elbow_range", "within_joint_limits"),
+            )
         else:
             if ps is None:
                 ps, pf = hand_positions(arm, plane, ths, thf)
@@ -562,17 +608,40 @@ def solve(criterion: str, start=None, end=None, duration=None, *, start_angles=N
     else:
         B = np.asarray(plan.B, float)
         lazy = LazySamples(plan.trajectory, B, samples)
-        res = SolveResult._make(fields, criterion=crit, plane=plane, duration=T, solve_time_s=elapsed, arm=arm,
-                                viscosity=B, t=lazy, theta=lazy, hand=lazy, speed=lazy, torque=lazy,
-                                trajectory=plan.trajectory, timings=timings)
+        res = SolveResult._make(
+            fields,
+            criterion=crit,
+            plane=plane,
+            duration=T,
+            solve_time_s=elapsed,
+            arm=arm,
+            viscosity=B,
+            t=lazy,
+            theta=lazy,
+            hand=lazy,
+            speed=lazy,
+            torque=lazy,
+            trajectory=plan.trajectory,
+            timings=timings,
+        )
     if throw and not res.converged:
         raise ConvergenceError(f"{crit} solve did not converge ({res.status}): {res.message}", res)
     return res
 
 
-def cost_certified_result(o: Outcome, opts: SolverOptions, criterion: str, plane: str, arm: Arm, duration: float,
-                          solve_time_s: float, timings: dict, elbow_range: tuple | Deferred,
-                          within_joint_limits: bool | Deferred, samples: int) -> SolveResult:
+def cost_certified_result(
+    o: Outcome,
+    opts: SolverOptions,
+    criterion: str,
+    plane: str,
+    arm: Arm,
+    duration: float,
+    solve_time_s: float,
+    timings: dict,
+    elbow_range: tuple | Deferred,
+    within_joint_limits: bool | Deferred,
+    samples: int,
+) -> SolveResult:
     """The :class:`SolveResult` of a point-to-point movement from its cost-certificate :class:`Outcome` (stacked
     kernel): :func:`outcome_fields` and the rest, samples made when first read. ``elbow_range`` and
     ``within_joint_limits``: the values, or one :class:`Deferred` that makes both.
@@ -584,14 +653,39 @@ def cost_certified_result(o: Outcome, opts: SolverOptions, criterion: str, plane
         raise ValueError(f"cost_certified_result: an outcome of the {o.certificate!r} certificate")
     lazy = LazySamples(cast(Trajectory, o.trajectory), o.B, samples)
     r = object.__new__(SolveResult)
-    object.__setattr__(r, "__dict__", {
-        "criterion": criterion, "plane": plane, "duration": duration, "cost": o.cost, "converged": o.converged,
-        "status": o.status, "message": o.message, "iterations": o.iterations, "solve_time_s": solve_time_s,
-        "arm": arm, "viscosity": o.B, "t": lazy, "theta": lazy, "hand": lazy, "speed": lazy, "torque": lazy,
-        "trajectory": o.trajectory, "method": opts.method, "basis_size": o.K, "ep_residual_max": None,
-        "ep_residual_rel": None, "cost_change": o.cost_change, "residual_history": o.history,
-        "viscosity_iterations": o.viscosity_iterations, "timings": timings, "elbow_range": elbow_range,
-        "within_joint_limits": within_joint_limits})
+    object.__setattr__(
+        r,
+        "__dict__",
+        {
+            "criterion": criterion,
+            "plane": plane,
+            "duration": duration,
+            "cost": o.cost,
+            "converged": o.converged,
+            "status": o.status,
+            "message": o.message,
+            "iterations": o.iterations,
+            "solve_time_s": solve_time_s,
+            "arm": arm,
+            "viscosity": o.B,
+            "t": lazy,
+            "theta": lazy,
+            "hand": lazy,
+            "speed": lazy,
+            "torque": lazy,
+            "trajectory": o.trajectory,
+            "method": opts.method,
+            "basis_size": o.K,
+            "ep_residual_max": None,
+            "ep_residual_rel": None,
+            "cost_change": o.cost_change,
+            "residual_history": o.history,
+            "viscosity_iterations": o.viscosity_iterations,
+            "timings": timings,
+            "elbow_range": elbow_range,
+            "within_joint_limits": within_joint_limits,
+        },
+    )
     return r
 
 
@@ -600,9 +694,16 @@ def outcome_fields(o: Outcome | None, opts: SolverOptions) -> dict:
     if o is None:
         return dict(converged=True, status=Status.CLOSED_FORM, message=MESSAGES[Status.CLOSED_FORM], iterations=0)
     cost_cert = o.certificate == "cost"
-    return dict(converged=o.converged, status=o.status, message=o.message, iterations=o.iterations,
-                method=opts.method, basis_size=o.K,
-                ep_residual_max=None if cost_cert else o.ep_max,
-                ep_residual_rel=None if cost_cert else o.ep_rel,
-                cost_change=o.cost_change if cost_cert else None, residual_history=o.history,
-                viscosity_iterations=o.viscosity_iterations)
+    return dict(
+        converged=o.converged,
+        status=o.status,
+        message=o.message,
+        iterations=o.iterations,
+        method=opts.method,
+        basis_size=o.K,
+        ep_residual_max=None if cost_cert else o.ep_max,
+        ep_residual_rel=None if cost_cert else o.ep_rel,
+        cost_change=o.cost_change if cost_cert else None,
+        residual_history=o.history,
+        viscosity_iterations=o.viscosity_iterations,
+    )

@@ -66,11 +66,15 @@ class Problem:
 
     @classmethod
     def point_to_point(cls, arm, plane, T, theta_start, theta_end, B, start_state=None, end_state=None):
-        return cls(arm, plane, np.array([0.0, float(T)]),
-                   np.stack([np.asarray(theta_start, float), np.asarray(theta_end, float)]),
-                   np.asarray(B, float),
-                   np.zeros((2, 2)) if start_state is None else np.asarray(start_state, float),
-                   np.zeros((2, 2)) if end_state is None else np.asarray(end_state, float))
+        return cls(
+            arm,
+            plane,
+            np.array([0.0, float(T)]),
+            np.stack([np.asarray(theta_start, float), np.asarray(theta_end, float)]),
+            np.asarray(B, float),
+            np.zeros((2, 2)) if start_state is None else np.asarray(start_state, float),
+            np.zeros((2, 2)) if end_state is None else np.asarray(end_state, float),
+        )
 
     def replace(self, **kw) -> "Problem":
         return dataclasses.replace(self, **kw)
@@ -125,21 +129,35 @@ class StackedProblems:
         The arrays of :meth:`of` of its :class:`Problem` (the same values, shapes and types, new
         arrays), without building the Problem: :func:`armtraj.solve` makes one per call.
         """
-        return cls(arm, plane, np.array((float(T),)), np.array(theta_start, float, ndmin=2),
-                   np.array(theta_end, float, ndmin=2), np.array(B, float, ndmin=3),
-                   np.array(start_state, float, ndmin=3), np.array(end_state, float, ndmin=3))
+        return cls(
+            arm,
+            plane,
+            np.array((float(T),)),
+            np.array(theta_start, float, ndmin=2),
+            np.array(theta_end, float, ndmin=2),
+            np.array(B, float, ndmin=3),
+            np.array(start_state, float, ndmin=3),
+            np.array(end_state, float, ndmin=3),
+        )
 
     @classmethod
     def of(cls, problems) -> "StackedProblems":
         """Point-to-point :class:`Problem` objects of one arm and plane, stacked."""
         p0 = problems[0]
         if len(problems) == 1:
-            return cls.single(p0.arm, p0.plane, p0.T, p0.positions[0], p0.positions[1], p0.B, p0.start_state,
-                              p0.end_state)
-        return cls(p0.arm, p0.plane, np.array([p.T for p in problems]),
-                   np.stack([p.positions[0] for p in problems]), np.stack([p.positions[1] for p in problems]),
-                   np.stack([np.asarray(p.B, float) for p in problems]),
-                   np.stack([p.start_state for p in problems]), np.stack([p.end_state for p in problems]))
+            return cls.single(
+                p0.arm, p0.plane, p0.T, p0.positions[0], p0.positions[1], p0.B, p0.start_state, p0.end_state
+            )
+        return cls(
+            p0.arm,
+            p0.plane,
+            np.array([p.T for p in problems]),
+            np.stack([p.positions[0] for p in problems]),
+            np.stack([p.positions[1] for p in problems]),
+            np.stack([np.asarray(p.B, float) for p in problems]),
+            np.stack([p.start_state for p in problems]),
+            np.stack([p.end_state for p in problems]),
+        )
 
     def params(self, idx, B=None):
         """Parameters of the generated code for movements idx (with viscosities ``B`` (b, 2, 2), default
@@ -212,48 +230,57 @@ class Layout:
         """
         left, right = j > 0, j < self.n_seg - 1
         prob = self.prob
-        key = (self.K, order, np.asarray(s, float).tobytes(), float(self.h[j]), left, right,
-               prob.positions[j].tobytes(), prob.positions[j + 1].tobytes(),
-               None if left else np.asarray(prob.start_state, float).tobytes(),
-               None if right else np.asarray(prob.end_state, float).tobytes())
+        key = (
+            self.K,
+            order,
+            np.asarray(s, float).tobytes(),
+            float(self.h[j]),
+            left,
+            right,
+            prob.positions[j].tobytes(),
+            prob.positions[j + 1].tobytes(),
+            None if left else np.asarray(prob.start_state, float).tobytes(),
+            None if right else np.asarray(prob.end_state, float).tobytes(),
+        )
         made = _AFFINE.get(key)
         if made is None:
             made = self._affine(j, s, order)
             for a in made:
                 a.setflags(write=False)
-            with _AFFINE_LOCK:        # solves may run on threads (solve_many)
+            with _AFFINE_LOCK:  # solves may run on threads (solve_many)
                 _AFFINE[key] = made
                 _AFFINE_BYTES[0] += made[0].nbytes + made[1].nbytes
                 while _AFFINE_BYTES[0] > _AFFINE_MAX_BYTES and len(_AFFINE) > 1:
-                    old = _AFFINE.pop(next(iter(_AFFINE)))    # the oldest entry
+                    old = _AFFINE.pop(next(iter(_AFFINE)))  # the oldest entry
                     _AFFINE_BYTES[0] -= old[0].nbytes + old[1].nbytes
         return made
 
     def _affine(self, j: int, s: np.ndarray, order: int):
         prob, K, h = self.prob, self.K, self.h[j]
         n_ord = order + 1
-        Q = basis(s, K, order)                                     # (n_ord, m, K+1)
-        Hb = hermite_basis(s, order)                               # (n_ord, m, 6)
+        Q = basis(s, K, order)  # (n_ord, m, K+1)
+        Hb = hermite_basis(s, order)  # (n_ord, m, 6)
         m = len(s)
         left, right = j > 0, j < self.n_seg - 1
         X = np.zeros((m, n_ord, 2, self.nc + 4 * left + 4 * right))
         c = np.zeros((m, n_ord, 2))
-        hp = h ** -np.arange(n_ord)                                # h^-n
+        hp = h ** -np.arange(n_ord)  # h^-n
         for i in range(2):
-            X[:, :, i, i * (K + 1):(i + 1) * (K + 1)] = np.moveaxis(Q * hp[:, None, None], 0, 1)
+            X[:, :, i, i * (K + 1) : (i + 1) * (K + 1)] = np.moveaxis(Q * hp[:, None, None], 0, 1)
         col = self.nc
         for (iv, ia), free, fixed in (((1, 2), left, prob.start_state), ((4, 5), right, prob.end_state)):
-            v_part = (Hb[:, :, iv] * (hp * h)[:, None]).T          # h^(1-n) H^(n), (m, n_ord)
-            a_part = (Hb[:, :, ia] * (hp * h * h)[:, None]).T      # h^(2-n) H^(n)
+            v_part = (Hb[:, :, iv] * (hp * h)[:, None]).T  # h^(1-n) H^(n), (m, n_ord)
+            a_part = (Hb[:, :, ia] * (hp * h * h)[:, None]).T  # h^(2-n) H^(n)
             if free:
                 for i in range(2):
                     X[:, :, i, col + i] = v_part
                     X[:, :, i, col + 2 + i] = a_part
                 col += 4
-            else:   # an end of the movement: its velocity and acceleration are given
+            else:  # an end of the movement: its velocity and acceleration are given
                 c += v_part[:, :, None] * fixed[0] + a_part[:, :, None] * fixed[1]
-        c += ((Hb[:, :, 0] * hp[:, None]).T[:, :, None] * prob.positions[j]
-              + (Hb[:, :, 3] * hp[:, None]).T[:, :, None] * prob.positions[j + 1])
+        c += (Hb[:, :, 0] * hp[:, None]).T[:, :, None] * prob.positions[j] + (Hb[:, :, 3] * hp[:, None]).T[
+            :, :, None
+        ] * prob.positions[j + 1]
         return c.reshape(m, 2 * n_ord), X.reshape(m, 2 * n_ord, -1)
 
     def band_order(self):
@@ -279,7 +306,7 @@ class Layout:
         states[0, 1:] = self.prob.start_state
         states[-1, 1:] = self.prob.end_state
         if self.n_seg > 1:
-            states[1:-1, 1:] = u[self.n_coef:].reshape(self.n_seg - 1, 2, 2)
+            states[1:-1, 1:] = u[self.n_coef :].reshape(self.n_seg - 1, 2, 2)
         return coeffs, states
 
     def pack(self, coeffs=None, states=None) -> np.ndarray:
@@ -291,7 +318,7 @@ class Layout:
             c[:, :n] = coeffs[:, :n]
             u[: self.n_coef] = c.transpose(0, 2, 1).ravel()
         if states is not None and self.n_seg > 1:
-            u[self.n_coef:] = np.asarray(states)[1:-1, 1:].ravel()
+            u[self.n_coef :] = np.asarray(states)[1:-1, 1:].ravel()
         return u
 
     def repack(self, other: "Layout", u) -> np.ndarray:
@@ -304,8 +331,9 @@ class Layout:
         coeffs, states = self.unpack(u)
         p = self.prob
         if self.n_seg == 1:
-            return SpectralTrajectory(p.arm, p.plane, p.T, p.positions[0], p.positions[1], coeffs[0], viscosity,
-                                      p.start_state, p.end_state)
+            return SpectralTrajectory(
+                p.arm, p.plane, p.T, p.positions[0], p.positions[1], coeffs[0], viscosity, p.start_state, p.end_state
+            )
         return PiecewiseTrajectory(p.arm, p.plane, p.knots, states, coeffs, viscosity)
 
 
@@ -314,9 +342,9 @@ class SpectralSolution:
     u: np.ndarray
     layout: Layout
     iterations: int
-    converged: bool                   # the inner iteration met its tolerance
+    converged: bool  # the inner iteration met its tolerance
     message: str
-    history: list = field(default_factory=list)   # cost (galerkin) or |E|max at the collocation points
+    history: list = field(default_factory=list)  # cost (galerkin) or |E|max at the collocation points
 
     @property
     def K(self) -> int:

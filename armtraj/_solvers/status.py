@@ -40,14 +40,21 @@ MESSAGES = {
     Status.CLOSED_FORM: "closed-form solution",
     Status.CONVERGED: "{method}: {detail} {where}",
     Status.NOT_CONVERGED: "{method}: {detail} {where}",
-    Status.VISCOSITY_NOT_CONVERGED: ("Gomi-Osu viscosity did not reach a fixed point in {viscosity_iterations} "
-                                     "updates (last change {viscosity_change:.3g} N*m*s/rad)"),
-    Status.COST_NOT_CERTIFIED: ("cost changes by {cost_change:.3g} (relative) on enriching the basis at K = {K}, "
-                                "more than cost_tol {cost_tol:.3g} ({detail})"),
-    Status.RESIDUAL_TOO_LARGE: ("Euler-Poisson residual {ep_rel:.3g} (relative) exceeds ep_tol {ep_tol:.3g} "
-                                "at K = {K} (|E|max {ep_max:.3g})"),
-    Status.NOT_A_MINIMUM: ("{method}: a stationary point of the cost that is not its minimum: {minimum} "
-                           "(K = {K}); the galerkin method finds the minimum"),
+    Status.VISCOSITY_NOT_CONVERGED: (
+        "Gomi-Osu viscosity did not reach a fixed point in {viscosity_iterations} "
+        "updates (last change {viscosity_change:.3g} N*m*s/rad)"
+    ),
+    Status.COST_NOT_CERTIFIED: (
+        "cost changes by {cost_change:.3g} (relative) on enriching the basis at K = {K}, "
+        "more than cost_tol {cost_tol:.3g} ({detail})"
+    ),
+    Status.RESIDUAL_TOO_LARGE: (
+        "Euler-Poisson residual {ep_rel:.3g} (relative) exceeds ep_tol {ep_tol:.3g} at K = {K} (|E|max {ep_max:.3g})"
+    ),
+    Status.NOT_A_MINIMUM: (
+        "{method}: a stationary point of the cost that is not its minimum: {minimum} "
+        "(K = {K}); the galerkin method finds the minimum"
+    ),
     Status.TIMES_NOT_CONVERGED: "via-time optimization ({times}) did not converge in {iterations} iterations",
 }
 #: The default of the list fields of :class:`Outcome` (each gets a new list).
@@ -109,20 +116,48 @@ class Outcome:
     coeffs: np.ndarray | None = None
     trajectory: object = None
 
-    def __init__(self, status: Status, message: str, K: int, cost: float, iterations: int, B: np.ndarray,
-                 viscosity_iterations: int = 0, viscosity_change: float = 0.0, certificate: str = "cost",
-                 cost_change: float = math.nan, ep_max: float = math.nan, ep_rel: float = math.nan,
-                 ep_segments: list = _NEW_LIST, history: list = _NEW_LIST, solution: object = None,
-                 coeffs: np.ndarray | None = None, trajectory: object = None):
+    def __init__(
+        self,
+        status: Status,
+        message: str,
+        K: int,
+        cost: float,
+        iterations: int,
+        B: np.ndarray,
+        viscosity_iterations: int = 0,
+        viscosity_change: float = 0.0,
+        certificate: str = "cost",
+        cost_change: float = math.nan,
+        ep_max: float = math.nan,
+        ep_rel: float = math.nan,
+        ep_segments: list = _NEW_LIST,
+        history: list = _NEW_LIST,
+        solution: object = None,
+        coeffs: np.ndarray | None = None,
+        trajectory: object = None,
+    ):
         # the dataclass __init__ of a frozen class sets the 17 fields one by one through
         # object.__setattr__ (3.5 µs; the core makes one per movement): stored at once here, the
         # same fields, defaults and new lists (tests/test_point_to_point.py checks them against the fields)
         self.__dict__.update(
-            status=status, message=message, K=K, cost=cost, iterations=iterations, B=B,
-            viscosity_iterations=viscosity_iterations, viscosity_change=viscosity_change, certificate=certificate,
-            cost_change=cost_change, ep_max=ep_max, ep_rel=ep_rel,
+            status=status,
+            message=message,
+            K=K,
+            cost=cost,
+            iterations=iterations,
+            B=B,
+            viscosity_iterations=viscosity_iterations,
+            viscosity_change=viscosity_change,
+            certificate=certificate,
+            cost_change=cost_change,
+            ep_max=ep_max,
+            ep_rel=ep_rel,
             ep_segments=[] if ep_segments is _NEW_LIST else ep_segments,
-            history=[] if history is _NEW_LIST else history, solution=solution, coeffs=coeffs, trajectory=trajectory)
+            history=[] if history is _NEW_LIST else history,
+            solution=solution,
+            coeffs=coeffs,
+            trajectory=trajectory,
+        )
 
     @property
     def converged(self) -> bool:
@@ -133,9 +168,21 @@ class Outcome:
         return self.solution.layout
 
 
-def judge(opts, *, newton_ok: bool, viscosity_ok: bool, detail: str, K: int, certificate: str,
-          cost_change: float = math.nan, ep_max: float = math.nan, ep_rel: float = math.nan,
-          viscosity_iterations: int = 0, viscosity_change: float = 0.0, minimum: str = "") -> tuple:
+def judge(
+    opts,
+    *,
+    newton_ok: bool,
+    viscosity_ok: bool,
+    detail: str,
+    K: int,
+    certificate: str,
+    cost_change: float = math.nan,
+    ep_max: float = math.nan,
+    ep_rel: float = math.nan,
+    viscosity_iterations: int = 0,
+    viscosity_change: float = 0.0,
+    minimum: str = "",
+) -> tuple:
     """(Status, message) of a torque-change solve: the one place where a status is decided.
 
     In order: the inner iteration failed; the Gomi–Osu fixed point was not
@@ -170,7 +217,16 @@ def judge(opts, *, newton_ok: bool, viscosity_ok: bool, detail: str, K: int, cer
         else:
             where = f"(|E|max {ep_max:.3g}, relative {ep_rel:.3g}, K = {K})"
         return status, MESSAGES[status].format(method=opts.method, detail=detail, where=where)
-    return status, MESSAGES[status].format(method=opts.method, detail=detail, K=K, cost_change=cost_change,
-                                           cost_tol=opts.cost_tol, ep_max=ep_max, ep_rel=ep_rel, ep_tol=opts.ep_tol,
-                                           viscosity_iterations=viscosity_iterations,
-                                           viscosity_change=viscosity_change, minimum=minimum)
+    return status, MESSAGES[status].format(
+        method=opts.method,
+        detail=detail,
+        K=K,
+        cost_change=cost_change,
+        cost_tol=opts.cost_tol,
+        ep_max=ep_max,
+        ep_rel=ep_rel,
+        ep_tol=opts.ep_tol,
+        viscosity_iterations=viscosity_iterations,
+        viscosity_change=viscosity_change,
+        minimum=minimum,
+    )

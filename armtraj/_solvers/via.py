@@ -42,8 +42,17 @@ from armtraj._model.criteria import criterion_viscosity
 from armtraj._solvers import frames
 from armtraj._solvers.options import SolverOptions, TimeOptions, resolve_options
 from armtraj._solvers.plan import Planner
-from armtraj._solvers.point_to_point import (Deferred, LazySamples, SolveResult, check_state, common_inputs,
-                                            defer_fields, outcome_fields, solve, trajectory_limit_fields)
+from armtraj._solvers.point_to_point import (
+    Deferred,
+    LazySamples,
+    SolveResult,
+    check_state,
+    common_inputs,
+    defer_fields,
+    outcome_fields,
+    solve,
+    trajectory_limit_fields,
+)
 from armtraj._solvers.status import Status
 from armtraj._trajectory import PiecewiseTrajectory
 from armtraj._validate import choice, positive_finite, shown
@@ -116,27 +125,42 @@ class ViaResult(SolveResult):
         if frames.check_orient(orient) != "document":
             return frames.frame_dict(self.to_dataframe(), orient)
         d = super().to_dict()
-        d.update(frames.plain({
-            "via_times": np.asarray(self.via_times).tolist(),
-            "via": [{"t": float(t), "x": float(p[0]), "y": float(p[1])}
-                    for t, p in zip(self.via_times, self.via_hand, strict=True)],
-            "via_angles": np.asarray(self.via_angles).tolist(),
-            "segment_costs": np.asarray(self.segment_costs).tolist(),
-            "times_method": self.times_method,
-            "initial_times": np.asarray(self.initial_times).tolist(),
-            "time_iterations": self.time_iterations,
-            "time_converged": self.time_converged,
-            "cost_history": list(self.cost_history),
-            "dt_std_history": list(self.dt_std_history),
-            "duration_gradient": np.asarray(self.duration_gradient).tolist(),
-            "knot_jumps": np.asarray(self.knot_jumps).tolist(),
-            "solve_status": self.solve_status,
-        }))
+        d.update(
+            frames.plain(
+                {
+                    "via_times": np.asarray(self.via_times).tolist(),
+                    "via": [
+                        {"t": float(t), "x": float(p[0]), "y": float(p[1])}
+                        for t, p in zip(self.via_times, self.via_hand, strict=True)
+                    ],
+                    "via_angles": np.asarray(self.via_angles).tolist(),
+                    "segment_costs": np.asarray(self.segment_costs).tolist(),
+                    "times_method": self.times_method,
+                    "initial_times": np.asarray(self.initial_times).tolist(),
+                    "time_iterations": self.time_iterations,
+                    "time_converged": self.time_converged,
+                    "cost_history": list(self.cost_history),
+                    "dt_std_history": list(self.dt_std_history),
+                    "duration_gradient": np.asarray(self.duration_gradient).tolist(),
+                    "knot_jumps": np.asarray(self.knot_jumps).tolist(),
+                    "solve_status": self.solve_status,
+                }
+            )
+        )
         cu = d["units"]["cost"]
-        d["units"].update({"via_times": "s", "via": "t in s, x and y in m", "via_angles": "rad",
-                           "segment_costs": cu, "cost_history": cu, "initial_times": "s",
-                           "dt_std_history": f"({cu})/s", "duration_gradient": f"({cu})/s",
-                           "knot_jumps": "rad/s^n for n = 0..4"})
+        d["units"].update(
+            {
+                "via_times": "s",
+                "via": "t in s, x and y in m",
+                "via_angles": "rad",
+                "segment_costs": cu,
+                "cost_history": cu,
+                "initial_times": "s",
+                "dt_std_history": f"({cu})/s",
+                "duration_gradient": f"({cu})/s",
+                "knot_jumps": "rad/s^n for n = 0..4",
+            }
+        )
         return d
 
     def to_dataframe(self):
@@ -195,8 +219,9 @@ def _via_points(arm, plane, via, via_angles):
         try:
             a = np.asarray(via_angles, dtype=float)
         except (TypeError, ValueError):
-            raise InputError(f"via_angles: expected an (n, 2) array of postures (rad), "
-                             f"got {shown(via_angles)}") from None
+            raise InputError(
+                f"via_angles: expected an (n, 2) array of postures (rad), got {shown(via_angles)}"
+            ) from None
         if a.ndim != 2 or a.shape[1] != 2:
             raise InputError(f"via_angles: expected an (n, 2) array of postures (rad), got shape {a.shape}")
         th = np.stack([check_elbow(row, f"via_angles[{k}]") for k, row in enumerate(a)]) if len(a) else a
@@ -248,13 +273,33 @@ def random_via_times(rng: np.random.Generator, n_via: int, T: float, min_fractio
     return np.cumsum(h)[:-1]
 
 
-def solve_via(criterion: str, start=None, end=None, duration=None, via=None, *, via_times=None,
-              via_angles=None, start_angles=None, end_angles=None, times: str | None = None,
-              initial_times: str | None = None, seed: int | None = None, plane: str = "horizontal",
-              arm=None, viscosity=None, method: str | None = None, basis_size=None,
-              start_state=None, end_state=None, samples: int = 101,
-              options: SolverOptions | None = None, time_options: TimeOptions | None = None,
-              throw: bool = True, progress=None) -> ViaResult:
+def solve_via(
+    criterion: str,
+    start=None,
+    end=None,
+    duration=None,
+    via=None,
+    *,
+    via_times=None,
+    via_angles=None,
+    start_angles=None,
+    end_angles=None,
+    times: str | None = None,
+    initial_times: str | None = None,
+    seed: int | None = None,
+    plane: str = "horizontal",
+    arm=None,
+    viscosity=None,
+    method: str | None = None,
+    basis_size=None,
+    start_state=None,
+    end_state=None,
+    samples: int = 101,
+    options: SolverOptions | None = None,
+    time_options: TimeOptions | None = None,
+    throw: bool = True,
+    progress=None,
+) -> ViaResult:
     r"""Optimal trajectory through via points, with given or optimized via times.
 
     Parameters
@@ -299,7 +344,8 @@ def solve_via(criterion: str, start=None, end=None, duration=None, via=None, *, 
     if progress is not None and not callable(progress):
         raise InputError(f"progress: expected a callable progress(iteration, max_iter, cost) or None, got {progress!r}")
     crit, plane, arm, T, samples, (ths, thf, ps, pf) = common_inputs(
-        criterion, plane, arm, duration, samples, start, end, start_angles, end_angles)
+        criterion, plane, arm, duration, samples, start, end, start_angles, end_angles
+    )
     vj, vh = _via_points(arm, plane, via, via_angles)
     n_via = len(vj)
     if n_via == 0:
@@ -307,30 +353,33 @@ def solve_via(criterion: str, start=None, end=None, duration=None, via=None, *, 
     joints = np.concatenate([ths[None], vj, thf[None]])
     hands = np.concatenate([ps[None], vh, pf[None]])
     # consecutive points within 1e-9 (m or rad) in every coordinate, all pairs at once
-    same = (np.all(np.abs(np.diff(hands, axis=0)) <= 1e-9, axis=1)
-            | np.all(np.abs(np.diff(joints, axis=0)) <= 1e-9, axis=1))
+    same = np.all(np.abs(np.diff(hands, axis=0)) <= 1e-9, axis=1) | np.all(
+        np.abs(np.diff(joints, axis=0)) <= 1e-9, axis=1
+    )
     if same.any():
         k = int(np.argmax(same))
         names = ["start"] + [f"via point {i + 1}" for i in range(n_via)] + ["end"]
-        raise InputError(f"via: {names[k]} and {names[k + 1]} are at the same place "
-                         f"({hands[k].round(6).tolist()} m); consecutive points must differ")
-    times = choice("times", times if times is not None else ("given" if via_times is not None else "optimal"),
-                   TIMES)
+        raise InputError(
+            f"via: {names[k]} and {names[k + 1]} are at the same place "
+            f"({hands[k].round(6).tolist()} m); consecutive points must differ"
+        )
+    times = choice("times", times if times is not None else ("given" if via_times is not None else "optimal"), TIMES)
     if times == "given":
         if via_times is None:
             raise InputError("times='given' needs via_times, one per via point")
         t0 = _check_times(via_times, n_via, T)
     else:
-        initial = choice("initial_times",
-                         initial_times if initial_times is not None else ("given" if via_times is not None
-                                                                           else "uniform"), INITIAL)
+        initial = choice(
+            "initial_times",
+            initial_times if initial_times is not None else ("given" if via_times is not None else "uniform"),
+            INITIAL,
+        )
         topts0 = time_options or TimeOptions()
         t0 = _initial_times(initial, via_times, n_via, T, seed, topts0.min_fraction)
     s0, s1 = check_state("start_state", start_state), check_state("end_state", end_state)
     opts = resolve_options(options, method, basis_size)
     if opts.method != "galerkin" and crit in ("torque-change", "commanded-torque-change"):
-        raise InputError(f"method: {opts.method!r} solves point-to-point movements only; "
-                         "use galerkin with via points")
+        raise InputError(f"method: {opts.method!r} solves point-to-point movements only; use galerkin with via points")
     topts = time_options or TimeOptions()
     kind, B = criterion_viscosity(crit, viscosity, arm)
 
@@ -353,8 +402,9 @@ def solve_via(criterion: str, start=None, end=None, duration=None, via=None, *, 
         traj = plan.trajectory
         # made when first read: a search (extraction) solves many trials and reads neither
         # (partials of module functions, not lambdas: results cross process boundaries unread)
-        fields.update(Deferred(functools.partial(trajectory_limit_fields, traj),
-                               ("elbow_range", "within_joint_limits")).fields())
+        fields.update(
+            Deferred(functools.partial(trajectory_limit_fields, traj), ("elbow_range", "within_joint_limits")).fields()
+        )
         jumps = Deferred(functools.partial(_knot_jump_fields, traj, plan.knots), ("knot_jumps",))
     fields["solve_status"] = fields["status"]
     if not t_ok:
@@ -362,18 +412,52 @@ def solve_via(criterion: str, start=None, end=None, duration=None, via=None, *, 
         if fields["converged"]:
             fields["status"] = Status.TIMES_NOT_CONVERGED
         fields["converged"] = False
-        fields["message"] = (f"via-time optimization ({times}) did not converge in {n_it} iterations"
-                             + (f": {note}" if note else "") + "; " + fields["message"])
+        fields["message"] = (
+            f"via-time optimization ({times}) did not converge in {n_it} iterations"
+            + (f": {note}" if note else "")
+            + "; "
+            + fields["message"]
+        )
     elapsed = time.perf_counter() - t_start
     timings["total"] = elapsed
-    request = dict(criterion=crit, plane=plane, arm=arm, viscosity=viscosity, method=opts.method, options=opts,
-                   time_options=topts, joints=joints, hands=hands, end_state=s1, times=times)
-    res = ViaResult(criterion=crit, plane=plane, duration=T, arm=arm, viscosity=np.asarray(plan.B, float),
-                    **LazySamples(traj, np.asarray(plan.B, float), samples).fields(), trajectory=traj,
-                    solve_time_s=elapsed, timings=timings, via_times=plan.knots[1:-1].copy(), via_hand=vh,
-                    via_angles=vj, segment_costs=plan.segment_costs, times_method=times, initial_times=t0,
-                    time_iterations=n_it, time_converged=t_ok, cost_history=hist, dt_std_history=std_hist,
-                    duration_gradient=grad, request=request, **jumps.fields(), **fields)
+    request = dict(
+        criterion=crit,
+        plane=plane,
+        arm=arm,
+        viscosity=viscosity,
+        method=opts.method,
+        options=opts,
+        time_options=topts,
+        joints=joints,
+        hands=hands,
+        end_state=s1,
+        times=times,
+    )
+    res = ViaResult(
+        criterion=crit,
+        plane=plane,
+        duration=T,
+        arm=arm,
+        viscosity=np.asarray(plan.B, float),
+        **LazySamples(traj, np.asarray(plan.B, float), samples).fields(),
+        trajectory=traj,
+        solve_time_s=elapsed,
+        timings=timings,
+        via_times=plan.knots[1:-1].copy(),
+        via_hand=vh,
+        via_angles=vj,
+        segment_costs=plan.segment_costs,
+        times_method=times,
+        initial_times=t0,
+        time_iterations=n_it,
+        time_converged=t_ok,
+        cost_history=hist,
+        dt_std_history=std_hist,
+        duration_gradient=grad,
+        request=request,
+        **jumps.fields(),
+        **fields,
+    )
     if throw and not res.converged:
         raise ConvergenceError(f"{crit} via-point solve did not converge ({res.status}): {res.message}", res)
     return res
@@ -392,11 +476,11 @@ def _knot_jumps(traj, knots) -> np.ndarray:
     out = np.zeros((n_via, 5))
     order = 3
     for i, tk in enumerate(knots[1:-1]):
-        left = traj.derivatives([tk], order)[:, 0]                      # a knot belongs to the segment it ends
+        left = traj.derivatives([tk], order)[:, 0]  # a knot belongs to the segment it ends
         eps = 1e-9 * traj.duration
         right = traj.derivatives([tk + eps], order)[:, 0]
         out[i, : order + 1] = np.max(np.abs(right - left), axis=-1)
-        out[i, 4] = np.nan                                              # the 4th joint derivative is not formed
+        out[i, 4] = np.nan  # the 4th joint derivative is not formed
     return out
 
 
@@ -414,16 +498,22 @@ def _wada2004(planner, knots0, topts: TimeOptions, progress=None):
     moves: list[float] = []
     for it in range(1, topts.max_iter + 1):
         dtp = _dt_prime(plan)
-        eps = topts.beta / np.sum(dtp)                                   # ε = β / Σ Δt'_i
-        dt = eps * dtp                                                   # Eq. (6)
-        h = (np.diff(knots) + dt) * T / (T + np.sum(dt))                 # Eq. (7)
+        eps = topts.beta / np.sum(dtp)  # ε = β / Σ Δt'_i
+        dt = eps * dtp  # Eq. (6)
+        h = (np.diff(knots) + dt) * T / (T + np.sum(dt))  # Eq. (7)
         new = np.concatenate([[0.0], np.cumsum(h)[:-1], [T]])
         move = float(np.max(np.abs(new - knots)))
         try:
             nxt = planner.solve(new, warm=plan)
         except InputError as exc:
-            return plan, hist, std_hist, it, False, f"the update moved the via times to where the movement " \
-                                                    f"cannot be planned ({exc})"
+            return (
+                plan,
+                hist,
+                std_hist,
+                it,
+                False,
+                f"the update moved the via times to where the movement cannot be planned ({exc})",
+            )
         knots, plan = new, nxt
         hist.append(plan.cost)
         std_hist.append(float(np.std(_dt_prime(plan))))
@@ -434,9 +524,17 @@ def _wada2004(planner, knots0, topts: TimeOptions, progress=None):
         moves.append(move)
         # A period-2 cycle: the steps stop shrinking while the times jump back and forth.
         if len(moves) >= 8 and all(moves[-k] >= 0.999 * moves[-k - 2] for k in (1, 2, 3, 4)):
-            return plan, hist, std_hist, it, False, (
-                f"the iteration alternates between two sets of via times (a period-2 cycle) with "
-                f"beta = {topts.beta:g} s for a {T:g} s movement; a smaller beta damps it")
+            return (
+                plan,
+                hist,
+                std_hist,
+                it,
+                False,
+                (
+                    f"the iteration alternates between two sets of via times (a period-2 cycle) with "
+                    f"beta = {topts.beta:g} s for a {T:g} s movement; a smaller beta damps it"
+                ),
+            )
     return plan, hist, std_hist, topts.max_iter, False, ""
 
 
@@ -465,7 +563,7 @@ def _optimal_fixed(planner, knots0, topts: TimeOptions, progress=None):
                 return None, None, p
             state["plan"] = plan
             g = planner.duration_gradient(plan)
-            cache.clear()   # BFGS asks for the current point only; keep memory flat
+            cache.clear()  # BFGS asks for the current point only; keep memory flat
             cache[key] = (plan, g, p)
         return cache[key]
 
@@ -499,14 +597,20 @@ def _optimal_fixed(planner, knots0, topts: TimeOptions, progress=None):
     h0 = np.diff(knots0)
     z0 = np.log(h0 / T)
     lo = np.log(topts.min_fraction / n)
-    res = minimize(fun, z0, jac=True, method="L-BFGS-B", callback=callback,
-                   bounds=[(lo, None)] * n,
-                   options={"maxiter": topts.max_iter, "gtol": 1e-14, "ftol": 1e-15})
+    res = minimize(
+        fun,
+        z0,
+        jac=True,
+        method="L-BFGS-B",
+        callback=callback,
+        bounds=[(lo, None)] * n,
+        options={"maxiter": topts.max_iter, "gtol": 1e-14, "ftol": 1e-15},
+    )
     plan, g, p = evaluate(res.x)
     if plan is None:
         plan, g = plan0, planner.duration_gradient(plan0)
     ok = spread(g) <= max(topts.time_tol, 1e-6) or bool(res.success and spread(g) <= 1e-4)
-    if plan.cost > plan0.cost * (1 + 1e-12):        # never worse than where it started
+    if plan.cost > plan0.cost * (1 + 1e-12):  # never worse than where it started
         plan, ok = plan0, False
     return plan, hist, std_hist, int(res.nit), ok, ""
 
@@ -540,8 +644,9 @@ def _optimal(planner, knots0, topts: TimeOptions, progress=None):
     return plan, hist, std_hist, total, False, "the Gomi-Osu viscosity did not settle while the times moved"
 
 
-def replan(result: ViaResult, t_now: float, *, duration=None, times: str | None = None,
-           **kw) -> ViaResult | SolveResult:
+def replan(
+    result: ViaResult, t_now: float, *, duration=None, times: str | None = None, **kw
+) -> ViaResult | SolveResult:
     """Re-plan on the move: from the state at ``t_now`` through the via points not yet passed.
 
     The new movement starts at the posture, velocity and acceleration that
@@ -561,16 +666,32 @@ def replan(result: ViaResult, t_now: float, *, duration=None, times: str | None 
     q = result.trajectory.derivatives([t_now], 2)[:, 0]
     remaining = result.via_times > t_now + 1e-9 * T
     new_T = T - t_now if duration is None else positive_finite("duration", duration)
-    common = dict(start_angles=q[0], end_angles=req["joints"][-1], plane=req["plane"], arm=req["arm"],
-                  viscosity=req["viscosity"], method=req["method"], options=req["options"],
-                  start_state=np.stack([q[1], q[2]]), end_state=req["end_state"])
+    common = dict(
+        start_angles=q[0],
+        end_angles=req["joints"][-1],
+        plane=req["plane"],
+        arm=req["arm"],
+        viscosity=req["viscosity"],
+        method=req["method"],
+        options=req["options"],
+        start_state=np.stack([q[1], q[2]]),
+        end_state=req["end_state"],
+    )
     common.update(kw)
     if not np.any(remaining):
         return solve(req["criterion"], duration=new_T, **common)
     times = times or req["times"]
     vt = (result.via_times[remaining] - t_now) * (new_T / (T - t_now))
-    return solve_via(req["criterion"], duration=new_T, via_angles=result.via_angles[remaining], via_times=vt,
-                     times=times, initial_times="given", time_options=req["time_options"], **common)
+    return solve_via(
+        req["criterion"],
+        duration=new_T,
+        via_angles=result.via_angles[remaining],
+        via_times=vt,
+        times=times,
+        initial_times="given",
+        time_options=req["time_options"],
+        **common,
+    )
 
 
 def rescale(result: ViaResult, duration: float, *, times: str | None = None, **kw) -> ViaResult:
@@ -586,9 +707,19 @@ def rescale(result: ViaResult, duration: float, *, times: str | None = None, **k
     T_new = positive_finite("duration", duration)
     vt = result.via_times * T_new / result.duration
     times = times or req["times"]
-    args = dict(start_angles=req["joints"][0], end_angles=req["joints"][-1], via_angles=req["joints"][1:-1],
-                via_times=vt, times=times, initial_times="given", plane=req["plane"], arm=req["arm"],
-                viscosity=req["viscosity"], method=req["method"], options=req["options"],
-                time_options=req["time_options"])
+    args = dict(
+        start_angles=req["joints"][0],
+        end_angles=req["joints"][-1],
+        via_angles=req["joints"][1:-1],
+        via_times=vt,
+        times=times,
+        initial_times="given",
+        plane=req["plane"],
+        arm=req["arm"],
+        viscosity=req["viscosity"],
+        method=req["method"],
+        options=req["options"],
+        time_options=req["time_options"],
+    )
     args.update(kw)
     return solve_via(req["criterion"], duration=T_new, **args)

@@ -29,14 +29,28 @@ import numpy as np
 
 from armtraj._errors import InputError, require
 
-__all__ = ["Table", "read_table", "table_from_text", "read_c3d", "read_trc", "read_mot", "parse_axes",
-           "UNIT_SCALE", "file_kind"]
+__all__ = [
+    "Table",
+    "read_table",
+    "table_from_text",
+    "read_c3d",
+    "read_trc",
+    "read_mot",
+    "parse_axes",
+    "UNIT_SCALE",
+    "file_kind",
+]
 
 #: Length units of motion-capture files and their factor to m.
 UNIT_SCALE = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 
-_MAGIC = ((b"\x93NUMPY", "a NumPy .npy file"), (b"PK\x03\x04", "a zip archive (.npz, .xlsx?)"),
-          (b"\x89HDF", "an HDF5 file"), (b"\x89PNG", "a PNG image"), (b"%PDF", "a PDF file"))
+_MAGIC = (
+    (b"\x93NUMPY", "a NumPy .npy file"),
+    (b"PK\x03\x04", "a zip archive (.npz, .xlsx?)"),
+    (b"\x89HDF", "an HDF5 file"),
+    (b"\x89PNG", "a PNG image"),
+    (b"%PDF", "a PDF file"),
+)
 
 
 def file_kind(path) -> str:
@@ -84,14 +98,18 @@ def _decode(data: bytes, source: str) -> str:
         if data.startswith(magic):
             raise InputError(f"{source}: {what}, not a text table; expected UTF-8 text with a header line")
     if b"\x00" in data[:4096]:
-        raise InputError(f"{source}: binary data (NUL bytes), not a text table; expected UTF-8 text with a header "
-                         "line (a .c3d, .trc, .mot or .sto file needs that suffix)")
+        raise InputError(
+            f"{source}: binary data (NUL bytes), not a text table; expected UTF-8 text with a header "
+            "line (a .c3d, .trc, .mot or .sto file needs that suffix)"
+        )
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        line = data[:exc.start].count(b"\n") + 1
-        raise InputError(f"{source}: not UTF-8 text (byte 0x{data[exc.start]:02x} on line {line}); save the file "
-                         "as UTF-8 (for example: iconv -f latin1 -t utf-8 IN > OUT)") from None
+        line = data[: exc.start].count(b"\n") + 1
+        raise InputError(
+            f"{source}: not UTF-8 text (byte 0x{data[exc.start]:02x} on line {line}); save the file "
+            "as UTF-8 (for example: iconv -f latin1 -t utf-8 IN > OUT)"
+        ) from None
 
 
 def read_bytes(path, source: str) -> bytes:
@@ -119,8 +137,9 @@ def table_from_text(text: str, source: str = "table") -> Table:
     import pandas as pd
 
     text = text[1:] if text.startswith("\ufeff") else text
-    kept = [(k, ln) for k, ln in enumerate(text.splitlines(), start=1)
-            if ln.strip() and not ln.lstrip().startswith("#")]
+    kept = [
+        (k, ln) for k, ln in enumerate(text.splitlines(), start=1) if ln.strip() and not ln.lstrip().startswith("#")
+    ]
     if not kept:
         raise InputError(f"{source}: empty (no header line); expected a header line naming the columns")
     delim = _sniff(kept[0][1])
@@ -136,10 +155,20 @@ def table_from_text(text: str, source: str = "table") -> Table:
     width = max([len(names), *widths.tolist()]) if rows else len(names)
     body = "\n".join(ln for _, ln in rows)
     if rows:
-        frame = pd.read_csv(_stdio.StringIO(body), sep=delim, header=None, names=list(range(width)), dtype=str,
-                            keep_default_na=False, skipinitialspace=True, skip_blank_lines=False, engine="c",
-                            quotechar='"', index_col=False)
-        if len(frame) != len(rows):   # a quoted field spanning lines: no line numbers to give
+        frame = pd.read_csv(
+            _stdio.StringIO(body),
+            sep=delim,
+            header=None,
+            names=list(range(width)),
+            dtype=str,
+            keep_default_na=False,
+            skipinitialspace=True,
+            skip_blank_lines=False,
+            engine="c",
+            quotechar='"',
+            index_col=False,
+        )
+        if len(frame) != len(rows):  # a quoted field spanning lines: no line numbers to give
             raise InputError(f"{source}: a quoted field spans several lines; expected one row a line")
         cells = {lower[j]: [c.strip() for c in frame[j].tolist()] for j in range(len(names))}
     else:
@@ -173,8 +202,9 @@ def parse_axes(axes, source: str = "axes") -> list[tuple[int, float]]:
             break
         out.append(("xyz".index(m.group(2)), -1.0 if m.group(1) == "-" else 1.0))
     if out is None or len(out) != 2 or out[0][0] == out[1][0]:
-        raise InputError(f"{source}: expected two different axes among x, y, z (optionally signed), e.g. x,y or "
-                         f"x,-z; got {axes!r}")
+        raise InputError(
+            f"{source}: expected two different axes among x, y, z (optionally signed), e.g. x,y or x,-z; got {axes!r}"
+        )
     return out
 
 
@@ -182,8 +212,10 @@ def _pick_marker(labels: list[str], marker: str | None, source: str) -> int:
     if marker is None:
         if len(labels) == 1:
             return 0
-        raise InputError(f"{source}: {len(labels)} markers ({', '.join(labels[:12])}); name the one to use "
-                         "(marker=..., --marker NAME)")
+        raise InputError(
+            f"{source}: {len(labels)} markers ({', '.join(labels[:12])}); name the one to use "
+            "(marker=..., --marker NAME)"
+        )
     low = [lb.strip().lower() for lb in labels]
     if marker.strip().lower() not in low:
         raise InputError(f"{source}: no marker {marker!r}; the file has {', '.join(labels[:20])}")
@@ -210,9 +242,10 @@ def read_c3d(path, marker: str | None = None, axes="x,y", source: str | None = N
         raise InputError(f"{source}: cannot read (No such file or directory)")
     try:
         c = ezc3d.c3d(str(path))
-    except Exception as exc:   # ezc3d raises plain RuntimeErrors for files it cannot parse
-        raise InputError(f"{source}: not a readable C3D file ({str(exc).splitlines()[0] if str(exc) else exc})") \
-            from None
+    except Exception as exc:  # ezc3d raises plain RuntimeErrors for files it cannot parse
+        raise InputError(
+            f"{source}: not a readable C3D file ({str(exc).splitlines()[0] if str(exc) else exc})"
+        ) from None
     params = c["parameters"]["POINT"]
     labels = [str(x) for x in params["LABELS"]["value"]]
     units = params["UNITS"]["value"][0] if "UNITS" in params and params["UNITS"]["value"] else "mm"
@@ -241,7 +274,7 @@ def read_trc(path, marker: str | None = None, axes="x,y", source: str | None = N
         raise InputError(f"{source}: not an OpenSim TRC file (expected a first line starting with PathFileType)")
     keys = [k.strip().lower() for k in lines[1].split("\t")]
     vals = [v.strip() for v in lines[2].split("\t")]
-    meta = dict(zip(keys, vals, strict=False))   # a short value line leaves keys without values
+    meta = dict(zip(keys, vals, strict=False))  # a short value line leaves keys without values
     units = meta.get("units", "mm")
     names = [c.strip() for c in lines[3].split("\t")]
     if len(names) < 3 or names[0].lower() not in ("frame#", "frame") or names[1].lower() != "time":
@@ -268,7 +301,7 @@ def read_trc(path, marker: str | None = None, axes="x,y", source: str | None = N
                 c = cells[2 + 3 * j + a].strip()
                 p[r, a] = float(c) if c else np.nan
         except ValueError:
-            raise InputError(f"{source}: line {k}: expected numbers, got {cells[1:2 + 3 * (j + 1)]}") from None
+            raise InputError(f"{source}: line {k}: expected numbers, got {cells[1 : 2 + 3 * (j + 1)]}") from None
     p *= _scale(units, source)
     xy = np.column_stack([sign * p[:, a] for a, sign in ax])
     return t, xy, {"marker": labels[j], "units": units, "format": "trc", "lines": np.array(row_lines)}
@@ -295,7 +328,7 @@ def read_mot(path, coordinates=None, source: str | None = None):
             key, _, val = ln.partition("=")
             header[key.strip().lower()] = val.strip().lower()
     degrees = header.get("indegrees", "yes") in ("yes", "true", "1")
-    table = table_from_text("\n".join([""] * (end + 1) + lines[end + 1:]), source)
+    table = table_from_text("\n".join([""] * (end + 1) + lines[end + 1 :]), source)
     low = [n.lower() for n in table.names]
     tname = next((n for n in ("time", "t") if n in low), None)
     if tname is None:
@@ -305,8 +338,10 @@ def read_mot(path, coordinates=None, source: str | None = None):
         for word in ("shoulder", "elbow"):
             found = [n for n in low if word in n]
             if len(found) != 1:
-                raise InputError(f"{source}: {len(found)} columns contain {word!r} ({', '.join(found) or 'none'}); "
-                                 "name the shoulder and elbow columns (coordinates=..., --coordinates S,E)")
+                raise InputError(
+                    f"{source}: {len(found)} columns contain {word!r} ({', '.join(found) or 'none'}); "
+                    "name the shoulder and elbow columns (coordinates=..., --coordinates S,E)"
+                )
             picks.append(found[0])
     else:
         picks = [c.strip().lower() for c in (coordinates.split(",") if isinstance(coordinates, str) else coordinates)]

@@ -113,8 +113,12 @@ class RepairPolicy:
                 raise InputError(f"{name}: expected a non-negative finite number, got {shown(v)}")
 
     def to_dict(self) -> dict:
-        return {"max_gap_s": self.max_gap_s, "max_delay_s": self.max_delay_s,
-                "max_dropped_fraction": self.max_dropped_fraction, "min_interval_s": self.min_interval_s}
+        return {
+            "max_gap_s": self.max_gap_s,
+            "max_delay_s": self.max_delay_s,
+            "max_dropped_fraction": self.max_dropped_fraction,
+            "min_interval_s": self.min_interval_s,
+        }
 
 
 @dataclass(frozen=True)
@@ -163,7 +167,7 @@ class Repair:
     @property
     def changed(self) -> bool:
         """True if anything was repaired."""
-        return (self.clock != "uniform" or self.n_interpolated > 0 or self.n_trimmed > 0 or self.n_merged > 0)
+        return self.clock != "uniform" or self.n_interpolated > 0 or self.n_trimmed > 0 or self.n_merged > 0
 
     def actions(self) -> list[str]:
         """The repairs as short phrases (empty if nothing was repaired)."""
@@ -175,8 +179,10 @@ class Repair:
             if self.n_backward_stamps:
                 extra.append(f"{self.n_backward_stamps} backward")
             why = f" ({', '.join(extra)} stamps)" if extra else ""
-            out.append(f"re-timed to a uniform {1 / self.interval_s:.6g} Hz clock{why}, max correction "
-                       f"{self.max_time_correction_ms:.3g} ms")
+            out.append(
+                f"re-timed to a uniform {1 / self.interval_s:.6g} Hz clock{why}, max correction "
+                f"{self.max_time_correction_ms:.3g} ms"
+            )
         elif self.clock == "resampled":
             out.append(f"irregular clock resampled by time at {1 / self.interval_s:.6g} Hz")
         if self.n_merged:
@@ -184,8 +190,7 @@ class Repair:
         if self.n_dropped:
             out.append(f"{self.n_dropped} dropped samples")
         if self.n_interpolated:
-            out.append(f"{self.n_interpolated} missing samples interpolated (longest gap "
-                       f"{self.longest_gap_ms:.3g} ms)")
+            out.append(f"{self.n_interpolated} missing samples interpolated (longest gap {self.longest_gap_ms:.3g} ms)")
         if self.n_trimmed:
             out.append(f"{self.n_trimmed} missing samples trimmed at the ends")
         return out
@@ -195,12 +200,21 @@ class Repair:
         return "; ".join(self.actions()) or "none"
 
     def to_dict(self) -> dict:
-        return {"clock": self.clock, "interval_s": self.interval_s, "n_read": self.n_read, "n_out": self.n_out,
-                "max_time_correction_ms": self.max_time_correction_ms,
-                "n_repeated_stamps": self.n_repeated_stamps, "n_backward_stamps": self.n_backward_stamps,
-                "n_dropped": self.n_dropped, "n_interpolated": self.n_interpolated,
-                "longest_gap_ms": self.longest_gap_ms, "n_trimmed": self.n_trimmed, "n_merged": self.n_merged,
-                "text": self.text()}
+        return {
+            "clock": self.clock,
+            "interval_s": self.interval_s,
+            "n_read": self.n_read,
+            "n_out": self.n_out,
+            "max_time_correction_ms": self.max_time_correction_ms,
+            "n_repeated_stamps": self.n_repeated_stamps,
+            "n_backward_stamps": self.n_backward_stamps,
+            "n_dropped": self.n_dropped,
+            "n_interpolated": self.n_interpolated,
+            "longest_gap_ms": self.longest_gap_ms,
+            "n_trimmed": self.n_trimmed,
+            "n_merged": self.n_merged,
+            "text": self.text(),
+        }
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -231,8 +245,8 @@ def _ticks(s: np.ndarray, fin: np.ndarray, h: float, w: int = 5) -> np.ndarray:
         if not fin[j]:
             continue
         if last >= 0 and s[j] - s[last] >= (j - last + 0.5) * h:
-            before = off[max(0, j - w):j]
-            after = off[j:j + w]
+            before = off[max(0, j - w) : j]
+            after = off[j : j + w]
             before, after = before[np.isfinite(before)], after[np.isfinite(after)]
             if before.size >= 3 and after.size >= 3:
                 jump = int(round((float(np.min(after)) - float(np.min(before))) / h))
@@ -293,7 +307,7 @@ def repair_samples(t, xy, policy: RepairPolicy | None = None, where=None) -> tup
         if n >= 1 and np.all(np.isfinite(s)) and np.all(dt > 0) and np.all(np.isfinite(p)):
             return s.copy(), p.copy(), Repair("uniform", float(np.median(dt)) if n > 1 else math.nan, n, n)
         bad = np.flatnonzero(~(dt > 0))
-        why = (f"; time is not increasing at {where(int(bad[0]) + 1)}" if bad.size else "")
+        why = f"; time is not increasing at {where(int(bad[0]) + 1)}" if bad.size else ""
         raise MovementError(f"too short: {n} samples, too few to repair{why}", "too-short")
     n_rep = int(np.count_nonzero(dt == 0))
     n_back = int(np.count_nonzero(dt < 0))
@@ -302,8 +316,9 @@ def repair_samples(t, xy, policy: RepairPolicy | None = None, where=None) -> tup
         raise MovementError("timestamps: fewer than two finite timestamps", "timestamps")
     pos = dt[np.isfinite(dt) & (dt > 0)]
     if pos.size == 0:
-        raise MovementError(f"timestamps: every timestamp equals {shown(s[fin][0])} s; no sample clock can be found",
-                            "timestamps")
+        raise MovementError(
+            f"timestamps: every timestamp equals {shown(s[fin][0])} s; no sample clock can be found", "timestamps"
+        )
     med = float(np.median(pos))
     # The clock interval: median of lag-m differences over m rows. Holds (a zero interval and a
     # double one) and jitter cancel inside the window, which the median of single intervals does not.
@@ -312,14 +327,13 @@ def repair_samples(t, xy, policy: RepairPolicy | None = None, where=None) -> tup
     lag = lag[np.isfinite(lag) & (lag > 0)]
     h0 = float(np.median(lag)) if lag.size else med
     missing = ~np.all(np.isfinite(p), axis=1)
-    uniform = (n_rep == 0 and n_back == 0 and fin.all()
-               and bool(np.all(np.abs(dt - med) <= policy.uniform_rtol * med)))
+    uniform = n_rep == 0 and n_back == 0 and fin.all() and bool(np.all(np.abs(dt - med) <= policy.uniform_rtol * med))
     if uniform:
         clock, h, k, correction, n_dropped = "uniform", med, np.arange(n), 0.0, 0
         tt = s
     else:
         h = h0
-        for _ in range(3):   # ticks with the current interval, then the least-squares interval of the ticks
+        for _ in range(3):  # ticks with the current interval, then the least-squares interval of the ticks
             k = _ticks(s, fin, h)
             h_ls = float(np.polyfit(k[fin], s[fin], 1)[0])
             if not (h_ls > 0 and abs(h_ls - h0) < 0.05 * h0):
@@ -329,8 +343,7 @@ def repair_samples(t, xy, policy: RepairPolicy | None = None, where=None) -> tup
         c = float(np.min(s[fin] - k[fin] * h))
         delay = s[fin] - (c + k[fin] * h)
         n_dropped = int(k[-1] - (n - 1))
-        ok = (float(np.max(delay)) <= policy.max_delay_s + 0.25 * h
-              and n_dropped <= policy.max_dropped_fraction * n)
+        ok = float(np.max(delay)) <= policy.max_delay_s + 0.25 * h and n_dropped <= policy.max_dropped_fraction * n
         if ok:
             clock = "retimed"
             tt = s[0] + k * h if fin[0] else (c + k * h)
@@ -367,18 +380,24 @@ def repair_samples(t, xy, policy: RepairPolicy | None = None, where=None) -> tup
         back = np.flatnonzero(np.diff(tg) <= 0)
         if back.size:
             j = int(back[0]) + 1
-            raise MovementError(f"timestamps: t = {shown(tg[j])} s at {where(int(rg[j]))} is before "
-                                f"{shown(tg[j - 1])} s, "
-                                "and no uniform clock explains the timestamps (receipt delays above "
-                                f"{1e3 * policy.max_delay_s:g} ms or more than "
-                                f"{100 * policy.max_dropped_fraction:g} % dropped samples)", "timestamps")
+            raise MovementError(
+                f"timestamps: t = {shown(tg[j])} s at {where(int(rg[j]))} is before "
+                f"{shown(tg[j - 1])} s, "
+                "and no uniform clock explains the timestamps (receipt delays above "
+                f"{1e3 * policy.max_delay_s:g} ms or more than "
+                f"{100 * policy.max_dropped_fraction:g} % dropped samples)",
+                "timestamps",
+            )
         gaps = np.diff(tg)
         h = float(np.median(gaps))
         big = np.flatnonzero(gaps > policy.max_gap_s + h)
         if big.size:
             j = int(big[0]) + 1
-            raise MovementError(f"gap: no sample for {1e3 * gaps[j - 1]:.4g} ms before {where(int(rg[j]))} "
-                                f"(at most {1e3 * policy.max_gap_s:g} ms are interpolated)", "gap")
+            raise MovementError(
+                f"gap: no sample for {1e3 * gaps[j - 1]:.4g} ms before {where(int(rg[j]))} "
+                f"(at most {1e3 * policy.max_gap_s:g} ms are interpolated)",
+                "gap",
+            )
         from scipy.interpolate import CubicSpline
 
         m = int(math.floor((tg[-1] - tg[0]) / h * (1 + 1e-12))) + 1
@@ -403,10 +422,25 @@ def repair_samples(t, xy, policy: RepairPolicy | None = None, where=None) -> tup
         j = int(np.argmax(lengths))
         if lengths[j] > policy.max_gap_s * (1 + 1e-9):
             a, b = runs[j]
-            raise MovementError(f"gap: {b - a} missing samples ({1e3 * lengths[j]:.4g} ms) from t = {tt[a]:.6g} s "
-                                f"(at most {1e3 * policy.max_gap_s:g} ms are interpolated)", "gap")
+            raise MovementError(
+                f"gap: {b - a} missing samples ({1e3 * lengths[j]:.4g} ms) from t = {tt[a]:.6g} s "
+                f"(at most {1e3 * policy.max_gap_s:g} ms are interpolated)",
+                "gap",
+            )
         p = _interpolate(tt, p, missing)
         n_interp, longest = int(np.count_nonzero(missing)), 1e3 * float(max(lengths))
-    rep = Repair(clock, float(h), n, len(tt), float(correction), n_rep, n_back, int(n_dropped), n_interp, longest,
-                 n_trim, n_merged)
+    rep = Repair(
+        clock,
+        float(h),
+        n,
+        len(tt),
+        float(correction),
+        n_rep,
+        n_back,
+        int(n_dropped),
+        n_interp,
+        longest,
+        n_trim,
+        n_merged,
+    )
     return np.asarray(tt, float), np.asarray(p, float), rep

@@ -50,15 +50,39 @@ from armtraj._solvers import frames
 from armtraj._solvers.batch import solve_many
 from armtraj._solvers.point_to_point import solve
 from armtraj._model.criteria import canonical_criterion, solved_by_euler_poisson
-from armtraj.analysis.recordings import (REASON_CATEGORIES, MovementError, PostureWarning, Recording, Repair,
-                                         RepairPolicy, Segment, Skipped, SubjectArm, check_postures, segment,
-                                         subject_arm)
+from armtraj.analysis.recordings import (
+    REASON_CATEGORIES,
+    MovementError,
+    PostureWarning,
+    Recording,
+    Repair,
+    RepairPolicy,
+    Segment,
+    Skipped,
+    SubjectArm,
+    check_postures,
+    segment,
+    subject_arm,
+)
 from armtraj._validate import shown
 
 __all__ = [
-    "CRITERIA", "MEASURES", "MSE_UNITS", "CompareOptions", "MovementResult", "Analysis",
-    "whole_deviation", "analyse_movement", "analyse", "table3", "table4", "summary",
-    "movements_csv_text", "table3_csv_text", "table4_csv_text", "synthetic_movements",
+    "CRITERIA",
+    "MEASURES",
+    "MSE_UNITS",
+    "CompareOptions",
+    "MovementResult",
+    "Analysis",
+    "whole_deviation",
+    "analyse_movement",
+    "analyse",
+    "table3",
+    "table4",
+    "summary",
+    "movements_csv_text",
+    "table3_csv_text",
+    "table4_csv_text",
+    "synthetic_movements",
 ]
 
 #: Criterion labels of the tables (accepted by :func:`armtraj.solve`).
@@ -130,8 +154,9 @@ class CompareOptions:
         object.__setattr__(self, "plane", check_plane(self.plane))
         labels = tuple(criterion_label(c) for c in self.criteria)
         if len(labels) < 1 or len(set(labels)) != len(labels):
-            raise InputError(f"criteria: expected distinct criteria among {', '.join(CRITERIA)}, "
-                             f"got {list(self.criteria)!r}")
+            raise InputError(
+                f"criteria: expected distinct criteria among {', '.join(CRITERIA)}, got {list(self.criteria)!r}"
+            )
         object.__setattr__(self, "criteria", labels)
         for name in ("cutoff_hz", "onset_fraction", "alpha"):
             v = getattr(self, name)
@@ -152,13 +177,23 @@ class CompareOptions:
             raise InputError(f"repair: expected a RepairPolicy, got {type(self.repair).__name__}")
 
     def to_dict(self) -> dict:
-        return {"plane": self.plane, "criteria": list(self.criteria), "cutoff_hz": self.cutoff_hz,
-                "filter_order": self.filter_order, "onset_fraction": self.onset_fraction,
-                "grid_points": self.grid_points, "min_samples": self.min_samples, "alpha": self.alpha,
-                "missing_arm": self.missing_arm, "boundary": self.boundary, "repair_policy": self.repair.to_dict()}
+        return {
+            "plane": self.plane,
+            "criteria": list(self.criteria),
+            "cutoff_hz": self.cutoff_hz,
+            "filter_order": self.filter_order,
+            "onset_fraction": self.onset_fraction,
+            "grid_points": self.grid_points,
+            "min_samples": self.min_samples,
+            "alpha": self.alpha,
+            "missing_arm": self.missing_arm,
+            "boundary": self.boundary,
+            "repair_policy": self.repair.to_dict(),
+        }
 
 
 # -- whole deviation ------------------------------------------------------------------------
+
 
 def whole_deviation(path) -> float:
     r"""Signed area (m²) between the straight segment start→end and a hand path.
@@ -201,6 +236,7 @@ def whole_deviation(path) -> float:
 
 
 # -- one movement ---------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class MovementResult:
@@ -283,7 +319,8 @@ def _check_reach(seg: Segment, arm: Arm, subject: str):
             f"hand at {np.round(seg.p[k], 4).tolist()} m (arm frame) at t = {seg.t[k]:.4g} s after onset is "
             f"{r[k]:.4g} m from the shoulder, outside the reach {rmin:.4g} m < r < {rmax:.4g} m of "
             f"subject {subject}'s arm (L1 = {arm.L1:g} m, L2 = {arm.L2:g} m); check L1, L2, shoulder, facing",
-            "out-of-reach")
+            "out-of-reach",
+        )
 
 
 def _mse(a, b) -> float:
@@ -319,8 +356,16 @@ def _prepare(rec: Recording, frame: SubjectArm, options: CompareOptions) -> _Pre
     """Segment a recording and sample the measured movement on the grid (raises MovementError)."""
     plane = options.plane
     arm = frame.arm
-    seg = segment(rec, frame, plane, options.cutoff_hz, options.filter_order, options.onset_fraction,
-                  options.min_samples, options.repair)
+    seg = segment(
+        rec,
+        frame,
+        plane,
+        options.cutoff_hz,
+        options.filter_order,
+        options.onset_fraction,
+        options.min_samples,
+        options.repair,
+    )
     _check_reach(seg, arm, rec.subject)
     T = seg.duration
     s = np.linspace(0.0, 1.0, int(options.grid_points))
@@ -336,15 +381,25 @@ def _prepare(rec: Recording, frame: SubjectArm, options: CompareOptions) -> _Pre
     states = {}
     if options.boundary == "measured":
         states = {"start_state": np.stack([dth[0], ddth[0]]), "end_state": np.stack([dth[-1], ddth[-1]])}
-    return _Prepared(rec, frame, seg, T, s, tg, P, V, A, tau_m, speed, int(np.argmax(speed)),
-                     whole_deviation(seg.p), states)
+    return _Prepared(
+        rec, frame, seg, T, s, tg, P, V, A, tau_m, speed, int(np.argmax(speed)), whole_deviation(seg.p), states
+    )
 
 
 def _solve_one(label: str, m: _Prepared, plane: str):
     """One prediction by :func:`armtraj.solve`: its SolveResult, or the MovementError that skips the movement."""
     try:
-        return solve(label, start=m.seg.p[0], end=m.seg.p[-1], duration=m.T, plane=plane, arm=m.frame.arm,
-                     samples=2, throw=False, **m.states)
+        return solve(
+            label,
+            start=m.seg.p[0],
+            end=m.seg.p[-1],
+            duration=m.T,
+            plane=plane,
+            arm=m.frame.arm,
+            samples=2,
+            throw=False,
+            **m.states,
+        )
     except InputError as exc:
         return MovementError(f"{label} prediction: {exc}", "prediction-failed")
 
@@ -356,9 +411,18 @@ def _solve_group(label: str, group: list, plane: str) -> list:
     the error is reported for the movement it belongs to.
     """
     try:
-        return list(solve_many(label, [m.seg.p[0] for m in group], [m.seg.p[-1] for m in group],
-                               [m.T for m in group], plane=plane, arm=group[0].frame.arm, samples=2,
-                               backend="serial"))
+        return list(
+            solve_many(
+                label,
+                [m.seg.p[0] for m in group],
+                [m.seg.p[-1] for m in group],
+                [m.T for m in group],
+                plane=plane,
+                arm=group[0].frame.arm,
+                samples=2,
+                backend="serial",
+            )
+        )
     except InputError:
         return [_solve_one(label, m, plane) for m in group]
 
@@ -396,24 +460,44 @@ def _measure(m: _Prepared, results: dict, options: CompareOptions) -> MovementRe
         traj = r.trajectory
         hp = traj.hand_derivatives(m.tg, 2)
         tau_p = traj.torque(m.tg, B=zero)
-        hd, vd = traj.hand_derivatives(t_dense, 1)          # path and speed from one evaluation
+        hd, vd = traj.hand_derivatives(t_dense, 1)  # path and speed from one evaluation
         sp = np.linalg.norm(vd, axis=-1)
         j = int(np.argmax(sp))
         preds[label] = {
             "wd": whole_deviation(hd),
-            "mse_position": _mse(m.P, hp[0]), "mse_velocity": _mse(m.V, hp[1]),
-            "mse_acceleration": _mse(m.A, hp[2]), "mse_torque": _mse(m.tau_m, tau_p),
-            "peak_speed": float(sp[j]), "t_peak": float(t_dense[j]),
-            "cost": float(r.cost), "status": r.status,
+            "mse_position": _mse(m.P, hp[0]),
+            "mse_velocity": _mse(m.V, hp[1]),
+            "mse_acceleration": _mse(m.A, hp[2]),
+            "mse_torque": _mse(m.tau_m, tau_p),
+            "peak_speed": float(sp[j]),
+            "t_peak": float(t_dense[j]),
+            "cost": float(r.cost),
+            "status": r.status,
         }
         hands[label] = hp[0]
     rec, seg = m.rec, m.seg
     return MovementResult(
-        subject=rec.subject, trial=rec.trial, plane=options.plane, default_arm=m.frame.default_arm, arm=m.frame.arm,
-        n_samples=rec.n, rate_hz=seg.rate, onset_s=seg.onset_s, offset_s=seg.offset_s, duration_s=m.T,
-        start=seg.p[0].copy(), end=seg.p[-1].copy(), wd_measured=m.wd_m, peak_speed=float(m.speed[m.k]),
-        t_peak=float(seg.t[m.k]), predictions=preds, s=m.s, hand_measured=m.P, hand_predicted=hands,
-        repair=seg.repair)
+        subject=rec.subject,
+        trial=rec.trial,
+        plane=options.plane,
+        default_arm=m.frame.default_arm,
+        arm=m.frame.arm,
+        n_samples=rec.n,
+        rate_hz=seg.rate,
+        onset_s=seg.onset_s,
+        offset_s=seg.offset_s,
+        duration_s=m.T,
+        start=seg.p[0].copy(),
+        end=seg.p[-1].copy(),
+        wd_measured=m.wd_m,
+        peak_speed=float(m.speed[m.k]),
+        t_peak=float(seg.t[m.k]),
+        predictions=preds,
+        s=m.s,
+        hand_measured=m.P,
+        hand_predicted=hands,
+        repair=seg.repair,
+    )
 
 
 def _outcome(label: str, r):
@@ -456,7 +540,7 @@ def _run_chunk(tasks: list) -> list:
     together (:func:`_predict`), the first failed prediction of a movement skips it.
     """
     out: list = [None] * len(tasks)
-    live: list = []                              # (task index, prepared movement, results so far)
+    live: list = []  # (task index, prepared movement, results so far)
     for i, (rec, frame, options) in enumerate(tasks):
         try:
             live.append((i, _prepare(rec, frame, options), {}))
@@ -487,6 +571,7 @@ def _run_chunk(tasks: list) -> list:
 
 
 # -- many movements ---------------------------------------------------------------------------
+
 
 @dataclass
 class Analysis:
@@ -521,8 +606,9 @@ class Analysis:
         pandas.DataFrame
             Shape (n_analysed × n_criteria, len(movement_columns(plane))).
         """
-        return frames.movements_frame(movement_rows(self.movements), movement_columns(self.options.plane),
-                                      self.options.plane, MSE_UNITS)
+        return frames.movements_frame(
+            movement_rows(self.movements), movement_columns(self.options.plane), self.options.plane, MSE_UNITS
+        )
 
     def __repr__(self) -> str:
         return frames.analysis_repr(self)
@@ -532,11 +618,19 @@ class Analysis:
 CHUNK_MOVEMENTS = 64
 
 
-def analyse(recordings: Sequence[Recording], arms: Mapping[str, SubjectArm] | None = None,
-            options: CompareOptions | None = None, *, problems: Iterable[Skipped] = (),
-            workers: int | None = None, progress: bool | Callable[[int, int], Any] = False,
-            default_arm: Arm | None = None, backend: str | None = None, scheduler: Any = None,
-            arms_source: str = "arms") -> Analysis:
+def analyse(
+    recordings: Sequence[Recording],
+    arms: Mapping[str, SubjectArm] | None = None,
+    options: CompareOptions | None = None,
+    *,
+    problems: Iterable[Skipped] = (),
+    workers: int | None = None,
+    progress: bool | Callable[[int, int], Any] = False,
+    default_arm: Arm | None = None,
+    backend: str | None = None,
+    scheduler: Any = None,
+    arms_source: str = "arms",
+) -> Analysis:
     """Analyse every recording, in parallel over movements (:func:`armtraj._parallel.map_chunks`).
 
     Parameters
@@ -589,30 +683,46 @@ def analyse(recordings: Sequence[Recording], arms: Mapping[str, SubjectArm] | No
         frame = subject_arm(arms, rec.subject, default_arm)
         frames_used.setdefault(rec.subject, frame)
         if frame.default_arm and options.missing_arm == "skip":
-            skipped.append(Skipped(rec.subject, rec.trial, f"subject {rec.subject!r} has no arm lengths "
-                                   "(L1, L2) in the arms file (--missing-arm skip)", "no-arm"))
+            skipped.append(
+                Skipped(
+                    rec.subject,
+                    rec.trial,
+                    f"subject {rec.subject!r} has no arm lengths (L1, L2) in the arms file (--missing-arm skip)",
+                    "no-arm",
+                )
+            )
             continue
         tasks.append((rec, frame, options))
     workers = max(1, (os.cpu_count() or 1) if workers is None else int(workers))
     # a chunk's TC and CTC predictions are solved together, so chunks are large: two per worker,
     # at most CHUNK_MOVEMENTS movements (the progress still moves, and a batch beyond that gains little)
     chunk = max(1, min(CHUNK_MOVEMENTS, math.ceil(len(tasks) / (2 * workers))))
-    results = map_chunks(_run_chunk, tasks, backend=backend, workers=workers, chunk_size=chunk,
-                         scheduler=scheduler, progress=progress, desc=f"compare x {len(options.criteria)} criteria",
-                         unit="movement", batched=True)
+    results = map_chunks(
+        _run_chunk,
+        tasks,
+        backend=backend,
+        workers=workers,
+        chunk_size=chunk,
+        scheduler=scheduler,
+        progress=progress,
+        desc=f"compare x {len(options.criteria)} criteria",
+        unit="movement",
+        batched=True,
+    )
     movements = [r for r in results if isinstance(r, MovementResult)]
     skipped += [r for r in results if isinstance(r, Skipped)]
     default_subjects = sorted(s for s, f in frames_used.items() if f.default_arm)
     for subj, frame in frames_used.items():
-        why = check_postures(subj, [m.hand_measured for m in movements if m.subject == subj], frame,
-                             options.plane, source=arms_source)
+        why = check_postures(
+            subj, [m.hand_measured for m in movements if m.subject == subj], frame, options.plane, source=arms_source
+        )
         if why:
             warnings.warn(why, PostureWarning, stacklevel=2)
-    return Analysis(options, movements, skipped, len(recordings) + n_read_problems,
-                    default_subjects, frames_used)
+    return Analysis(options, movements, skipped, len(recordings) + n_read_problems, default_subjects, frames_used)
 
 
 # -- statistics -------------------------------------------------------------------------------
+
 
 def _subjects(movements) -> list[str]:
     seen: dict[str, None] = {}
@@ -640,8 +750,16 @@ def table3_rows(x, y) -> dict:
     x = np.asarray(x, float)
     y = np.asarray(y, float)
     n = len(x)
-    row = {"n": n, "r": None, "t": None, "df": n - 2 if n >= 3 else None, "p": None, "slope": None,
-           "intercept": None, "note": ""}
+    row = {
+        "n": n,
+        "r": None,
+        "t": None,
+        "df": n - 2 if n >= 3 else None,
+        "p": None,
+        "slope": None,
+        "intercept": None,
+        "note": "",
+    }
     if n < 3:
         row["note"] = f"fewer than 3 movements ({n})"
         return row
@@ -650,8 +768,11 @@ def table3_rows(x, y) -> dict:
         row["note"] = "measured whole deviations are constant"
         return row
     if sy <= 1e-9 * sx:
-        row.update(slope=0.0, intercept=float(np.mean(y)),
-                   note="predicted whole deviations are constant (straight paths): no correlation")
+        row.update(
+            slope=0.0,
+            intercept=float(np.mean(y)),
+            note="predicted whole deviations are constant (straight paths): no correlation",
+        )
         return row
     # scipy.stats is imported here, not at module top: it takes about a second, and every
     # command of the command line imports this module
@@ -660,13 +781,19 @@ def table3_rows(x, y) -> dict:
     lr = stats.linregress(x, y)
     pr = stats.pearsonr(x, y)
     t = lr.slope / lr.stderr if lr.stderr > 0 else math.copysign(math.inf, lr.slope)
-    row.update(r=_finite(pr.statistic), t=_finite(t), p=_finite(pr.pvalue), slope=float(lr.slope),
-               intercept=float(lr.intercept))
+    row.update(
+        r=_finite(pr.statistic),
+        t=_finite(t),
+        p=_finite(pr.pvalue),
+        slope=float(lr.slope),
+        intercept=float(lr.intercept),
+    )
     return row
 
 
-def table3(movements: Sequence[MovementResult], criteria: Sequence[str] | None = None,
-           plane: str | None = None) -> list[dict]:
+def table3(
+    movements: Sequence[MovementResult], criteria: Sequence[str] | None = None, plane: str | None = None
+) -> list[dict]:
     """Table 3: per subject and criterion, predicted against measured whole deviation.
 
     Rows ``{subject, plane, criterion, n, r, t, df, p, slope, intercept, note}``
@@ -693,9 +820,17 @@ def paired_test(a, b, n_comparisons: int, alpha: float = 0.05) -> dict:
     a = np.asarray(a, float)
     b = np.asarray(b, float)
     n = len(a)
-    out = {"n": n, "t": None, "df": n - 1 if n >= 2 else None, "p": None, "p_uncorrected": None,
-           "mean_a": float(np.mean(a)) if n else None, "mean_b": float(np.mean(b)) if n else None,
-           "smaller": None, "note": ""}
+    out = {
+        "n": n,
+        "t": None,
+        "df": n - 1 if n >= 2 else None,
+        "p": None,
+        "p_uncorrected": None,
+        "mean_a": float(np.mean(a)) if n else None,
+        "mean_b": float(np.mean(b)) if n else None,
+        "smaller": None,
+        "note": "",
+    }
     if n < 2:
         out["note"] = f"fewer than 2 movements ({n})"
         return out
@@ -703,7 +838,7 @@ def paired_test(a, b, n_comparisons: int, alpha: float = 0.05) -> dict:
     if np.all(d == d[0]) and d[0] == 0:
         out["note"] = "identical MSEs"
         return out
-    from scipy import stats   # see table3_rows
+    from scipy import stats  # see table3_rows
 
     res = stats.ttest_rel(a, b)
     t, p = float(res.statistic), float(res.pvalue)
@@ -719,8 +854,12 @@ def paired_test(a, b, n_comparisons: int, alpha: float = 0.05) -> dict:
     return out
 
 
-def table4(movements: Sequence[MovementResult], criteria: Sequence[str] | None = None,
-           alpha: float = 0.05, plane: str | None = None) -> list[dict]:
+def table4(
+    movements: Sequence[MovementResult],
+    criteria: Sequence[str] | None = None,
+    alpha: float = 0.05,
+    plane: str | None = None,
+) -> list[dict]:
     """Table 4: paired comparisons of the MSEs between every pair of criteria, per subject.
 
     For each subject and measure (position, velocity, acceleration, torque),
@@ -742,15 +881,27 @@ def table4(movements: Sequence[MovementResult], criteria: Sequence[str] | None =
         for a, b in pairs:
             for meas in MEASURES:
                 key = f"mse_{meas}"
-                res = paired_test([m.predictions[a][key] for m in ms], [m.predictions[b][key] for m in ms],
-                                  len(pairs), alpha)
+                res = paired_test(
+                    [m.predictions[a][key] for m in ms], [m.predictions[b][key] for m in ms], len(pairs), alpha
+                )
                 res["smaller"] = {"a": a, "b": b}.get(res["smaller"])
-                rows.append({"subject": subj, "plane": plane or ms[0].plane, "pair": f"{a}-{b}", "a": a, "b": b,
-                             "measure": meas, **res, "n_comparisons": len(pairs)})
+                rows.append(
+                    {
+                        "subject": subj,
+                        "plane": plane or ms[0].plane,
+                        "pair": f"{a}-{b}",
+                        "a": a,
+                        "b": b,
+                        "measure": meas,
+                        **res,
+                        "n_comparisons": len(pairs),
+                    }
+                )
     return rows
 
 
 # -- outputs ----------------------------------------------------------------------------------
+
 
 def summary(analysis: Analysis, t3: list | None = None, t4: list | None = None, extra: dict | None = None) -> dict:
     """The summary document (``summary.json``) of an analysis."""
@@ -769,8 +920,11 @@ def summary(analysis: Analysis, t3: list | None = None, t4: list | None = None, 
         "n_samples_interpolated": sum(r.n_interpolated for r in repairs),
         "n_dropped_samples": sum(r.n_dropped for r in repairs),
         "max_time_correction_ms": max([r.max_time_correction_ms for r in repairs], default=0.0),
-        "movements": [{"subject": m.subject, "trial": m.trial, **m.repair.to_dict()}
-                      for m in analysis.movements if m.repair is not None and m.repair.changed],
+        "movements": [
+            {"subject": m.subject, "trial": m.trial, **m.repair.to_dict()}
+            for m in analysis.movements
+            if m.repair is not None and m.repair.changed
+        ],
         "policy": o.repair.to_dict(),
     }
     d = {
@@ -782,21 +936,36 @@ def summary(analysis: Analysis, t3: list | None = None, t4: list | None = None, 
         "reason_categories": {c: REASON_CATEGORIES[c] for c in reasons},
         "repairs": repaired,
         "default_arm_subjects": list(analysis.default_arm_subjects),
-        "subjects": {s: {"L1": f.arm.L1, "L2": f.arm.L2, "default_arm": f.default_arm,
-                         "shoulder": f.shoulder.tolist(), "facing": f.facing.tolist(), "side": f.side,
-                         "n_analysed": sum(1 for m in analysis.movements if m.subject == s),
-                         "n_skipped": sum(1 for m in analysis.skipped if m.subject == s)}
-                     for s, f in analysis.arms.items()},
+        "subjects": {
+            s: {
+                "L1": f.arm.L1,
+                "L2": f.arm.L2,
+                "default_arm": f.default_arm,
+                "shoulder": f.shoulder.tolist(),
+                "facing": f.facing.tolist(),
+                "side": f.side,
+                "n_analysed": sum(1 for m in analysis.movements if m.subject == s),
+                "n_skipped": sum(1 for m in analysis.skipped if m.subject == s),
+            }
+            for s, f in analysis.arms.items()
+        },
         "options": o.to_dict(),
         "table3": t3,
         "table4": t4,
         "bonferroni": "p of table4 = min(1, p_uncorrected * n_comparisons); the family is the criterion "
-                      "pairs of one subject, plane and measure",
+        "pairs of one subject, plane and measure",
         "torque": "link torque of Eq. (7) with B = 0 (measured and predicted)",
-        "units": {"whole_deviation": "m^2", "mse_position": MSE_UNITS["position"],
-                  "mse_velocity": MSE_UNITS["velocity"], "mse_acceleration": MSE_UNITS["acceleration"],
-                  "mse_torque": MSE_UNITS["torque"], "slope": "1", "t": "1", "time": "s",
-                  "frame": f"shoulder-centred arm frame, x and {second} (docs/conventions.md)"},
+        "units": {
+            "whole_deviation": "m^2",
+            "mse_position": MSE_UNITS["position"],
+            "mse_velocity": MSE_UNITS["velocity"],
+            "mse_acceleration": MSE_UNITS["acceleration"],
+            "mse_torque": MSE_UNITS["torque"],
+            "slope": "1",
+            "t": "1",
+            "time": "s",
+            "frame": f"shoulder-centred arm frame, x and {second} (docs/conventions.md)",
+        },
     }
     if extra:
         d.update(extra)
@@ -804,12 +973,38 @@ def summary(analysis: Analysis, t3: list | None = None, t4: list | None = None, 
 
 
 MOVEMENT_COLUMNS_H = (
-    "subject", "trial", "criterion", "plane", "arm", "L1_m", "L2_m", "onset_s", "offset_s", "duration_s",
-    "start_x_m", "start_y_m", "end_x_m", "end_y_m", "wd_measured_m2", "wd_predicted_m2",
-    "mse_position_m2", "mse_velocity_m2_per_s2", "mse_acceleration_m2_per_s4", "mse_torque_N2m2",
-    "peak_speed_measured_m_per_s", "t_peak_measured_s", "peak_speed_predicted_m_per_s", "t_peak_predicted_s",
-    "cost", "status", "repair_clock", "repair_max_time_correction_ms", "repair_n_interpolated",
-    "repair_n_dropped", "repair")
+    "subject",
+    "trial",
+    "criterion",
+    "plane",
+    "arm",
+    "L1_m",
+    "L2_m",
+    "onset_s",
+    "offset_s",
+    "duration_s",
+    "start_x_m",
+    "start_y_m",
+    "end_x_m",
+    "end_y_m",
+    "wd_measured_m2",
+    "wd_predicted_m2",
+    "mse_position_m2",
+    "mse_velocity_m2_per_s2",
+    "mse_acceleration_m2_per_s4",
+    "mse_torque_N2m2",
+    "peak_speed_measured_m_per_s",
+    "t_peak_measured_s",
+    "peak_speed_predicted_m_per_s",
+    "t_peak_predicted_s",
+    "cost",
+    "status",
+    "repair_clock",
+    "repair_max_time_correction_ms",
+    "repair_n_interpolated",
+    "repair_n_dropped",
+    "repair",
+)
 
 #: The repair columns of ``movements.csv`` (:class:`armtraj.analysis.recordings.Repair`).
 REPAIR_COLUMNS = MOVEMENT_COLUMNS_H[-5:]
@@ -849,24 +1044,49 @@ def movement_rows(movements: Sequence[MovementResult], repairs: bool = False) ->
     rows = []
     for m in movements:
         rep = m.repair
-        extra = {} if not repairs else {
-            "repair_clock": rep.clock if rep else None,
-            "repair_max_time_correction_ms": rep.max_time_correction_ms if rep else None,
-            "repair_n_interpolated": rep.n_interpolated if rep else None,
-            "repair_n_dropped": rep.n_dropped if rep else None,
-            "repair": rep.text() if rep else None}
+        extra = (
+            {}
+            if not repairs
+            else {
+                "repair_clock": rep.clock if rep else None,
+                "repair_max_time_correction_ms": rep.max_time_correction_ms if rep else None,
+                "repair_n_interpolated": rep.n_interpolated if rep else None,
+                "repair_n_dropped": rep.n_dropped if rep else None,
+                "repair": rep.text() if rep else None,
+            }
+        )
         for c, p in m.predictions.items():
-            rows.append({
-                "subject": m.subject, "trial": m.trial, "criterion": c, "plane": m.plane,
-                "arm": "default" if m.default_arm else "subject", "L1_m": m.arm.L1, "L2_m": m.arm.L2,
-                "onset_s": m.onset_s, "offset_s": m.offset_s, "duration_s": m.duration_s,
-                "start_x_m": m.start[0], "start_y_m": m.start[1], "end_x_m": m.end[0], "end_y_m": m.end[1],
-                "wd_measured_m2": m.wd_measured, "wd_predicted_m2": p["wd"],
-                "mse_position_m2": p["mse_position"], "mse_velocity_m2_per_s2": p["mse_velocity"],
-                "mse_acceleration_m2_per_s4": p["mse_acceleration"], "mse_torque_N2m2": p["mse_torque"],
-                "peak_speed_measured_m_per_s": m.peak_speed, "t_peak_measured_s": m.t_peak,
-                "peak_speed_predicted_m_per_s": p["peak_speed"], "t_peak_predicted_s": p["t_peak"],
-                "cost": p["cost"], "status": p["status"], **extra})
+            rows.append(
+                {
+                    "subject": m.subject,
+                    "trial": m.trial,
+                    "criterion": c,
+                    "plane": m.plane,
+                    "arm": "default" if m.default_arm else "subject",
+                    "L1_m": m.arm.L1,
+                    "L2_m": m.arm.L2,
+                    "onset_s": m.onset_s,
+                    "offset_s": m.offset_s,
+                    "duration_s": m.duration_s,
+                    "start_x_m": m.start[0],
+                    "start_y_m": m.start[1],
+                    "end_x_m": m.end[0],
+                    "end_y_m": m.end[1],
+                    "wd_measured_m2": m.wd_measured,
+                    "wd_predicted_m2": p["wd"],
+                    "mse_position_m2": p["mse_position"],
+                    "mse_velocity_m2_per_s2": p["mse_velocity"],
+                    "mse_acceleration_m2_per_s4": p["mse_acceleration"],
+                    "mse_torque_N2m2": p["mse_torque"],
+                    "peak_speed_measured_m_per_s": m.peak_speed,
+                    "t_peak_measured_s": m.t_peak,
+                    "peak_speed_predicted_m_per_s": p["peak_speed"],
+                    "t_peak_predicted_s": p["t_peak"],
+                    "cost": p["cost"],
+                    "status": p["status"],
+                    **extra,
+                }
+            )
     return rows
 
 
@@ -880,8 +1100,22 @@ def movements_csv_text(movements: Sequence[MovementResult], plane: str = "horizo
 
 
 TABLE3_COLUMNS = ("subject", "plane", "criterion", "n", "r", "t", "df", "p", "slope", "intercept", "note")
-TABLE4_COLUMNS = ("subject", "plane", "pair", "measure", "n", "t", "df", "p", "p_uncorrected", "smaller",
-                  "mean_a", "mean_b", "n_comparisons", "note")
+TABLE4_COLUMNS = (
+    "subject",
+    "plane",
+    "pair",
+    "measure",
+    "n",
+    "t",
+    "df",
+    "p",
+    "p_uncorrected",
+    "smaller",
+    "mean_a",
+    "mean_b",
+    "n_comparisons",
+    "note",
+)
 
 
 def table3_csv_text(rows) -> str:
@@ -896,10 +1130,20 @@ def table4_csv_text(rows) -> str:
 
 # -- synthetic data ---------------------------------------------------------------------------
 
-def synthetic_movements(criterion: str = "AJ", n_movements: int = 20, subjects: Mapping[str, SubjectArm] | None = None,
-                        plane: str = "horizontal", rate: float = 200.0, noise: float = 2e-4, seed: int = 0,
-                        rest: float = 0.2, duration: tuple = (0.45, 0.75), min_distance: float = 0.15,
-                        max_distance: float = 0.35) -> tuple[list[Recording], dict[str, SubjectArm]]:
+
+def synthetic_movements(
+    criterion: str = "AJ",
+    n_movements: int = 20,
+    subjects: Mapping[str, SubjectArm] | None = None,
+    plane: str = "horizontal",
+    rate: float = 200.0,
+    noise: float = 2e-4,
+    seed: int = 0,
+    rest: float = 0.2,
+    duration: tuple = (0.45, 0.75),
+    min_distance: float = 0.15,
+    max_distance: float = 0.35,
+) -> tuple[list[Recording], dict[str, SubjectArm]]:
     """Movements made by one criterion across the workspace, with measurement noise.
 
     Each movement rests for ``rest`` s at its start, moves along the
@@ -919,8 +1163,9 @@ def synthetic_movements(criterion: str = "AJ", n_movements: int = 20, subjects: 
     """
     plane = check_plane(plane)
     if subjects is None:
-        subjects = {"S1": SubjectArm("S1", Arm().scaled(0.29, 0.34), np.array([0.12, -0.25]),
-                                     np.array([0.0, 1.0]), "right")}
+        subjects = {
+            "S1": SubjectArm("S1", Arm().scaled(0.29, 0.34), np.array([0.12, -0.25]), np.array([0.0, 1.0]), "right")
+        }
     rng = np.random.default_rng(seed)
     names = list(subjects)
     recs = []

@@ -58,7 +58,7 @@ def _demos(shape: str):
     if path is None:
         known = ", ".join(sorted(p.stem for p in names.values()))
         raise InputError(f"--lasa: unknown shape {shape!r}; expected one of {known}")
-    from scipy.io import loadmat     # here: 0.17 s to import, which every command line start would pay
+    from scipy.io import loadmat  # here: 0.17 s to import, which every command line start would pay
 
     mat = loadmat(path)
     out = []

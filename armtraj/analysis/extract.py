@@ -70,8 +70,16 @@ from armtraj._solvers.via import ViaResult, solve_via
 from armtraj._validate import choice, positive_finite
 from armtraj.analysis.recordings import ONSET_FRACTION, Recording, check_recording, hand_kinematics, onset_offset
 
-__all__ = ["extract_via_points", "ExtractionResult", "Segmentation", "segment_recording", "regenerate",
-           "SEGMENTS", "BOUNDARIES", "DEFAULT_CUTOFF"]
+__all__ = [
+    "extract_via_points",
+    "ExtractionResult",
+    "Segmentation",
+    "segment_recording",
+    "regenerate",
+    "SEGMENTS",
+    "BOUNDARIES",
+    "DEFAULT_CUTOFF",
+]
 
 #: How :func:`segment_recording` chooses the part of the recording to extract from.
 SEGMENTS = ("onset", "none")
@@ -144,8 +152,15 @@ def _check_recording_arrays(t, xy, min_samples: int):
     return t, xy
 
 
-def segment_recording(t, xy, *, segment: str = "onset", cutoff: float = DEFAULT_CUTOFF,
-                      allow_moving_end: bool = True, fraction: float = ONSET_FRACTION) -> Segmentation:
+def segment_recording(
+    t,
+    xy,
+    *,
+    segment: str = "onset",
+    cutoff: float = DEFAULT_CUTOFF,
+    allow_moving_end: bool = True,
+    fraction: float = ONSET_FRACTION,
+) -> Segmentation:
     """The segment of a recording that :func:`extract_via_points` works on (see the module docs).
 
     Parameters
@@ -183,9 +198,21 @@ def segment_recording(t, xy, *, segment: str = "onset", cutoff: float = DEFAULT_
     if segment == "none":
         v = np.gradient(xy, t, axis=0, edge_order=2) if len(t) >= 3 else np.zeros_like(xy)
         a = np.gradient(v, t, axis=0, edge_order=2) if len(t) >= 3 else np.zeros_like(xy)
-        return Segmentation(t=t, p=xy, v=v, a=a, onset_s=float(t[0]), offset_s=float(t[-1]), segment="none",
-                            cutoff=None, moving_start=False, moving_end=False,
-                            peak_speed=float(np.max(np.linalg.norm(v, axis=1))), recorded_t=t, recorded=xy)
+        return Segmentation(
+            t=t,
+            p=xy,
+            v=v,
+            a=a,
+            onset_s=float(t[0]),
+            offset_s=float(t[-1]),
+            segment="none",
+            cutoff=None,
+            moving_start=False,
+            moving_end=False,
+            peak_speed=float(np.max(np.linalg.norm(v, axis=1))),
+            recorded_t=t,
+            recorded=xy,
+        )
     # checked here, before the filter's message about the sampling rate could mislead
     cutoff = positive_finite("cutoff", cutoff)
     check_recording(Recording("recording", "", t, xy))
@@ -199,10 +226,21 @@ def segment_recording(t, xy, *, segment: str = "onset", cutoff: float = DEFAULT_
     # the recording's own samples in [onset, offset] (a hair of slack for a resampled grid's rounding)
     slack = 1e-9 * max(1.0, abs(t_off))
     keep = (t >= t_on - slack) & (t <= t_off + slack)
-    return Segmentation(t=kin.t[sl], p=kin.p[sl], v=kin.v[sl], a=kin.a[sl], onset_s=t_on, offset_s=t_off,
-                        segment="onset", cutoff=cutoff, moving_start=moving_start, moving_end=moving_end,
-                        peak_speed=peak, recorded_t=t[keep], recorded=xy[keep])
-
+    return Segmentation(
+        t=kin.t[sl],
+        p=kin.p[sl],
+        v=kin.v[sl],
+        a=kin.a[sl],
+        onset_s=t_on,
+        offset_s=t_off,
+        segment="onset",
+        cutoff=cutoff,
+        moving_start=moving_start,
+        moving_end=moving_end,
+        peak_speed=peak,
+        recorded_t=t[keep],
+        recorded=xy[keep],
+    )
 
 
 def recorded_at(t, rec_t, rec) -> np.ndarray:
@@ -220,6 +258,7 @@ def recorded_at(t, rec_t, rec) -> np.ndarray:
     hit = np.abs(rec_t[nearest] - t) <= 1e-6 * step
     out[hit] = rec[nearest[hit]]
     return out
+
 
 @dataclass(frozen=True)
 class ExtractionResult:
@@ -329,25 +368,52 @@ class ExtractionResult:
     def to_dict(self) -> dict:
         return {
             "count": self.count,
-            "via": [{"t": float(t), "x": float(p[0]), "y": float(p[1])}
-                    for t, p in zip(self.via_times, self.via, strict=True)],
+            "via": [
+                {"t": float(t), "x": float(p[0]), "y": float(p[1])}
+                for t, p in zip(self.via_times, self.via, strict=True)
+            ],
             "via_index": [int(i) for i in self.via_index],
-            "onset_s": self.onset_s, "offset_s": self.offset_s,
-            "segment": self.segment, "boundary": self.boundary, "cutoff": self.cutoff,
-            "max_error": self.max_error, "rms_error": self.rms_error,
-            "recorded_max_error": self.recorded_max_error, "recorded_rms_error": self.recorded_rms_error,
-            "tolerance": self.tolerance, "metric": self.metric, "within_tolerance": self.within_tolerance,
-            "criterion": self.criterion, "cost": float(self.result.cost),
-            "history": self.history, "solves": self.solves, "time_s": self.time_s,
-            "t": self.t.tolist(), "hand": self.hand.tolist(), "filtered": self.filtered.tolist(),
-            "recorded_t": self.recorded_t.tolist(), "recorded": self.recorded.tolist(),
+            "onset_s": self.onset_s,
+            "offset_s": self.offset_s,
+            "segment": self.segment,
+            "boundary": self.boundary,
+            "cutoff": self.cutoff,
+            "max_error": self.max_error,
+            "rms_error": self.rms_error,
+            "recorded_max_error": self.recorded_max_error,
+            "recorded_rms_error": self.recorded_rms_error,
+            "tolerance": self.tolerance,
+            "metric": self.metric,
+            "within_tolerance": self.within_tolerance,
+            "criterion": self.criterion,
+            "cost": float(self.result.cost),
+            "history": self.history,
+            "solves": self.solves,
+            "time_s": self.time_s,
+            "t": self.t.tolist(),
+            "hand": self.hand.tolist(),
+            "filtered": self.filtered.tolist(),
+            "recorded_t": self.recorded_t.tolist(),
+            "recorded": self.recorded.tolist(),
             "recorded_hand": self.recorded_hand.tolist(),
-            "units": {"t": "s, the recording's clock", "via": "t in s (the recording's clock), x and y in m",
-                      "onset_s": "s", "offset_s": "s", "cutoff": "Hz",
-                      "max_error": "m, against filtered", "rms_error": "m, against filtered",
-                      "recorded_max_error": "m, against recorded", "recorded_rms_error": "m, against recorded",
-                      "tolerance": "m", "hand": "m", "filtered": "m", "recorded_t": "s", "recorded": "m",
-                      "recorded_hand": "m", "cost": _cost_unit(self.criterion)},
+            "units": {
+                "t": "s, the recording's clock",
+                "via": "t in s (the recording's clock), x and y in m",
+                "onset_s": "s",
+                "offset_s": "s",
+                "cutoff": "Hz",
+                "max_error": "m, against filtered",
+                "rms_error": "m, against filtered",
+                "recorded_max_error": "m, against recorded",
+                "recorded_rms_error": "m, against recorded",
+                "tolerance": "m",
+                "hand": "m",
+                "filtered": "m",
+                "recorded_t": "s",
+                "recorded": "m",
+                "recorded_hand": "m",
+                "cost": _cost_unit(self.criterion),
+            },
         }
 
     def to_dataframe(self):
@@ -393,9 +459,25 @@ def _errors(data, hand):
     return d, float(np.max(d)), float(np.sqrt(np.mean(d**2)))
 
 
-def regenerate(criterion, t, xy, via_index, *, via_times=None, plane="horizontal", arm=None, viscosity=None,
-               options=None, times="given", time_options=None, initial_times=None, seed=None, throw=True,
-               start_state=None, end_state=None):
+def regenerate(
+    criterion,
+    t,
+    xy,
+    via_index,
+    *,
+    via_times=None,
+    plane="horizontal",
+    arm=None,
+    viscosity=None,
+    options=None,
+    times="given",
+    time_options=None,
+    initial_times=None,
+    seed=None,
+    throw=True,
+    start_state=None,
+    end_state=None,
+):
     """The movement through the samples ``via_index`` of ``(t, xy)`` (start and end: first and last sample).
 
     ``t`` may have any origin; the movement's own time runs from 0 at
@@ -410,15 +492,33 @@ def regenerate(criterion, t, xy, via_index, *, via_times=None, plane="horizontal
     tt = t - t[0]
     T = float(tt[-1])
     idx = np.asarray(sorted(via_index), dtype=int)
-    common = dict(plane=plane, arm=arm, viscosity=viscosity, options=options, samples=2, throw=throw,
-                  start_state=start_state, end_state=end_state)
+    common = dict(
+        plane=plane,
+        arm=arm,
+        viscosity=viscosity,
+        options=options,
+        samples=2,
+        throw=throw,
+        start_state=start_state,
+        end_state=end_state,
+    )
     if len(idx) == 0:
         r = solve(criterion, xy[0], xy[-1], T, **common)
     else:
         vt = tt[idx] if via_times is None else np.asarray(via_times, float)
-        r = solve_via(criterion, xy[0], xy[-1], T, xy[idx], via_times=vt, times=times,
-                      initial_times=initial_times or ("given" if times != "given" else None), seed=seed,
-                      time_options=time_options, **common)
+        r = solve_via(
+            criterion,
+            xy[0],
+            xy[-1],
+            T,
+            xy[idx],
+            via_times=vt,
+            times=times,
+            initial_times=initial_times or ("given" if times != "given" else None),
+            seed=seed,
+            time_options=time_options,
+            **common,
+        )
     return r, r.trajectory.hand(np.clip(tt, 0.0, T))
 
 
@@ -435,10 +535,26 @@ def measured_state(arm, plane, p, v, a) -> np.ndarray:
     return np.stack([dth, ddth])
 
 
-def extract_via_points(t, xy, tolerance, *, criterion="commanded-torque-change", metric="max",
-                       plane="horizontal", arm=None, viscosity=None, options=None, refine=True,
-                       max_via=80, min_gap=3, search_basis_size=12, segment="onset", cutoff=DEFAULT_CUTOFF,
-                       boundary="rest", progress: Callable | None = None) -> ExtractionResult:
+def extract_via_points(
+    t,
+    xy,
+    tolerance,
+    *,
+    criterion="commanded-torque-change",
+    metric="max",
+    plane="horizontal",
+    arm=None,
+    viscosity=None,
+    options=None,
+    refine=True,
+    max_via=80,
+    min_gap=3,
+    search_basis_size=12,
+    segment="onset",
+    cutoff=DEFAULT_CUTOFF,
+    boundary="rest",
+    progress: Callable | None = None,
+) -> ExtractionResult:
     """Extract the fewest via points that regenerate the recording within ``tolerance``.
 
     Parameters
@@ -511,18 +627,22 @@ def extract_via_points(t, xy, tolerance, *, criterion="commanded-torque-change",
     arm = get_arm(arm)
     seg = segment_recording(t, xy, segment=segment, cutoff=cutoff)
     if len(seg.t) < 2 * min_gap + 3:
-        raise InputError(f"recording: {len(seg.t)} samples from onset to offset are too few to extract from "
-                         f"(need at least {2 * min_gap + 3})")
+        raise InputError(
+            f"recording: {len(seg.t)} samples from onset to offset are too few to extract from "
+            f"(need at least {2 * min_gap + 3})"
+        )
     st, sp = seg.t, seg.p
     states = {}
     if boundary == "measured":
         try:
-            states = {"start_state": measured_state(arm, plane, sp[0], seg.v[0], seg.a[0]),
-                      "end_state": measured_state(arm, plane, sp[-1], seg.v[-1], seg.a[-1])}
+            states = {
+                "start_state": measured_state(arm, plane, sp[0], seg.v[0], seg.a[0]),
+                "end_state": measured_state(arm, plane, sp[-1], seg.v[-1], seg.a[-1]),
+            }
         except InputError as exc:
             raise InputError(f"recording: the measured state at the segment's ends cannot be used ({exc})") from None
     n = len(st)
-    xy = sp          # the search places via points on the segment's samples
+    xy = sp  # the search places via points on the segment's samples
     solves = 0
     history: list = []
 
@@ -535,8 +655,9 @@ def extract_via_points(t, xy, tolerance, *, criterion="commanded-torque-change",
         nonlocal solves
         solves += 1
         try:
-            r, hand = regenerate(criterion, st, sp, idx, plane=plane, arm=arm, viscosity=viscosity, options=search,
-                                 throw=False, **states)
+            r, hand = regenerate(
+                criterion, st, sp, idx, plane=plane, arm=arm, viscosity=viscosity, options=search, throw=False, **states
+            )
         except ArmtrajError as exc:
             return None, None, np.inf, np.inf, str(exc)
         d, emax, erms = _errors(sp, hand)
@@ -623,7 +744,7 @@ def extract_via_points(t, xy, tolerance, *, criterion="commanded-torque-change",
             break
         trial = sorted(idx + [cand])
         r2, d2, e2, rm2, why = evaluate(trial, "insert")
-        if r2 is None:          # that point cannot be planned through: never try it again
+        if r2 is None:  # that point cannot be planned through: never try it again
             rejected.add(cand)
             continue
         state = (trial, r2, d2, e2, rm2)
@@ -642,10 +763,31 @@ def extract_via_points(t, xy, tolerance, *, criterion="commanded-torque-change",
     rec_hand = r.trajectory.hand(np.clip(seg.recorded_t - st[0], 0.0, T))
     _, rmax, rrms = _errors(seg.recorded, rec_hand)
     return ExtractionResult(
-        count=len(idx), via_times=st[idx] if idx else np.zeros(0), via=sp[idx] if idx else np.zeros((0, 2)),
-        via_index=np.asarray(idx, dtype=int), max_error=emax, rms_error=erms, tolerance=tol, metric=metric,
-        within_tolerance=score(emax, erms) <= tol, t=st, hand=hand, filtered=sp, result=r,
-        criterion=r.criterion, history=history, solves=solves, time_s=time.perf_counter() - t0_wall,
-        onset_s=seg.onset_s, offset_s=seg.offset_s, segment=seg.segment, boundary=boundary, cutoff=seg.cutoff,
-        recorded_t=seg.recorded_t, recorded=seg.recorded, recorded_hand=rec_hand,
-        recorded_max_error=rmax, recorded_rms_error=rrms)
+        count=len(idx),
+        via_times=st[idx] if idx else np.zeros(0),
+        via=sp[idx] if idx else np.zeros((0, 2)),
+        via_index=np.asarray(idx, dtype=int),
+        max_error=emax,
+        rms_error=erms,
+        tolerance=tol,
+        metric=metric,
+        within_tolerance=score(emax, erms) <= tol,
+        t=st,
+        hand=hand,
+        filtered=sp,
+        result=r,
+        criterion=r.criterion,
+        history=history,
+        solves=solves,
+        time_s=time.perf_counter() - t0_wall,
+        onset_s=seg.onset_s,
+        offset_s=seg.offset_s,
+        segment=seg.segment,
+        boundary=boundary,
+        cutoff=seg.cutoff,
+        recorded_t=seg.recorded_t,
+        recorded=seg.recorded,
+        recorded_hand=rec_hand,
+        recorded_max_error=rmax,
+        recorded_rms_error=rrms,
+    )

@@ -75,20 +75,50 @@ import numpy as np
 from armtraj._model.arm import Arm
 from armtraj._errors import InputError
 from armtraj._model.kinematics import check_plane, forward_kinematics
-from armtraj.analysis._formats import (Table, file_kind, read_c3d, read_mot, read_table, read_trc,
-                                       table_from_text)
+from armtraj.analysis._formats import Table, file_kind, read_c3d, read_mot, read_table, read_trc, table_from_text
 from armtraj.analysis._repair import REASON_CATEGORIES, MovementError, Repair, RepairPolicy, repair_samples
 from armtraj._validate import shown
 
 __all__ = [
-    "Recording", "Skipped", "MovementError", "SubjectArm", "Kinematics", "Segment", "Repair", "RepairPolicy",
-    "read_movements", "parse_movements", "movements_from_frame", "movements_csv_text", "read_recording",
-    "recording_from_arrays", "repair_recording", "read_table", "Table",
-    "read_arms", "parse_arms", "arms_toml_text", "subject_arm", "check_postures", "PostureWarning",
+    "Recording",
+    "Skipped",
+    "MovementError",
+    "SubjectArm",
+    "Kinematics",
+    "Segment",
+    "Repair",
+    "RepairPolicy",
+    "read_movements",
+    "parse_movements",
+    "movements_from_frame",
+    "movements_csv_text",
+    "read_recording",
+    "recording_from_arrays",
+    "repair_recording",
+    "read_table",
+    "Table",
+    "read_arms",
+    "parse_arms",
+    "arms_toml_text",
+    "subject_arm",
+    "check_postures",
+    "PostureWarning",
     "MAX_PLAUSIBLE_ELBOW",
-    "check_recording", "resample_uniform", "lowpass", "differentiate", "onset_offset", "rest_speeds",
-    "hand_kinematics", "segment", "to_arm_frame", "from_arm_frame",
-    "REQUIRED_COLUMNS", "ONSET_FRACTION", "COLUMN_ALIASES", "REASON_CATEGORIES", "REST_WINDOW_S",
+    "check_recording",
+    "resample_uniform",
+    "lowpass",
+    "differentiate",
+    "onset_offset",
+    "rest_speeds",
+    "hand_kinematics",
+    "segment",
+    "to_arm_frame",
+    "from_arm_frame",
+    "REQUIRED_COLUMNS",
+    "ONSET_FRACTION",
+    "COLUMN_ALIASES",
+    "REASON_CATEGORIES",
+    "REST_WINDOW_S",
 ]
 
 #: Columns the movements CSV must have (after :data:`COLUMN_ALIASES`).
@@ -98,7 +128,8 @@ REQUIRED_COLUMNS = ("subject", "trial", "t", "x", "y")
 #: z_m, t_s`` are the columns armtraj writes (``armtraj solve/via --csv``); ``z`` is the
 #: second coordinate of the sagittal plane.
 COLUMN_ALIASES = {
-    "subject": ("subject",), "trial": ("trial",),
+    "subject": ("subject",),
+    "trial": ("trial",),
     "t": ("t", "t_s", "time", "time_s"),
     "x": ("x", "x_m"),
     "y": ("y", "y_m", "z", "z_m"),
@@ -227,9 +258,11 @@ def _long_form(table: Table) -> tuple[list[Recording], list[Skipped]]:
     cols = _resolve(table, REQUIRED_COLUMNS)
     missing = [c for c in REQUIRED_COLUMNS if c not in cols]
     if missing:
-        raise InputError(f"{table.source}: missing column(s) {', '.join(missing)} in the header "
-                         f"{','.join(table.names)!r}; expected {','.join(REQUIRED_COLUMNS)} (SI units: s, m; "
-                         f"also accepted: {', '.join(a for c in ('t', 'x', 'y') for a in COLUMN_ALIASES[c][1:])})")
+        raise InputError(
+            f"{table.source}: missing column(s) {', '.join(missing)} in the header "
+            f"{','.join(table.names)!r}; expected {','.join(REQUIRED_COLUMNS)} (SI units: s, m; "
+            f"also accepted: {', '.join(a for c in ('t', 'x', 'y') for a in COLUMN_ALIASES[c][1:])})"
+        )
     subj = table.column(cols["subject"])
     trial = table.column(cols["trial"])
     vals, bads = {}, {}
@@ -253,16 +286,20 @@ def _long_form(table: Table) -> tuple[list[Recording], list[Skipped]]:
                 for c in ("t", "x", "y"):
                     if bads[c][i]:
                         cell = table.column(cols[c])[i]
-                        error = (f"{where}: column {c} is {cell} (expected a finite number)" if
-                                 np.isinf(vals[c][i]) else f"{where}: column {c} is not a number ({cell!r})")
+                        error = (
+                            f"{where}: column {c} is {cell} (expected a finite number)"
+                            if np.isinf(vals[c][i])
+                            else f"{where}: column {c} is not a number ({cell!r})"
+                        )
                         break
             if error:
                 break
         if error:
             problems.append(Skipped(s_, tr, error, "bad-row"))
             continue
-        recs.append(Recording(s_, tr, vals["t"][rows], np.column_stack([vals["x"][rows], vals["y"][rows]]),
-                              table.lines[rows]))
+        recs.append(
+            Recording(s_, tr, vals["t"][rows], np.column_stack([vals["x"][rows], vals["y"][rows]]), table.lines[rows])
+        )
     return recs, problems
 
 
@@ -302,8 +339,10 @@ def movements_from_frame(frame) -> tuple[list[Recording], list[Skipped]]:
     if not isinstance(frame, pd.DataFrame):
         raise InputError(f"frame: expected a pandas DataFrame, got {type(frame).__name__}")
     names = tuple(str(c) for c in frame.columns)
-    cells = {n.lower(): ["" if (isinstance(v, float) and math.isnan(v)) else str(v).strip()
-                         for v in frame[c].tolist()] for n, c in zip(names, frame.columns, strict=True)}
+    cells = {
+        n.lower(): ["" if (isinstance(v, float) and math.isnan(v)) else str(v).strip() for v in frame[c].tolist()]
+        for n, c in zip(names, frame.columns, strict=True)
+    }
     n = len(frame)
     table = Table("frame", names, cells, np.arange(2, n + 2), np.full(n, len(names)))
     return _long_form(table)
@@ -336,7 +375,7 @@ def recording_from_arrays(t, xy=None, subject: str = "array", trial: str = "1") 
     InputError
         If the shapes do not fit.
     """
-    import pandas as pd   # imported when a recording is read: it adds 0.2 s to `import armtraj`
+    import pandas as pd  # imported when a recording is read: it adds 0.2 s to `import armtraj`
 
     if isinstance(t, pd.DataFrame):
         low = {str(c).lower(): c for c in t.columns}
@@ -344,8 +383,10 @@ def recording_from_arrays(t, xy=None, subject: str = "array", trial: str = "1") 
         for canon in ("t", "x", "y"):
             found = [a for a in COLUMN_ALIASES[canon] if a in low]
             if not found:
-                raise InputError(f"frame: no column {canon} (or {', '.join(COLUMN_ALIASES[canon][1:])}); got "
-                                 f"{', '.join(map(str, t.columns))}")
+                raise InputError(
+                    f"frame: no column {canon} (or {', '.join(COLUMN_ALIASES[canon][1:])}); got "
+                    f"{', '.join(map(str, t.columns))}"
+                )
             pick[canon] = low[found[0]]
         tt = t[pick["t"]].to_numpy(float)
         p = np.column_stack([t[pick["x"]].to_numpy(float), t[pick["y"]].to_numpy(float)])
@@ -361,8 +402,17 @@ def recording_from_arrays(t, xy=None, subject: str = "array", trial: str = "1") 
     return Recording(subject, trial, a.copy(), p.copy())
 
 
-def read_recording(path, *, marker: str | None = None, axes="x,y", coordinates=None, arm: Arm | None = None,
-                   plane: str = "horizontal", repair: bool = True, policy: RepairPolicy | None = None) -> Recording:
+def read_recording(
+    path,
+    *,
+    marker: str | None = None,
+    axes="x,y",
+    coordinates=None,
+    arm: Arm | None = None,
+    plane: str = "horizontal",
+    repair: bool = True,
+    policy: RepairPolicy | None = None,
+) -> Recording:
     """Read one recorded movement from a file, by its suffix.
 
     * ``.c3d`` (needs ``pip install 'armtraj[c3d]'``), ``.trc``: the trajectory of
@@ -429,21 +479,27 @@ def read_recording(path, *, marker: str | None = None, axes="x,y", coordinates=N
             cols = _resolve(table, ("t", "x", "y"))
             missing = [c for c in ("t", "x", "y") if c not in cols]
             if missing:
-                raise InputError(f"{src}: missing column(s) {', '.join(missing)}; expected a header with t,x,y "
-                                 f"(s, m; or t_s, time, x_m, y_m, z_m), got {','.join(table.names)}")
+                raise InputError(
+                    f"{src}: missing column(s) {', '.join(missing)}; expected a header with t,x,y "
+                    f"(s, m; or t_s, time, x_m, y_m, z_m), got {','.join(table.names)}"
+                )
             if table.n == 0:
                 raise InputError(f"{src}: no samples after the header")
             bad_width = np.flatnonzero(table.widths != len(table.names))
             if bad_width.size:
                 i = int(bad_width[0])
-                raise InputError(f"{src}: line {int(table.lines[i])}: {int(table.widths[i])} fields, expected "
-                                 f"{len(table.names)} ({','.join(table.names)})")
+                raise InputError(
+                    f"{src}: line {int(table.lines[i])}: {int(table.widths[i])} fields, expected "
+                    f"{len(table.names)} ({','.join(table.names)})"
+                )
             v = {}
             for c in ("t", "x", "y"):
                 v[c], bad, k = _numbers(table.column(cols[c]), c)
                 if k >= 0:
-                    raise InputError(f"{src}: line {int(table.lines[k])}: column {c}: expected a finite number, got "
-                                     f"{table.column(cols[c])[k]!r}")
+                    raise InputError(
+                        f"{src}: line {int(table.lines[k])}: column {c}: expected a finite number, got "
+                        f"{table.column(cols[c])[k]!r}"
+                    )
             lines = table.lines
             rec = Recording("file", p.stem, v["t"], np.column_stack([v["x"], v["y"]]), lines)
     if not repair:
@@ -494,15 +550,25 @@ class SubjectArm:
         return from_arm_frame(p, self.shoulder, self.facing, plane, self.side)
 
     def to_dict(self) -> dict:
-        return {"subject": self.subject, "L1": self.arm.L1, "L2": self.arm.L2,
-                "shoulder": self.shoulder.tolist(), "facing": self.facing.tolist(), "side": self.side,
-                "default_arm": self.default_arm, "arm": self.arm.to_dict()}
+        return {
+            "subject": self.subject,
+            "L1": self.arm.L1,
+            "L2": self.arm.L2,
+            "shoulder": self.shoulder.tolist(),
+            "facing": self.facing.tolist(),
+            "side": self.side,
+            "default_arm": self.default_arm,
+            "arm": self.arm.to_dict(),
+        }
 
 
 def _vec(source: str, key: str, v) -> np.ndarray:
-    if (not isinstance(v, list) or len(v) != 2
-            or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in v)
-            or not all(math.isfinite(c) for c in v)):
+    if (
+        not isinstance(v, list)
+        or len(v) != 2
+        or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in v)
+        or not all(math.isfinite(c) for c in v)
+    ):
         raise InputError(f"{source}: {key} must be two finite numbers [a, b], got {shown(v)}")
     return np.array(v, float)
 
@@ -520,7 +586,7 @@ def _subject_entry(subject: str, data: Mapping, source: str, default: Arm) -> Su
         f = np.array([0.0, 1.0])
     side = data.get("side", "right")
     if side not in ("right", "left"):
-        raise InputError(f"{src}: side must be \"right\" or \"left\", got {side!r}")
+        raise InputError(f'{src}: side must be "right" or "left", got {side!r}')
     arm_keys = {k: v for k, v in data.items() if k not in _FRAME_KEYS}
     if not arm_keys:
         return SubjectArm(subject, default, shoulder, f, side, default_arm=True)
@@ -543,8 +609,10 @@ def parse_arms(data: Mapping, source: str = "arms", default: Arm | None = None) 
     out: dict[str, SubjectArm] = {}
     for subject, entry in data.items():
         if not isinstance(entry, Mapping):
-            raise InputError(f"{source}: top-level key {subject!r} is not a table; expected one table per "
-                             "subject, e.g. [MM] with L1 = 0.30, L2 = 0.33 (m)")
+            raise InputError(
+                f"{source}: top-level key {subject!r} is not a table; expected one table per "
+                "subject, e.g. [MM] with L1 = 0.30, L2 = 0.33 (m)"
+            )
         out[str(subject)] = _subject_entry(str(subject), entry, source, default)
     return out
 
@@ -605,8 +673,9 @@ def subject_arm(arms: Mapping[str, SubjectArm] | None, subject: str, default: Ar
 MAX_PLAUSIBLE_ELBOW = math.radians(150.0)
 
 
-def check_postures(subject: str, paths, frame: SubjectArm, plane: str = "horizontal",
-                   source: str = "arms file") -> str | None:
+def check_postures(
+    subject: str, paths, frame: SubjectArm, plane: str = "horizontal", source: str = "arms file"
+) -> str | None:
     """Why a subject's recorded postures are implausible, or None.
 
     The hand paths (arm frame, m) are turned into postures by the inverse kinematics of
@@ -644,29 +713,35 @@ def check_postures(subject: str, paths, frame: SubjectArm, plane: str = "horizon
     deg = np.degrees(th2)
     if np.any(th2 > MAX_PLAUSIBLE_ELBOW):
         share = 100 * float(np.mean(th2 > MAX_PLAUSIBLE_ELBOW))
-        problems.append(f"elbow flexed {deg.min():.0f} to {deg.max():.0f} deg (beyond "
-                        f"{math.degrees(MAX_PLAUSIBLE_ELBOW):.0f} deg in {share:.0f} % of the samples)")
+        problems.append(
+            f"elbow flexed {deg.min():.0f} to {deg.max():.0f} deg (beyond "
+            f"{math.degrees(MAX_PLAUSIBLE_ELBOW):.0f} deg in {share:.0f} % of the samples)"
+        )
     if np.any(hand_fwd <= 0):
         problems.append(f"the hand {-1e2 * hand_fwd.min():.1f} cm behind the shoulder")
     if not problems:
         return None
-    return (f"{source} [{subject}]: implausible postures along the recorded paths: {'; '.join(problems)} "
-            f"(hand {1e2 * np.min(hand_fwd):.1f} to {1e2 * np.max(hand_fwd):.1f} cm in front of the shoulder); "
-            "check shoulder, facing, side, L1 and L2")
+    return (
+        f"{source} [{subject}]: implausible postures along the recorded paths: {'; '.join(problems)} "
+        f"(hand {1e2 * np.min(hand_fwd):.1f} to {1e2 * np.max(hand_fwd):.1f} cm in front of the shoulder); "
+        "check shoulder, facing, side, L1 and L2"
+    )
 
 
 # -- frames -------------------------------------------------------------------------------
+
 
 def _axes(facing, plane: str) -> np.ndarray:
     f = np.asarray(facing, float)
     f = f / np.hypot(*f)
     if check_plane(plane) == "horizontal":
-        return np.array([[f[1], -f[0]], f])       # rows: arm x (right), arm y (forward)
-    return np.array([f, [-f[1], f[0]]])            # rows: arm x (forward), arm z (up)
+        return np.array([[f[1], -f[0]], f])  # rows: arm x (right), arm y (forward)
+    return np.array([f, [-f[1], f[0]]])  # rows: arm x (forward), arm z (up)
 
 
-def to_arm_frame(xy, shoulder=(0.0, 0.0), facing=(0.0, 1.0), plane: str = "horizontal",
-                 side: str = "right") -> np.ndarray:
+def to_arm_frame(
+    xy, shoulder=(0.0, 0.0), facing=(0.0, 1.0), plane: str = "horizontal", side: str = "right"
+) -> np.ndarray:
     """Points in the data's frame (m, shape (..., 2)) -> the shoulder-centred arm frame (module docstring)."""
     q = np.asarray(xy, float) - np.asarray(shoulder, float)
     p = q @ _axes(facing, plane).T
@@ -675,8 +750,9 @@ def to_arm_frame(xy, shoulder=(0.0, 0.0), facing=(0.0, 1.0), plane: str = "horiz
     return p
 
 
-def from_arm_frame(p, shoulder=(0.0, 0.0), facing=(0.0, 1.0), plane: str = "horizontal",
-                   side: str = "right") -> np.ndarray:
+def from_arm_frame(
+    p, shoulder=(0.0, 0.0), facing=(0.0, 1.0), plane: str = "horizontal", side: str = "right"
+) -> np.ndarray:
     """The inverse of :func:`to_arm_frame`."""
     p = np.asarray(p, float)
     if side == "left" and check_plane(plane) == "horizontal":
@@ -686,6 +762,7 @@ def from_arm_frame(p, shoulder=(0.0, 0.0), facing=(0.0, 1.0), plane: str = "hori
 
 # -- signal processing --------------------------------------------------------------------
 
+
 def check_recording(rec: Recording, min_samples: int = 20, max_gap_factor: float = 5.0) -> None:
     """Check a recording's samples; raise :class:`MovementError` with the reason if unusable.
 
@@ -694,8 +771,7 @@ def check_recording(rec: Recording, min_samples: int = 20, max_gap_factor: float
     """
     n = rec.n
     if n < min_samples:
-        raise MovementError(f"too short: {n} samples, at least {min_samples} needed to filter and segment",
-                            "too-short")
+        raise MovementError(f"too short: {n} samples, at least {min_samples} needed to filter and segment", "too-short")
     t, xy = np.asarray(rec.t, float), np.asarray(rec.xy, float)
     if t.shape != (n,) or xy.shape != (n, 2):
         raise MovementError(f"expected t of shape (n,) and xy of shape (n, 2), got {t.shape} and {xy.shape}")
@@ -710,13 +786,17 @@ def check_recording(rec: Recording, min_samples: int = 20, max_gap_factor: float
     dt = np.diff(t)
     if np.any(dt <= 0):
         k = int(np.argmax(dt <= 0)) + 1
-        raise MovementError(f"column t not increasing at {rec.where(k)}: t = {t[k]!r} s after {t[k - 1]!r} s",
-                            "timestamps")
+        raise MovementError(
+            f"column t not increasing at {rec.where(k)}: t = {t[k]!r} s after {t[k - 1]!r} s", "timestamps"
+        )
     med = float(np.median(dt))
     if np.any(dt > max_gap_factor * med):
         k = int(np.argmax(dt > max_gap_factor * med)) + 1
-        raise MovementError(f"gap of {dt[k - 1]:.4g} s before {rec.where(k)} ({dt[k - 1] / med:.3g} times the "
-                            f"median sampling interval {med:.4g} s)", "gap")
+        raise MovementError(
+            f"gap of {dt[k - 1]:.4g} s before {rec.where(k)} ({dt[k - 1] / med:.3g} times the "
+            f"median sampling interval {med:.4g} s)",
+            "gap",
+        )
 
 
 def resample_uniform(t, xy, rate: float | None = None, rtol: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
@@ -776,8 +856,11 @@ def lowpass(x, rate: float, cutoff: float = 10.0, order: int = 4) -> np.ndarray:
 
     x = np.asarray(x, float)
     if not 0 < cutoff < rate / 2:
-        raise MovementError(f"sampling rate {rate:.4g} Hz is too low for the {cutoff:g} Hz low-pass filter "
-                            f"(the cutoff must be below half the rate)", "sampling-rate")
+        raise MovementError(
+            f"sampling rate {rate:.4g} Hz is too low for the {cutoff:g} Hz low-pass filter "
+            f"(the cutoff must be below half the rate)",
+            "sampling-rate",
+        )
     b, a = butter(order, cutoff, btype="low", fs=rate)
     need = 3 * (order + 1)
     if len(x) <= need:
@@ -798,8 +881,9 @@ def differentiate(x, rate: float, order: int = 1) -> np.ndarray:
     return x
 
 
-def onset_offset(speed, fraction: float = ONSET_FRACTION, min_peak_speed: float = 1e-3,
-                 allow_moving_end: bool = False) -> tuple[int, int]:
+def onset_offset(
+    speed, fraction: float = ONSET_FRACTION, min_peak_speed: float = 1e-3, allow_moving_end: bool = False
+) -> tuple[int, int]:
     """Onset and offset: the first and last samples with ``speed >= fraction * max(speed)``.
 
     The 5 % rule of docs/conventions.md, the one implementation that ``compare``,
@@ -817,21 +901,31 @@ def onset_offset(speed, fraction: float = ONSET_FRACTION, min_peak_speed: float 
     v = np.asarray(speed, float)
     peak = float(np.max(v))
     if not peak >= min_peak_speed:
-        raise MovementError(f"no movement: the peak speed {peak:.3g} m/s is below {min_peak_speed:g} m/s",
-                            "no-movement")
+        raise MovementError(
+            f"no movement: the peak speed {peak:.3g} m/s is below {min_peak_speed:g} m/s", "no-movement"
+        )
     above = np.flatnonzero(v >= fraction * peak)
     on, off = int(above[0]), int(above[-1])
     if on == 0 and not allow_moving_end:
-        raise MovementError(f"cannot segment: the recording starts while moving (speed {v[0]:.3g} m/s at the "
-                            f"first sample, {100 * v[0] / peak:.3g} % of the peak {peak:.3g} m/s; "
-                            f"the onset needs a sample below {100 * fraction:g} %)", "not-at-rest")
+        raise MovementError(
+            f"cannot segment: the recording starts while moving (speed {v[0]:.3g} m/s at the "
+            f"first sample, {100 * v[0] / peak:.3g} % of the peak {peak:.3g} m/s; "
+            f"the onset needs a sample below {100 * fraction:g} %)",
+            "not-at-rest",
+        )
     if off == len(v) - 1 and not allow_moving_end:
-        raise MovementError(f"cannot segment: the recording ends while moving (speed {v[-1]:.3g} m/s at the "
-                            f"last sample, {100 * v[-1] / peak:.3g} % of the peak {peak:.3g} m/s; "
-                            f"the offset needs a sample below {100 * fraction:g} %)", "not-at-rest")
+        raise MovementError(
+            f"cannot segment: the recording ends while moving (speed {v[-1]:.3g} m/s at the "
+            f"last sample, {100 * v[-1] / peak:.3g} % of the peak {peak:.3g} m/s; "
+            f"the offset needs a sample below {100 * fraction:g} %)",
+            "not-at-rest",
+        )
     if off - on + 1 < 5:
-        raise MovementError(f"too short to segment: {off - on + 1} samples between onset and offset "
-                            f"(speed >= {100 * fraction:g} % of the peak), at least 5 needed", "no-movement")
+        raise MovementError(
+            f"too short to segment: {off - on + 1} samples between onset and offset "
+            f"(speed >= {100 * fraction:g} % of the peak), at least 5 needed",
+            "no-movement",
+        )
     return on, off
 
 
@@ -934,9 +1028,16 @@ class Segment:
         return float(self.t[-1])
 
 
-def segment(rec: Recording, frame: SubjectArm | None = None, plane: str = "horizontal",
-            cutoff: float = 10.0, order: int = 4, fraction: float = ONSET_FRACTION,
-            min_samples: int = 20, policy: RepairPolicy | None = None) -> Segment:
+def segment(
+    rec: Recording,
+    frame: SubjectArm | None = None,
+    plane: str = "horizontal",
+    cutoff: float = 10.0,
+    order: int = 4,
+    fraction: float = ONSET_FRACTION,
+    min_samples: int = 20,
+    policy: RepairPolicy | None = None,
+) -> Segment:
     """Repair, check, re-frame, smooth, differentiate and segment one recording.
 
     1. :func:`repair_recording` (timestamps, missing samples; the policy of
@@ -968,7 +1069,19 @@ def segment(rec: Recording, frame: SubjectArm | None = None, plane: str = "horiz
             raise MovementError(
                 f"not at rest: the recording {which} while moving (raw speed {v:.3g} m/s over the "
                 f"{'first' if which == 'starts' else 'last'} {1e3 * REST_WINDOW_S:g} ms, {100 * v / peak:.3g} % of "
-                f"the peak {peak:.3g} m/s; at rest means below {100 * fraction:g} %)", "not-at-rest")
+                f"the peak {peak:.3g} m/s; at rest means below {100 * fraction:g} %)",
+                "not-at-rest",
+            )
     sl = slice(on, off + 1)
-    return Segment(kin.t[sl] - kin.t[on], kin.p[sl], kin.v[sl], kin.a[sl], float(kin.t[on]),
-                   float(kin.t[off]), kin.rate, peak, rec.repair, (v0, v1))
+    return Segment(
+        kin.t[sl] - kin.t[on],
+        kin.p[sl],
+        kin.v[sl],
+        kin.a[sl],
+        float(kin.t[on]),
+        float(kin.t[off]),
+        kin.rate,
+        peak,
+        rec.repair,
+        (v0, v1),
+    )

@@ -97,22 +97,25 @@ def via_points_from_table(table, name: str = "via file") -> tuple[np.ndarray, np
     for raw, col in zip(names, header, strict=True):
         key = VIA_COLUMNS.get(col)
         if key is None:
-            raise InputError(f"{src}: unknown column {raw!r}; expected x,y[,t] (or x_m,y_m[,t_s]; z for y in the "
-                             "sagittal plane)")
+            raise InputError(
+                f"{src}: unknown column {raw!r}; expected x,y[,t] (or x_m,y_m[,t_s]; z for y in the sagittal plane)"
+            )
         if key in cols:
             raise InputError(f"{src}: column {key!r} appears twice in the header")
         cols[key] = col
     missing = [c for c in ("x", "y") if c not in cols]
     if missing:
-        raise InputError(f"{src}: missing column(s) {', '.join(missing)} in the header {','.join(header)!r}; "
-                         "expected x,y[,t]")
+        raise InputError(
+            f"{src}: missing column(s) {', '.join(missing)} in the header {','.join(header)!r}; expected x,y[,t]"
+        )
     if len(table.lines) == 0:
         raise InputError(f"{src} has a header but no via point")
     points, times = [], []
     for i, lineno in enumerate(table.lines):
         if int(table.widths[i]) != len(header):
-            raise InputError(f"{src}, line {int(lineno)}: {int(table.widths[i])} fields, expected {len(header)} "
-                             f"({','.join(header)})")
+            raise InputError(
+                f"{src}, line {int(lineno)}: {int(table.widths[i])} fields, expected {len(header)} ({','.join(header)})"
+            )
         values = {"t": math.nan}
         for key, col in cols.items():
             cell = table.cells[col][i].strip()

@@ -28,5 +28,12 @@ from armtraj.baselines.firm import firm
 from armtraj.baselines.newton_bvp import newton_like
 from armtraj.baselines.steepest import steepest_descent
 
-__all__ = ["BaselineResult", "FunctionTrajectory", "ep_certificate", "euler_poisson_along", "firm", "newton_like",
-           "steepest_descent"]
+__all__ = [
+    "BaselineResult",
+    "FunctionTrajectory",
+    "ep_certificate",
+    "euler_poisson_along",
+    "firm",
+    "newton_like",
+    "steepest_descent",
+]

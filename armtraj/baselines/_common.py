@@ -16,8 +16,16 @@ from armtraj._trajectory import Trajectory
 from armtraj._validate import positive_finite
 from armtraj._model.viscosity import resolve_viscosity
 
-__all__ = ["BaselineResult", "FunctionTrajectory", "euler_poisson_along", "ep_certificate", "check_inputs",
-           "params", "angle_jerk_derivs", "accurate_cost"]
+__all__ = [
+    "BaselineResult",
+    "FunctionTrajectory",
+    "euler_poisson_along",
+    "ep_certificate",
+    "check_inputs",
+    "params",
+    "angle_jerk_derivs",
+    "accurate_cost",
+]
 
 COST_UNITS = "N^2*m^2/s"
 
@@ -25,8 +33,21 @@ COST_UNITS = "N^2*m^2/s"
 def params(arm: Arm, plane: str, B) -> tuple:
     """The parameter tuple p of the generated code (M1, M2, L1, L2, S1, S2, I1, I2, B11, B12, B21, B22, g)."""
     B = np.asarray(B, float)
-    return (arm.M1, arm.M2, arm.L1, arm.L2, arm.S1, arm.S2, arm.I1, arm.I2,
-            B[0, 0], B[0, 1], B[1, 0], B[1, 1], GRAVITY[plane])
+    return (
+        arm.M1,
+        arm.M2,
+        arm.L1,
+        arm.L2,
+        arm.S1,
+        arm.S2,
+        arm.I1,
+        arm.I2,
+        B[0, 0],
+        B[0, 1],
+        B[1, 0],
+        B[1, 1],
+        GRAVITY[plane],
+    )
 
 
 def check_inputs(arm, plane, theta_start, theta_end, duration, B):
@@ -37,19 +58,23 @@ def check_inputs(arm, plane, theta_start, theta_end, duration, B):
     thf = check_elbow(theta_end, "theta_end")
     T = positive_finite("duration", duration)
     if B is None:
-        raise InputError("B: the baselines need an explicit constant viscosity (2x2, N*m*s/rad); "
-                         "use zeros for the torque-change criterion")
+        raise InputError(
+            "B: the baselines need an explicit constant viscosity (2x2, N*m*s/rad); "
+            "use zeros for the torque-change criterion"
+        )
     kind, Bm = resolve_viscosity(B, arm)
     if kind != "constant":
-        raise InputError("B: the baselines take a constant viscosity (a 2x2 matrix, 'table' or 'none'); "
-                         "for the Gomi-Osu rule pass the B of armtraj.solve's result")
+        raise InputError(
+            "B: the baselines take a constant viscosity (a 2x2 matrix, 'table' or 'none'); "
+            "for the Gomi-Osu rule pass the B of armtraj.solve's result"
+        )
     return arm, plane, ths, thf, T, np.asarray(Bm, float)
 
 
 def angle_jerk_derivs(theta_start, theta_end, T, t, order: int = 5) -> np.ndarray:
     """The minimum angle-jerk quintic (Eq. 5) and its time derivatives, shape (order + 1, n, 2)."""
     s = np.asarray(t, float) / T
-    sig = angle_jerk_profile(s, order)                             # (order+1, n)
+    sig = angle_jerk_profile(s, order)  # (order+1, n)
     d = np.asarray(theta_end, float) - np.asarray(theta_start, float)
     out = sig[:, :, None] * d * (T ** -np.arange(order + 1.0))[:, None, None]
     out[0] += np.asarray(theta_start, float)
@@ -71,8 +96,7 @@ class FunctionTrajectory(Trajectory):
         (quadrature for costs is done piece by piece).
     """
 
-    def __init__(self, arm, plane, duration, derivs: Callable, max_order: int, breakpoints=None,
-                 viscosity=None):
+    def __init__(self, arm, plane, duration, derivs: Callable, max_order: int, breakpoints=None, viscosity=None):
         super().__init__(arm, plane, duration, viscosity)
         self._fn = derivs
         self.max_order = int(max_order)
@@ -115,8 +139,8 @@ def euler_poisson_along(traj: Trajectory, t, B) -> tuple[np.ndarray, np.ndarray]
     """
     if traj.max_order < 6:
         raise InputError(f"this trajectory provides derivatives up to {traj.max_order}; E needs 6")
-    q = np.moveaxis(traj.derivatives(t, 6), 1, 2)                 # (7, 2, n)
-    terms = gen.ep_terms(params(traj.arm, traj.plane, B), q)      # (2, 4, n)
+    q = np.moveaxis(traj.derivatives(t, 6), 1, 2)  # (7, 2, n)
+    terms = gen.ep_terms(params(traj.arm, traj.plane, B), q)  # (2, 4, n)
     E = terms[:, 0] - terms[:, 1] + terms[:, 2] - terms[:, 3]
     return E.T, np.moveaxis(terms, -1, 0)
 
@@ -238,6 +262,7 @@ class BaselineResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (arrays as lists), with units."""
+
         def clean(v):
             if isinstance(v, np.ndarray):
                 return v.tolist()
@@ -249,19 +274,51 @@ class BaselineResult:
                 return [clean(x) for x in v]
             return v
 
-        d = {k: clean(getattr(self, k)) for k in (
-            "method", "converged", "status", "message", "iterations", "cost", "plane", "duration",
-            "viscosity", "solve_time_s", "history", "history_label", "cost_history", "boundary_error",
-            "via_times", "via_thetas", "via_error", "ep_residual_max", "ep_residual_rel", "info", "t", "theta")}
+        d = {
+            k: clean(getattr(self, k))
+            for k in (
+                "method",
+                "converged",
+                "status",
+                "message",
+                "iterations",
+                "cost",
+                "plane",
+                "duration",
+                "viscosity",
+                "solve_time_s",
+                "history",
+                "history_label",
+                "cost_history",
+                "boundary_error",
+                "via_times",
+                "via_thetas",
+                "via_error",
+                "ep_residual_max",
+                "ep_residual_rel",
+                "info",
+                "t",
+                "theta",
+            )
+        }
         d["arm"] = self.arm.to_dict()
-        d["units"] = {"cost": COST_UNITS, "t": "s", "theta": "rad", "duration": "s", "viscosity": "N*m*s/rad",
-                      "solve_time_s": "s", "via_times": "s", "via_thetas": "rad", "via_error": "rad"}
+        d["units"] = {
+            "cost": COST_UNITS,
+            "t": "s",
+            "theta": "rad",
+            "duration": "s",
+            "viscosity": "N*m*s/rad",
+            "solve_time_s": "s",
+            "via_times": "s",
+            "via_thetas": "rad",
+            "via_error": "rad",
+        }
         return d
 
 
 def boundary_error(traj: Trajectory, theta_start, theta_end) -> float:
     """max |θ - θ_end|, |θ'|, |θ''| at both ends (mixed units: rad, rad/s, rad/s²)."""
-    q = traj.derivatives(np.array([0.0, traj.duration]), 2)      # (3, 2, 2)
+    q = traj.derivatives(np.array([0.0, traj.duration]), 2)  # (3, 2, 2)
     err = np.abs(q.copy())
     err[0, 0] = np.abs(q[0, 0] - theta_start)
     err[0, 1] = np.abs(q[0, 1] - theta_end)

@@ -70,8 +70,13 @@ from armtraj._model.dynamics import forward_dynamics, inverse_dynamics, torque_c
 from armtraj._errors import InputError
 from armtraj._model.kinematics import check_elbow
 from armtraj._basis.jacobi import hermite_basis
-from armtraj.baselines._common import (angle_jerk_derivs, BaselineResult, boundary_error, check_inputs,
-                                       FunctionTrajectory)
+from armtraj.baselines._common import (
+    angle_jerk_derivs,
+    BaselineResult,
+    boundary_error,
+    check_inputs,
+    FunctionTrajectory,
+)
 from armtraj._solvers.via import solve_via
 
 __all__ = ["firm"]
@@ -118,7 +123,7 @@ class _FDM:
         r2 = t2 - (b * s2 * w1 * w1 + B21 * w1 + B22 * w2 + g * k2 * s12)
         m11, m12 = a + 2 * b * c2, d + b * c2
         det = m11 * d - m12 * m12
-        i11, i12, i22 = d / det, -m12 / det, m11 / det                  # M⁻¹ (symmetric)
+        i11, i12, i22 = d / det, -m12 / det, m11 / det  # M⁻¹ (symmetric)
         return i11 * r1 + i12 * r2, i12 * r1 + i22 * r2, (s2, c2, i11, i12, i22)
 
     def _f(self, x, tau):
@@ -132,7 +137,7 @@ class _FDM:
         acc1, acc2, (s2, c2, i11, i12, i22) = self._accel(th1, th2, w1, w2, float(tau[0]), float(tau[1]))
         b, g, k1, k2 = self._b, self.g, self._k1, self._k2
         B11, B12, B21, B22 = self._Bf
-        if math.isnan(s2):          # an infinite angle (see _accel): NaN sensitivities too
+        if math.isnan(s2):  # an infinite angle (see _accel): NaN sensitivities too
             c1 = c12 = math.nan
         else:
             c1, c12 = math.cos(th1), math.cos(th1 + th2)
@@ -207,9 +212,26 @@ def _stiffness(nodes):
     return K
 
 
-def firm(arm, plane, theta_start, theta_end, duration, B, *, via_times=(), via_thetas=(), iterations: int = 30,
-         relaxation: float = 0.5, n_grid: int = 100, substeps: int = 2, tol: float = 1e-8, patience: int = 2,
-         bc_tol: float = 1e-10, max_newton: int = 12, samples: int = 101) -> BaselineResult:
+def firm(
+    arm,
+    plane,
+    theta_start,
+    theta_end,
+    duration,
+    B,
+    *,
+    via_times=(),
+    via_thetas=(),
+    iterations: int = 30,
+    relaxation: float = 0.5,
+    n_grid: int = 100,
+    substeps: int = 2,
+    tol: float = 1e-8,
+    patience: int = 2,
+    bc_tol: float = 1e-10,
+    max_newton: int = 12,
+    samples: int = 101,
+) -> BaselineResult:
     r"""FIRM: forward dynamics, smoothing of the torque command, compensation of the errors, repeated.
 
     Parameters
@@ -273,7 +295,7 @@ def firm(arm, plane, theta_start, theta_end, duration, B, *, via_times=(), via_t
     r_node = np.array([r[0] for r in rows])
     r_comp = np.array([r[1] for r in rows])
     r_target = np.array([r[2] for r in rows])
-    r_scale = np.where(r_comp >= 2, T, 1.0)                       # velocities in rad/s times T
+    r_scale = np.where(r_comp >= 2, T, 1.0)  # velocities in rad/s times T
 
     def errors(xs):
         return (xs[r_node, r_comp] - r_target) * r_scale
@@ -347,20 +369,22 @@ def firm(arm, plane, theta_start, theta_end, duration, B, *, via_times=(), via_t
     eps, eps_hist = float(relaxation), []
     with np.errstate(all="ignore"):
         for it in range(1, int(iterations) + 1 if ok else 1):
-            J = jac(Ss)                                             # Step 1: sensitivities at the current command
+            J = jac(Ss)  # Step 1: sensitivities at the current command
             for _ in range(8):
-                tau_smooth = tau - eps * (tau - tau_lin)            # Step 2: smoothing
-                new, xs_n, Ss_n, nst, err = compensate(tau_smooth, shapes(J), J)   # Steps 3-4
+                tau_smooth = tau - eps * (tau - tau_lin)  # Step 2: smoothing
+                new, xs_n, Ss_n, nst, err = compensate(tau_smooth, shapes(J), J)  # Steps 3-4
                 if err <= bc_tol and np.all(np.isfinite(new)):
                     break
-                eps *= 0.5                                          # too large a relaxation: the FDM
+                eps *= 0.5  # too large a relaxation: the FDM
                 #                                                     trajectory strays too far to compensate
             newton_steps.append(nst)
             max_err.append(err)
             eps_hist.append(eps)
             if not (err <= bc_tol and np.all(np.isfinite(new))):
-                status, message = "compensation-failed", (f"cycle {it}: the compensation left an error of "
-                                                          f"{err:.3g} after {nst} Newton steps")
+                status, message = (
+                    "compensation-failed",
+                    (f"cycle {it}: the compensation left an error of {err:.3g} after {nst} Newton steps"),
+                )
                 break
             tau, xs, Ss = new, xs_n, Ss_n
             eps = min(float(relaxation), 1.25 * eps)
@@ -373,26 +397,66 @@ def firm(arm, plane, theta_start, theta_end, duration, B, *, via_times=(), via_t
                 message = f"relative cost change below {tol:.3g} for {patience} cycles after {it} cycles"
                 break
     if status == "max-iter":
-        message = f"{iterations} cycles without meeting the stopping rule (last relative change {hist[-1]:.3g})" \
-            if hist else "no cycles run"
+        message = (
+            f"{iterations} cycles without meeting the stopping rule (last relative change {hist[-1]:.3g})"
+            if hist
+            else "no cycles run"
+        )
     traj = _trajectory(arm, plane, T, B, nodes, xs, tau)
     tt = traj.sample_times(samples)
     via_err = float(np.max(np.abs(xs[kidx[1:-1], :2] - vth))) if len(vt) else 0.0
-    info = dict(relaxation=relaxation, n_grid=N, substeps=int(substeps), tol=tol, patience=int(patience),
-                bc_tol=bc_tol, newton_steps=newton_steps, max_error=max_err, relaxation_used=eps_hist, nodes=nodes)
+    info = dict(
+        relaxation=relaxation,
+        n_grid=N,
+        substeps=int(substeps),
+        tol=tol,
+        patience=int(patience),
+        bc_tol=bc_tol,
+        newton_steps=newton_steps,
+        max_error=max_err,
+        relaxation_used=eps_hist,
+        nodes=nodes,
+    )
     return BaselineResult(
-        method="firm", converged=status == "converged", status=status, message=message, iterations=it if ok else 0,
-        cost=costs[-1], t=tt, theta=traj.theta(tt), trajectory=traj, arm=arm, plane=plane, duration=T,
-        viscosity=B, solve_time_s=time.perf_counter() - t_start, history=hist,
-        history_label="relative change of the cost between FIRM cycles", cost_history=costs,
-        boundary_error=boundary_error(traj, ths, thf), via_times=vt, via_thetas=vth, via_error=via_err, info=info)
+        method="firm",
+        converged=status == "converged",
+        status=status,
+        message=message,
+        iterations=it if ok else 0,
+        cost=costs[-1],
+        t=tt,
+        theta=traj.theta(tt),
+        trajectory=traj,
+        arm=arm,
+        plane=plane,
+        duration=T,
+        viscosity=B,
+        solve_time_s=time.perf_counter() - t_start,
+        history=hist,
+        history_label="relative change of the cost between FIRM cycles",
+        cost_history=costs,
+        boundary_error=boundary_error(traj, ths, thf),
+        via_times=vt,
+        via_thetas=vth,
+        via_error=via_err,
+        info=info,
+    )
 
 
 def _initial_torque(arm, plane, B, ths, thf, T, vt, vth, nodes):
     """IDM of the minimum angle-jerk plan (through the via points at their times) at the nodes."""
     if len(vt):
-        r = solve_via("angle-jerk", start_angles=ths, end_angles=thf, duration=T, via_angles=vth,
-                      via_times=vt, plane=plane, arm=arm, viscosity="none")
+        r = solve_via(
+            "angle-jerk",
+            start_angles=ths,
+            end_angles=thf,
+            duration=T,
+            via_angles=vth,
+            via_times=vt,
+            plane=plane,
+            arm=arm,
+            viscosity="none",
+        )
         q = r.trajectory.derivatives(nodes, 2)
     else:
         q = angle_jerk_derivs(ths, thf, T, nodes, 2)
@@ -402,16 +466,16 @@ def _initial_torque(arm, plane, B, ths, thf, T, vt, vth, nodes):
 def _trajectory(arm, plane, T, B, nodes, xs, tau) -> FunctionTrajectory:
     """The FDM trajectory as quintic Hermite interpolation of (θ, θ', θ'') at the nodes (θ'' from the FDM)."""
     acc = forward_dynamics(arm, xs[:, :2], xs[:, 2:], tau, plane, B)
-    st = np.stack([xs[:, :2], xs[:, 2:], acc], axis=1)            # (N+1, 3, 2)
+    st = np.stack([xs[:, :2], xs[:, 2:], acc], axis=1)  # (N+1, 3, 2)
 
     def derivs(t, order):
         t = np.asarray(t, float)
         j = np.clip(np.searchsorted(nodes, t, side="right") - 1, 0, len(nodes) - 2)
         h = nodes[j + 1] - nodes[j]
         s = (t - nodes[j]) / h
-        Hb = hermite_basis(s, order)                               # (order+1, n, 6)
-        pw = h[:, None] ** np.arange(3)                            # (n, 3)
-        w = np.concatenate([st[j] * pw[:, :, None], st[j + 1] * pw[:, :, None]], axis=1)   # (n, 6, 2)
+        Hb = hermite_basis(s, order)  # (order+1, n, 6)
+        pw = h[:, None] ** np.arange(3)  # (n, 3)
+        w = np.concatenate([st[j] * pw[:, :, None], st[j + 1] * pw[:, :, None]], axis=1)  # (n, 6, 2)
         val = np.einsum("onr,nrj->onj", Hb, w)
         return val * (h[None, :, None] ** -np.arange(order + 1.0)[:, None, None])
 

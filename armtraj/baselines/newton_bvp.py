@@ -51,8 +51,16 @@ import time
 import numpy as np
 
 from armtraj._basis._generated import euler_poisson as gen
-from armtraj.baselines._common import (BaselineResult, FunctionTrajectory, accurate_cost, angle_jerk_derivs,
-                                       boundary_error, check_inputs, ep_certificate, params)
+from armtraj.baselines._common import (
+    BaselineResult,
+    FunctionTrajectory,
+    accurate_cost,
+    angle_jerk_derivs,
+    boundary_error,
+    check_inputs,
+    ep_certificate,
+    params,
+)
 
 __all__ = ["newton_like"]
 
@@ -78,8 +86,20 @@ def _theta6(p, q):
     return -np.linalg.solve(np.moveaxis(A6, -1, 0), rhs.T[..., None])[..., 0].T
 
 
-def newton_like(arm, plane, theta_start, theta_end, duration, B, *, nodes: int = 21, tol: float = 1e-5,
-                max_nodes: int = 5000, bc_tol: float = 1e-8, samples: int = 101) -> BaselineResult:
+def newton_like(
+    arm,
+    plane,
+    theta_start,
+    theta_end,
+    duration,
+    B,
+    *,
+    nodes: int = 21,
+    tol: float = 1e-5,
+    max_nodes: int = 5000,
+    bc_tol: float = 1e-8,
+    samples: int = 101,
+) -> BaselineResult:
     r"""Newton's method (collocation, scipy's solve_bvp) on the Euler–Poisson boundary-value problem.
 
     Parameters
@@ -119,7 +139,7 @@ def newton_like(arm, plane, theta_start, theta_end, duration, B, *, nodes: int =
     t0 = time.perf_counter()
     arm, plane, ths, thf, T, B = check_inputs(arm, plane, theta_start, theta_end, duration, B)
     p = params(arm, plane, B)
-    scale6 = T ** 6
+    scale6 = T**6
 
     def fun(s, y):
         q = _derivs_q(y, T)
@@ -132,11 +152,11 @@ def newton_like(arm, plane, theta_start, theta_end, duration, B, *, nodes: int =
         idx = np.arange(10)
         J[idx, idx + 2] = 1.0
         q7 = np.concatenate([q, _theta6(p, q)[None]], axis=0)
-        jac = gen.ep_jac(p, q7)                                    # (7, 2, 2, m): dE_i/dθ_j^(n)
-        A6 = np.moveaxis(jac[6], -1, 0)                            # (m, 2, 2)
+        jac = gen.ep_jac(p, q7)  # (7, 2, 2, m): dE_i/dθ_j^(n)
+        A6 = np.moveaxis(jac[6], -1, 0)  # (m, 2, 2)
         for n in range(6):
-            d = -np.linalg.solve(A6, np.moveaxis(jac[n], -1, 0))   # dθ6/dθ^(n), (m, 2, 2)
-            J[10:12, 2 * n:2 * n + 2] = np.moveaxis(d, 0, -1) * T ** (6 - n)
+            d = -np.linalg.solve(A6, np.moveaxis(jac[n], -1, 0))  # dθ6/dθ^(n), (m, 2, 2)
+            J[10:12, 2 * n : 2 * n + 2] = np.moveaxis(d, 0, -1) * T ** (6 - n)
         return J
 
     def bc(ya, yb):
@@ -155,10 +175,11 @@ def newton_like(arm, plane, theta_start, theta_end, duration, B, *, nodes: int =
     buf = io.StringIO()
     with np.errstate(all="ignore"), contextlib.redirect_stdout(buf):
         try:
-            sol = solve_bvp(fun, bc, s0, y0, fun_jac=fun_jac, bc_jac=bc_jac, tol=tol,
-                            max_nodes=int(max_nodes), verbose=2)
+            sol = solve_bvp(
+                fun, bc, s0, y0, fun_jac=fun_jac, bc_jac=bc_jac, tol=tol, max_nodes=int(max_nodes), verbose=2
+            )
             err = None
-        except (np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:   # pragma: no cover
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:  # pragma: no cover
             sol, err = None, exc
     history = _parse_history(buf.getvalue())
 
@@ -171,8 +192,13 @@ def newton_like(arm, plane, theta_start, theta_end, duration, B, *, nodes: int =
         rms = float(np.max(sol.rms_residuals)) if sol.rms_residuals is not None and len(sol.rms_residuals) else np.inf
         bcres = float(np.max(np.abs(bc(sol.y[:, 0], sol.y[:, -1]))))
         finite = bool(np.all(np.isfinite(sol.y)))
-        info.update(bvp_status=int(sol.status), bvp_message=str(sol.message), n_nodes=int(sol.x.size),
-                    max_rms_residual=rms, bc_residual=bcres)
+        info.update(
+            bvp_status=int(sol.status),
+            bvp_message=str(sol.message),
+            n_nodes=int(sol.x.size),
+            max_rms_residual=rms,
+            bc_residual=bcres,
+        )
         status = _STATUS.get(int(sol.status), f"status-{sol.status}")
         message = f"solve_bvp: {sol.message} (status {sol.status}, {sol.x.size} nodes, max residual {rms:.3g})"
         if sol.status == 0:
@@ -195,20 +221,35 @@ def newton_like(arm, plane, theta_start, theta_end, duration, B, *, nodes: int =
         berr = boundary_error(traj, ths, thf)
         try:
             ep_max, ep_rel = ep_certificate(traj, B)
-        except np.linalg.LinAlgError:   # pragma: no cover - singular inertia cannot occur for a real arm
+        except np.linalg.LinAlgError:  # pragma: no cover - singular inertia cannot occur for a real arm
             ep_max = ep_rel = None
     else:
         cost, ep_max, ep_rel, berr = float("nan"), None, None, float("nan")
         tt = np.linspace(0.0, T, samples)
         theta = np.full((samples, 2), np.nan)
-        traj = FunctionTrajectory(arm, plane, T, lambda t, o: np.full((o + 1, len(t), 2), np.nan), 6,
-                                  viscosity=B)
+        traj = FunctionTrajectory(arm, plane, T, lambda t, o: np.full((o + 1, len(t), 2), np.nan), 6, viscosity=B)
     return BaselineResult(
-        method="newton-like", converged=converged, status=status, message=message, iterations=niter,
-        cost=cost, t=tt, theta=theta, trajectory=traj, arm=arm, plane=plane, duration=T, viscosity=B,
-        solve_time_s=time.perf_counter() - t0, history=history,
+        method="newton-like",
+        converged=converged,
+        status=status,
+        message=message,
+        iterations=niter,
+        cost=cost,
+        t=tt,
+        theta=theta,
+        trajectory=traj,
+        arm=arm,
+        plane=plane,
+        duration=T,
+        viscosity=B,
+        solve_time_s=time.perf_counter() - t0,
+        history=history,
         history_label="largest relative collocation residual after each solve_bvp mesh iteration",
-        boundary_error=berr, ep_residual_max=ep_max, ep_residual_rel=ep_rel, info=info)
+        boundary_error=berr,
+        ep_residual_max=ep_max,
+        ep_residual_rel=ep_rel,
+        info=info,
+    )
 
 
 def _trajectory(sol, arm, plane, T, B) -> FunctionTrajectory:
@@ -222,7 +263,7 @@ def _trajectory(sol, arm, plane, T, B) -> FunctionTrajectory:
         if order == 6:
             y = np.concatenate([y, interp(s, 1)[10:12].reshape(1, 2, -1)], axis=0)
         q = y[: order + 1] * scale[: order + 1, None, None]
-        return np.moveaxis(q, 2, 1)                                # (order+1, n, 2)
+        return np.moveaxis(q, 2, 1)  # (order+1, n, 2)
 
     return FunctionTrajectory(arm, plane, T, derivs, 6, breakpoints=sol.x * T, viscosity=B)
 
@@ -238,6 +279,6 @@ def _parse_history(text: str) -> list:
         if m:
             try:
                 out.append(float(m.group(2)))
-            except ValueError:   # pragma: no cover
+            except ValueError:  # pragma: no cover
                 pass
     return out

@@ -57,8 +57,16 @@ from armtraj._model.dynamics import mass_matrix
 from armtraj._errors import InputError
 from armtraj._basis._generated import euler_poisson as gen
 from armtraj._basis.jacobi import gauss_legendre
-from armtraj.baselines._common import (BaselineResult, FunctionTrajectory, accurate_cost, angle_jerk_derivs,
-                                       boundary_error, check_inputs, gauss_pieces, params)
+from armtraj.baselines._common import (
+    BaselineResult,
+    FunctionTrajectory,
+    accurate_cost,
+    angle_jerk_derivs,
+    boundary_error,
+    check_inputs,
+    gauss_pieces,
+    params,
+)
 
 __all__ = ["steepest_descent"]
 
@@ -80,11 +88,11 @@ def _jerk_maps(nodes, t):
     N = len(nodes) - 1
     out = []
     for n in range(4):
-        R1 = _trunc(t, nodes, 1 + n)                               # (m, N+1), column k: R_{1+n}(t_k)
+        R1 = _trunc(t, nodes, 1 + n)  # (m, N+1), column k: R_{1+n}(t_k)
         P = np.zeros((len(t), N + 1))
         P[:, 0] = _trunc(t, nodes[:1], n)[:, 0] - R1[:, 0] / h + R1[:, 1] / h
         if N > 1:
-            P[:, 1:N] = (R1[:, 0:N - 1] - 2 * R1[:, 1:N] + R1[:, 2:N + 1]) / h
+            P[:, 1:N] = (R1[:, 0 : N - 1] - 2 * R1[:, 1:N] + R1[:, 2 : N + 1]) / h
         P[:, N] = R1[:, N - 1] / h
         out.append(P)
     return out
@@ -100,16 +108,21 @@ def _local_maps(h: float, tau: np.ndarray) -> np.ndarray:
     """
     t2, t3, t4 = tau**2, tau**3, tau**4
     one, zero = np.ones_like(tau), np.zeros_like(tau)
-    return np.concatenate([
-        np.stack([one, tau, t2 / 2, t3 / 6 - t4 / (24 * h), t4 / (24 * h)]),      # θ
-        np.stack([zero, one, tau, t2 / 2 - t3 / (6 * h), t3 / (6 * h)]),          # θ'
-        np.stack([zero, zero, one, tau - t2 / (2 * h), t2 / (2 * h)]),            # θ''
-        np.stack([zero, zero, zero, one - tau / h, tau / h])], axis=1)           # θ'''
+    return np.concatenate(
+        [
+            np.stack([one, tau, t2 / 2, t3 / 6 - t4 / (24 * h), t4 / (24 * h)]),  # θ
+            np.stack([zero, one, tau, t2 / 2 - t3 / (6 * h), t3 / (6 * h)]),  # θ'
+            np.stack([zero, zero, one, tau - t2 / (2 * h), t2 / (2 * h)]),  # θ''
+            np.stack([zero, zero, zero, one - tau / h, tau / h]),
+        ],
+        axis=1,
+    )  # θ'''
 
 
 # The jerk's integrals below are loops compiled by Numba: written with NumPy (cumulative sums on
 # views) they took 76 and 113 µs a call, more than the dense products they replace; compiled, a
 # few µs. They compile at their first call (about 2 s, once per installation: cache=True).
+
 
 @numba.njit(cache=True, nogil=True)
 def _jerk_states(u, h, C, ths, q):
@@ -151,7 +164,7 @@ def _jerk_states_adjoint(dx, h, C):
     g = np.zeros((N + 1, 2))
     G = np.empty(5)
     for j in range(2):
-        s_th, s_v, s_a = 0.0, 0.0, 0.0      # the sensitivities of the states after node k, summed
+        s_th, s_v, s_a = 0.0, 0.0, 0.0  # the sensitivities of the states after node k, summed
         for k in range(N - 1, -1, -1):
             for r in range(5):
                 s = 0.0
@@ -169,9 +182,22 @@ def _jerk_states_adjoint(dx, h, C):
     return g
 
 
-def steepest_descent(arm, plane, theta_start, theta_end, duration, B, *, n_grid: int = 50,
-                     penalty: float = 1e4, max_iter: int = 5000, tol: float = 1e-7, window: int = 20,
-                     metric: str = "penalty", samples: int = 101) -> BaselineResult:
+def steepest_descent(
+    arm,
+    plane,
+    theta_start,
+    theta_end,
+    duration,
+    B,
+    *,
+    n_grid: int = 50,
+    penalty: float = 1e4,
+    max_iter: int = 5000,
+    tol: float = 1e-7,
+    window: int = 20,
+    metric: str = "penalty",
+    samples: int = 101,
+) -> BaselineResult:
     r"""Steepest descent with a quadratic penalty on the end conditions, on a piecewise-linear jerk.
 
     Parameters
@@ -210,12 +236,12 @@ def steepest_descent(arm, plane, theta_start, theta_end, duration, B, *, n_grid:
     h = T / N
     tq, wq = gauss_pieces(nodes, 4)
     x4, _ = gauss_legendre(4)
-    Cq = _local_maps(h, h / 2 * (x4 + 1))                          # the angles' derivatives at an interval's nodes
+    Cq = _local_maps(h, h / 2 * (x4 + 1))  # the angles' derivatives at an interval's nodes
     PT = _jerk_maps(nodes, np.array([T]))
-    A = np.concatenate([PT[1], PT[2], PT[3]])                      # θ''(T), θ'(T), θ(T) per unit jerk, (3, N+1)
+    A = np.concatenate([PT[1], PT[2], PT[3]])  # θ''(T), θ'(T), θ(T) per unit jerk, (3, N+1)
     Wrow = np.array([T**2, T, 1.0])
     Aw = A * Wrow[:, None]
-    b = np.stack([np.zeros(2), np.zeros(2), thf - ths])            # (3, 2)
+    b = np.stack([np.zeros(2), np.zeros(2), thf - ths])  # (3, 2)
     bw = b * Wrow[:, None]
     lump = np.full(N + 1, T / N)
     lump[[0, -1]] /= 2
@@ -223,10 +249,10 @@ def steepest_descent(arm, plane, theta_start, theta_end, duration, B, *, n_grid:
     # The generated loops called directly, on arrays laid out once: thousands of evaluations per
     # solve, where the general wrappers' argument handling cost more than the arithmetic
     m = len(tq)
-    P13 = np.array([p], dtype=float)                               # (1, 13)
-    q = np.empty((4, 2, 1, m))                                     # θ..θ''' at the quadrature points
+    P13 = np.array([p], dtype=float)  # (1, 13)
+    q = np.empty((4, 2, 1, m))  # θ..θ''' at the quadrature points
     td_out, G_out = np.empty((2, 1, m)), np.empty((16, 1, m))
-    td, dtd = td_out[:, 0], G_out.reshape(2, 8, m)                 # (2, m) and (2, 8, m) views
+    td, dtd = td_out[:, 0], G_out.reshape(2, 8, m)  # (2, m) and (2, 8, m) views
 
     def states(u):
         """q[n, joint, 0, point] (θ..θ''') at the quadrature points, in place (:func:`_jerk_states`;
@@ -238,19 +264,19 @@ def steepest_descent(arm, plane, theta_start, theta_end, duration, B, *, n_grid:
         states(u)
         gen.taudot_loop(P13, q, td_out)
         C = 0.5 * float(np.sum(wq * np.sum(td**2, axis=0)))
-        r = Aw @ u - bw                                             # (3, 2)
+        r = Aw @ u - bw  # (3, 2)
         F = C + 0.5 * mu * float(np.sum(r**2))
         if not need_grad:
             return F, C
         gen.taudot_grad_loop(P13, q, G_out)
-        wt = wq * td                                                # (2, m)
-        dx = np.einsum("im,ikm->km", wt, dtd)                        # dC/dx_k at each point, (8, m)
-        g = _jerk_states_adjoint(dx, h, Cq)                            # the transpose of states()
+        wt = wq * td  # (2, m)
+        dx = np.einsum("im,ikm->km", wt, dtd)  # dC/dx_k at each point, (8, m)
+        g = _jerk_states_adjoint(dx, h, Cq)  # the transpose of states()
         g += mu * Aw.T @ r
         return F, C, g
 
     mu = 0.0
-    u = angle_jerk_derivs(ths, thf, T, nodes, 3)[3]                    # the angle-jerk start (quintic's jerk)
+    u = angle_jerk_derivs(ths, thf, T, nodes, 3)[3]  # the angle-jerk start (quintic's jerk)
     C_aj = cost_grad(u, need_grad=False)[1]
     dth = float(np.sum((thf - ths) ** 2))
     mu = float(penalty) * max(C_aj, 1e-12) / max(dth, 1e-12)
@@ -261,7 +287,7 @@ def steepest_descent(arm, plane, theta_start, theta_end, duration, B, *, n_grid:
         Mm = mass_matrix(arm, ths)
         m2 = float(np.trace(Mm @ Mm)) / 2
         G = m2 * np.diag(lump) + mu * Aw.T @ Aw
-        import scipy.linalg as sla   # here: every command line start imports this module
+        import scipy.linalg as sla  # here: every command line start imports this module
 
         cho, lower = sla.cho_factor(G)
         potrs = sla.get_lapack_funcs("potrs", (cho,))
@@ -276,10 +302,11 @@ def steepest_descent(arm, plane, theta_start, theta_end, duration, B, *, n_grid:
 
         alpha = 1.0
     elif metric == "l2":
+
         def direction(g):
             return g / lump[:, None]
 
-        alpha = 1.0 / (mu * float(np.sum(Aw**2 / lump)))            # a first step that cannot overshoot the penalty
+        alpha = 1.0 / (mu * float(np.sum(Aw**2 / lump)))  # a first step that cannot overshoot the penalty
     else:
         raise InputError(f"metric: expected 'penalty' or 'l2', got {metric!r}")
 
@@ -313,8 +340,10 @@ def steepest_descent(arm, plane, theta_start, theta_end, duration, B, *, n_grid:
                 break
             if rel < tol:
                 status = "converged"
-                message = (f"relative decrease {rel:.3g} of the penalized objective over {window} steps "
-                           f"< tol {tol:.3g} after {it} steps")
+                message = (
+                    f"relative decrease {rel:.3g} of the penalized objective over {window} steps "
+                    f"< tol {tol:.3g} after {it} steps"
+                )
                 break
     if status == "max-iter":
         message = f"stopping rule not met in {max_iter} steps (last relative decrease {hist[-1]:.3g})"
@@ -328,19 +357,44 @@ def steepest_descent(arm, plane, theta_start, theta_end, duration, B, *, n_grid:
     traj = _trajectory(arm, plane, T, B, nodes, u_proj, ths)
     cost = accurate_cost(traj, B)
     tt = traj.sample_times(samples)
-    info = dict(n_grid=N, penalty=float(penalty), mu=mu, tol=tol, window=int(window), max_iter=int(max_iter),
-                penalized_objective=F_last, unprojected_cost=C_last, bc_violation=viol,
-                projection_cost_change=cost - C_last)
+    info = dict(
+        n_grid=N,
+        penalty=float(penalty),
+        mu=mu,
+        tol=tol,
+        window=int(window),
+        max_iter=int(max_iter),
+        penalized_objective=F_last,
+        unprojected_cost=C_last,
+        bc_violation=viol,
+        projection_cost_change=cost - C_last,
+    )
     return BaselineResult(
-        method="steepest-descent", converged=status == "converged", status=status, message=message,
-        iterations=it, cost=cost, t=tt, theta=traj.theta(tt), trajectory=traj, arm=arm, plane=plane,
-        duration=T, viscosity=B, solve_time_s=time.perf_counter() - t_start, history=hist,
+        method="steepest-descent",
+        converged=status == "converged",
+        status=status,
+        message=message,
+        iterations=it,
+        cost=cost,
+        t=tt,
+        theta=traj.theta(tt),
+        trajectory=traj,
+        arm=arm,
+        plane=plane,
+        duration=T,
+        viscosity=B,
+        solve_time_s=time.perf_counter() - t_start,
+        history=hist,
         history_label=f"relative decrease of the penalized objective over the last {window} steps",
-        cost_history=Fs, boundary_error=boundary_error(traj, ths, thf), info=info)
+        cost_history=Fs,
+        boundary_error=boundary_error(traj, ths, thf),
+        info=info,
+    )
 
 
 def _trajectory(arm, plane, T, B, nodes, u, ths) -> FunctionTrajectory:
     """θ..θ''' of the piecewise-linear jerk u (N+1, 2) integrated exactly from (θs, 0, 0)."""
+
     def derivs(t, order):
         P = _jerk_maps(nodes, np.asarray(t, float))
         q = np.stack([P[3] @ u, P[2] @ u, P[1] @ u, P[0] @ u])[: order + 1]

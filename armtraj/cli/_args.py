@@ -27,22 +27,53 @@ from armtraj.analysis.handwriting import place_in_workspace, prepare_recording
 from armtraj.analysis.recordings import MovementError, Recording, read_recording
 from armtraj.io.results import check_output_path, csv_text, json_text, write_files
 from armtraj._errors import MissingDependencyError
-from armtraj._validate import shown as _number   # a bound or computed value, plainly (never np.float64(...))
+from armtraj._validate import shown as _number  # a bound or computed value, plainly (never np.float64(...))
 from armtraj.plotting._figure import DEFAULT_DPI, DPI_RANGE, check_dpi, figure_bytes, figure_format
 from armtraj.plotting._figure import require_matplotlib
 from armtraj.plotting.solve import build_figure
 
 __all__ = [
-    "PROG", "FLAG_OF",
-    "MAX_SAMPLES", "MIN_DURATION", "MAX_DURATION", "MAX_VISCOSITY", "MAX_WORKERS", "MAX_SEED",
-    "shown", "parse_float", "parse_range", "parse_numbers", "parse_int", "parse_positive", "parse_viscosity",
-    "parse_duration", "parse_workers", "parse_seed", "parse_basis_size", "parse_samples",
-    "add_arm_options", "add_viscosity_option", "add_output_options", "add_dpi_option", "figure_dpi",
+    "PROG",
+    "FLAG_OF",
+    "MAX_SAMPLES",
+    "MIN_DURATION",
+    "MAX_DURATION",
+    "MAX_VISCOSITY",
+    "MAX_WORKERS",
+    "MAX_SEED",
+    "shown",
+    "parse_float",
+    "parse_range",
+    "parse_numbers",
+    "parse_int",
+    "parse_positive",
+    "parse_viscosity",
+    "parse_duration",
+    "parse_workers",
+    "parse_seed",
+    "parse_basis_size",
+    "parse_samples",
+    "add_arm_options",
+    "add_viscosity_option",
+    "add_output_options",
+    "add_dpi_option",
+    "figure_dpi",
     "add_endpoint_options",
-    "add_certificate_option", "add_samples_option", "add_limits_option", "check_limits",
-    "add_recording_options", "load_recording",
-    "Outputs", "prepare_outputs", "write_outputs", "solver_options", "endpoint_kwargs",
-    "library_names_as_flags", "no_empty_out_dir", "ENDPOINT_USAGE", "basis_size_hint",
+    "add_certificate_option",
+    "add_samples_option",
+    "add_limits_option",
+    "check_limits",
+    "add_recording_options",
+    "load_recording",
+    "Outputs",
+    "prepare_outputs",
+    "write_outputs",
+    "solver_options",
+    "endpoint_kwargs",
+    "library_names_as_flags",
+    "no_empty_out_dir",
+    "ENDPOINT_USAGE",
+    "basis_size_hint",
 ]
 
 PROG = "armtraj"
@@ -67,8 +98,7 @@ def _attach_negative_values(argv: Sequence[str]) -> list[str]:
         if tok == "--":
             out.extend(argv[i:])
             break
-        if (tok.startswith("--") and "=" not in tok and i + 1 < len(argv)
-                and _NEGATIVE_VALUE.match(argv[i + 1])):
+        if tok.startswith("--") and "=" not in tok and i + 1 < len(argv) and _NEGATIVE_VALUE.match(argv[i + 1]):
             out.append(f"{tok}={argv[i + 1]}")
             i += 2
             continue
@@ -111,8 +141,9 @@ def parse_float(flag: str, text: str, unit: str) -> float:
         raise InputError(f"{flag}: expected {what}, got {shown(text)}") from None
 
 
-def parse_range(flag: str, text: str, unit: str, low: float | None = None, high: float | None = None, *,
-                low_open: bool = False) -> float:
+def parse_range(
+    flag: str, text: str, unit: str, low: float | None = None, high: float | None = None, *, low_open: bool = False
+) -> float:
     """A finite number in ``[low, high]`` (``(low, high]`` with ``low_open``); None leaves a side unbounded."""
     v = parse_float(flag, text, unit)
     below = low is not None and (v <= low if low_open else v < low)
@@ -140,8 +171,7 @@ def parse_duration(flag: str, text: str) -> float:
     return parse_range(flag, text, "s", MIN_DURATION, MAX_DURATION)
 
 
-def parse_numbers(flag: str, text: str, count: int, names: str, unit: str,
-                  bound: float | None = None) -> np.ndarray:
+def parse_numbers(flag: str, text: str, count: int, names: str, unit: str, bound: float | None = None) -> np.ndarray:
     """``count`` comma-separated finite numbers, e.g. ``--start -0.1,0.35``; with ``bound``, each ``|v| <= bound``."""
     parts = [p.strip() for p in str(text).split(",")]
     try:
@@ -153,8 +183,9 @@ def parse_numbers(flag: str, text: str, count: int, names: str, unit: str,
     if not all(math.isfinite(v) for v in values):
         raise InputError(f"{flag}: expected finite numbers {names} ({unit}), got {shown(text)}")
     if bound is not None and any(abs(v) > bound for v in values):
-        raise InputError(f"{flag}: expected numbers {names} from {_number(-bound)} to {_number(bound)} ({unit}), "
-                         f"got {shown(text)}")
+        raise InputError(
+            f"{flag}: expected numbers {names} from {_number(-bound)} to {_number(bound)} ({unit}), got {shown(text)}"
+        )
     return np.array(values)
 
 
@@ -189,8 +220,9 @@ def parse_basis_size(flag: str, text: str):
     try:
         return parse_int(flag, text, 4, 200)
     except InputError:
-        raise InputError(f"{flag}: expected auto or an integer from 4 to 200 (the basis size K), "
-                         f"got {shown(text)}") from None
+        raise InputError(
+            f"{flag}: expected auto or an integer from 4 to 200 (the basis size K), got {shown(text)}"
+        ) from None
 
 
 def parse_samples(args: argparse.Namespace, duration: float) -> int:
@@ -208,9 +240,11 @@ def parse_samples(args: argparse.Namespace, duration: float) -> int:
     hz = parse_positive("--rate", rate, "Hz")
     n = math.floor(duration * hz + 0.5) + 1 if math.isfinite(duration * hz) else math.inf
     if not 2 <= n <= MAX_SAMPLES:
-        raise InputError(f"--rate: {shown(rate)} Hz over --duration {_number(duration)} s gives "
-                         f"{n if math.isfinite(n) else 'too many'} samples; expected 2 to {MAX_SAMPLES} "
-                         "(samples = round(duration * rate) + 1)")
+        raise InputError(
+            f"--rate: {shown(rate)} Hz over --duration {_number(duration)} s gives "
+            f"{n if math.isfinite(n) else 'too many'} samples; expected 2 to {MAX_SAMPLES} "
+            "(samples = round(duration * rate) + 1)"
+        )
     return int(n)
 
 
@@ -225,77 +259,119 @@ def parse_viscosity(flag: str, text: str | None):
 
 # -- shared option groups ---------------------------------------------------------------------
 
+
 def add_arm_options(p: argparse.ArgumentParser) -> None:
     """``--plane`` and ``--arm``."""
-    p.add_argument("--plane", default="horizontal", metavar="horizontal|sagittal",
-                   help="plane of the movement (default: horizontal). Horizontal: x right, y forward; "
-                        "sagittal: x forward, z up, gravity 9.8 m/s^2 along -z")
-    p.add_argument("--arm", default="wada2004", metavar="PRESET|FILE.toml",
-                   help="arm parameters: a preset name or a TOML file with M1 M2 (kg), L1 L2 S1 S2 (m), "
-                        "I1 I2 (kg*m^2), optional B11 B12 B21 B22 (N*m*s/rad), or only L1 L2 (m) to scale "
-                        "the preset (default: wada2004, Table 1 of Wada & Kawato 2004)")
+    p.add_argument(
+        "--plane",
+        default="horizontal",
+        metavar="horizontal|sagittal",
+        help="plane of the movement (default: horizontal). Horizontal: x right, y forward; "
+        "sagittal: x forward, z up, gravity 9.8 m/s^2 along -z",
+    )
+    p.add_argument(
+        "--arm",
+        default="wada2004",
+        metavar="PRESET|FILE.toml",
+        help="arm parameters: a preset name or a TOML file with M1 M2 (kg), L1 L2 S1 S2 (m), "
+        "I1 I2 (kg*m^2), optional B11 B12 B21 B22 (N*m*s/rad), or only L1 L2 (m) to scale "
+        "the preset (default: wada2004, Table 1 of Wada & Kawato 2004)",
+    )
 
 
 def add_viscosity_option(p: argparse.ArgumentParser) -> None:
     """``--viscosity``."""
-    p.add_argument("--viscosity", default=None, metavar="gomi-osu|table|none|B11,B12,B21,B22",
-                   help="joint viscosity B (N*m*s/rad): gomi-osu (Eq. 9 of Wada et al. 2001, iterated to "
-                        "a fixed point), table (the arm's constant B), none (B = 0) or four numbers. "
-                        "Default: gomi-osu for ctc; none for tc (B = 0 by definition) and for hj/aj "
-                        "(where B only changes the reported torques)")
+    p.add_argument(
+        "--viscosity",
+        default=None,
+        metavar="gomi-osu|table|none|B11,B12,B21,B22",
+        help="joint viscosity B (N*m*s/rad): gomi-osu (Eq. 9 of Wada et al. 2001, iterated to "
+        "a fixed point), table (the arm's constant B), none (B = 0) or four numbers. "
+        "Default: gomi-osu for ctc; none for tc (B = 0 by definition) and for hj/aj "
+        "(where B only changes the reported torques)",
+    )
 
 
 def add_samples_option(p: argparse.ArgumentParser) -> None:
     """``--samples`` or ``--rate`` (one of them; read with :func:`parse_samples`)."""
-    p.add_argument("--samples", default=None, metavar="N",
-                   help=f"number of uniformly spaced time samples in the outputs, both ends included, from 2 to "
-                        f"{MAX_SAMPLES} (default: 101)")
-    p.add_argument("--rate", default=None, metavar="HZ",
-                   help="instead of --samples: a sampling rate (Hz, > 0), e.g. a recording's 200; "
-                        "samples = round(duration * rate) + 1")
+    p.add_argument(
+        "--samples",
+        default=None,
+        metavar="N",
+        help=f"number of uniformly spaced time samples in the outputs, both ends included, from 2 to "
+        f"{MAX_SAMPLES} (default: 101)",
+    )
+    p.add_argument(
+        "--rate",
+        default=None,
+        metavar="HZ",
+        help="instead of --samples: a sampling rate (Hz, > 0), e.g. a recording's 200; "
+        "samples = round(duration * rate) + 1",
+    )
 
 
 def add_limits_option(p: argparse.ArgumentParser) -> None:
     """``--strict-limits``."""
-    p.add_argument("--strict-limits", action="store_true",
-                   help="exit with code 3 (writing nothing) when the elbow leaves its range (0, 180) deg along "
-                        "the movement; the criteria have no joint limits, so an optimum may bend the elbow "
-                        "backwards (by default the summary says so)")
+    p.add_argument(
+        "--strict-limits",
+        action="store_true",
+        help="exit with code 3 (writing nothing) when the elbow leaves its range (0, 180) deg along "
+        "the movement; the criteria have no joint limits, so an optimum may bend the elbow "
+        "backwards (by default the summary says so)",
+    )
 
 
 def check_limits(args: argparse.Namespace, result) -> None:
     """With ``--strict-limits``, a result whose elbow leaves (0, π) is an error (exit code 3)."""
     if getattr(args, "strict_limits", False) and not result.within_joint_limits:
         lo, hi = np.degrees(result.elbow_range)
-        raise ConvergenceError(f"--strict-limits: the elbow leaves its range (0, 180) deg along the movement "
-                               f"(from {lo:.4g} to {hi:.4g} deg); the criteria have no joint limits", result)
+        raise ConvergenceError(
+            f"--strict-limits: the elbow leaves its range (0, 180) deg along the movement "
+            f"(from {lo:.4g} to {hi:.4g} deg); the criteria have no joint limits",
+            result,
+        )
 
 
 def add_certificate_option(p: argparse.ArgumentParser) -> None:
     """``--certificate``."""
-    p.add_argument("--certificate", default="auto", metavar="auto|cost|residual",
-                   help="what a converged tc/ctc solution guarantees: cost: the cost changes by at most 1e-9 "
-                        "(relative) when the basis is enlarged; residual: the pointwise Euler-Poisson residual "
-                        "meets its tolerance (several times slower); auto (default): cost for galerkin, "
-                        "residual for the collocation methods")
+    p.add_argument(
+        "--certificate",
+        default="auto",
+        metavar="auto|cost|residual",
+        help="what a converged tc/ctc solution guarantees: cost: the cost changes by at most 1e-9 "
+        "(relative) when the basis is enlarged; residual: the pointwise Euler-Poisson residual "
+        "meets its tolerance (several times slower); auto (default): cost for galerkin, "
+        "residual for the collocation methods",
+    )
 
 
 def add_output_options(p: argparse.ArgumentParser, plot: bool = True):
     """``--json``, ``--csv`` and (optionally) ``--plot``; returns the argument group (for more outputs)."""
     g = p.add_argument_group("outputs (written only if the whole command succeeds)")
-    g.add_argument("--json", metavar="FILE", default=None,
-                   help="write the full result as JSON (SI units, listed under the 'units' key)")
-    g.add_argument("--csv", metavar="FILE", default=None,
-                   help="write the samples as CSV: t_s, theta1_rad, theta2_rad, x_m, y_m (z_m in the "
-                        "sagittal plane), speed_m_per_s, tau1_Nm, tau2_Nm")
+    g.add_argument(
+        "--json",
+        metavar="FILE",
+        default=None,
+        help="write the full result as JSON (SI units, listed under the 'units' key)",
+    )
+    g.add_argument(
+        "--csv",
+        metavar="FILE",
+        default=None,
+        help="write the samples as CSV: t_s, theta1_rad, theta2_rad, x_m, y_m (z_m in the "
+        "sagittal plane), speed_m_per_s, tau1_Nm, tau2_Nm",
+    )
     if plot:
-        g.add_argument("--plot", metavar="FILE.png|.pdf|.svg", default=None,
-                       help="write a figure, in the format of the file name's extension (png, pdf or svg): the "
-                            "workspace with the arm at start and end and the hand path (m); speed (m/s), joint "
-                            "angles (deg), joint torques (N*m) and torque rate (N*m/s) against time (s)")
+        g.add_argument(
+            "--plot",
+            metavar="FILE.png|.pdf|.svg",
+            default=None,
+            help="write a figure, in the format of the file name's extension (png, pdf or svg): the "
+            "workspace with the arm at start and end and the hand path (m); speed (m/s), joint "
+            "angles (deg), joint torques (N*m) and torque rate (N*m/s) against time (s)",
+        )
         add_dpi_option(g)
     return g
-
 
 
 def figure_dpi(args: argparse.Namespace, plots: bool, off_flag: str | None) -> float | None:
@@ -311,28 +387,40 @@ def figure_dpi(args: argparse.Namespace, plots: bool, off_flag: str | None) -> f
 
 def add_dpi_option(g) -> None:
     """``--dpi N``: the resolution of the figure files (checked by :func:`prepare_outputs`)."""
-    g.add_argument("--dpi", metavar="N", default=None,
-                   help=f"resolution of the figure files, dots per inch, {DPI_RANGE[0]} to {DPI_RANGE[1]} "
-                        f"(default {DEFAULT_DPI}; in pdf and svg files only raster content depends on it)")
+    g.add_argument(
+        "--dpi",
+        metavar="N",
+        default=None,
+        help=f"resolution of the figure files, dots per inch, {DPI_RANGE[0]} to {DPI_RANGE[1]} "
+        f"(default {DEFAULT_DPI}; in pdf and svg files only raster content depends on it)",
+    )
 
 
 #: The required options of :func:`add_endpoint_options`, for the usage lines of ``solve`` and ``via``.
-ENDPOINT_USAGE = ("--criterion CRITERION (--start X,Y --end X,Y | --start-angles-deg A,B --end-angles-deg A,B) "
-                  "--duration T")
+ENDPOINT_USAGE = (
+    "--criterion CRITERION (--start X,Y --end X,Y | --start-angles-deg A,B --end-angles-deg A,B) --duration T"
+)
 
 
 def add_endpoint_options(p: argparse.ArgumentParser, duration_help: str) -> None:
     """``--criterion``, the start and end (hand positions or postures) and ``--duration``."""
     p.add_argument("--criterion", metavar="CRITERION", help=f"optimality criterion: {CRITERION_HELP}")
-    p.add_argument("--start", metavar="X,Y",
-                   help="start hand position (m), shoulder at the origin; X,Z in the sagittal plane")
+    p.add_argument(
+        "--start", metavar="X,Y", help="start hand position (m), shoulder at the origin; X,Z in the sagittal plane"
+    )
     p.add_argument("--end", metavar="X,Y", help="end hand position (m); X,Z in the sagittal plane")
-    p.add_argument("--start-angles-deg", metavar="A,B",
-                   help="start posture instead of --start: shoulder, elbow angles (deg); the shoulder angle from "
-                        "+x (horizontal plane) or from hanging down (sagittal), the elbow relative to "
-                        "the upper arm, in (0, 180)")
-    p.add_argument("--end-angles-deg", metavar="A,B",
-                   help="end posture instead of --end: shoulder, elbow angles (deg); elbow in (0, 180)")
+    p.add_argument(
+        "--start-angles-deg",
+        metavar="A,B",
+        help="start posture instead of --start: shoulder, elbow angles (deg); the shoulder angle from "
+        "+x (horizontal plane) or from hanging down (sagittal), the elbow relative to "
+        "the upper arm, in (0, 180)",
+    )
+    p.add_argument(
+        "--end-angles-deg",
+        metavar="A,B",
+        help="end posture instead of --end: shoulder, elbow angles (deg); elbow in (0, 180)",
+    )
     p.add_argument("--duration", metavar="T", help=duration_help)
 
 
@@ -361,8 +449,10 @@ def endpoint_kwargs(args: argparse.Namespace) -> dict:
     deg = {"--start-angles-deg": args.start_angles_deg, "--end-angles-deg": args.end_angles_deg}
     if any(v is not None for v in hand.values()) and any(v is not None for v in deg.values()):
         used = [f for f, v in {**hand, **deg}.items() if v is not None]
-        raise InputError(f"{', '.join(used)}: give hand positions (--start/--end, m) or joint angles "
-                         "(--start-angles-deg/--end-angles-deg), not both")
+        raise InputError(
+            f"{', '.join(used)}: give hand positions (--start/--end, m) or joint angles "
+            "(--start-angles-deg/--end-angles-deg), not both"
+        )
     if any(v is not None for v in deg.values()):
         out = {}
         for flag, key in (("--start-angles-deg", "start_angles"), ("--end-angles-deg", "end_angles")):
@@ -373,28 +463,46 @@ def endpoint_kwargs(args: argparse.Namespace) -> dict:
             a = parse_numbers(flag, text, 2, "shoulder,elbow", "deg")
             # Checked here, in degrees, so the message speaks the units of the flag.
             if not -180.0 <= a[0] <= 180.0:
-                raise InputError(f"{flag}: shoulder angle {a[0]:g} deg is outside [-180, 180] deg "
-                                 "(one turn; give the same posture within it)")
+                raise InputError(
+                    f"{flag}: shoulder angle {a[0]:g} deg is outside [-180, 180] deg "
+                    "(one turn; give the same posture within it)"
+                )
             if not 0.0 < a[1] < 180.0:
-                raise InputError(f"{flag}: elbow angle {a[1]:g} deg is outside (0, 180); "
-                                 "a human elbow is flexed between 0 and 180 deg")
+                raise InputError(
+                    f"{flag}: elbow angle {a[1]:g} deg is outside (0, 180); "
+                    "a human elbow is flexed between 0 and 180 deg"
+                )
             out[key] = np.radians(a)
         return out
     for flag, other in (("--start", "--end"), ("--end", "--start")):
         if hand[flag] is None:
             if hand[other] is None:
-                raise InputError("--start and --end (hand positions, m) are required, "
-                                 "or --start-angles-deg and --end-angles-deg")
+                raise InputError(
+                    "--start and --end (hand positions, m) are required, or --start-angles-deg and --end-angles-deg"
+                )
             raise InputError(f"{flag} is required with {other} (hand position X,Y in m)")
-    return {"start": parse_numbers("--start", args.start, 2, "X,Y", "m"),
-            "end": parse_numbers("--end", args.end, 2, "X,Y", "m")}
+    return {
+        "start": parse_numbers("--start", args.start, 2, "X,Y", "m"),
+        "end": parse_numbers("--end", args.end, 2, "X,Y", "m"),
+    }
 
 
 #: Keyword names of the library that have a command-line flag of another spelling.
-FLAG_OF = {"criterion": "--criterion", "duration": "--duration", "start": "--start", "end": "--end",
-           "plane": "--plane", "arm": "--arm", "viscosity": "--viscosity", "method": "--method",
-           "basis_size": "--basis-size", "samples": "--samples", "options.certificate": "--certificate",
-           "start_angles": "--start-angles-deg", "end_angles": "--end-angles-deg"}
+FLAG_OF = {
+    "criterion": "--criterion",
+    "duration": "--duration",
+    "start": "--start",
+    "end": "--end",
+    "plane": "--plane",
+    "arm": "--arm",
+    "viscosity": "--viscosity",
+    "method": "--method",
+    "basis_size": "--basis-size",
+    "samples": "--samples",
+    "options.certificate": "--certificate",
+    "start_angles": "--start-angles-deg",
+    "end_angles": "--end-angles-deg",
+}
 
 
 @contextlib.contextmanager
@@ -433,12 +541,13 @@ def no_empty_out_dir(path):
         yield
     except BaseException:
         if not existed:
-            with contextlib.suppress(OSError):   # not empty, or already gone: leave it as it is
+            with contextlib.suppress(OSError):  # not empty, or already gone: leave it as it is
                 Path(path).rmdir()
         raise
 
 
 # -- output files -----------------------------------------------------------------------------
+
 
 @dataclass
 class Outputs:
@@ -467,8 +576,12 @@ def prepare_outputs(args: argparse.Namespace) -> Outputs:
         figure, or matplotlib is needed and missing
         (:class:`~armtraj.MissingDependencyError`, also an ImportError).
     """
-    out = Outputs(json=getattr(args, "json", None), csv=getattr(args, "csv", None),
-                  plot=getattr(args, "plot", None), convergence_plot=getattr(args, "convergence_plot", None))
+    out = Outputs(
+        json=getattr(args, "json", None),
+        csv=getattr(args, "csv", None),
+        plot=getattr(args, "plot", None),
+        convergence_plot=getattr(args, "convergence_plot", None),
+    )
     dpi = getattr(args, "dpi", None)
     if dpi is not None:
         out.dpi = check_dpi(dpi, "--dpi")
@@ -476,8 +589,12 @@ def prepare_outputs(args: argparse.Namespace) -> Outputs:
             flags = "--plot or --convergence-plot" if hasattr(args, "convergence_plot") else "--plot"
             raise InputError(f"--dpi: only with a figure file ({flags}); no figure is written")
     seen: dict[str, str] = {}
-    for flag, path in (("--json", out.json), ("--csv", out.csv), ("--plot", out.plot),
-                       ("--convergence-plot", out.convergence_plot)):
+    for flag, path in (
+        ("--json", out.json),
+        ("--csv", out.csv),
+        ("--plot", out.plot),
+        ("--convergence-plot", out.convergence_plot),
+    ):
         if path is None:
             continue
         p = check_output_path(path, flag)
@@ -496,8 +613,13 @@ def prepare_outputs(args: argparse.Namespace) -> Outputs:
     return out
 
 
-def write_outputs(result, outputs: Outputs, plot: Callable | None = None,
-                  convergence_plot: Callable | None = None, provenance: dict | None = None) -> list[str]:
+def write_outputs(
+    result,
+    outputs: Outputs,
+    plot: Callable | None = None,
+    convergence_plot: Callable | None = None,
+    provenance: dict | None = None,
+) -> list[str]:
     """Render every requested output, then write them together (atomically); return the paths.
 
     ``plot`` and ``convergence_plot`` turn the result into a matplotlib Figure
@@ -525,41 +647,82 @@ def write_outputs(result, outputs: Outputs, plot: Callable | None = None,
 
 # -- a recorded movement (armtraj extract, armtraj handwriting) --------------------------------
 
+
 def add_recording_options(p: argparse.ArgumentParser, what: str) -> None:
     """The recording (a file or ``--lasa``), its placement, ``--tolerance``, ``--metric``, ``--criterion``,
     ``--cutoff``."""
     src = p.add_mutually_exclusive_group(required=True)
-    src.add_argument("file", nargs="?", metavar="FILE",
-                     help=f"the {what}: a table with columns t,x,y (s, m; also t_s, time, x_m, y_m, z_m; comma, tab "
-                          "or ';' separated, UTF-8) in the arm's frame (shoulder at the origin; kept as they are "
-                          "unless --scale/--offset), or the long form subject,trial,t,x,y with one movement; or a "
-                          ".c3d/.trc marker (--marker, --axes) or an OpenSim .mot/.sto (--coordinates). Timestamps "
-                          "and short gaps are repaired and reported (docs/conventions.md)")
-    src.add_argument("--lasa", metavar="SHAPE",
-                     help="a shape of the LASA handwriting dataset instead (needs pip install 'armtraj[datasets]'); "
-                          "placed in front of the body unless --scale/--offset are given")
+    src.add_argument(
+        "file",
+        nargs="?",
+        metavar="FILE",
+        help=f"the {what}: a table with columns t,x,y (s, m; also t_s, time, x_m, y_m, z_m; comma, tab "
+        "or ';' separated, UTF-8) in the arm's frame (shoulder at the origin; kept as they are "
+        "unless --scale/--offset), or the long form subject,trial,t,x,y with one movement; or a "
+        ".c3d/.trc marker (--marker, --axes) or an OpenSim .mot/.sto (--coordinates). Timestamps "
+        "and short gaps are repaired and reported (docs/conventions.md)",
+    )
+    src.add_argument(
+        "--lasa",
+        metavar="SHAPE",
+        help="a shape of the LASA handwriting dataset instead (needs pip install 'armtraj[datasets]'); "
+        "placed in front of the body unless --scale/--offset are given",
+    )
     p.add_argument("--demo", default="0", metavar="N", help="LASA demonstration, 0 to 6 (default 0)")
-    p.add_argument("--marker", default=None, metavar="NAME",
-                   help=".c3d/.trc only: the marker to use (optional if the file has one)")
-    p.add_argument("--axes", default="x,y", metavar="A,B",
-                   help=".c3d/.trc only: the file's two axes that give the plane's x and y (or z), optionally "
-                        "signed, e.g. x,-z (default x,y); lengths are scaled to m from the file's units")
-    p.add_argument("--coordinates", default=None, metavar="SHOULDER,ELBOW",
-                   help=".mot/.sto only: the shoulder and elbow angle columns, taken as the angles of "
-                        "docs/conventions.md (default: the columns whose names contain shoulder and elbow)")
-    p.add_argument("--scale", default=None, metavar="S",
-                   help="multiply the recorded coordinates by S (dimensionless) before --offset")
-    p.add_argument("--offset", default=None, metavar="X,Y",
-                   help="then add this offset (m); with either option alone the other is chosen to place the "
-                        "shape's centre at 0,0.42 m and its larger side at 0.15 m")
-    p.add_argument("--tolerance", default="0.002", metavar="D",
-                   help="allowed distance between recording and regenerated trajectory, m (default 0.002)")
-    p.add_argument("--metric", default="max", metavar="max|rms",
-                   help="which distance --tolerance bounds: the maximum or the root mean square (default max)")
-    p.add_argument("--criterion", default="ctc", metavar="CRITERION",
-                   help="criterion that regenerates the movement (default ctc)")
-    p.add_argument("--cutoff", default="10", metavar="HZ",
-                   help="zero-lag low-pass filter cutoff before segmentation, Hz (default 10)")
+    p.add_argument(
+        "--marker",
+        default=None,
+        metavar="NAME",
+        help=".c3d/.trc only: the marker to use (optional if the file has one)",
+    )
+    p.add_argument(
+        "--axes",
+        default="x,y",
+        metavar="A,B",
+        help=".c3d/.trc only: the file's two axes that give the plane's x and y (or z), optionally "
+        "signed, e.g. x,-z (default x,y); lengths are scaled to m from the file's units",
+    )
+    p.add_argument(
+        "--coordinates",
+        default=None,
+        metavar="SHOULDER,ELBOW",
+        help=".mot/.sto only: the shoulder and elbow angle columns, taken as the angles of "
+        "docs/conventions.md (default: the columns whose names contain shoulder and elbow)",
+    )
+    p.add_argument(
+        "--scale",
+        default=None,
+        metavar="S",
+        help="multiply the recorded coordinates by S (dimensionless) before --offset",
+    )
+    p.add_argument(
+        "--offset",
+        default=None,
+        metavar="X,Y",
+        help="then add this offset (m); with either option alone the other is chosen to place the "
+        "shape's centre at 0,0.42 m and its larger side at 0.15 m",
+    )
+    p.add_argument(
+        "--tolerance",
+        default="0.002",
+        metavar="D",
+        help="allowed distance between recording and regenerated trajectory, m (default 0.002)",
+    )
+    p.add_argument(
+        "--metric",
+        default="max",
+        metavar="max|rms",
+        help="which distance --tolerance bounds: the maximum or the root mean square (default max)",
+    )
+    p.add_argument(
+        "--criterion", default="ctc", metavar="CRITERION", help="criterion that regenerates the movement (default ctc)"
+    )
+    p.add_argument(
+        "--cutoff",
+        default="10",
+        metavar="HZ",
+        help="zero-lag low-pass filter cutoff before segmentation, Hz (default 10)",
+    )
 
 
 def load_recording(args: argparse.Namespace, prepare: bool = True):
@@ -583,8 +746,14 @@ def load_recording(args: argparse.Namespace, prepare: bool = True):
         place = True
     else:
         with library_names_as_flags({"axes": "--axes", "coordinates": "--coordinates", "marker": "--marker"}):
-            rec = read_recording(args.file, marker=getattr(args, "marker", None), axes=getattr(args, "axes", "x,y"),
-                                 coordinates=getattr(args, "coordinates", None), arm=arm, plane=args.plane)
+            rec = read_recording(
+                args.file,
+                marker=getattr(args, "marker", None),
+                axes=getattr(args, "axes", "x,y"),
+                coordinates=getattr(args, "coordinates", None),
+                arm=arm,
+                plane=args.plane,
+            )
         name = Path(args.file).stem
         place = scale is not None or offset is not None
         repair = getattr(rec, "repair", None)
@@ -600,12 +769,16 @@ def load_recording(args: argparse.Namespace, prepare: bool = True):
     t, p = np.asarray(rec.t, float), xy
     if prepare:
         try:
-            t, p = prepare_recording(Recording(rec.subject, rec.trial, rec.t, xy, rec.lines),
-                                     cutoff=parse_positive("--cutoff", args.cutoff, "Hz"))
+            t, p = prepare_recording(
+                Recording(rec.subject, rec.trial, rec.t, xy, rec.lines),
+                cutoff=parse_positive("--cutoff", args.cutoff, "Hz"),
+            )
         except MovementError as exc:
             raise InputError(f"{name}: {exc}") from None
     r = np.linalg.norm(p, axis=1)
     if np.max(r) >= arm.L1 + arm.L2 or np.min(r) <= abs(arm.L1 - arm.L2):
-        raise InputError(f"{name}: the recording leaves the arm's reach ({r.min():.3g} to {r.max():.3g} m from "
-                         f"the shoulder); place it with --scale/--offset")
+        raise InputError(
+            f"{name}: the recording leaves the arm's reach ({r.min():.3g} to {r.max():.3g} m from "
+            f"the shoulder); place it with --scale/--offset"
+        )
     return name, t, p, placement, arm

@@ -9,12 +9,19 @@ import numpy as np
 from armtraj._model.criteria import COST_UNITS
 
 __all__ = [
-    "format_summary", "format_via_summary", "format_extraction", "format_handwriting",
-    "format_table3", "format_table4", "format_compare", "format_reproduce",
+    "format_summary",
+    "format_via_summary",
+    "format_extraction",
+    "format_handwriting",
+    "format_table3",
+    "format_table4",
+    "format_compare",
+    "format_reproduce",
 ]
 
 
 # -- armtraj solve / via ------------------------------------------------------------------------
+
 
 def _fmt_pair(a, fmt: str = ".4g") -> str:
     return "(" + ", ".join(format(float(v), fmt) for v in a) + ")"
@@ -30,9 +37,12 @@ def _elbow_text(result) -> str:
     if result.elbow_range is None:
         return "not evaluated"
     lo, hi = np.degrees(result.elbow_range)
-    verdict = ("within (0, 180) deg" if result.within_joint_limits else
-               "OUTSIDE (0, 180) deg: the criteria have no joint limits, this elbow bends backwards "
-               "(--strict-limits makes it an error)")
+    verdict = (
+        "within (0, 180) deg"
+        if result.within_joint_limits
+        else "OUTSIDE (0, 180) deg: the criteria have no joint limits, this elbow bends backwards "
+        "(--strict-limits makes it an error)"
+    )
     return f"{lo:.4g} to {hi:.4g} deg, {verdict}"
 
 
@@ -45,10 +55,16 @@ def _summary_rows(result) -> list[tuple[str, str]]:
         ("plane", result.plane),
         ("arm", result.arm.name),
         ("duration", f"{result.duration:g} s"),
-        ("start", f"hand (x, {second}) = {_fmt_pair(result.hand[0])} m, "
-                   f"angles = {_fmt_pair(np.degrees(result.theta[0]))} deg"),
-        ("end", f"hand (x, {second}) = {_fmt_pair(result.hand[-1])} m, "
-                 f"angles = {_fmt_pair(np.degrees(result.theta[-1]))} deg"),
+        (
+            "start",
+            f"hand (x, {second}) = {_fmt_pair(result.hand[0])} m, "
+            f"angles = {_fmt_pair(np.degrees(result.theta[0]))} deg",
+        ),
+        (
+            "end",
+            f"hand (x, {second}) = {_fmt_pair(result.hand[-1])} m, "
+            f"angles = {_fmt_pair(np.degrees(result.theta[-1]))} deg",
+        ),
         ("elbow range", _elbow_text(result)),
         ("cost", f"{result.cost:.10g} {COST_UNITS.get(result.criterion, '')}"),
         ("status", f"{result.status} (converged: {'yes' if result.converged else 'no'})"),
@@ -112,6 +128,7 @@ def format_via_summary(result) -> str:
 
 # -- armtraj extract / handwriting ----------------------------------------------------------------
 
+
 def format_extraction(name: str, ex) -> str:
     """The report of an :class:`~armtraj.ExtractionResult`: counts, onset/offset and errors (mm), one line a via point.
 
@@ -138,7 +155,7 @@ def format_extraction(name: str, ex) -> str:
 def format_handwriting(name: str, res, tolerance: float, metric: str, times: str, duration: float) -> str:
     """The report of a handwriting experiment: Err_a, Err_b, Err_c (mm), the via times, the half-duration shape."""
     mm = 1e3
-    t0 = getattr(res, "onset_s", 0.0)     # the result's arrays count from the onset; print the file's clock
+    t0 = getattr(res, "onset_s", 0.0)  # the result's arrays count from the onset; print the file's clock
     lines = [
         f"{name}: {res.via_count} via points (tolerance {tolerance * mm:g} mm, {metric}); duration {duration:.3f} s, "
         f"onset {t0:.4f} s, offset {getattr(res, 'offset_s', t0 + duration):.4f} s (the recording's clock)",
@@ -148,15 +165,19 @@ def format_handwriting(name: str, res, tolerance: float, metric: str, times: str
         "  via times (s, the recording's clock), extracted | optimized mean +- sd:",
     ]
     for k in range(res.via_count):
-        lines.append(f"    {t0 + res.via_times_extracted[k]:7.3f} | {t0 + res.via_times_mean[k]:7.3f} "
-                     f"+- {res.via_times_sd[k]:.3f}")
+        lines.append(
+            f"    {t0 + res.via_times_extracted[k]:7.3f} | {t0 + res.via_times_mean[k]:7.3f} "
+            f"+- {res.via_times_sd[k]:.3f}"
+        )
     if res.half is not None:
-        lines.append(f"  half duration {res.half_duration:.3f} s: cost {res.half.cost:.5g} N^2*m^2/s "
-                     f"({res.half.status})")
+        lines.append(
+            f"  half duration {res.half_duration:.3f} s: cost {res.half.cost:.5g} N^2*m^2/s ({res.half.status})"
+        )
     return "\n".join(lines)
 
 
 # -- armtraj compare ------------------------------------------------------------------------------
+
 
 def _fmt(v, spec: str) -> str:
     width = int(re.match(r"\d*", spec).group() or 0)
@@ -176,12 +197,15 @@ def format_table3(rows) -> str:
     for r in rows:
         if r["subject"] != subj:
             subj = r["subject"]
-            lines.append(f"Table 3 - subject {subj} ({r['plane']} plane, n = {r['n']}): predicted vs measured "
-                         "whole deviation")
+            lines.append(
+                f"Table 3 - subject {subj} ({r['plane']} plane, n = {r['n']}): predicted vs measured whole deviation"
+            )
             lines.append(f"  {'criterion':<9} {'r':>8} {'t':>10} {'df':>5} {'p':>10} {'slope':>8}")
-        lines.append(f"  {r['criterion']:<9} {_fmt(r['r'], '8.3f')} {_fmt(r['t'], '8.2f') + _stars(r['p']):>10} "
-                     f"{_fmt(r['df'], '5d')} {_fmt(r['p'], '10.3g')} {_fmt(r['slope'], '8.3f')}"
-                     + (f"  ({r['note']})" if r["note"] else ""))
+        lines.append(
+            f"  {r['criterion']:<9} {_fmt(r['r'], '8.3f')} {_fmt(r['t'], '8.2f') + _stars(r['p']):>10} "
+            f"{_fmt(r['df'], '5d')} {_fmt(r['p'], '10.3g')} {_fmt(r['slope'], '8.3f')}"
+            + (f"  ({r['note']})" if r["note"] else "")
+        )
     return "\n".join(lines)
 
 
@@ -192,20 +216,26 @@ def format_table4(rows) -> str:
     for r in rows:
         if r["subject"] != subj:
             subj = r["subject"]
-            lines.append(f"Table 4 - subject {subj} ({r['plane']} plane, n = {r['n']}): paired t-tests of the "
-                         f"MSEs, Bonferroni x {r['n_comparisons']}")
+            lines.append(
+                f"Table 4 - subject {subj} ({r['plane']} plane, n = {r['n']}): paired t-tests of the "
+                f"MSEs, Bonferroni x {r['n_comparisons']}"
+            )
             lines.append(f"  {'pair':<8} {'measure':<12} {'t':>10} {'df':>5} {'p (corr.)':>10}  smaller")
-        lines.append(f"  {r['pair']:<8} {r['measure']:<12} {_fmt(r['t'], '8.2f') + _stars(r['p']):>10} "
-                     f"{_fmt(r['df'], '5d')} {_fmt(r['p'], '10.3g')}  {r['smaller'] or ''}"
-                     + (f"  ({r['note']})" if r["note"] else ""))
+        lines.append(
+            f"  {r['pair']:<8} {r['measure']:<12} {_fmt(r['t'], '8.2f') + _stars(r['p']):>10} "
+            f"{_fmt(r['df'], '5d')} {_fmt(r['p'], '10.3g')}  {r['smaller'] or ''}"
+            + (f"  ({r['note']})" if r["note"] else "")
+        )
     return "\n".join(lines)
 
 
 def format_compare(analysis, options, t3, t4, elapsed: float) -> str:
     """The report of ``armtraj compare``: counts, default arms, skipped movements (first 20), Tables 3 and 4."""
-    lines = [f"movements: {analysis.n_movements} in the input, {len(analysis.movements)} analysed, "
-             f"{len(analysis.skipped)} skipped; {options.plane} plane; criteria {', '.join(options.criteria)}; "
-             f"{elapsed:.1f} s"]
+    lines = [
+        f"movements: {analysis.n_movements} in the input, {len(analysis.movements)} analysed, "
+        f"{len(analysis.skipped)} skipped; {options.plane} plane; criteria {', '.join(options.criteria)}; "
+        f"{elapsed:.1f} s"
+    ]
     if analysis.default_arm_subjects:
         lines.append("default arm (no L1, L2 given) for subject(s): " + ", ".join(analysis.default_arm_subjects))
     if analysis.skipped:
@@ -219,6 +249,7 @@ def format_compare(analysis, options, t3, t4, elapsed: float) -> str:
 
 
 # -- armtraj reproduce ----------------------------------------------------------------------------
+
 
 def format_reproduce(res: dict) -> str:
     """Table 2 (cost per method, '-' where it did not converge) and the robustness counts of a reproduction."""

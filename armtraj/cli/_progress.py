@@ -23,7 +23,7 @@ def progress_enabled(no_progress: bool, stream: IO | None = None) -> bool:
         return False
     try:
         return bool(stream.isatty())
-    except (AttributeError, ValueError):   # a closed or file-less stream
+    except (AttributeError, ValueError):  # a closed or file-less stream
         return False
 
 
@@ -43,8 +43,18 @@ class ProgressBar:
     """
 
     def __init__(self, enabled: bool, desc: str, unit: str, total: int | None = None, file: IO | None = None):
-        self.bar = (tqdm(total=total, desc=desc, unit=unit, file=sys.stderr if file is None else file,
-                         dynamic_ncols=True, leave=False) if enabled else None)
+        self.bar = (
+            tqdm(
+                total=total,
+                desc=desc,
+                unit=unit,
+                file=sys.stderr if file is None else file,
+                dynamic_ncols=True,
+                leave=False,
+            )
+            if enabled
+            else None
+        )
 
     def update(self, n: int = 1, **postfix) -> None:
         """Advance by ``n`` steps and show ``postfix`` (name=value pairs) after the bar."""

@@ -44,9 +44,11 @@ def build_parser() -> argparse.ArgumentParser:
     the usage of the command it was given to.
     """
     parser = argparse.ArgumentParser(
-        prog=PROG, allow_abbrev=False,
+        prog=PROG,
+        allow_abbrev=False,
         description="Optimal trajectories of the two-link human arm (SI units; see docs/cli.md).",
-        epilog="exit codes: 0 success, 2 invalid input, 3 solver did not converge")
+        epilog="exit codes: 0 success, 2 invalid input, 3 solver did not converge",
+    )
     parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     parser.subcommand_parsers = {}
@@ -75,7 +77,7 @@ def _stdout_closed() -> int:
     try:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
-    except (OSError, ValueError):   # no real file descriptor (e.g. a test's captured stdout)
+    except (OSError, ValueError):  # no real file descriptor (e.g. a test's captured stdout)
         pass
     return 141
 
@@ -100,8 +102,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         # they are reported by the subcommand's parser instead, with that command's usage line.
         args, unknown = parser.parse_known_args(argv)
         if unknown:
-            parser.subcommand_parsers.get(args.command, parser).error(
-                f"unrecognized arguments: {' '.join(unknown)}")
+            parser.subcommand_parsers.get(args.command, parser).error(f"unrecognized arguments: {' '.join(unknown)}")
     except SystemExit as exc:  # usage errors (2), --help and --version (0)
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     main_thread = threading.current_thread() is threading.main_thread()

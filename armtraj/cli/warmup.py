@@ -13,10 +13,12 @@ __all__ = ["add", "run", "ensure_compiled"]
 def add(sub) -> argparse.ArgumentParser:
     """Add the ``warmup`` subparser to an ``add_subparsers()`` object."""
     p = sub.add_parser(
-        "warmup", help="compile the solver kernels now (once per installation)",
+        "warmup",
+        help="compile the solver kernels now (once per installation)",
         description="Compile the solver's compiled kernels (Numba) for this installation, or load them "
-                    "from the cache if they are compiled already; prints which and how long it took. "
-                    "Every other command does this itself on its first run.")
+        "from the cache if they are compiled already; prints which and how long it took. "
+        "Every other command does this itself on its first run.",
+    )
     p.set_defaults(func=run, compiles=False)
     return p
 
@@ -32,8 +34,11 @@ def ensure_compiled(err) -> None:
     if cached:
         return
     if cached is False:
-        print("armtraj: compiling the solver kernels for this installation (once; under a minute) ...",
-              file=err, flush=True)
+        print(
+            "armtraj: compiling the solver kernels for this installation (once; under a minute) ...",
+            file=err,
+            flush=True,
+        )
     kernels.compile_all()
 
 

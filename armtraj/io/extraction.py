@@ -33,8 +33,17 @@ __all__ = ["EXTRACTION_CSV_COLUMNS", "extraction_csv_columns", "extraction_csv_t
 def extraction_csv_columns(plane: str = "horizontal") -> tuple[str, ...]:
     """The column names of :func:`extraction_csv_text` (``z`` for ``y`` in the sagittal plane)."""
     s = "z" if plane == "sagittal" else "y"
-    return ("t_s", "x_recorded_m", f"{s}_recorded_m", "x_filtered_m", f"{s}_filtered_m", "x_m", f"{s}_m",
-            "error_recorded_m", "error_filtered_m")
+    return (
+        "t_s",
+        "x_recorded_m",
+        f"{s}_recorded_m",
+        "x_filtered_m",
+        f"{s}_filtered_m",
+        "x_m",
+        f"{s}_m",
+        "error_recorded_m",
+        "error_filtered_m",
+    )
 
 
 #: The columns in the horizontal plane.

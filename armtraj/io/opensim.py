@@ -57,15 +57,21 @@ def _check_names(coordinates) -> tuple[str, str]:
         names = tuple(coordinates)
     except TypeError:
         names = ()
-    if (len(names) != 2 or not all(isinstance(n, str) and n and not any(c.isspace() for c in n) for n in names)
-            or names[0] == names[1] or "time" in names):
-        raise InputError(f"coordinates: expected two different coordinate names without spaces (not 'time'), "
-                         f"got {coordinates!r}")
+    if (
+        len(names) != 2
+        or not all(isinstance(n, str) and n and not any(c.isspace() for c in n) for n in names)
+        or names[0] == names[1]
+        or "time" in names
+    ):
+        raise InputError(
+            f"coordinates: expected two different coordinate names without spaces (not 'time'), got {coordinates!r}"
+        )
     return names
 
 
-def mot_text(result, *, coordinates=ARM26_COORDINATES, shoulder_offset_deg: float = 0.0,
-             name: str | None = None) -> str:
+def mot_text(
+    result, *, coordinates=ARM26_COORDINATES, shoulder_offset_deg: float = 0.0, name: str | None = None
+) -> str:
     """The text of an OpenSim ``.mot`` file of a result's joint angles.
 
     Parameters
@@ -95,8 +101,9 @@ def mot_text(result, *, coordinates=ARM26_COORDINATES, shoulder_offset_deg: floa
     t = np.asarray(getattr(result, "t", None), dtype=float)
     theta = np.asarray(getattr(result, "theta", None), dtype=float)
     if t.ndim != 1 or t.size < 1 or theta.shape != (t.size, 2):
-        raise InputError(f"result: expected times t (n,) and joint angles theta (n, 2), got shapes "
-                         f"{t.shape} and {theta.shape}")
+        raise InputError(
+            f"result: expected times t (n,) and joint angles theta (n, 2), got shapes {t.shape} and {theta.shape}"
+        )
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(theta))):
         raise InputError("result: the times and joint angles must be finite numbers")
     if t.size > 1 and not np.all(np.diff(t) > 0):
@@ -104,8 +111,9 @@ def mot_text(result, *, coordinates=ARM26_COORDINATES, shoulder_offset_deg: floa
     try:
         offset = float(shoulder_offset_deg)
     except (TypeError, ValueError):
-        raise InputError(f"shoulder_offset_deg: expected a number of degrees, "
-                         f"got {shown(shoulder_offset_deg)}") from None
+        raise InputError(
+            f"shoulder_offset_deg: expected a number of degrees, got {shown(shoulder_offset_deg)}"
+        ) from None
     if not math.isfinite(offset):
         raise InputError(f"shoulder_offset_deg: expected a finite number of degrees, got {offset!r}")
     criterion = getattr(result, "criterion", None)
@@ -115,8 +123,7 @@ def mot_text(result, *, coordinates=ARM26_COORDINATES, shoulder_offset_deg: floa
         raise InputError(f"name: expected one line of text without '=', got {title!r}")
     deg = np.degrees(theta)
     deg[:, 0] += offset
-    lines = [title, "version=1", f"nRows={t.size}", "nColumns=3", "inDegrees=yes",
-             f"armtraj_version={__version__}"]
+    lines = [title, "version=1", f"nRows={t.size}", "nColumns=3", "inDegrees=yes", f"armtraj_version={__version__}"]
     if criterion is not None:
         lines.append(f"armtraj_criterion={criterion}")
     if plane is not None:
@@ -128,8 +135,15 @@ def mot_text(result, *, coordinates=ARM26_COORDINATES, shoulder_offset_deg: floa
     return "\n".join(lines) + "\n"
 
 
-def write_mot(result, path: str | os.PathLike, *, coordinates=ARM26_COORDINATES, shoulder_offset_deg: float = 0.0,
-              name: str | None = None, flag: str = "path") -> Path:
+def write_mot(
+    result,
+    path: str | os.PathLike,
+    *,
+    coordinates=ARM26_COORDINATES,
+    shoulder_offset_deg: float = 0.0,
+    name: str | None = None,
+    flag: str = "path",
+) -> Path:
     """Write a result's joint angles as an OpenSim ``.mot`` file, atomically.
 
     Parameters

@@ -52,14 +52,25 @@ from armtraj._errors import InputError
 from armtraj._version import __version__
 
 __all__ = [
-    "check_output_path", "check_out_dir", "make_out_dir", "write_files",
-    "json_text", "csv_text", "csv_columns",
-    "write_json", "write_csv", "read_json", "read_csv",
-    "provenance", "provenance_line", "read_provenance",
+    "check_output_path",
+    "check_out_dir",
+    "make_out_dir",
+    "write_files",
+    "json_text",
+    "csv_text",
+    "csv_columns",
+    "write_json",
+    "write_csv",
+    "read_json",
+    "read_csv",
+    "provenance",
+    "provenance_line",
+    "read_provenance",
 ]
 
 
 # -- output paths and atomic writes ---------------------------------------------------------
+
 
 def check_output_path(path: str | os.PathLike, name: str = "output") -> Path:
     """Check that ``path`` can be created or replaced, before any work is done.
@@ -234,6 +245,7 @@ def write_files(files: Mapping[str | os.PathLike, str | bytes], name: str = "out
 
 # -- JSON -----------------------------------------------------------------------------------
 
+
 def _jsonable(obj: Any) -> Any:
     """Plain JSON types, with non-finite floats as None."""
     if isinstance(obj, Mapping):
@@ -253,7 +265,7 @@ def _jsonable(obj: Any) -> Any:
         return obj
     if hasattr(obj, "to_dict"):
         return _jsonable(obj.to_dict())
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):   # options objects
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):  # options objects
         return _jsonable({f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)})
     if isinstance(obj, os.PathLike):
         return os.fspath(obj)
@@ -263,8 +275,20 @@ def _jsonable(obj: Any) -> Any:
 # -- provenance -----------------------------------------------------------------------------
 
 #: The keys of a provenance block, in order (``call`` and any other recorded entries follow).
-PROVENANCE_KEYS = ("software", "version", "python", "numpy", "scipy", "numba",
-                   "criterion", "plane", "arm", "method", "basis_size", "options")
+PROVENANCE_KEYS = (
+    "software",
+    "version",
+    "python",
+    "numpy",
+    "scipy",
+    "numba",
+    "criterion",
+    "plane",
+    "arm",
+    "method",
+    "basis_size",
+    "options",
+)
 
 
 def _package_version(name: str) -> str | None:
@@ -301,7 +325,7 @@ def _nested(doc: Any, key: str, depth: int = 6) -> list:
                 else:
                     walk(v, level + 1)
         elif isinstance(obj, list) and obj and isinstance(obj[0], (Mapping, list)):
-            for v in obj:                       # lists of numbers (samples) cannot hold the key
+            for v in obj:  # lists of numbers (samples) cannot hold the key
                 walk(v, level + 1)
 
     walk(doc, 0)
@@ -337,8 +361,12 @@ def provenance(source: Any = None, **recorded: Any) -> dict[str, Any]:
     """
     doc = _jsonable(_as_dict(source)) if source is not None else {}
     block: dict[str, Any] = {
-        "software": "armtraj", "version": __version__, "python": platform.python_version(),
-        "numpy": np.__version__, "scipy": _package_version("scipy"), "numba": _package_version("numba"),
+        "software": "armtraj",
+        "version": __version__,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": _package_version("scipy"),
+        "numba": _package_version("numba"),
     }
     for key in ("criterion", "plane", "arm", "method", "basis_size"):
         value = _field(source, key) if source is not None else None
@@ -391,8 +419,10 @@ def read_provenance(path: str | os.PathLike) -> dict[str, Any]:
         data = None
     if isinstance(data, dict) and isinstance(data.get("provenance"), dict):
         return data["provenance"]
-    raise InputError(f"path: {str(p)!r} records no provenance (expected a JSON object with a \"provenance\" "
-                     f"key or a first line '# armtraj VERSION {{...}}')")
+    raise InputError(
+        f'path: {str(p)!r} records no provenance (expected a JSON object with a "provenance" '
+        f"key or a first line '# armtraj VERSION {{...}}')"
+    )
 
 
 def _as_dict(result: Any) -> dict:
@@ -400,7 +430,7 @@ def _as_dict(result: Any) -> dict:
 
 
 def _with_provenance(result: Any, d: dict, extra: Mapping[str, Any] | None) -> dict:
-    if "provenance" in d and extra is None:   # the document brings its own
+    if "provenance" in d and extra is None:  # the document brings its own
         return d
     block = provenance(result, **dict(extra or {}))
     return {"provenance": block, **{k: v for k, v in d.items() if k != "provenance"}}
@@ -423,8 +453,7 @@ def json_text(result: Any, provenance: Mapping[str, Any] | None = None) -> str:
         ``provenance`` key keeps it unless this is given.
     """
     d = _with_provenance(result, _jsonable(_as_dict(result)), provenance)
-    body = ",\n".join(f"  {json.dumps(k)}: {json.dumps(v, allow_nan=False, ensure_ascii=False)}"
-                      for k, v in d.items())
+    body = ",\n".join(f"  {json.dumps(k)}: {json.dumps(v, allow_nan=False, ensure_ascii=False)}" for k, v in d.items())
     return "{\n" + body + "\n}\n"
 
 
@@ -470,6 +499,7 @@ def read_json(path: str | os.PathLike) -> dict:
 
 # -- CSV ------------------------------------------------------------------------------------
 
+
 def csv_columns(plane: str) -> tuple[str, ...]:
     """Column names (with units) of the CSV output for a plane."""
     second = "z_m" if plane == "sagittal" else "y_m"
@@ -478,21 +508,26 @@ def csv_columns(plane: str) -> tuple[str, ...]:
 
 def _sample_table(result: Any) -> tuple[tuple[str, ...], np.ndarray]:
     if hasattr(result, "to_dict") and hasattr(result, "t"):
-        plane, t, theta, hand, speed, torque = (result.plane, result.t, result.theta, result.hand,
-                                                result.speed, result.torque)
+        plane, t, theta, hand, speed, torque = (
+            result.plane,
+            result.t,
+            result.theta,
+            result.hand,
+            result.speed,
+            result.torque,
+        )
     else:
         d = dict(result)
-        plane, t, theta, hand, speed, torque = (d["plane"], d["t"], d["theta"], d["hand"],
-                                                d["speed"], d["torque"])
+        plane, t, theta, hand, speed, torque = (d["plane"], d["t"], d["theta"], d["hand"], d["speed"], d["torque"])
 
     def col(a, shape):
-        a = np.asarray([np.nan if v is None else v for v in np.ravel(np.asarray(a, dtype=object))],
-                       dtype=float)
+        a = np.asarray([np.nan if v is None else v for v in np.ravel(np.asarray(a, dtype=object))], dtype=float)
         return a.reshape(shape)
 
     n = len(t)
-    table = np.column_stack([col(t, (n,)), col(theta, (n, 2)), col(hand, (n, 2)),
-                             col(speed, (n,)), col(torque, (n, 2))])
+    table = np.column_stack(
+        [col(t, (n,)), col(theta, (n, 2)), col(hand, (n, 2)), col(speed, (n,)), col(torque, (n, 2))]
+    )
     return csv_columns(plane), table
 
 
@@ -551,8 +586,9 @@ def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
     values = []
     for lineno, row in rows[1:]:
         if len(row) != len(names):
-            raise InputError(f"csv file {str(path)!r}, line {lineno}: {len(row)} fields, "
-                             f"expected {len(names)} ({','.join(names)})")
+            raise InputError(
+                f"csv file {str(path)!r}, line {lineno}: {len(row)} fields, expected {len(names)} ({','.join(names)})"
+            )
         try:
             values.append([float(v) for v in row])
         except ValueError:

@@ -29,9 +29,25 @@ from armtraj._errors import InputError, require
 from armtraj._version import __version__
 from armtraj.io.results import check_output_path, write_files
 
-__all__ = ["FORMATS", "DEFAULT_DPI", "DPI_RANGE", "require_matplotlib", "figure_format", "check_dpi", "equal_axes",
-           "blank_figure", "new_figure", "target_figure", "target_axes", "figure_bytes", "png_bytes",
-           "write_figure", "wrap_title", "log_ticks", "legend_below"]
+__all__ = [
+    "FORMATS",
+    "DEFAULT_DPI",
+    "DPI_RANGE",
+    "require_matplotlib",
+    "figure_format",
+    "check_dpi",
+    "equal_axes",
+    "blank_figure",
+    "new_figure",
+    "target_figure",
+    "target_axes",
+    "figure_bytes",
+    "png_bytes",
+    "write_figure",
+    "wrap_title",
+    "log_ticks",
+    "legend_below",
+]
 
 #: Figure file formats, by file-name extension (lower case, without the dot).
 FORMATS = ("png", "pdf", "svg")
@@ -78,8 +94,7 @@ def figure_format(path: str | os.PathLike, name: str = "path") -> str:
     fmt = suffix[1:].lower()
     if fmt not in FORMATS:
         what = f"the extension {suffix!r}" if suffix else "no extension"
-        raise InputError(f"{name}: {str(path)!r} has {what}; expected a figure file name ending in "
-                         f"{_format_list()}")
+        raise InputError(f"{name}: {str(path)!r} has {what}; expected a figure file name ending in {_format_list()}")
     return fmt
 
 
@@ -130,8 +145,10 @@ def target_figure(fig, w: float, h: float):
     if not isinstance(fig, FigureBase):
         raise InputError(f"fig: expected a matplotlib Figure or SubFigure, got {type(fig).__name__}")
     if fig.axes:
-        raise InputError(f"fig: expected an empty Figure or SubFigure, got one with {len(fig.axes)} axes "
-                         "(use fig.subfigures() to place a figure beside others)")
+        raise InputError(
+            f"fig: expected an empty Figure or SubFigure, got one with {len(fig.axes)} axes "
+            "(use fig.subfigures() to place a figure beside others)"
+        )
     return fig
 
 
@@ -182,8 +199,11 @@ def figure_bytes(fig, fmt: str = "png", dpi: float | None = None) -> bytes:
     mpl = require_matplotlib()
     who = f"armtraj {__version__} (matplotlib {mpl.__version__})"
     # No dates: the same figure gives the same bytes.
-    metadata = {"png": {"Software": who}, "pdf": {"Creator": who, "CreationDate": None},
-                "svg": {"Creator": who, "Date": None}}[fmt]
+    metadata = {
+        "png": {"Software": who},
+        "pdf": {"Creator": who, "CreationDate": None},
+        "svg": {"Creator": who, "Date": None},
+    }[fmt]
     buf = _stdio.BytesIO()
     with mpl.rc_context({"svg.hashsalt": "armtraj"}):
         _root(fig).savefig(buf, format=fmt, dpi=dpi, metadata=metadata)
@@ -195,8 +215,9 @@ def png_bytes(fig, dpi: float | None = None) -> bytes:
     return figure_bytes(fig, "png", dpi)
 
 
-def write_figure(path: str | os.PathLike, make: Callable[[], Any], name: str = "path",
-                 dpi: float | None = None) -> None:
+def write_figure(
+    path: str | os.PathLike, make: Callable[[], Any], name: str = "path", dpi: float | None = None
+) -> None:
     """Check ``path`` and ``dpi``, then write the figure ``make()`` returns there, atomically.
 
     Parameters
@@ -229,6 +250,7 @@ def write_figure(path: str | os.PathLike, make: Callable[[], Any], name: str = "
 
 # -- layout helpers shared by the figure modules -----------------------------------------------
 
+
 def wrap_title(text: str, width_in: float, fontsize_pt: float = 12.0) -> str:
     """``text`` broken into lines that fit ``width_in`` inches at ``fontsize_pt`` (so no title is clipped).
 
@@ -242,7 +264,7 @@ def wrap_title(text: str, width_in: float, fontsize_pt: float = 12.0) -> str:
 def _log_candidates(lo: float, hi: float, subs) -> int:
     """How many ticks ``sub * 10**k`` lie in [lo, hi]."""
     k0, k1 = math.floor(math.log10(lo)) - 1, math.ceil(math.log10(hi)) + 1
-    return sum(1 for k in range(k0, k1 + 1) for m in subs if lo <= m * 10.0 ** k <= hi)
+    return sum(1 for k in range(k0, k1 + 1) for m in subs if lo <= m * 10.0**k <= hi)
 
 
 def log_ticks(ax, axis: str = "y") -> None:
@@ -254,8 +276,14 @@ def log_ticks(ax, axis: str = "y") -> None:
     Otherwise (a view of less than about a decade) evenly spaced plain numbers.
     Minor ticks mark 1 to 9 times the powers of ten, unlabelled, over up to six decades.
     """
-    from matplotlib.ticker import (FuncFormatter, LogFormatterSciNotation, LogLocator, MaxNLocator,
-                                   NullFormatter, NullLocator)
+    from matplotlib.ticker import (
+        FuncFormatter,
+        LogFormatterSciNotation,
+        LogLocator,
+        MaxNLocator,
+        NullFormatter,
+        NullLocator,
+    )
 
     a = ax.yaxis if axis == "y" else ax.xaxis
     lo, hi = sorted(ax.get_ylim() if axis == "y" else ax.get_xlim())
@@ -266,11 +294,13 @@ def log_ticks(ax, axis: str = "y") -> None:
             # Decades only: thinned to at most 10 labels (still >= 3). Otherwise never thinned.
             a.set_major_locator(LogLocator(base=10, subs=subs, numticks=10 if len(subs) == 1 else 50))
             # minor_thresholds = inf: label every major tick (by default a narrow view labels only some).
-            a.set_major_formatter(LogFormatterSciNotation(base=10, labelOnlyBase=False,
-                                                          minor_thresholds=(math.inf, math.inf)))
-            few = math.log10(hi / lo) <= 6     # over more decades minor ticks (and their grid lines) are clutter
-            a.set_minor_locator(LogLocator(base=10, subs=tuple(float(m) for m in range(1, 10)), numticks=200)
-                                if few else NullLocator())
+            a.set_major_formatter(
+                LogFormatterSciNotation(base=10, labelOnlyBase=False, minor_thresholds=(math.inf, math.inf))
+            )
+            few = math.log10(hi / lo) <= 6  # over more decades minor ticks (and their grid lines) are clutter
+            a.set_minor_locator(
+                LogLocator(base=10, subs=tuple(float(m) for m in range(1, 10)), numticks=200) if few else NullLocator()
+            )
             a.set_minor_formatter(NullFormatter())
             return
     a.set_major_locator(MaxNLocator(nbins=5, min_n_ticks=3))

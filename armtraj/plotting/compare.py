@@ -28,8 +28,14 @@ import numpy as np
 
 from armtraj.plotting._figure import png_bytes, target_figure, write_figure
 
-__all__ = ["build_paths_figure", "render_paths_png", "plot_paths",
-           "build_whole_deviation_figure", "render_whole_deviation_png", "plot_whole_deviation"]
+__all__ = [
+    "build_paths_figure",
+    "render_paths_png",
+    "plot_paths",
+    "build_whole_deviation_figure",
+    "render_whole_deviation_png",
+    "plot_whole_deviation",
+]
 
 _COLOURS = {"HJ": "tab:blue", "AJ": "tab:orange", "TC": "tab:green", "CTC": "tab:red"}
 _CM2 = 1e4  # m^2 -> cm^2 for the axes
@@ -55,7 +61,7 @@ def build_paths_figure(movements: Sequence, max_movements: int = 16, ncols: int 
     """
     from matplotlib.ticker import MaxNLocator
 
-    ms = list(movements)[:max(1, int(max_movements))]
+    ms = list(movements)[: max(1, int(max_movements))]
     n = max(1, len(ms))
     ncols = min(ncols, n)
     nrows = math.ceil(n / ncols)
@@ -64,14 +70,14 @@ def build_paths_figure(movements: Sequence, max_movements: int = 16, ncols: int 
     second = "z" if ms and ms[0].plane == "sagittal" else "y"
     handles = {}
     for ax, m in zip(axes, ms, strict=False):
-        h, = ax.plot(m.hand_measured[:, 0], m.hand_measured[:, 1], "k-", lw=2.2, label="measured")
+        (h,) = ax.plot(m.hand_measured[:, 0], m.hand_measured[:, 1], "k-", lw=2.2, label="measured")
         handles["measured"] = h
         for c, hp in m.hand_predicted.items():
-            h, = ax.plot(hp[:, 0], hp[:, 1], "-", lw=1.2, color=_COLOURS.get(c), label=c)
+            (h,) = ax.plot(hp[:, 0], hp[:, 1], "-", lw=1.2, color=_COLOURS.get(c), label=c)
             handles[c] = h
-        h, = ax.plot(*m.start, "ko", ms=4, label="start")
+        (h,) = ax.plot(*m.start, "ko", ms=4, label="start")
         handles["start"] = h
-        h, = ax.plot(*m.hand_measured[-1], "ks", ms=4, mfc="none", label="end (measured)")
+        (h,) = ax.plot(*m.hand_measured[-1], "ks", ms=4, mfc="none", label="end (measured)")
         handles["end (measured)"] = h
         ax.set_aspect("equal", adjustable="datalim")
         # Few ticks: small panels otherwise print overlapping labels.
@@ -82,12 +88,11 @@ def build_paths_figure(movements: Sequence, max_movements: int = 16, ncols: int 
         ax.set_ylabel(f"{second} (m)", fontsize="small")
         ax.tick_params(labelsize="x-small")
         ax.grid(True, alpha=0.3)
-    for ax in axes[len(ms):]:
+    for ax in axes[len(ms) :]:
         ax.set_visible(False)
     if not ms:
         axes[0].text(0.5, 0.5, "no movement analysed", ha="center", va="center", transform=axes[0].transAxes)
-    fig.legend(list(handles.values()), list(handles), loc="outside upper center", ncols=len(handles),
-               fontsize="small")
+    fig.legend(list(handles.values()), list(handles), loc="outside upper center", ncols=len(handles), fontsize="small")
     return fig
 
 
@@ -148,8 +153,14 @@ def build_whole_deviation_figure(movements: Sequence, table3_rows: Sequence, fig
             row = next((r for r in rows if r["subject"] == s and r["criterion"] == c), None)
             if row is not None and row["slope"] is not None:
                 r_txt = "r = -" if row["r"] is None else f"r = {row['r']:.2f}"
-                ax.plot(xs, row["slope"] * xs + row["intercept"] * _CM2, "-", color=col, lw=1.4,
-                        label=f"{s}: slope {row['slope']:.2f}, {r_txt}")
+                ax.plot(
+                    xs,
+                    row["slope"] * xs + row["intercept"] * _CM2,
+                    "-",
+                    color=col,
+                    lw=1.4,
+                    label=f"{s}: slope {row['slope']:.2f}, {r_txt}",
+                )
         ax.set_title(c)
         ax.set_xlabel("measured whole deviation (cm²)")
         if ax is axes[0]:
@@ -158,8 +169,9 @@ def build_whole_deviation_figure(movements: Sequence, table3_rows: Sequence, fig
         ax.legend(fontsize="x-small", loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
     if not crits:
         axes[0].text(0.5, 0.5, "no movement analysed", ha="center", va="center", transform=axes[0].transAxes)
-    fig.suptitle("whole deviation: predicted against measured (positive: curved to the right of start→end)",
-                 fontsize="medium")
+    fig.suptitle(
+        "whole deviation: predicted against measured (positive: curved to the right of start→end)", fontsize="medium"
+    )
     return fig
 
 
@@ -168,13 +180,13 @@ def render_whole_deviation_png(movements: Sequence, table3_rows: Sequence, dpi: 
     return png_bytes(build_whole_deviation_figure(movements, table3_rows), dpi)
 
 
-def plot_paths(movements: Sequence, path: str | os.PathLike, max_movements: int = 16,
-               dpi: float | None = None) -> None:
+def plot_paths(movements: Sequence, path: str | os.PathLike, max_movements: int = 16, dpi: float | None = None) -> None:
     """Write the paths figure to a file (``.png``, ``.pdf``, ``.svg``), atomically."""
     write_figure(path, lambda: build_paths_figure(movements, max_movements), dpi=dpi)
 
 
-def plot_whole_deviation(movements: Sequence, path: str | os.PathLike, table3_rows: Sequence,
-                         dpi: float | None = None) -> None:
+def plot_whole_deviation(
+    movements: Sequence, path: str | os.PathLike, table3_rows: Sequence, dpi: float | None = None
+) -> None:
     """Write the whole-deviation figure (rows of :func:`armtraj.analysis.compare.table3`) to a file, atomically."""
     write_figure(path, lambda: build_whole_deviation_figure(movements, table3_rows), dpi=dpi)

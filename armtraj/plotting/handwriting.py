@@ -17,12 +17,27 @@ import numpy as np
 
 from armtraj._errors import InputError
 from armtraj.io.results import write_files
-from armtraj.plotting._figure import (equal_axes, legend_below, log_ticks, new_figure, png_bytes, wrap_title,
-                                     write_figure)
+from armtraj.plotting._figure import (
+    equal_axes,
+    legend_below,
+    log_ticks,
+    new_figure,
+    png_bytes,
+    wrap_title,
+    write_figure,
+)
 
-__all__ = ["build_extraction_figure", "plot_extraction", "handwriting_figures", "handwriting_figure_makers",
-           "write_handwriting_figures",
-           "fig8_random_times", "fig9_10_optimized", "fig11_convergence", "fig12_half_duration"]
+__all__ = [
+    "build_extraction_figure",
+    "plot_extraction",
+    "handwriting_figures",
+    "handwriting_figure_makers",
+    "write_handwriting_figures",
+    "fig8_random_times",
+    "fig9_10_optimized",
+    "fig11_convergence",
+    "fig12_half_duration",
+]
 
 
 def _figure(w=10.0, h=5.4, ncols=2, ratios=None, fig=None):
@@ -63,8 +78,7 @@ def build_extraction_figure(ex, title: str | None = None, fig=None):
     legend_below(ax, ncols=3)
     err = np.linalg.norm(ex.data - ex.hand, axis=-1) * 1e3
     ax_e.plot(ex.t, err, "k-", lw=1.2, label="distance")
-    ax_e.axhline(ex.tolerance * 1e3, color="tab:red", ls="--", lw=1,
-                 label=f"tolerance ({ex.metric})")
+    ax_e.axhline(ex.tolerance * 1e3, color="tab:red", ls="--", lw=1, label=f"tolerance ({ex.metric})")
     for tv in ex.via_times:
         ax_e.axvline(tv, color="tab:red", lw=0.6, alpha=0.4)
     ax_e.set_xlabel("time (s)")
@@ -72,8 +86,14 @@ def build_extraction_figure(ex, title: str | None = None, fig=None):
     ax_e.set_title("error (vertical lines: via times)", fontsize="medium")
     ax_e.grid(True, alpha=0.3)
     legend_below(ax_e, ncols=2)
-    fig.suptitle(wrap_title(title or f"via-point extraction ({ex.criterion}): {ex.count} via points, "
-                                     f"max {ex.max_error * 1e3:.3g} mm, rms {ex.rms_error * 1e3:.3g} mm", 10.0))
+    fig.suptitle(
+        wrap_title(
+            title
+            or f"via-point extraction ({ex.criterion}): {ex.count} via points, "
+            f"max {ex.max_error * 1e3:.3g} mm, rms {ex.rms_error * 1e3:.3g} mm",
+            10.0,
+        )
+    )
     return fig
 
 
@@ -111,15 +131,22 @@ def fig9_10_optimized(res, fig=None):
     fig, (ax, ax2) = _figure(fig=fig)
     ax.plot(data[:, 0], data[:, 1], color="0.6", lw=3, label="recording")
     for k in range(len(res.paths_b)):
-        ax.plot(res.paths_b[k, :, 0], res.paths_b[k, :, 1], color="tab:blue", lw=0.7, alpha=0.6,
-                label="optimized via times" if k == 0 else None)
+        ax.plot(
+            res.paths_b[k, :, 0],
+            res.paths_b[k, :, 1],
+            color="tab:blue",
+            lw=0.7,
+            alpha=0.6,
+            label="optimized via times" if k == 0 else None,
+        )
     ax.plot(ex.via[:, 0], ex.via[:, 1], "o", color="tab:red", ms=4, label="via points")
     _path_axes(ax, f"(b) {len(res.paths_b)} sets after time optimization")
     legend_below(ax, ncols=3)
     ax2.plot(t, _speed(res), color="0.6", lw=3, label="recording")
     for k in range(len(res.speeds_b)):
-        ax2.plot(t, res.speeds_b[k], color="tab:blue", lw=0.7, alpha=0.6,
-                 label="optimized via times" if k == 0 else None)
+        ax2.plot(
+            t, res.speeds_b[k], color="tab:blue", lw=0.7, alpha=0.6, label="optimized via times" if k == 0 else None
+        )
     ax2.set_xlabel("time (s)")
     ax2.set_ylabel("tangential speed (m/s)")
     ax2.set_title("speed profiles (cf. Fig. 10)", fontsize="medium")
@@ -140,8 +167,9 @@ def fig11_convergence(res, fig=None):
     ax.set_title("cost per iteration", fontsize="medium")
     ax.grid(True, which="both", alpha=0.3)
     for k, h in enumerate(res.dt_std_histories):
-        ax2.plot(np.arange(len(h)), h, color="tab:orange", lw=0.8, alpha=0.7,
-                 label="each random set" if k == 0 else None)
+        ax2.plot(
+            np.arange(len(h)), h, color="tab:orange", lw=0.8, alpha=0.7, label="each random set" if k == 0 else None
+        )
     ax2.set_xlabel("iteration")
     ax2.set_ylabel("sd of Δt'ᵢ (N²·m²/s²)")
     ax2.set_yscale("log")
@@ -195,8 +223,11 @@ def handwriting_figures(res) -> dict:
 
 def handwriting_figure_makers(res) -> dict:
     """What makes each figure of :func:`handwriting_figures`, by file stem (nothing drawn yet)."""
-    makers = {"fig8_random_times": fig8_random_times, "fig9_10_optimized": fig9_10_optimized,
-              "fig11_convergence": fig11_convergence}
+    makers = {
+        "fig8_random_times": fig8_random_times,
+        "fig9_10_optimized": fig9_10_optimized,
+        "fig11_convergence": fig11_convergence,
+    }
     if res.half is not None:
         makers["fig12_half_duration"] = fig12_half_duration
     return {stem: functools.partial(f, res) for stem, f in makers.items()}
@@ -204,7 +235,9 @@ def handwriting_figure_makers(res) -> dict:
 
 def write_handwriting_figures(res, out_dir) -> list[str]:
     """Write the handwriting figures as PNGs into ``out_dir`` (atomically, all or none); return the paths."""
-    files = {os.path.join(os.fspath(out_dir), f"{stem}.png"): png_bytes(fig)
-             for stem, fig in handwriting_figures(res).items()}
+    files = {
+        os.path.join(os.fspath(out_dir), f"{stem}.png"): png_bytes(fig)
+        for stem, fig in handwriting_figures(res).items()
+    }
     write_files(files, name="--out")
     return sorted(files)

@@ -19,13 +19,35 @@ from armtraj._errors import InputError
 from armtraj.plotting._figure import log_ticks, new_figure, png_bytes, target_axes, wrap_title
 from armtraj.plotting.handwriting import build_extraction_figure, handwriting_figure_makers
 
-__all__ = ["reproduce_figures", "figure_makers", "render_pngs", "fig1", "fig2", "fig3", "fig4", "fig5_6", "fig7",
-           "REPORT_KEYS"]
+__all__ = [
+    "reproduce_figures",
+    "figure_makers",
+    "render_pngs",
+    "fig1",
+    "fig2",
+    "fig3",
+    "fig4",
+    "fig5_6",
+    "fig7",
+    "REPORT_KEYS",
+]
 
 _E_UNITS = "N²·m²/(s²·rad)"
 _COST_UNITS = "N²·m²/s"
-_COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray",
-            "tab:olive", "tab:cyan", "navy", "darkgoldenrod"]
+_COLOURS = [
+    "tab:blue",
+    "tab:orange",
+    "tab:green",
+    "tab:red",
+    "tab:purple",
+    "tab:brown",
+    "tab:pink",
+    "tab:gray",
+    "tab:olive",
+    "tab:cyan",
+    "navy",
+    "darkgoldenrod",
+]
 
 
 def _figure(w=11.0, h=4.6, ncols=2, ratios=None, fig=None):
@@ -62,8 +84,10 @@ def fig1(d, fig=None):
         lab = f"{c['movement']}, {c['method']}"
         ax.plot(K, _positive([r["ep_max"] for r in c["rows"]]), ls=ls, marker=mk, ms=3.5, color=col, label=lab)
         ax_r.plot(K, _positive([r["ep_rel"] for r in c["rows"]]), ls=ls, marker=mk, ms=3.5, color=col, label=lab)
-    for a, lab, title in ((ax, f"|E|max ({_E_UNITS})", "|E|max, Eq. (21), 201 points"),
-                          (ax_r, "relative |E|max (1)", "relative to the size of the E–P terms")):
+    for a, lab, title in (
+        (ax, f"|E|max ({_E_UNITS})", "|E|max, Eq. (21), 201 points"),
+        (ax_r, "relative |E|max (1)", "relative to the size of the E–P terms"),
+    ):
         a.set_yscale("log")
         a.set_xlabel("number of parameters K (basis functions per joint − 1)")
         a.set_ylabel(lab)
@@ -71,8 +95,9 @@ def fig1(d, fig=None):
         a.grid(True, which="both", alpha=0.3)
         log_ticks(a)
     _legend_below(fig, ax, ncols=4)
-    fig.suptitle("Fig. 1: |E|max against K, horizontal CTC movements A–D (fixed Gomi–Osu B); "
-                 "solid: galerkin, dashed: wada2001")
+    fig.suptitle(
+        "Fig. 1: |E|max against K, horizontal CTC movements A–D (fixed Gomi–Osu B); solid: galerkin, dashed: wada2001"
+    )
     return fig
 
 
@@ -82,8 +107,14 @@ def fig2(d, ax=None):
     fig = _root_figure(ax)
     for k, c in enumerate(d["curves"]):
         h = _positive(c["history"])
-        ax.plot(np.arange(1, len(h) + 1), h, "-o", ms=2.5, color=_COLOURS[k],
-                label=f"{c['movement']} (converged at {c['iterations_to_converge']})")
+        ax.plot(
+            np.arange(1, len(h) + 1),
+            h,
+            "-o",
+            ms=2.5,
+            color=_COLOURS[k],
+            label=f"{c['movement']} (converged at {c['iterations_to_converge']})",
+        )
     ax.set_yscale("log")
     ax.set_xlabel("iteration d of Eq. (20)")
     ax.set_ylabel(f"|E|max at the collocation points ({_E_UNITS})")
@@ -149,14 +180,18 @@ def fig4_caption(d) -> str:
     newt = np.asarray(d["newton"], dtype=float)
     total = np.sum(newt, axis=1)
     low = _bands(total)
-    text = ("Ours (galerkin, a global polynomial) leaves one band of residuals along the whole movement. "
-            "The Newton-like method (scipy's solve_bvp) returns a piecewise cubic that satisfies the "
-            "collocation equations exactly at its mesh nodes")
+    text = (
+        "Ours (galerkin, a global polynomial) leaves one band of residuals along the whole movement. "
+        "The Newton-like method (scipy's solve_bvp) returns a piecewise cubic that satisfies the "
+        "collocation equations exactly at its mesh nodes"
+    )
     if low is not None and np.any(low):
         lo_max, hi_min = np.nanmax(total[low]), np.nanmin(total[~low & np.isfinite(total)])
-        text += (f": the {int(np.sum(low))} of {total.size} sample times that fall on a mesh node form the "
-                 f"lower band (Σ|Eᵢ| ≤ {lo_max:.0e}, round-off); the others lie between nodes, where E is the "
-                 f"interpolant's error (≥ {hi_min:.0e}), the upper band.")
+        text += (
+            f": the {int(np.sum(low))} of {total.size} sample times that fall on a mesh node form the "
+            f"lower band (Σ|Eᵢ| ≤ {lo_max:.0e}, round-off); the others lie between nodes, where E is the "
+            f"interpolant's error (≥ {hi_min:.0e}), the upper band."
+        )
     else:
         text += "; between them E is the interpolant's error."
     return text
@@ -183,8 +218,16 @@ def fig4(d, ax=None):
     ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     ax.set_title(f"Fig. 4: Euler–Poisson residuals along movement {d['movement']}", fontsize="medium")
     width = fig.get_size_inches()[0] if hasattr(fig, "get_size_inches") else 8.0
-    ax.text(0.0, -0.13, wrap_title(fig4_caption(d), width, 9.0), transform=ax.transAxes, ha="left", va="top",
-            fontsize=9, color="0.25")
+    ax.text(
+        0.0,
+        -0.13,
+        wrap_title(fig4_caption(d), width, 9.0),
+        transform=ax.transAxes,
+        ha="left",
+        va="top",
+        fontsize=9,
+        color="0.25",
+    )
     return fig
 
 
@@ -229,8 +272,7 @@ def fig7(d, fig=None):
         col = _COLOURS[k % len(_COLOURS)]
         lab = r["label"] + ("" if r["converged"] else " (not converged)")
         ax.plot(np.arange(len(r["cost_history"])), r["cost_history"], "-o", ms=3, color=col, label=lab)
-        ax_s.plot(np.arange(len(r["dt_std_history"])), _positive(r["dt_std_history"]), "-o", ms=3, color=col,
-                  label=lab)
+        ax_s.plot(np.arange(len(r["dt_std_history"])), _positive(r["dt_std_history"]), "-o", ms=3, color=col, label=lab)
     ax.set_yscale("log")
     ax.set_ylabel(f"total cost ({_COST_UNITS})")
     ax.set_title("cost per iteration", fontsize="medium")
@@ -248,9 +290,14 @@ def fig7(d, fig=None):
 
 def figure_makers(res: dict, handwriting_result=None) -> dict:
     """What makes each figure of :func:`reproduce_figures`, by file stem (nothing drawn yet)."""
-    make = {"fig1_ep_vs_K": lambda: fig1(res["fig1"]), "fig2_ep_vs_iteration": lambda: fig2(res["fig2"]),
-            "fig3_workspace": lambda: fig3(res["fig3"]), "fig4_ep_along": lambda: fig4(res["fig4"]),
-            "fig5_6_via_path_speed": lambda: fig5_6(res["via"]), "fig7_via_convergence": lambda: fig7(res["via"])}
+    make = {
+        "fig1_ep_vs_K": lambda: fig1(res["fig1"]),
+        "fig2_ep_vs_iteration": lambda: fig2(res["fig2"]),
+        "fig3_workspace": lambda: fig3(res["fig3"]),
+        "fig4_ep_along": lambda: fig4(res["fig4"]),
+        "fig5_6_via_path_speed": lambda: fig5_6(res["via"]),
+        "fig7_via_convergence": lambda: fig7(res["via"]),
+    }
     if handwriting_result is not None:
         hw = handwriting_result
         make["handwriting_extraction"] = lambda: build_extraction_figure(hw.extraction, title=f"{hw.name}: extraction")
@@ -265,8 +312,14 @@ def reproduce_figures(res: dict, handwriting_result=None) -> dict:
 
 
 #: report keys of the figure stems
-REPORT_KEYS = {"fig1_ep_vs_K": "fig1", "fig2_ep_vs_iteration": "fig2", "fig3_workspace": "fig3",
-               "fig4_ep_along": "fig4", "fig5_6_via_path_speed": "fig5_6", "fig7_via_convergence": "fig7"}
+REPORT_KEYS = {
+    "fig1_ep_vs_K": "fig1",
+    "fig2_ep_vs_iteration": "fig2",
+    "fig3_workspace": "fig3",
+    "fig4_ep_along": "fig4",
+    "fig5_6_via_path_speed": "fig5_6",
+    "fig7_via_convergence": "fig7",
+}
 
 
 def render_pngs(res: dict, handwriting_result=None, dpi: float | None = None, stems=None) -> dict:

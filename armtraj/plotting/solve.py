@@ -31,14 +31,36 @@ from typing import Any
 import numpy as np
 
 from armtraj._model.kinematics import plane_offset
-from armtraj.plotting._figure import (equal_axes, figure_bytes, log_ticks, require_matplotlib, target_axes,
-                                      target_figure, wrap_title, write_figure)
+from armtraj.plotting._figure import (
+    equal_axes,
+    figure_bytes,
+    log_ticks,
+    require_matplotlib,
+    target_axes,
+    target_figure,
+    wrap_title,
+    write_figure,
+)
 
-__all__ = ["plot_result", "render_png", "build_figure", "require_matplotlib",
-           "plot_comparison", "build_comparison_figure",
-           "plot_via", "build_via_figure", "render_via_png",
-           "plot_time_convergence", "build_time_convergence_figure", "render_time_convergence_png",
-           "workspace_panel", "speed_panel", "joint_angles_panel", "torque_panel", "torque_rate_panel"]
+__all__ = [
+    "plot_result",
+    "render_png",
+    "build_figure",
+    "require_matplotlib",
+    "plot_comparison",
+    "build_comparison_figure",
+    "plot_via",
+    "build_via_figure",
+    "render_via_png",
+    "plot_time_convergence",
+    "build_time_convergence_figure",
+    "render_time_convergence_png",
+    "workspace_panel",
+    "speed_panel",
+    "joint_angles_panel",
+    "torque_panel",
+    "torque_rate_panel",
+]
 
 # Cost units as mathtext (the JSON output spells them in ASCII under "units").
 _COST_UNITS_TEX = {
@@ -117,6 +139,7 @@ def _viscosity_text(B: np.ndarray) -> str:
 
 # -- the panels ------------------------------------------------------------------------------
 
+
 def workspace_panel(result: Any, ax=None):
     """The workspace of a result: shoulder, arm at start and end, hand path, start/end/via points marked.
 
@@ -140,16 +163,16 @@ def workspace_panel(result: Any, ax=None):
     theta = np.asarray(result.theta)
     hand_samples = np.asarray(result.hand)
     # The arm as shoulder -> elbow -> hand polylines (drawn first: fig.axes[0].lines[0] is the start posture).
-    for th, p, colour, label in ((theta[0], hand_samples[0], "tab:blue", "start posture"),
-                                 (theta[-1], hand_samples[-1], "tab:red", "end posture")):
+    for th, p, colour, label in (
+        (theta[0], hand_samples[0], "tab:blue", "start posture"),
+        (theta[-1], hand_samples[-1], "tab:red", "end posture"),
+    ):
         e = _elbow(result, th)
         ax.plot([0.0, e[0], p[0]], [0.0, e[1], p[1]], "-o", color=colour, lw=2.5, ms=4, alpha=0.55, label=label)
     ax.plot(hand[:, 0], hand[:, 1], "k-", lw=1.6, label="hand path")
     ax.plot([0.0], [0.0], "ks", ms=8, label="shoulder")
-    ax.plot([hand_samples[0, 0]], [hand_samples[0, 1]], "o", color="tab:blue", ms=10, mfc="none", mew=2,
-            label="start")
-    ax.plot([hand_samples[-1, 0]], [hand_samples[-1, 1]], "s", color="tab:red", ms=10, mfc="none", mew=2,
-            label="end")
+    ax.plot([hand_samples[0, 0]], [hand_samples[0, 1]], "o", color="tab:blue", ms=10, mfc="none", mew=2, label="start")
+    ax.plot([hand_samples[-1, 0]], [hand_samples[-1, 1]], "s", color="tab:red", ms=10, mfc="none", mew=2, label="end")
     via, _ = _via(result)
     if len(via):
         ax.plot(via[:, 0], via[:, 1], "D", color=_VIA_COLOUR, ms=8, label="via points")
@@ -223,6 +246,7 @@ def torque_rate_panel(result: Any, ax=None):
 
 # -- the summary figures ---------------------------------------------------------------------
 
+
 def _summary(result: Any, fig, title: str, caption: str):
     fig = target_figure(fig, *_SUMMARY_SIZE)
     # A third, axis-less row holds the legend of every panel and the caption: they never cover data,
@@ -244,24 +268,41 @@ def _summary(result: Any, fig, title: str, caption: str):
         a.set_xlabel("")
     handles = ax_ws.get_legend_handles_labels()[0] + ax_th.get_legend_handles_labels()[0]
     handles += [h for h in ax_v.get_legend_handles_labels()[0] if h.get_label() == "via times"]
-    ax_note.legend(handles, [h.get_label() for h in handles], loc="upper center", ncols=(len(handles) + 1) // 2,
-                   fontsize="small", frameon=False)
+    ax_note.legend(
+        handles,
+        [h.get_label() for h in handles],
+        loc="upper center",
+        ncols=(len(handles) + 1) // 2,
+        fontsize="small",
+        frameon=False,
+    )
     width = fig.get_size_inches()[0] if hasattr(fig, "get_size_inches") else _SUMMARY_SIZE[0]
-    ax_note.text(0.5, 0.0, wrap_title(caption, width, 9.0), fontsize=9, color="0.25", ha="center", va="bottom",
-                 transform=ax_note.transAxes)
+    ax_note.text(
+        0.5,
+        0.0,
+        wrap_title(caption, width, 9.0),
+        fontsize=9,
+        color="0.25",
+        ha="center",
+        va="bottom",
+        transform=ax_note.transAxes,
+    )
     fig.suptitle(wrap_title(title, width))
     return fig
 
 
 def _caption(result: Any) -> str:
     B = np.asarray(result.viscosity, dtype=float)
-    rule = {"commanded-torque-change": "commanded torque change: τ includes the viscous torque Bθ′",
-            "torque-change": "torque change: B = 0 by definition"}.get(
-        result.criterion, "the criterion does not involve torques; τ is evaluated with the B shown")
+    rule = {
+        "commanded-torque-change": "commanded torque change: τ includes the viscous torque Bθ′",
+        "torque-change": "torque change: B = 0 by definition",
+    }.get(result.criterion, "the criterion does not involve torques; τ is evaluated with the B shown")
     ref = "from +x" if result.plane == "horizontal" else "from hanging down"
-    return (f"Shoulder at the origin; the arm is at rest at start and end. Angles: shoulder {ref}, elbow relative "
-            f"to the upper arm. Torques τ: Eq. (7) of Wada et al. 2001 with {_viscosity_text(B)} ({rule}); "
-            "the torque-change costs are ½∫Σ(dτᵢ/dt)² dt.")
+    return (
+        f"Shoulder at the origin; the arm is at rest at start and end. Angles: shoulder {ref}, elbow relative "
+        f"to the upper arm. Torques τ: Eq. (7) of Wada et al. 2001 with {_viscosity_text(B)} ({rule}); "
+        "the torque-change costs are ½∫Σ(dτᵢ/dt)² dt."
+    )
 
 
 def build_figure(result: Any, fig=None):
@@ -346,8 +387,10 @@ def build_comparison_figure(results, title: str | None = None, fig=None):
     fig = target_figure(fig, 11.0, 5.0)
     ax, ax_v = fig.subplots(1, 2, width_ratios=[1.15, 1.0])
     theta = np.asarray(first.theta)
-    for th, p, colour, label in ((theta[0], first.hand[0], "0.55", "start posture"),
-                                 (theta[-1], first.hand[-1], "0.25", "end posture")):
+    for th, p, colour, label in (
+        (theta[0], first.hand[0], "0.55", "start posture"),
+        (theta[-1], first.hand[-1], "0.25", "end posture"),
+    ):
         e = _elbow(first, th)
         ax.plot([0.0, e[0], p[0]], [0.0, e[1], p[1]], "-o", color=colour, lw=2, ms=4, alpha=0.6, label=label)
     ax.plot([0.0], [0.0], "ks", ms=8, label="shoulder")
@@ -426,8 +469,10 @@ def build_via_figure(result: Any, fig=None):
     unit = _COST_UNITS_TEX.get(result.criterion, "")
     vt = ", ".join(f"{t:.4g}" for t in via_t)
     how = _times_label(result) + ("" if getattr(result, "time_converged", True) else ", NOT converged: last iterate")
-    title = (f"{result.criterion} through {n} via point{'s' if n != 1 else ''}, {result.plane} plane:  "
-             f"T = {result.duration:g} s,  cost = {result.cost:.5g} {unit},  via times {vt}\u00a0s ({how})")
+    title = (
+        f"{result.criterion} through {n} via point{'s' if n != 1 else ''}, {result.plane} plane:  "
+        f"T = {result.duration:g} s,  cost = {result.cost:.5g} {unit},  via times {vt}\u00a0s ({how})"
+    )
     return _summary(result, fig, title, _caption(result))
 
 
@@ -496,8 +541,13 @@ def build_time_convergence_figure(result: Any, fig=None):
     ok = "converged" if getattr(result, "time_converged", True) else "NOT converged"
     vt = ", ".join(f"{t:.4g}" for t in np.ravel(result.via_times))
     width = fig.get_size_inches()[0] if hasattr(fig, "get_size_inches") else 10.0
-    fig.suptitle(wrap_title(f"{result.criterion}, T = {result.duration:g} s, via times: {_times_label(result)}, "
-                            f"{result.time_iterations} iterations, {ok}\nfinal via times {vt} s", width))
+    fig.suptitle(
+        wrap_title(
+            f"{result.criterion}, T = {result.duration:g} s, via times: {_times_label(result)}, "
+            f"{result.time_iterations} iterations, {ok}\nfinal via times {vt} s",
+            width,
+        )
+    )
     return fig
 
 

@@ -48,8 +48,17 @@ from armtraj.analysis.handwriting import handwriting_experiment, place_in_worksp
 from armtraj.analysis.recordings import Recording
 from armtraj.baselines import euler_poisson_along, firm, newton_like, steepest_descent
 
-__all__ = ["Size", "SIZES", "run", "work_units", "report_markdown", "MOVEMENTS_A_D", "TABLE2_CASES",
-           "OURS_LE_TOL", "METHOD_LABELS"]
+__all__ = [
+    "Size",
+    "SIZES",
+    "run",
+    "work_units",
+    "report_markdown",
+    "MOVEMENTS_A_D",
+    "TABLE2_CASES",
+    "OURS_LE_TOL",
+    "METHOD_LABELS",
+]
 
 #: A baseline whose cost is below ours by at most this relative amount counts as equal: the
 #: Newton-like cost is evaluated on solve_bvp's interpolant, whose θ…θ‴ match the derivatives of θ
@@ -131,17 +140,37 @@ class Size:
 #: its cost gap to ours is larger, 6.0e-3 and 2.7e-3 instead of 9.6e-4 and 4.3e-4).
 SIZES = {
     "quick": Size(
-        name="quick", fig1_K=tuple(range(8, 65, 8)), fig1_methods=("galerkin", "wada2001"),
-        fig2_K=50, fig2_iterations=50, fig3_movements=8, table2_firm=True, firm_n_grid=40,
-        newton_max_nodes=1000, robustness_movements=2, robustness_factors=(0.0, 1.0, 3.0, 10.0),
+        name="quick",
+        fig1_K=tuple(range(8, 65, 8)),
+        fig1_methods=("galerkin", "wada2001"),
+        fig2_K=50,
+        fig2_iterations=50,
+        fig3_movements=8,
+        table2_firm=True,
+        firm_n_grid=40,
+        newton_max_nodes=1000,
+        robustness_movements=2,
+        robustness_factors=(0.0, 1.0, 3.0, 10.0),
         robustness_methods=("ours-galerkin", "ours-wada2001", "newton-like", "steepest-descent"),
-        via_betas=(0.65, 0.2), handwriting_sets=3),
+        via_betas=(0.65, 0.2),
+        handwriting_sets=3,
+    ),
     "full": Size(
-        name="full", fig1_K=tuple(range(8, 81, 4)), fig1_methods=("galerkin", "wada2001"),
-        fig2_K=50, fig2_iterations=100, fig3_movements=12, table2_firm=True, firm_n_grid=100,
-        newton_max_nodes=1000, robustness_movements=80, robustness_factors=(0.0, 1.0, 3.0, 10.0),
+        name="full",
+        fig1_K=tuple(range(8, 81, 4)),
+        fig1_methods=("galerkin", "wada2001"),
+        fig2_K=50,
+        fig2_iterations=100,
+        fig3_movements=12,
+        table2_firm=True,
+        firm_n_grid=100,
+        newton_max_nodes=1000,
+        robustness_movements=80,
+        robustness_factors=(0.0, 1.0, 3.0, 10.0),
         robustness_methods=("ours-galerkin", "ours-wada2001", "newton-like", "steepest-descent"),
-        via_betas=(0.65, 0.2, 0.12), handwriting_sets=15),
+        via_betas=(0.65, 0.2, 0.12),
+        handwriting_sets=15,
+    ),
 }
 
 # Horizontal-plane CTC movements (hand positions m, duration s). The first four are A–D of
@@ -167,14 +196,43 @@ MOVEMENTS_A_D = WORKSPACE_MOVEMENTS[:4]
 # viscosity on a slow movement, where the Newton-like method fails (docs/baselines.md).
 # Horizontal movement 1 is movement A (``movement_a``): its residual-certified solve serves Fig. 4 too.
 TABLE2_CASES = [
-    dict(plane="horizontal", movement="1", start_deg=None, end_deg=None, hand=tuple(MOVEMENTS_A_D[0][1:3]),
-         duration=MOVEMENTS_A_D[0][3], viscosity="gomi-osu", movement_a=True),
-    dict(plane="horizontal", movement="2", start_deg=(-20.4, 45.9), end_deg=(38.5, 113.6), hand=None,
-         duration=1.831, viscosity=10.0),
-    dict(plane="sagittal", movement="1", start_deg=(10.0, 90.0), end_deg=(60.0, 60.0), hand=None,
-         duration=0.80, viscosity="gomi-osu"),
-    dict(plane="sagittal", movement="2", start_deg=(70.0, 85.0), end_deg=(20.0, 40.0), hand=None,
-         duration=2.0, viscosity=10.0),
+    dict(
+        plane="horizontal",
+        movement="1",
+        start_deg=None,
+        end_deg=None,
+        hand=tuple(MOVEMENTS_A_D[0][1:3]),
+        duration=MOVEMENTS_A_D[0][3],
+        viscosity="gomi-osu",
+        movement_a=True,
+    ),
+    dict(
+        plane="horizontal",
+        movement="2",
+        start_deg=(-20.4, 45.9),
+        end_deg=(38.5, 113.6),
+        hand=None,
+        duration=1.831,
+        viscosity=10.0,
+    ),
+    dict(
+        plane="sagittal",
+        movement="1",
+        start_deg=(10.0, 90.0),
+        end_deg=(60.0, 60.0),
+        hand=None,
+        duration=0.80,
+        viscosity="gomi-osu",
+    ),
+    dict(
+        plane="sagittal",
+        movement="2",
+        start_deg=(70.0, 85.0),
+        end_deg=(20.0, 40.0),
+        hand=None,
+        duration=2.0,
+        viscosity=10.0,
+    ),
 ]
 
 # The one-via-point movement of the 2004 paper's Figs. 5-7 (docs/via.md).
@@ -200,6 +258,7 @@ def work_units(size: Size) -> dict:
 
 # -- helpers ------------------------------------------------------------------------------------
 
+
 def _arm():
     return Arm()
 
@@ -224,9 +283,19 @@ def _criterion(viscosity):
 def _solve_ctc(arm, plane, ths, thf, T, viscosity, method="galerkin"):
     """One movement certified by the Euler–Poisson residual (see ``_RESIDUAL``)."""
     crit = _criterion(viscosity)
-    return solve(crit, start_angles=ths, end_angles=thf, duration=T, plane=plane, arm=arm,
-                 viscosity=None if crit == "tc" else viscosity, method=method, throw=False,
-                 samples=_N_SAMPLES, options=_RESIDUAL)
+    return solve(
+        crit,
+        start_angles=ths,
+        end_angles=thf,
+        duration=T,
+        plane=plane,
+        arm=arm,
+        viscosity=None if crit == "tc" else viscosity,
+        method=method,
+        throw=False,
+        samples=_N_SAMPLES,
+        options=_RESIDUAL,
+    )
 
 
 def _solve_together(arm, plane, ths, thf, T, viscosity):
@@ -237,9 +306,19 @@ def _solve_together(arm, plane, ths, thf, T, viscosity):
     result's ``solve_time_s`` is the batch's wall time over n.
     """
     crit = _criterion(viscosity)
-    return list(solve_many(crit, start_angles=np.asarray(ths, float), end_angles=np.asarray(thf, float),
-                           durations=np.asarray(T, float), plane=plane, arm=arm,
-                           viscosity=None if crit == "tc" else viscosity, samples=_N_SAMPLES, backend="serial"))
+    return list(
+        solve_many(
+            crit,
+            start_angles=np.asarray(ths, float),
+            end_angles=np.asarray(thf, float),
+            durations=np.asarray(T, float),
+            plane=plane,
+            arm=arm,
+            viscosity=None if crit == "tc" else viscosity,
+            samples=_N_SAMPLES,
+            backend="serial",
+        )
+    )
 
 
 def _ik(arm, p, plane="horizontal"):
@@ -254,6 +333,7 @@ def _rel(a, ref):
 
 # -- 2001 paper: Figs. 1-4 ----------------------------------------------------------------------
 
+
 def workspace_solutions(size: Size) -> dict:
     """Our Gomi–Osu CTC solutions of the workspace movements, solved together (cost certificate).
 
@@ -267,7 +347,7 @@ def workspace_solutions(size: Size) -> dict:
         order of :data:`WORKSPACE_MOVEMENTS`.
     """
     arm = _arm()
-    moves = WORKSPACE_MOVEMENTS[:max(len(MOVEMENTS_A_D), size.fig3_movements)]
+    moves = WORKSPACE_MOVEMENTS[: max(len(MOVEMENTS_A_D), size.fig3_movements)]
     ths = np.array([_ik(arm, s) for _, s, _, _ in moves])
     thf = np.array([_ik(arm, e) for _, _, e, _ in moves])
     T = np.array([m[3] for m in moves])
@@ -308,18 +388,29 @@ def fig1(size: Size, solutions, tick) -> dict:
             rows = []
             for K in size.fig1_K:
                 t0 = time.perf_counter()
-                sol = solve_fixed_B(prob, K, method)                  # from the angle-jerk start, as the paper
+                sol = solve_fixed_B(prob, K, method)  # from the angle-jerk start, as the paper
                 emax, erel, _ = ep_residual(sol.layout, sol.u)
-                rows.append(dict(K=int(K), ep_max=emax, ep_rel=erel, iterations=int(sol.iterations),
-                                 converged=bool(sol.converged), time_s=time.perf_counter() - t0))
+                rows.append(
+                    dict(
+                        K=int(K),
+                        ep_max=emax,
+                        ep_rel=erel,
+                        iterations=int(sol.iterations),
+                        converged=bool(sol.converged),
+                        time_s=time.perf_counter() - t0,
+                    )
+                )
                 tick("fig1")
             # the first K at the residual's floor (within 10x of the smallest |E|max): past it the
             # residual is rounding, and which K has the smallest is noise
             floor = min((q["ep_max"] for q in rows if np.isfinite(q["ep_max"])), default=np.inf)
             best = next((q for q in rows if np.isfinite(q["ep_max"]) and q["ep_max"] <= 10 * floor), rows[0])
             curves.append(dict(movement=name, method=method, rows=rows, best_K=best["K"], best_ep_max=best["ep_max"]))
-    return dict(curves=curves, viscosity={k: v[0].viscosity.tolist() for k, v in refs.items()},
-                units={"ep_max": "N^2*m^2/(s^2*rad)", "ep_rel": "1"})
+    return dict(
+        curves=curves,
+        viscosity={k: v[0].viscosity.tolist() for k, v in refs.items()},
+        units={"ep_max": "N^2*m^2/(s^2*rad)", "ep_rel": "1"},
+    )
 
 
 def fig2(size: Size, solutions, tick) -> dict:
@@ -332,16 +423,27 @@ def fig2(size: Size, solutions, tick) -> dict:
     curves = []
     for name, (r, ths, thf, T) in _a_to_d(solutions).items():
         prob = _problem(arm, "horizontal", T, ths, thf, r.viscosity)
-        conv = solve_fixed_B(prob, size.fig2_K, "wada2001")           # stops when the coefficients settle
+        conv = solve_fixed_B(prob, size.fig2_K, "wada2001")  # stops when the coefficients settle
         # run on for the plot: tol = 0 never stops early
         long = solve_fixed_B(prob, size.fig2_K, "wada2001", tol=0.0, max_iter=size.fig2_iterations)
         emax, erel, _ = ep_residual(conv.layout, conv.u)
-        curves.append(dict(movement=name, history=[float(h) for h in long.history],
-                           iterations_to_converge=int(conv.iterations), converged=bool(conv.converged),
-                           ep_max_final=emax, ep_rel_final=erel))
+        curves.append(
+            dict(
+                movement=name,
+                history=[float(h) for h in long.history],
+                iterations_to_converge=int(conv.iterations),
+                converged=bool(conv.converged),
+                ep_max_final=emax,
+                ep_rel_final=erel,
+            )
+        )
         tick("fig2")
-    return dict(K=size.fig2_K, collocation_points=4 * (size.fig2_K + 1) + 1, curves=curves,
-                units={"history": "N^2*m^2/(s^2*rad)"})
+    return dict(
+        K=size.fig2_K,
+        collocation_points=4 * (size.fig2_K + 1) + 1,
+        curves=curves,
+        units={"history": "N^2*m^2/(s^2*rad)"},
+    )
 
 
 def fig3(size: Size, solutions, tick) -> dict:
@@ -351,18 +453,37 @@ def fig3(size: Size, solutions, tick) -> dict:
     """
     arm = _arm()
     moves = []
-    for name, s, e, _ in WORKSPACE_MOVEMENTS[:size.fig3_movements]:
+    for name, s, e, _ in WORKSPACE_MOVEMENTS[: size.fig3_movements]:
         r, ths, thf, T = solutions[name]
         n = newton_like(arm, "horizontal", ths, thf, T, r.viscosity, max_nodes=size.newton_max_nodes)
-        moves.append(dict(name=name, start=list(s), end=list(e), duration=T, converged=bool(r.converged),
-                          status=r.status, cost=r.cost, basis_size=r.basis_size, cost_change=r.cost_change,
-                          viscosity=r.viscosity.tolist(), newton_converged=bool(n.converged),
-                          newton_status=n.status, t=r.t.tolist(), hand=r.hand.tolist(), speed=r.speed.tolist(),
-                          theta_start=ths.tolist(), theta_end=thf.tolist(),
-                          peak_speed=float(np.max(r.speed))))
+        moves.append(
+            dict(
+                name=name,
+                start=list(s),
+                end=list(e),
+                duration=T,
+                converged=bool(r.converged),
+                status=r.status,
+                cost=r.cost,
+                basis_size=r.basis_size,
+                cost_change=r.cost_change,
+                viscosity=r.viscosity.tolist(),
+                newton_converged=bool(n.converged),
+                newton_status=n.status,
+                t=r.t.tolist(),
+                hand=r.hand.tolist(),
+                speed=r.speed.tolist(),
+                theta_start=ths.tolist(),
+                theta_end=thf.tolist(),
+                peak_speed=float(np.max(r.speed)),
+            )
+        )
         tick("fig3")
-    return dict(movements=moves, arm={"L1": arm.L1, "L2": arm.L2},
-                units={"hand": "m", "speed": "m/s", "t": "s", "cost": "N^2*m^2/s", "theta": "rad"})
+    return dict(
+        movements=moves,
+        arm={"L1": arm.L1, "L2": arm.L2},
+        units={"hand": "m", "speed": "m/s", "t": "s", "cost": "N^2*m^2/s", "theta": "rad"},
+    )
 
 
 def fig4(size: Size, a_residual, tick) -> dict:
@@ -377,22 +498,34 @@ def fig4(size: Size, a_residual, tick) -> dict:
     n = newton_like(arm, "horizontal", ths, thf, T, r.viscosity, max_nodes=size.newton_max_nodes)
     try:
         E_newton = n.ep_values(s * T)
-    except Exception:                      # no usable trajectory: nothing to draw
+    except Exception:  # no usable trajectory: nothing to draw
         E_newton = np.full((s.size, 2), np.nan)
     tick("fig4")
-    return dict(movement="A", s=s.tolist(), ours=np.abs(E_ours).tolist(), newton=np.abs(E_newton).tolist(),
-                newton_converged=bool(n.converged), newton_status=n.status,
-                ours_max=float(np.max(np.sum(np.abs(E_ours), axis=1))),
-                newton_max=float(np.nanmax(np.sum(np.abs(E_newton), axis=1))),
-                units={"ours": "N^2*m^2/(s^2*rad)", "newton": "N^2*m^2/(s^2*rad)", "s": "t/T"})
+    return dict(
+        movement="A",
+        s=s.tolist(),
+        ours=np.abs(E_ours).tolist(),
+        newton=np.abs(E_newton).tolist(),
+        newton_converged=bool(n.converged),
+        newton_status=n.status,
+        ours_max=float(np.max(np.sum(np.abs(E_ours), axis=1))),
+        newton_max=float(np.nanmax(np.sum(np.abs(E_newton), axis=1))),
+        units={"ours": "N^2*m^2/(s^2*rad)", "newton": "N^2*m^2/(s^2*rad)", "s": "t/T"},
+    )
 
 
 # -- 2001 paper: Table 2 and robustness ---------------------------------------------------------
 
+
 def _baseline_row(res, ref_cost):
-    return dict(cost=float(res.cost) if np.isfinite(res.cost) else None, converged=bool(res.converged),
-                status=res.status, iterations=int(res.iterations), time_s=float(res.solve_time_s),
-                rel_diff=_rel(res.cost, ref_cost) if res.converged else None)
+    return dict(
+        cost=float(res.cost) if np.isfinite(res.cost) else None,
+        converged=bool(res.converged),
+        status=res.status,
+        iterations=int(res.iterations),
+        time_s=float(res.solve_time_s),
+        rel_diff=_rel(res.cost, ref_cost) if res.converged else None,
+    )
 
 
 def _verdict(row_cost, converged, ref_cost):
@@ -432,16 +565,30 @@ def _table2_case(job) -> tuple:
             tg = time.perf_counter() - t0
         B = g.viscosity
         t0 = time.perf_counter()
-        w = _solve_ctc(arm, plane, ths, thf, T, B, "wada2001")          # at our B (fixed), as the baselines
+        w = _solve_ctc(arm, plane, ths, thf, T, B, "wada2001")  # at our B (fixed), as the baselines
         tw = time.perf_counter() - t0
         ref = g.cost
         results = {
-            "ours-galerkin": dict(cost=g.cost, converged=bool(g.converged), status=g.status,
-                                  iterations=int(g.iterations), time_s=tg, rel_diff=0.0,
-                                  basis_size=g.basis_size, ep_residual_rel=g.ep_residual_rel),
-            "ours-wada2001": dict(cost=w.cost, converged=bool(w.converged), status=w.status,
-                                  iterations=int(w.iterations), time_s=tw, rel_diff=_rel(w.cost, ref),
-                                  basis_size=w.basis_size, ep_residual_rel=w.ep_residual_rel),
+            "ours-galerkin": dict(
+                cost=g.cost,
+                converged=bool(g.converged),
+                status=g.status,
+                iterations=int(g.iterations),
+                time_s=tg,
+                rel_diff=0.0,
+                basis_size=g.basis_size,
+                ep_residual_rel=g.ep_residual_rel,
+            ),
+            "ours-wada2001": dict(
+                cost=w.cost,
+                converged=bool(w.converged),
+                status=w.status,
+                iterations=int(w.iterations),
+                time_s=tw,
+                rel_diff=_rel(w.cost, ref),
+                basis_size=w.basis_size,
+                ep_residual_rel=w.ep_residual_rel,
+            ),
         }
         n = newton_like(arm, plane, ths, thf, T, B, max_nodes=size.newton_max_nodes)
         results["newton-like"] = _baseline_row(n, ref)
@@ -451,20 +598,39 @@ def _table2_case(job) -> tuple:
             results["firm"] = _baseline_row(firm(arm, plane, ths, thf, T, B, n_grid=size.firm_n_grid), ref)
     for method, r in results.items():
         ours_ok = g.converged and w.converged
-        row = dict(plane=plane, movement=c["movement"], method=method, label=METHOD_LABELS[method],
-                   cost=r["cost"] if r["converged"] else None, raw_cost=r["cost"], converged=r["converged"],
-                   status=r["status"], iterations=r["iterations"], time_s=r["time_s"],
-                   rel_diff=r["rel_diff"] if r["converged"] else None,
-                   ours_le=("—" if method.startswith("ours") else
-                            (_verdict(r["cost"], r["converged"], ref) if ours_ok else "ours failed")))
+        row = dict(
+            plane=plane,
+            movement=c["movement"],
+            method=method,
+            label=METHOD_LABELS[method],
+            cost=r["cost"] if r["converged"] else None,
+            raw_cost=r["cost"],
+            converged=r["converged"],
+            status=r["status"],
+            iterations=r["iterations"],
+            time_s=r["time_s"],
+            rel_diff=r["rel_diff"] if r["converged"] else None,
+            ours_le=(
+                "—"
+                if method.startswith("ours")
+                else (_verdict(r["cost"], r["converged"], ref) if ours_ok else "ours failed")
+            ),
+        )
         for k in ("basis_size", "ep_residual_rel"):
             if k in r:
                 row[k] = r[k]
         rows.append(row)
-    case = dict(plane=plane, movement=c["movement"], theta_start_deg=np.degrees(ths).round(3).tolist(),
-                theta_end_deg=np.degrees(thf).round(3).tolist(), duration=T,
-                viscosity_rule=c["viscosity"] if isinstance(c["viscosity"], str) else f"{c['viscosity']:g} x Table 1",
-                viscosity=B.tolist(), ours_cost=ref, newton_fails_ours_converges=bool(g.converged and not n.converged))
+    case = dict(
+        plane=plane,
+        movement=c["movement"],
+        theta_start_deg=np.degrees(ths).round(3).tolist(),
+        theta_end_deg=np.degrees(thf).round(3).tolist(),
+        duration=T,
+        viscosity_rule=c["viscosity"] if isinstance(c["viscosity"], str) else f"{c['viscosity']:g} x Table 1",
+        viscosity=B.tolist(),
+        ours_cost=ref,
+        newton_fails_ours_converges=bool(g.converged and not n.converged),
+    )
     return rows, case
 
 
@@ -475,8 +641,7 @@ def table2(size: Size, tick, a_residual=None) -> dict:
     seconds per converging case). ``a_residual``: :func:`movement_a_residual`, used as ours
     (galerkin) of the case that is movement A instead of solving it again (None: solved there).
     """
-    jobs = [(c, size, a_residual[0] if c.get("movement_a") and a_residual is not None else None)
-            for c in TABLE2_CASES]
+    jobs = [(c, size, a_residual[0] if c.get("movement_a") and a_residual is not None else None) for c in TABLE2_CASES]
     done = [0]
 
     def progress(n_done, total):
@@ -487,10 +652,17 @@ def table2(size: Size, tick, a_residual=None) -> dict:
     rows = [r for case_rows, _ in solved for r in case_rows]
     cases = [case for _, case in solved]
     viol = [r for r in rows if r["ours_le"] == "NO"]
-    return dict(rows=rows, cases=cases, ours_le_all=not viol, violations=viol, tolerance=OURS_LE_TOL,
-                newton_failures_ours_converged=[f"{c['plane']} {c['movement']}" for c in cases
-                                                if c["newton_fails_ours_converges"]],
-                units={"cost": "N^2*m^2/s", "viscosity": "N*m*s/rad", "time_s": "s"})
+    return dict(
+        rows=rows,
+        cases=cases,
+        ours_le_all=not viol,
+        violations=viol,
+        tolerance=OURS_LE_TOL,
+        newton_failures_ours_converged=[
+            f"{c['plane']} {c['movement']}" for c in cases if c["newton_fails_ours_converges"]
+        ],
+        units={"cost": "N^2*m^2/s", "viscosity": "N*m*s/rad", "time_s": "s"},
+    )
 
 
 def _robustness_movements(n: int, seed: int):
@@ -521,8 +693,9 @@ def _galerkin_grid(arm, moves, factors) -> dict:
         T = np.array([moves[k][3] for k in idx])
         for f in factors:
             for k, r in zip(idx, _solve_together(arm, plane, ths, thf, T, float(f) * arm.B), strict=True):
-                out[k, float(f)] = dict(converged=bool(r.converged), status=r.status, cost=r.cost,
-                                        time_s=float(r.solve_time_s))
+                out[k, float(f)] = dict(
+                    converged=bool(r.converged), status=r.status, cost=r.cost, time_s=float(r.solve_time_s)
+                )
     return out
 
 
@@ -564,8 +737,7 @@ def robustness(size: Size, tick) -> dict:
     """
     arm = _arm()
     moves = list(_robustness_movements(size.robustness_movements, size.seed))
-    galerkin = _galerkin_grid(arm, moves, size.robustness_factors) if "ours-galerkin" in size.robustness_methods \
-        else {}
+    galerkin = _galerkin_grid(arm, moves, size.robustness_factors) if "ours-galerkin" in size.robustness_methods else {}
     others = tuple(m for m in size.robustness_methods if m != "ours-galerkin")
     grid = [(k, float(f)) for k in range(len(moves)) for f in size.robustness_factors]
     jobs = [(*moves[k], f, others, size.newton_max_nodes) for k, f in grid]
@@ -579,8 +751,14 @@ def robustness(size: Size, tick) -> dict:
     rows = []
     for (k, f), theirs in zip(grid, solved, strict=True):
         plane, ths, thf, T = moves[k]
-        row = dict(plane=plane, start_deg=np.degrees(ths).round(2).tolist(),
-                   end_deg=np.degrees(thf).round(2).tolist(), duration=T, factor=f, methods={})
+        row = dict(
+            plane=plane,
+            start_deg=np.degrees(ths).round(2).tolist(),
+            end_deg=np.degrees(thf).round(2).tolist(),
+            duration=T,
+            factor=f,
+            methods={},
+        )
         for m in size.robustness_methods:
             row["methods"][m] = dict(galerkin[k, f]) if m == "ours-galerkin" else theirs[m]
         ours = row["methods"].get("ours-galerkin")
@@ -596,36 +774,68 @@ def robustness(size: Size, tick) -> dict:
             sel = [r["methods"][m] for r in rows if r["factor"] == float(f)]
             per[f"{f:g}"] = dict(n=len(sel), converged=sum(d["converged"] for d in sel))
         allm = [r["methods"][m] for r in rows]
-        summary.append(dict(method=m, label=METHOD_LABELS[m], by_factor=per, n=len(allm),
-                            converged=sum(d["converged"] for d in allm),
-                            share=(sum(d["converged"] for d in allm) / len(allm)) if allm else None,
-                            below_ours=sum(d["below_ours"] for d in allm),
-                            max_rel_above_ours=max((d["rel_diff"] for d in allm if d["rel_diff"] is not None),
-                                                   default=None),
-                            median_time_s=float(np.median([d["time_s"] for d in allm])) if allm else None,
-                            failures={st: sum(1 for d in allm if not d["converged"] and d["status"] == st)
-                                      for st in sorted({d["status"] for d in allm if not d["converged"]})}))
-    newton_fail_ours_ok = sum(1 for r in rows if "newton-like" in r["methods"] and "ours-galerkin" in r["methods"]
-                              and not r["methods"]["newton-like"]["converged"]
-                              and r["methods"]["ours-galerkin"]["converged"])
-    return dict(rows=rows, summary=summary, factors=[float(f) for f in size.robustness_factors],
-                methods=list(size.robustness_methods), newton_fails_ours_converges=newton_fail_ours_ok,
-                newton_max_nodes=size.newton_max_nodes,
-                settings=dict(durations_s=[0.4, 2.0], elbow_deg=[20, 160], seed=size.seed,
-                              shoulder_deg={"horizontal": [-30, 120], "sagittal": [-20, 130]}))
+        summary.append(
+            dict(
+                method=m,
+                label=METHOD_LABELS[m],
+                by_factor=per,
+                n=len(allm),
+                converged=sum(d["converged"] for d in allm),
+                share=(sum(d["converged"] for d in allm) / len(allm)) if allm else None,
+                below_ours=sum(d["below_ours"] for d in allm),
+                max_rel_above_ours=max((d["rel_diff"] for d in allm if d["rel_diff"] is not None), default=None),
+                median_time_s=float(np.median([d["time_s"] for d in allm])) if allm else None,
+                failures={
+                    st: sum(1 for d in allm if not d["converged"] and d["status"] == st)
+                    for st in sorted({d["status"] for d in allm if not d["converged"]})
+                },
+            )
+        )
+    newton_fail_ours_ok = sum(
+        1
+        for r in rows
+        if "newton-like" in r["methods"]
+        and "ours-galerkin" in r["methods"]
+        and not r["methods"]["newton-like"]["converged"]
+        and r["methods"]["ours-galerkin"]["converged"]
+    )
+    return dict(
+        rows=rows,
+        summary=summary,
+        factors=[float(f) for f in size.robustness_factors],
+        methods=list(size.robustness_methods),
+        newton_fails_ours_converges=newton_fail_ours_ok,
+        newton_max_nodes=size.newton_max_nodes,
+        settings=dict(
+            durations_s=[0.4, 2.0],
+            elbow_deg=[20, 160],
+            seed=size.seed,
+            shoulder_deg={"horizontal": [-30, 120], "sagittal": [-20, 130]},
+        ),
+    )
 
 
 # -- 2004 paper: Figs. 5-7 and handwriting ------------------------------------------------------
 
+
 def _via_dict(r, label):
     t = np.linspace(0.0, r.duration, _N_SAMPLES)
-    return dict(label=label, times_method=r.times_method, converged=bool(r.converged), status=r.status,
-                time_converged=bool(r.time_converged), via_times=np.asarray(r.via_times).tolist(),
-                cost=float(r.cost), iterations=int(r.time_iterations),
-                cost_history=[float(c) for c in r.cost_history], dt_std_history=[float(c) for c in r.dt_std_history],
-                duration_gradient=None if r.duration_gradient is None else np.asarray(r.duration_gradient).tolist(),
-                t=t.tolist(), hand=np.asarray(r.trajectory.hand(t)).tolist(),
-                speed=np.asarray(r.trajectory.speed(t)).tolist())
+    return dict(
+        label=label,
+        times_method=r.times_method,
+        converged=bool(r.converged),
+        status=r.status,
+        time_converged=bool(r.time_converged),
+        via_times=np.asarray(r.via_times).tolist(),
+        cost=float(r.cost),
+        iterations=int(r.time_iterations),
+        cost_history=[float(c) for c in r.cost_history],
+        dt_std_history=[float(c) for c in r.dt_std_history],
+        duration_gradient=None if r.duration_gradient is None else np.asarray(r.duration_gradient).tolist(),
+        t=t.tolist(),
+        hand=np.asarray(r.trajectory.hand(t)).tolist(),
+        speed=np.asarray(r.trajectory.speed(t)).tolist(),
+    )
 
 
 def via_experiment(size: Size, tick) -> dict:
@@ -637,8 +847,9 @@ def via_experiment(size: Size, tick) -> dict:
     runs.append(dict(_via_dict(r0, f"initial via time {c['initial_time']:g} s"), key="initial"))
     tick("via")
     for beta in size.via_betas:
-        r = solve_via(*args, via_times=[c["initial_time"]], times="wada2004", throw=False,
-                              time_options=TimeOptions(beta=beta))
+        r = solve_via(
+            *args, via_times=[c["initial_time"]], times="wada2004", throw=False, time_options=TimeOptions(beta=beta)
+        )
         runs.append(dict(_via_dict(r, f"wada2004, β = {beta:g} s"), key=f"wada2004-beta{beta:g}", beta=beta))
         tick("via")
     r = solve_via(*args, via_times=[c["initial_time"]], times="optimal", throw=False)
@@ -647,9 +858,18 @@ def via_experiment(size: Size, tick) -> dict:
     opt_cost = runs[-1]["cost"]
     for d in runs:
         d["rel_above_optimal"] = _rel(d["cost"], opt_cost)
-    return dict(case={k: (list(v) if isinstance(v, tuple) else v) for k, v in c.items()}, runs=runs,
-                units={"cost": "N^2*m^2/s", "dt_std_history": "N^2*m^2/s^2", "via_times": "s", "hand": "m",
-                       "speed": "m/s", "duration_gradient": "N^2*m^2/s^2"})
+    return dict(
+        case={k: (list(v) if isinstance(v, tuple) else v) for k, v in c.items()},
+        runs=runs,
+        units={
+            "cost": "N^2*m^2/s",
+            "dt_std_history": "N^2*m^2/s^2",
+            "via_times": "s",
+            "hand": "m",
+            "speed": "m/s",
+            "duration_gradient": "N^2*m^2/s^2",
+        },
+    )
 
 
 def handwriting(size: Size, tick):
@@ -663,8 +883,9 @@ def handwriting(size: Size, tick):
     rec = datasets.load_lasa(size.handwriting_shape)
     xy, scale, offset = place_in_workspace(rec.xy)
     t, p = prepare_recording(Recording(rec.subject, rec.trial, rec.t, xy))
-    res = handwriting_experiment(t, p, name=rec.trial, n_sets=size.handwriting_sets, seed=size.seed,
-                                 workers=size.workers)
+    res = handwriting_experiment(
+        t, p, name=rec.trial, n_sets=size.handwriting_sets, seed=size.seed, workers=size.workers
+    )
     tick("handwriting", max(1, size.handwriting_sets))
     d = res.to_dict()
     d.update(skipped=False, placement={"scale": scale, "offset": offset.tolist()}, shape=size.handwriting_shape)
@@ -672,6 +893,7 @@ def handwriting(size: Size, tick):
 
 
 # -- the whole run ------------------------------------------------------------------------------
+
 
 def _stage_progress(progress, size: Size):
     """(tick(stage, n), close()) for :func:`run`'s ``progress``: None/False, True (a tqdm bar) or a callable."""
@@ -752,6 +974,7 @@ def _run(size: Size, tick) -> dict:
 
 # -- report -------------------------------------------------------------------------------------
 
+
 def _fmt_cost(v):
     return "–" if v is None else f"{v:.6f}"
 
@@ -771,24 +994,38 @@ def report_markdown(res: dict, figures: dict | None = None) -> str:
     size = res["size"]
     t2 = res["table2"]
     lines = [f"# armtraj reproduce ({size['name']} run)", ""]
-    lines += ["Figures and tables of Wada et al. (2001) and Wada & Kawato (2004), regenerated with "
-              "armtraj's own code. Every number is in `results.json`; units SI (costs N²·m²/s, Euler–Poisson "
-              "residuals N²·m²/(s²·rad)).", ""]
+    lines += [
+        "Figures and tables of Wada et al. (2001) and Wada & Kawato (2004), regenerated with "
+        "armtraj's own code. Every number is in `results.json`; units SI (costs N²·m²/s, Euler–Poisson "
+        "residuals N²·m²/(s²·rad)).",
+        "",
+    ]
     # checks first
     lines += ["## Checks", ""]
     if t2["ours_le_all"]:
-        lines.append(f"* **Table 2: our cost ≤ every converged baseline's in every case** (a baseline below ours "
-                     f"by at most {OURS_LE_TOL:g} relative is counted as equal and marked 'equal').")
+        lines.append(
+            f"* **Table 2: our cost ≤ every converged baseline's in every case** (a baseline below ours "
+            f"by at most {OURS_LE_TOL:g} relative is counted as equal and marked 'equal')."
+        )
     else:
-        lines.append("* **CHECK FAILED: a converged baseline has a lower cost than ours** in: " + "; ".join(
-            f"{v['plane']} {v['movement']}, {v['label']} ({_fmt_rel(v['rel_diff'])})" for v in t2["violations"]))
+        lines.append(
+            "* **CHECK FAILED: a converged baseline has a lower cost than ours** in: "
+            + "; ".join(
+                f"{v['plane']} {v['movement']}, {v['label']} ({_fmt_rel(v['rel_diff'])})" for v in t2["violations"]
+            )
+        )
     nf = t2["newton_failures_ours_converged"]
-    lines.append("* The Newton-like method fails and ours converges in Table 2 case(s): "
-                 + (", ".join(nf) if nf else "**none found**") + ".")
+    lines.append(
+        "* The Newton-like method fails and ours converges in Table 2 case(s): "
+        + (", ".join(nf) if nf else "**none found**")
+        + "."
+    )
     rb = res["robustness"]
-    lines.append(f"* Robustness grid: the Newton-like method failed where ours (galerkin) converged in "
-                 f"{rb['newton_fails_ours_converges']} of {len(rb['rows'])} solves; converged baselines below "
-                 f"ours: {sum(s['below_ours'] for s in rb['summary'])}.")
+    lines.append(
+        f"* Robustness grid: the Newton-like method failed where ours (galerkin) converged in "
+        f"{rb['newton_fails_ours_converges']} of {len(rb['rows'])} solves; converged baselines below "
+        f"ours: {sum(s['below_ours'] for s in rb['summary'])}."
+    )
     lines.append("")
 
     def fig(key, caption):
@@ -798,62 +1035,88 @@ def report_markdown(res: dict, figures: dict | None = None) -> str:
     # Fig. 1
     lines += ["## Wada et al. (2001)", "", "### Fig. 1: |E|max against the basis size K", ""]
     f1 = res["fig1"]
-    fig("fig1", "|E|max of Eq. (21) on 201 points (left) and relative to the size of the Euler–Poisson terms "
-                "(right) against K, for the horizontal CTC movements A–D of Fig. 3, each K solved from the "
-                "angle-jerk start at the fixed Gomi–Osu B of the converged solution; solid galerkin, dashed "
-                "wada2001 (the paper's iteration).")
-    lines += ["First K at the residual's floor: the smallest K whose \\|E\\|max is within 10 times the smallest "
-              "(beyond it the residual is rounding).", "",
-              "| movement | method | first K at the floor | \\|E\\|max there | \\|E\\|max at largest K |",
-              "|---|---|---|---|---|"]
+    fig(
+        "fig1",
+        "|E|max of Eq. (21) on 201 points (left) and relative to the size of the Euler–Poisson terms "
+        "(right) against K, for the horizontal CTC movements A–D of Fig. 3, each K solved from the "
+        "angle-jerk start at the fixed Gomi–Osu B of the converged solution; solid galerkin, dashed "
+        "wada2001 (the paper's iteration).",
+    )
+    lines += [
+        "First K at the residual's floor: the smallest K whose \\|E\\|max is within 10 times the smallest "
+        "(beyond it the residual is rounding).",
+        "",
+        "| movement | method | first K at the floor | \\|E\\|max there | \\|E\\|max at largest K |",
+        "|---|---|---|---|---|",
+    ]
     for c in f1["curves"]:
-        lines.append(f"| {c['movement']} | {c['method']} | {c['best_K']} | {c['best_ep_max']:.2e} | "
-                     f"{c['rows'][-1]['ep_max']:.2e} |")
+        lines.append(
+            f"| {c['movement']} | {c['method']} | {c['best_K']} | {c['best_ep_max']:.2e} | "
+            f"{c['rows'][-1]['ep_max']:.2e} |"
+        )
     lines.append("")
     # Fig. 2
     f2 = res["fig2"]
     lines += [f"### Fig. 2: |E|max against iteration (wada2001, K = {f2['K']})", ""]
-    fig("fig2", f"|E|max at the {f2['collocation_points']} collocation points per iteration of the paper's "
-                f"iteration (Eq. 20), movements A–D, run for {size['fig2_iterations']} iterations.")
+    fig(
+        "fig2",
+        f"|E|max at the {f2['collocation_points']} collocation points per iteration of the paper's "
+        f"iteration (Eq. 20), movements A–D, run for {size['fig2_iterations']} iterations.",
+    )
     lines += ["| movement | iterations to converge | \\|E\\|max (201 points) | relative |", "|---|---|---|---|"]
     for c in f2["curves"]:
-        lines.append(f"| {c['movement']} | {c['iterations_to_converge']} | {c['ep_max_final']:.2e} | "
-                     f"{c['ep_rel_final']:.1e} |")
+        lines.append(
+            f"| {c['movement']} | {c['iterations_to_converge']} | {c['ep_max_final']:.2e} | {c['ep_rel_final']:.1e} |"
+        )
     lines.append("")
     # Fig. 3
     f3 = res["fig3"]
     lines += ["### Fig. 3: CTC movements across the horizontal workspace", ""]
-    fig("fig3", "Hand paths (left; the shoulder at the origin, the arm drawn at each start posture) and "
-                "tangential speed profiles (right) of minimum commanded torque change movements with the "
-                "Gomi–Osu viscosity. Thick lines: movements the Newton-like method fails on.")
-    lines += ["| movement | start → end (m) | T (s) | cost | peak speed (m/s) | ours | Newton-like |",
-              "|---|---|---|---|---|---|---|"]
+    fig(
+        "fig3",
+        "Hand paths (left; the shoulder at the origin, the arm drawn at each start posture) and "
+        "tangential speed profiles (right) of minimum commanded torque change movements with the "
+        "Gomi–Osu viscosity. Thick lines: movements the Newton-like method fails on.",
+    )
+    lines += [
+        "| movement | start → end (m) | T (s) | cost | peak speed (m/s) | ours | Newton-like |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for m in f3["movements"]:
-        lines.append(f"| {m['name']} | ({m['start'][0]:.2f}, {m['start'][1]:.2f}) → ({m['end'][0]:.2f}, "
-                     f"{m['end'][1]:.2f}) | {m['duration']:g} | {m['cost']:.4f} | {m['peak_speed']:.3f} | "
-                     f"{'converged' if m['converged'] else m['status']} | "
-                     f"{'converged' if m['newton_converged'] else m['newton_status']} |")
+        lines.append(
+            f"| {m['name']} | ({m['start'][0]:.2f}, {m['start'][1]:.2f}) → ({m['end'][0]:.2f}, "
+            f"{m['end'][1]:.2f}) | {m['duration']:g} | {m['cost']:.4f} | {m['peak_speed']:.3f} | "
+            f"{'converged' if m['converged'] else m['status']} | "
+            f"{'converged' if m['newton_converged'] else m['newton_status']} |"
+        )
     lines.append("")
     # Fig. 4
     f4 = res["fig4"]
     lines += ["### Fig. 4: |E₁|, |E₂| along movement A", ""]
-    fig("fig4", "Absolute Euler–Poisson residuals of the shoulder (E₁) and elbow (E₂) against normalized "
-                "time, ours (galerkin) against the Newton-like method (solve_bvp collocation), movement A.")
-    lines += [f"max Σ|Eᵢ|: ours {f4['ours_max']:.2e}, Newton-like {f4['newton_max']:.2e} "
-              f"({f4['newton_status']}).", ""]
+    fig(
+        "fig4",
+        "Absolute Euler–Poisson residuals of the shoulder (E₁) and elbow (E₂) against normalized "
+        "time, ours (galerkin) against the Newton-like method (solve_bvp collocation), movement A.",
+    )
+    lines += [f"max Σ|Eᵢ|: ours {f4['ours_max']:.2e}, Newton-like {f4['newton_max']:.2e} ({f4['newton_status']}).", ""]
     # Table 2
     lines += ["### Table 2: cost by method", ""]
-    lines += ["Cost ½∫Σ(dτᵢ/dt)² dt (N²·m²/s). Movement 1 of each plane: CTC with the Gomi–Osu B of our "
-              "solution, held fixed for every other method (they take a constant B). Movement 2: a slow "
-              "movement with ten times the Table 1 viscosity, where the Newton-like method fails. '–': the "
-              "method did not converge (its status in brackets). Ours is certified here by the Euler–Poisson "
-              "residual (relative |E|max ≤ 1e-6), the measure by which the paper compares the methods. "
-              "'ours ≤' compares with ours (galerkin): yes, "
-              f"equal (below by ≤ {OURS_LE_TOL:g} relative), or NO.", ""]
+    lines += [
+        "Cost ½∫Σ(dτᵢ/dt)² dt (N²·m²/s). Movement 1 of each plane: CTC with the Gomi–Osu B of our "
+        "solution, held fixed for every other method (they take a constant B). Movement 2: a slow "
+        "movement with ten times the Table 1 viscosity, where the Newton-like method fails. '–': the "
+        "method did not converge (its status in brackets). Ours is certified here by the Euler–Poisson "
+        "residual (relative |E|max ≤ 1e-6), the measure by which the paper compares the methods. "
+        "'ours ≤' compares with ours (galerkin): yes, "
+        f"equal (below by ≤ {OURS_LE_TOL:g} relative), or NO.",
+        "",
+    ]
     for c in t2["cases"]:
-        lines.append(f"* {c['plane']} {c['movement']}: θ {tuple(c['theta_start_deg'])} → "
-                     f"{tuple(c['theta_end_deg'])} deg, T = {c['duration']:g} s, B = {c['viscosity_rule']} "
-                     f"({np.round(c['viscosity'], 4).tolist()} N·m·s/rad)")
+        lines.append(
+            f"* {c['plane']} {c['movement']}: θ {tuple(c['theta_start_deg'])} → "
+            f"{tuple(c['theta_end_deg'])} deg, T = {c['duration']:g} s, B = {c['viscosity_rule']} "
+            f"({np.round(c['viscosity'], 4).tolist()} N·m·s/rad)"
+        )
     lines += ["", "| plane | movement | method | cost | relative to ours | ours ≤ |", "|---|---|---|---|---|---|"]
     for r in t2["rows"]:
         cost = _fmt_cost(r["cost"]) if r["converged"] else f"– ({r['status']})"
@@ -863,68 +1126,107 @@ def report_markdown(res: dict, figures: dict | None = None) -> str:
     lines.append("")
     # robustness
     lines += ["### Robustness: share of converged solves", ""]
-    lines += [f"{len(rb['rows'])} solves per method: {size['robustness_movements']} random movements (both "
-              f"planes alternately, elbow 20–160°, T 0.4–2 s, seed {size['seed']}) × viscosity "
-              + ", ".join(f"{f:g}" for f in rb["factors"]) + " × Table 1 (0 is TC). Newton-like with "
-              f"max_nodes {rb['newton_max_nodes']}. Ours counts as converged only with its certificate: "
-              "ours (galerkin) the cost certificate (the cost changes by ≤ 1e-9 relative on enlarging the "
-              "basis; its movements solved together, the time per solve is the batch's over its movements), "
-              "ours (wada2001) the Euler–Poisson residual (relative |E|max ≤ 1e-6).", ""]
-    head = ("| method | " + " | ".join(f"{f:g} × Table 1" for f in rb["factors"])
-            + " | all | largest cost above ours | median time (s) | failures (status) |")
+    lines += [
+        f"{len(rb['rows'])} solves per method: {size['robustness_movements']} random movements (both "
+        f"planes alternately, elbow 20–160°, T 0.4–2 s, seed {size['seed']}) × viscosity "
+        + ", ".join(f"{f:g}" for f in rb["factors"])
+        + " × Table 1 (0 is TC). Newton-like with "
+        f"max_nodes {rb['newton_max_nodes']}. Ours counts as converged only with its certificate: "
+        "ours (galerkin) the cost certificate (the cost changes by ≤ 1e-9 relative on enlarging the "
+        "basis; its movements solved together, the time per solve is the batch's over its movements), "
+        "ours (wada2001) the Euler–Poisson residual (relative |E|max ≤ 1e-6).",
+        "",
+    ]
+    head = (
+        "| method | "
+        + " | ".join(f"{f:g} × Table 1" for f in rb["factors"])
+        + " | all | largest cost above ours | median time (s) | failures (status) |"
+    )
     lines += [head, "|---" * (len(rb["factors"]) + 5) + "|"]
     for s in rb["summary"]:
         cells = [f"{s['by_factor'][f'{f:g}']['converged']}/{s['by_factor'][f'{f:g}']['n']}" for f in rb["factors"]]
-        lines.append(f"| {s['label']} | " + " | ".join(cells) +
-                     f" | {s['converged']}/{s['n']} ({100 * s['share']:.0f} %) | {_fmt_rel(s['max_rel_above_ours'])} | "
-                     f"{s['median_time_s']:.3f} | "
-                     + (", ".join(f"{k} × {v}" for k, v in s["failures"].items()) or "none") + " |")
-    lines += ["", "FIRM is not in the robustness grid (3–17 s per solve); its convergence is in Table 2. "
-              "`not-converged` of ours (wada2001) is the paper's iteration not settling within its iteration "
-              "limit (it converges linearly, slowest without viscosity: docs/solver.md); `max-nodes` of the "
-              "Newton-like method is solve_bvp's mesh limit, reached on slow, strongly viscous movements "
-              "(docs/baselines.md). Ours (galerkin) is the default method of `armtraj.solve`.", ""]
+        lines.append(
+            f"| {s['label']} | "
+            + " | ".join(cells)
+            + f" | {s['converged']}/{s['n']} ({100 * s['share']:.0f} %) | {_fmt_rel(s['max_rel_above_ours'])} | "
+            f"{s['median_time_s']:.3f} | "
+            + (", ".join(f"{k} × {v}" for k, v in s["failures"].items()) or "none")
+            + " |"
+        )
+    lines += [
+        "",
+        "FIRM is not in the robustness grid (3–17 s per solve); its convergence is in Table 2. "
+        "`not-converged` of ours (wada2001) is the paper's iteration not settling within its iteration "
+        "limit (it converges linearly, slowest without viscosity: docs/solver.md); `max-nodes` of the "
+        "Newton-like method is solve_bvp's mesh limit, reached on slow, strongly viscous movements "
+        "(docs/baselines.md). Ours (galerkin) is the default method of `armtraj.solve`.",
+        "",
+    ]
     # 2004
     v = res["via"]
     c = v["case"]
     lines += ["## Wada & Kawato (2004)", "", "### Figs. 5–7: one via point", ""]
-    lines += [f"Start ({c['start'][0]}, {c['start'][1]}) m, via ({c['via'][0]}, {c['via'][1]}) m, end "
-              f"({c['end'][0]}, {c['end'][1]}) m, T = {c['duration']} s, horizontal plane, CTC with the "
-              f"Gomi–Osu B, initial via time {c['initial_time']} s.", ""]
-    fig("fig5_6", "Hand paths (Fig. 5) and speed profiles (Fig. 6) at the initial via time (dotted) and after "
-                  "the via-time iterations.")
-    fig("fig7", "Total cost and standard deviation of Δt'ᵢ per iteration (Fig. 7) for the paper's iteration "
-                "and for the optimal via time.")
-    lines += ["| run | iterations | via time (s) | cost | above optimal | converged | ∂C*/∂hᵢ (N²·m²/s²) |",
-              "|---|---|---|---|---|---|---|"]
+    lines += [
+        f"Start ({c['start'][0]}, {c['start'][1]}) m, via ({c['via'][0]}, {c['via'][1]}) m, end "
+        f"({c['end'][0]}, {c['end'][1]}) m, T = {c['duration']} s, horizontal plane, CTC with the "
+        f"Gomi–Osu B, initial via time {c['initial_time']} s.",
+        "",
+    ]
+    fig(
+        "fig5_6",
+        "Hand paths (Fig. 5) and speed profiles (Fig. 6) at the initial via time (dotted) and after "
+        "the via-time iterations.",
+    )
+    fig(
+        "fig7",
+        "Total cost and standard deviation of Δt'ᵢ per iteration (Fig. 7) for the paper's iteration "
+        "and for the optimal via time.",
+    )
+    lines += [
+        "| run | iterations | via time (s) | cost | above optimal | converged | ∂C*/∂hᵢ (N²·m²/s²) |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for d in v["runs"]:
         dg = "" if d["duration_gradient"] is None else ", ".join(f"{x:.4g}" for x in d["duration_gradient"])
-        lines.append(f"| {d['label']} | {d['iterations']} | {', '.join(f'{x:.5f}' for x in d['via_times'])} | "
-                     f"{d['cost']:.4f} | {_fmt_rel(d['rel_above_optimal'])} | "
-                     f"{'yes' if d['converged'] else '**no** (' + d['status'] + ')'} | {dg} |")
-    lines += ["", "With the paper's β = 0.65 s the iteration does not converge here: the relaxation's fixed "
-              "point is unstable and the via time alternates between two values (a period-2 cycle; "
-              "docs/via.md). With a smaller β it converges, to a point where Δt'ᵢ ∝ hᵢ, which is not the "
-              "minimum: `optimal` (equal ∂C*/∂hᵢ) has the lowest cost.", ""]
+        lines.append(
+            f"| {d['label']} | {d['iterations']} | {', '.join(f'{x:.5f}' for x in d['via_times'])} | "
+            f"{d['cost']:.4f} | {_fmt_rel(d['rel_above_optimal'])} | "
+            f"{'yes' if d['converged'] else '**no** (' + d['status'] + ')'} | {dg} |"
+        )
+    lines += [
+        "",
+        "With the paper's β = 0.65 s the iteration does not converge here: the relaxation's fixed "
+        "point is unstable and the via time alternates between two values (a period-2 cycle; "
+        "docs/via.md). With a smaller β it converges, to a point where Δt'ᵢ ∝ hᵢ, which is not the "
+        "minimum: `optimal` (equal ∂C*/∂hᵢ) has the lowest cost.",
+        "",
+    ]
     hw = res["handwriting"]
     lines += ["### Handwriting (Figs. 8–12)", ""]
     if hw.get("skipped"):
         lines += [f"Skipped: {hw['reason']}.", ""]
     else:
-        lines += [f"LASA shape {hw['name']}, placed in front of the body (scale {hw['placement']['scale']:.4g}), "
-                  f"CTC with the Table 1 viscosity; {hw['via_count']} via points extracted (tolerance "
-                  f"{hw['extraction']['tolerance'] * 1e3:g} mm, {hw['extraction']['metric']}); "
-                  f"{hw['settings']['n_sets']} random via-time sets, {hw['settings']['times']} "
-                  f"(β = {hw['settings']['beta']:g} s, {hw['settings']['iterations']} iterations).", "",
-                  "| error | mean distance (mm) |", "|---|---|",
-                  f"| Err_a (extracted via times) | {hw['err_a'] * 1e3:.3f} |",
-                  f"| Err_b (optimized from random times) | {hw['err_b'] * 1e3:.3f} |",
-                  f"| Err_c (random times) | {hw['err_c'] * 1e3:.3f} |", ""]
-        for key, cap in (("handwriting_extraction", "Via points extracted from the recording and the error."),
-                         ("handwriting_fig8_random_times", "Random (left) and extracted (right) via times."),
-                         ("handwriting_fig9_10_optimized", "After the via-time optimization: paths and speeds."),
-                         ("handwriting_fig11_convergence", "Cost and sd of Δt'ᵢ per iteration, each set."),
-                         ("handwriting_fig12_half_duration", "Regenerated at half the duration.")):
+        lines += [
+            f"LASA shape {hw['name']}, placed in front of the body (scale {hw['placement']['scale']:.4g}), "
+            f"CTC with the Table 1 viscosity; {hw['via_count']} via points extracted (tolerance "
+            f"{hw['extraction']['tolerance'] * 1e3:g} mm, {hw['extraction']['metric']}); "
+            f"{hw['settings']['n_sets']} random via-time sets, {hw['settings']['times']} "
+            f"(β = {hw['settings']['beta']:g} s, {hw['settings']['iterations']} iterations).",
+            "",
+            "| error | mean distance (mm) |",
+            "|---|---|",
+            f"| Err_a (extracted via times) | {hw['err_a'] * 1e3:.3f} |",
+            f"| Err_b (optimized from random times) | {hw['err_b'] * 1e3:.3f} |",
+            f"| Err_c (random times) | {hw['err_c'] * 1e3:.3f} |",
+            "",
+        ]
+        for key, cap in (
+            ("handwriting_extraction", "Via points extracted from the recording and the error."),
+            ("handwriting_fig8_random_times", "Random (left) and extracted (right) via times."),
+            ("handwriting_fig9_10_optimized", "After the via-time optimization: paths and speeds."),
+            ("handwriting_fig11_convergence", "Cost and sd of Δt'ᵢ per iteration, each set."),
+            ("handwriting_fig12_half_duration", "Regenerated at half the duration."),
+        ):
             fig(key, cap)
     tm = res["timings"]
     lines += ["## Run", "", "| stage | wall time (s) |", "|---|---|"]

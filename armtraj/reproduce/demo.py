@@ -49,10 +49,13 @@ def run(out: Path) -> dict:
     B = results[-1].viscosity
     table = {r.criterion: {c: r.trajectory.cost(c, viscosity=B) for c in CRITERIA} for r in results}
     doc = {
-        "movement": {"start_m": START, "end_m": END, "duration_s": DURATION, "plane": "horizontal",
-                     "arm": "wada2004"},
-        "cross_costs": {"rows": "trajectory of criterion", "columns": "cost evaluated",
-                        "viscosity_for_ctc_N_m_s_per_rad": B.tolist(), "table": table},
+        "movement": {"start_m": START, "end_m": END, "duration_s": DURATION, "plane": "horizontal", "arm": "wada2004"},
+        "cross_costs": {
+            "rows": "trajectory of criterion",
+            "columns": "cost evaluated",
+            "viscosity_for_ctc_N_m_s_per_rad": B.tolist(),
+            "table": table,
+        },
         "results": [r.to_dict() for r in results],
     }
     fig = build_comparison_figure(results, title=f"four criteria, {DURATION:g} s reach (horizontal plane)")

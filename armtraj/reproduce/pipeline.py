@@ -45,8 +45,13 @@ def draw_figures(res: dict, handwriting_result=None, dpi: float | None = None, w
     quick run, and each figure is independent of the others. The bytes are the same either way."""
     stems = list(figure_makers(res, handwriting_result))
     n = max(1, min(len(stems), workers or os.cpu_count() or 1))
-    shares = map_chunks(functools.partial(_draw, res, handwriting_result, dpi), stems, workers=n,
-                        chunk_size=-(-len(stems) // n), batched=True)
+    shares = map_chunks(
+        functools.partial(_draw, res, handwriting_result, dpi),
+        stems,
+        workers=n,
+        chunk_size=-(-len(stems) // n),
+        batched=True,
+    )
     return dict(zip((f"{stem}.png" for stem in stems), shares, strict=True))
 
 
@@ -55,8 +60,14 @@ def _draw(res, handwriting_result, dpi, stems) -> list:
     return list(render_pngs(res, handwriting_result, dpi, stems=stems).values())
 
 
-def run_reproduce(out: str | os.PathLike, size: Size | str = "quick", progress: Progress | None = None,
-                  workers: int | None = None, name: str = "out", dpi: float | None = None) -> dict:
+def run_reproduce(
+    out: str | os.PathLike,
+    size: Size | str = "quick",
+    progress: Progress | None = None,
+    workers: int | None = None,
+    name: str = "out",
+    dpi: float | None = None,
+) -> dict:
     """Compute, draw and write everything into the directory ``out``; return the results.
 
     Parameters

@@ -31,7 +31,7 @@ extensions = [
 autosummary_generate = False
 autodoc_default_options = {"members": True, "undoc-members": False, "show-inheritance": True}
 autodoc_member_order = "bysource"
-autodoc_typehints = "none"          # the numpydoc "Parameters" sections state the types and units
+autodoc_typehints = "none"  # the numpydoc "Parameters" sections state the types and units
 # the attribute and method tables of numpydoc would need generated stub pages for every member
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False

@@ -10,7 +10,7 @@ import armtraj
 from armtraj.plotting.solve import plot_time_convergence, plot_via
 
 OUT = Path(__file__).resolve().parent
-DPI = 100          # the docs show them at page width; 100 dpi keeps the repository small
+DPI = 100  # the docs show them at page width; 100 dpi keeps the repository small
 
 S, E, T, V = (-0.15, 0.35), (0.20, 0.40), 0.77, [(0.05, 0.48)]
 
@@ -18,10 +18,12 @@ S, E, T, V = (-0.15, 0.35), (0.20, 0.40), 0.77, [(0.05, 0.48)]
 def main() -> None:
     runs = {
         "wada065": armtraj.solve_via("ctc", S, E, T, V, via_times=[0.25], times="wada2004", throw=False),
-        "wada020": armtraj.solve_via("ctc", S, E, T, V, via_times=[0.25], times="wada2004",
-                                     time_options=armtraj.TimeOptions(beta=0.2)),
-        "wada012": armtraj.solve_via("ctc", S, E, T, V, via_times=[0.25], times="wada2004",
-                                     time_options=armtraj.TimeOptions(beta=0.12)),
+        "wada020": armtraj.solve_via(
+            "ctc", S, E, T, V, via_times=[0.25], times="wada2004", time_options=armtraj.TimeOptions(beta=0.2)
+        ),
+        "wada012": armtraj.solve_via(
+            "ctc", S, E, T, V, via_times=[0.25], times="wada2004", time_options=armtraj.TimeOptions(beta=0.12)
+        ),
         "optimal": armtraj.solve_via("ctc", S, E, T, V, via_times=[0.25], times="optimal"),
     }
     for key, r in runs.items():

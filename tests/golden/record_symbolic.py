@@ -43,11 +43,12 @@ def main() -> int:
     from armtraj._basis import symbolic
 
     if symbolic.OUTPUT.read_text() != symbolic.generate():
-        print(f"{symbolic.OUTPUT} is stale: run python -m armtraj._basis.symbolic first; stamp not written",
-              file=sys.stderr)
+        print(
+            f"{symbolic.OUTPUT} is stale: run python -m armtraj._basis.symbolic first; stamp not written",
+            file=sys.stderr,
+        )
         return 1
-    STAMP.write_text(json.dumps({"sympy": sympy.__version__, "sha256": digests()}, indent=2) + "\n",
-                     encoding="utf-8")
+    STAMP.write_text(json.dumps({"sympy": sympy.__version__, "sha256": digests()}, indent=2) + "\n", encoding="utf-8")
     print(f"the fresh derivation equals the committed file (SymPy {sympy.__version__}); wrote {STAMP}")
     return 0
 

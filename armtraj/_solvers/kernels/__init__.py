@@ -32,11 +32,13 @@ def compiled_functions() -> tuple:
 #: different signatures at the same moment, which Numba's cache index (read, add the new
 #: signature, write back) does not guard. (A function both compile with the same signature is
 #: written twice with the same content.)
-_ELSEWHERE = ("from armtraj._basis._generated import euler_poisson as gen\n"
-              "from armtraj._solvers.kernels import _dense_loops, _piecewise_loops\n"
-              "_piecewise_loops.compile_all()\n"
-              "_dense_loops.compile_helpers()\n"
-              "gen.compile_all(gen.COLLOCATION_LOOPS)\n")
+_ELSEWHERE = (
+    "from armtraj._basis._generated import euler_poisson as gen\n"
+    "from armtraj._solvers.kernels import _dense_loops, _piecewise_loops\n"
+    "_piecewise_loops.compile_all()\n"
+    "_dense_loops.compile_helpers()\n"
+    "gen.compile_all(gen.COLLOCATION_LOOPS)\n"
+)
 
 
 def compile_all(parallel: bool = True) -> None:
@@ -58,7 +60,7 @@ def compile_all(parallel: bool = True) -> None:
         if helper is not None:
             helper.wait()
     finally:
-        if helper is not None and helper.poll() is None:   # interrupted: no process outlives the call
+        if helper is not None and helper.poll() is None:  # interrupted: no process outlives the call
             helper.kill()
             helper.wait()
     _dense_loops.compile_helpers()
@@ -69,7 +71,7 @@ def compile_all(parallel: bool = True) -> None:
 def _cores() -> int:
     try:
         return len(os.sched_getaffinity(0))
-    except AttributeError:   # not on Linux
+    except AttributeError:  # not on Linux
         return os.cpu_count() or 1
 
 
@@ -79,8 +81,13 @@ def _start_elsewhere() -> subprocess.Popen | None:
     root = str(Path(__file__).resolve().parents[3])
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([root, *filter(None, [os.environ.get("PYTHONPATH")])]))
     try:
-        return subprocess.Popen([sys.executable, "-c", _ELSEWHERE], env=env, stdin=subprocess.DEVNULL,
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        return subprocess.Popen(
+            [sys.executable, "-c", _ELSEWHERE],
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
     except OSError:
         return None
 
@@ -90,5 +97,5 @@ def kernels_cached() -> bool | None:
     is then quick), False when some must be compiled; None if Numba does not say."""
     try:
         return all(f.signatures or bool(f._cache._cache_file._load_index()) for f in compiled_functions())
-    except AttributeError:   # a Numba without these internals, or NUMBA_DISABLE_JIT=1
+    except AttributeError:  # a Numba without these internals, or NUMBA_DISABLE_JIT=1
         return None

@@ -48,9 +48,19 @@ from armtraj._basis._generated.euler_poisson import (
 )
 from armtraj._model.viscosity import GOMI_OSU, _INTEG, _VANDER_INV, _WL, _XL, _abs_integrals, abs_integrals
 
-__all__ = ["cost_rows", "derivative_rows", "spd_solve_rows", "certify_rows", "mean_abs_torque_rows", "LOOPS",
-           "compile_all", "compile_shared", "compile_driver", "compile_helpers",
-           "compiled_functions"]
+__all__ = [
+    "cost_rows",
+    "derivative_rows",
+    "spd_solve_rows",
+    "certify_rows",
+    "mean_abs_torque_rows",
+    "LOOPS",
+    "compile_all",
+    "compile_shared",
+    "compile_driver",
+    "compile_helpers",
+    "compiled_functions",
+]
 
 #: (36, 2): the (row, column) in the 8 x 8 point matrix of each entry ``galerkin_point`` returns.
 _XY = np.array(GALERKIN_POINT_XY, dtype=np.int64)
@@ -146,7 +156,7 @@ def _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H, o):
             out[0, 0, m], out[1, 0, m] = td[0, 0, m], td[1, 0, m]
             for e in range(16):
                 out[2 + e, 0, m] = gr[e, 0, m]
-    y = np.zeros((8, M))               # sum_l tau'_l grad tau'_l, scaled by T w_m T^-n
+    y = np.zeros((8, M))  # sum_l tau'_l grad tau'_l, scaled by T w_m T^-n
     s = 0.0
     for m in range(M):
         t0, t1 = out[0, 0, m], out[1, 0, m]
@@ -205,8 +215,14 @@ def _hessian_row(out, tw, Tn, Q, r, mode, XY, H, o):
         for x in range(8):
             for z in range(x, 8):
                 sc = Tn[r, x // 2] * Tn[r, z // 2]
-                a0, a1, b0, b1, pxz, pzx = out[2 + x, 0], out[2 + z, 0], out[10 + x, 0], out[10 + z, 0], Pm[x, z], \
-                    Pm[z, x]
+                a0, a1, b0, b1, pxz, pzx = (
+                    out[2 + x, 0],
+                    out[2 + z, 0],
+                    out[10 + x, 0],
+                    out[10 + z, 0],
+                    Pm[x, z],
+                    Pm[z, x],
+                )
                 for m in range(M):
                     v = (a0[m] * a1[m] + b0[m] * b1[m]) * twr[m] * sc
                     pxz[m] = v
@@ -225,15 +241,15 @@ def _hessian_row(out, tw, Tn, Q, r, mode, XY, H, o):
                     col = i2 * K1 if i == 0 else N
                     # views, so that the loop runs from 0: an index that might be negative (Numba
                     # wraps it around) keeps the compiler from vectorizing the loop
-                    Zc, Q0, Q1, Q2, Q3 = Z[row, col:col + K1], Q[0, m], Q[1, m], Q[2, m], Q[3, m]
+                    Zc, Q0, Q1, Q2, Q3 = Z[row, col : col + K1], Q[0, m], Q[1, m], Q[2, m], Q[3, m]
                     for k in range(K1):
                         Zc[k] = p0 * Q0[k] + p1 * Q1[k] + p2 * Q2[k] + p3 * Q3[k]
-    Hc = np.dot(Qs.T, Z)                             # (K1, N + K1)
+    Hc = np.dot(Qs.T, Z)  # (K1, N + K1)
     for a in range(K1):
-        for b in range(a, N):                        # joint 0's rows: the upper triangle, mirrored below
+        for b in range(a, N):  # joint 0's rows: the upper triangle, mirrored below
             H[o, a, b] = Hc[a, b]
             H[o, b, a] = Hc[a, b]
-        for b in range(a, K1):                       # joint 1's diagonal block
+        for b in range(a, K1):  # joint 1's diagonal block
             H[o, K1 + a, K1 + b] = Hc[a, N + b]
             H[o, K1 + b, K1 + a] = Hc[a, N + b]
 
@@ -255,7 +271,7 @@ def _cholesky(R):
             return False
         d = math.sqrt(s)
         R[k, k] = d
-        Rk = R[k, k + 1:]
+        Rk = R[k, k + 1 :]
         for c in range(Rk.shape[0]):
             Rk[c] = Rk[c] / d
         for i in range(k + 1, N):
@@ -293,7 +309,7 @@ def _spd_solve_row(H, g, r, step, ok):
     for a in range(N):
         ya = y[a] / R[a, a]
         y[a] = ya
-        Ra, yr = R[a, a + 1:], y[a + 1:]
+        Ra, yr = R[a, a + 1 :], y[a + 1 :]
         for c in range(Ra.shape[0]):
             yr[c] -= Ra[c] * ya
     for a in range(N - 1, -1, -1):
@@ -377,7 +393,7 @@ def _newton_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, Uc, its, c
     steps, ok = np.empty((2, N)), np.empty(2, np.bool_)
     c_new = np.empty(1)
     o, gs, base, dec, last = 0, 0.0, 0.0, 0.0, False
-    zero = np.int64(0)                # not the literal 0: one specialization of the cost
+    zero = np.int64(0)  # not the literal 0: one specialization of the cost
     step = steps[0]
     for it in range(1, max_iter + 1):
         if kind != COST_ONLY:
@@ -431,7 +447,7 @@ def _newton_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, Uc, its, c
             if last:
                 if c_new[0] <= base * (1 + 1e-13):
                     break
-                lam = 0.0                    # give up: the final step is not taken
+                lam = 0.0  # give up: the final step is not taken
                 break
             lam *= 0.5
         if kind != SOLVE:
@@ -503,7 +519,7 @@ def _mean_abs_torque_row(Hp, Qp, hw, T, U, r, arm_c, half, xl, wl, vinv, integ, 
         m12 = d + b * c2
         p, j = m // N_, m % N_
         f[0, p, j] = (a + 2 * b * c2) * dd1 + m12 * dd2 + (-b * s2 * (2 * w1 + w2) * w2 + g * (k1 * s1 + k2 * s12))
-        f[1, p, j] = m12 * dd1 + d * dd2 + (b * s2 * w1 ** 2 + g * k2 * s12)
+        f[1, p, j] = m12 * dd1 + d * dd2 + (b * s2 * w1**2 + g * k2 * s12)
     for p in range(P_):
         halves[0, p] = half[p] * T[r]
         halves[1, p] = half[p] * T[r]
@@ -540,7 +556,6 @@ def mean_abs_torque_rows(Hp, Qp, hw, T, U, arm_c, half, out):
 FIXED_POINT, NEWTON_FAILED, UPDATES_EXHAUSTED, PAUSED = 0, 1, 2, 3
 
 
-
 (_B11, _S11), (_B12, _S12), (_B22, _S22) = GOMI_OSU
 
 
@@ -553,8 +568,36 @@ def _set_gomi_osu(P, r, t1, t2):
 
 
 @numba.njit(cache=True, nogil=True)
-def _converge_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, gomi, tables, vtol, vmax, tau, state, Uc,
-                  its, hist, nhist, code, v_its, v_change, solved, stop, kind, info):
+def _converge_row(
+    P,
+    c,
+    Tn,
+    tw,
+    Q,
+    U,
+    r,
+    XY,
+    tol,
+    max_iter,
+    final_step,
+    gomi,
+    tables,
+    vtol,
+    vmax,
+    tau,
+    state,
+    Uc,
+    its,
+    hist,
+    nhist,
+    code,
+    v_its,
+    v_change,
+    solved,
+    stop,
+    kind,
+    info,
+):
     r"""Row r converged at this basis size: Newton's method, and with ``gomi`` the Gomi–Osu fixed point.
 
     The loop of :func:`armtraj._solvers.core.certify_cost` at one basis size: converge U[r] by
@@ -576,13 +619,12 @@ def _converge_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, gomi, ta
     G = np.empty(2)
     while True:
         if kind == SOLVE and nhist[r] + max_iter > hist.shape[1] and nhist[r] > 0:
-            stop[r] = PAUSED                 # no room for another Newton history: the caller resumes
+            stop[r] = PAUSED  # no room for another Newton history: the caller resumes
             return
         if kind == SOLVE:
             for e in range(4):
                 solved[r, e] = P[r, 8 + e]
-        ok = _newton_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, Uc, its1, code, hist, nhist, kind,
-                         info)
+        ok = _newton_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, Uc, its1, code, hist, nhist, kind, info)
         if kind != SOLVE:
             stop[r] = FIXED_POINT
             return
@@ -594,8 +636,12 @@ def _converge_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, gomi, ta
             stop[r] = FIXED_POINT
             return
         _mean_abs_torque_row(Hp, Qp, hw, T, U, r, arm_c, half, xl, wl, vinv, integ, G)
-        ch = max(abs(_B11 + _S11 * G[0] - P[r, 8]), abs(_B12 + _S12 * G[1] - P[r, 9]),
-                 abs(_B12 + _S12 * G[1] - P[r, 10]), abs(_B22 + _S22 * G[1] - P[r, 11]))
+        ch = max(
+            abs(_B11 + _S11 * G[0] - P[r, 8]),
+            abs(_B12 + _S12 * G[1] - P[r, 9]),
+            abs(_B12 + _S12 * G[1] - P[r, 10]),
+            abs(_B22 + _S22 * G[1] - P[r, 11]),
+        )
         v_change[r] = ch
         fin = ch <= vtol
         # Anderson mixing of depth 1 (armtraj._solvers.core.anderson): the secant step on the residual
@@ -628,12 +674,31 @@ def _converge_row(P, c, Tn, tw, Q, U, r, XY, tol, max_iter, final_step, gomi, ta
 #: certified, enriched at the largest size without meeting the tolerance, converged (a plan that
 #: only converges: :meth:`armtraj._solvers.kernels.stacked.StackedStage.newton`), or not finished
 #: because it needs a size beyond the tables given (the caller runs it again with more).
-END_NEWTON, END_VISCOSITY, END_NOT_CERTIFIED, END_CERTIFIED, END_AT_LARGEST, END_CONVERGED, END_MORE_SIZES = \
-    0, 1, 2, 3, 4, 5, 6
+END_NEWTON, END_VISCOSITY, END_NOT_CERTIFIED, END_CERTIFIED, END_AT_LARGEST, END_CONVERGED, END_MORE_SIZES = (
+    0,
+    1,
+    2,
+    3,
+    4,
+    5,
+    6,
+)
 
 #: The entries of the ``plan`` of :func:`certify_rows` (one float array, so one type).
-PLAN = ("tol", "max_iter", "final_step", "gomi", "certify", "enrich", "converge_only", "cost_tol", "tol_gomi",
-        "viscosity_tol", "viscosity_max_iter", "sizes")
+PLAN = (
+    "tol",
+    "max_iter",
+    "final_step",
+    "gomi",
+    "certify",
+    "enrich",
+    "converge_only",
+    "cost_tol",
+    "tol_gomi",
+    "viscosity_tol",
+    "viscosity_max_iter",
+    "sizes",
+)
 
 # the phases of one row's certificate (see _certify_row)
 _CONVERGE, _STEP, _CONVERGE_ENRICHED, _COST, _CHECK, _DONE = 0, 1, 2, 3, 4, 5
@@ -644,7 +709,7 @@ def _append(buf, n, hist, nh):
     """buf[n:n + nh] = hist[0, :nh], buf grown (doubled) when full; returns (buf, n + nh)."""
     if n + nh > buf.shape[0]:
         new = np.empty(max(2 * buf.shape[0], n + nh))
-        for j in range(n):             # a loop, not new[:n] = buf[:n] (see _derivative_row)
+        for j in range(n):  # a loop, not new[:n] = buf[:n] (see _derivative_row)
             new[j] = buf[j]
         buf = new
     for j in range(nh):
@@ -688,8 +753,12 @@ def _certify_row(r, P, knots, T, Tn, U0, tau, lv, plan, XY, mt, out_i, out_f, Uo
     tau1 = np.empty((1, 2))
     tau1[0, 0], tau1[0, 1] = tau[r, 0], tau[r, 1]
     state1 = np.zeros((1, 6))
-    its1, v_its1, code1, stop1 = np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(1, np.int64), \
-        np.zeros(1, np.int64)
+    its1, v_its1, code1, stop1 = (
+        np.zeros(1, np.int64),
+        np.zeros(1, np.int64),
+        np.zeros(1, np.int64),
+        np.zeros(1, np.int64),
+    )
     v_ch1 = np.empty(1)
     v_ch1[0] = out_f[r, 2]
     solved1 = np.empty((1, 4))
@@ -706,7 +775,7 @@ def _certify_row(r, P, knots, T, Tn, U0, tau, lv, plan, XY, mt, out_i, out_f, Uo
     # the row of the one-row arrays: an int64, not the literal 0 (a literal argument would be
     # another specialization of every routine below, compiled again)
     row = np.int64(0)
-    lev, at = 0, 0          # the level of the loop (K = sizes[lev], K2 = sizes[lev + 1]); U1's level
+    lev, at = 0, 0  # the level of the loop (K = sizes[lev], K2 = sizes[lev + 1]); U1's level
     phase, first, resume, enriched_cost = _CONVERGE, True, False, False
     end, rec_cost, rec_change, c_K, ch = END_NEWTON, math.nan, math.nan, 0.0, 0.0
     cur = -1
@@ -722,10 +791,15 @@ def _certify_row(r, P, knots, T, Tn, U0, tau, lv, plan, XY, mt, out_i, out_f, Uo
         if want != cur:
             # the basis tables of this size and the row's fixed (Hermite) part at its nodes
             K1 = sizes[want] + 1
-            o0, o1, o2, o3, o4, o5 = off[want, 0], off[want, 1], off[want, 2], off[want, 3], off[want, 4], \
-                off[want, 5]
-            e0, e1, e2, e3, e4, e5 = off[want + 1, 0], off[want + 1, 1], off[want + 1, 2], off[want + 1, 3], \
-                off[want + 1, 4], off[want + 1, 5]
+            o0, o1, o2, o3, o4, o5 = off[want, 0], off[want, 1], off[want, 2], off[want, 3], off[want, 4], off[want, 5]
+            e0, e1, e2, e3, e4, e5 = (
+                off[want + 1, 0],
+                off[want + 1, 1],
+                off[want + 1, 2],
+                off[want + 1, 3],
+                off[want + 1, 4],
+                off[want + 1, 5],
+            )
             M = e2 - o2
             Q = Qf[o0:e0].reshape((4, M, K1))
             Hb = Hbf[o1:e1].reshape((4, M, 6))
@@ -757,13 +831,41 @@ def _certify_row(r, P, knots, T, Tn, U0, tau, lv, plan, XY, mt, out_i, out_f, Uo
         elif phase == _CHECK:
             kind = CHECK
         elif not resume:
-            state1[0, :] = 0.0            # a new fixed point: no Anderson history, no updates yet
+            state1[0, :] = 0.0  # a new fixed point: no Anderson history, no updates yet
         nhist1[0] = 0
         stop1[0] = PAUSED
-        _converge_row(P1, c1, Tn1, tw1, Q, Uw, row, XY, tol, max_iter, final_step, gomi, tables, vtol, vmax, tau1,
-                      state1, Uc1, its1, hist1, nhist1, code1, v_its1, v_ch1, solved1, stop1, kind, info)
+        _converge_row(
+            P1,
+            c1,
+            Tn1,
+            tw1,
+            Q,
+            Uw,
+            row,
+            XY,
+            tol,
+            max_iter,
+            final_step,
+            gomi,
+            tables,
+            vtol,
+            vmax,
+            tau1,
+            state1,
+            Uc1,
+            its1,
+            hist1,
+            nhist1,
+            code1,
+            v_its1,
+            v_ch1,
+            solved1,
+            stop1,
+            kind,
+            info,
+        )
         buf, nbuf = _append(buf, nbuf, hist1, nhist1[0])
-        resume = stop1[0] == PAUSED       # the history buffer was full: go on where it stopped
+        resume = stop1[0] == PAUSED  # the history buffer was full: go on where it stopped
         if resume:
             continue
         if phase == _CONVERGE or phase == _CONVERGE_ENRICHED:
@@ -819,9 +921,9 @@ def _certify_row(r, P, knots, T, Tn, U0, tau, lv, plan, XY, mt, out_i, out_f, Uo
                     end = END_CERTIFIED if total <= cost_tol else END_AT_LARGEST
                     rec_change, phase = total, _CHECK
                 else:
-                    lev += 1              # carried: the next level re-converges it at this size
+                    lev += 1  # carried: the next level re-converges it at this size
                     phase = _CONVERGE
-        else:                             # _CHECK
+        else:  # _CHECK
             out_f[r, 3], out_f[r, 4], out_f[r, 5] = info[0, 0], info[0, 1], info[0, 2]
             phase = _DONE
     out_i[r, 0], out_i[r, 1], out_i[r, 2], out_i[r, 3], out_i[r, 4] = end, lev, at, its1[0], v_its1[0]
@@ -847,8 +949,9 @@ DERIVATIVES, CERTIFY = 0, 1
 # placeholders of the same types for the arguments a task does not use, so that one
 # specialization serves every call.
 @numba.njit(cache=True, nogil=True)
-def _rows(task, P, c, Tn, tw, Q, U, XY, mode, cost, grad, H, knots, T, tau, lv, plan, mt, out_i, out_f, Uout,
-          solved_out, hoff):
+def _rows(
+    task, P, c, Tn, tw, Q, U, XY, mode, cost, grad, H, knots, T, tau, lv, plan, mt, out_i, out_f, Uout, solved_out, hoff
+):
     buf = np.empty(64)
     if task == DERIVATIVES:
         for r in range(U.shape[0]):
@@ -857,11 +960,12 @@ def _rows(task, P, c, Tn, tw, Q, U, XY, mode, cost, grad, H, knots, T, tau, lv, 
             else:
                 _derivative_row(P, c, Tn, tw, Q, U, r, mode, XY, cost, grad, H, r)
         return buf[:0]
-    nbuf = np.int64(0)          # not a literal 0: that would compile _append a second time
+    nbuf = np.int64(0)  # not a literal 0: that would compile _append a second time
     hoff[0] = 0
     for r in range(U.shape[0]):
-        buf, nbuf = _certify_row(r, P, knots, T, Tn, U, tau, lv, plan, XY, mt, out_i, out_f, Uout, solved_out, buf,
-                                 nbuf)
+        buf, nbuf = _certify_row(
+            r, P, knots, T, Tn, U, tau, lv, plan, XY, mt, out_i, out_f, Uout, solved_out, buf, nbuf
+        )
         hoff[r + 1] = nbuf
     return buf[:nbuf]
 
@@ -875,11 +979,19 @@ def _readonly(a):
 _NO_C, _NO_TW, _NO_Q = np.zeros((0, 4, 2, 1)), np.zeros((0, 1)), _readonly(np.zeros((4, 1, 1)))
 #: The arguments of :func:`_rows` from ``hw`` on, for a DERIVATIVES call (unused, the same types).
 _E = _readonly(np.zeros(0))
-_NO_CERTIFY = (np.zeros((0, 6, 2)), np.zeros(0), np.zeros((0, 2)),
-               (_readonly(np.zeros(1, np.int64)), _readonly(np.zeros((2, 6), np.int64)), _E, _E, _E, _E, _E, _E),
-               np.zeros(len(PLAN)), (np.zeros(6), _XL, _WL, _VANDER_INV, _INTEG),
-               np.zeros((0, 6), np.int64), np.zeros((0, 6)), np.zeros((0, 2, 1)), np.zeros((0, 4)),
-               np.zeros(1, np.int64))
+_NO_CERTIFY = (
+    np.zeros((0, 6, 2)),
+    np.zeros(0),
+    np.zeros((0, 2)),
+    (_readonly(np.zeros(1, np.int64)), _readonly(np.zeros((2, 6), np.int64)), _E, _E, _E, _E, _E, _E),
+    np.zeros(len(PLAN)),
+    (np.zeros(6), _XL, _WL, _VANDER_INV, _INTEG),
+    np.zeros((0, 6), np.int64),
+    np.zeros((0, 6)),
+    np.zeros((0, 2, 1)),
+    np.zeros((0, 4)),
+    np.zeros(1, np.int64),
+)
 
 
 def certify_rows(P, knots, T, Tn, U0, tau, lv, plan, arm_c, K_max):
@@ -921,8 +1033,31 @@ def certify_rows(P, knots, T, Tn, U0, tau, lv, plan, arm_c, K_max):
     U0, knots, T, Tn = _c_writable(U0), _c_writable(knots), _c_writable(T), _c_writable(Tn)
     # writable, as mean_abs_torque_rows passes them: one specialization of the mean |tau| serves both
     mt = (_c_writable(arm_c), _XL, _WL, _VANDER_INV, _INTEG)
-    hist = _rows(CERTIFY, P, _NO_C, Tn, _NO_TW, _NO_Q, U0, _XY, EXACT, _NO_COST, _NO_GRADIENT, _NO_HESSIAN,
-                 knots, T, tau, lv, plan, mt, out_i, out_f, Uout, solved, hoff)
+    hist = _rows(
+        CERTIFY,
+        P,
+        _NO_C,
+        Tn,
+        _NO_TW,
+        _NO_Q,
+        U0,
+        _XY,
+        EXACT,
+        _NO_COST,
+        _NO_GRADIENT,
+        _NO_HESSIAN,
+        knots,
+        T,
+        tau,
+        lv,
+        plan,
+        mt,
+        out_i,
+        out_f,
+        Uout,
+        solved,
+        hoff,
+    )
     return out_i, out_f, Uout, solved, hist, hoff
 
 
@@ -956,8 +1091,17 @@ def compile_shared() -> None:
     with other types at the same moment (:func:`armtraj._solvers.kernels.compile_all`)."""
     gen.compile_all(gen.NEWTON_LOOPS)
     M, K1 = 3, 2
-    _hessian_row(np.zeros((54, 1, M)), np.ones((1, M)), np.ones((1, 4)), _readonly(np.zeros((4, M, K1))), 0, EXACT,
-                 _XY, np.empty((1, 2 * K1, 2 * K1)), 0)
+    _hessian_row(
+        np.zeros((54, 1, M)),
+        np.ones((1, M)),
+        np.ones((1, 4)),
+        _readonly(np.zeros((4, M, K1))),
+        0,
+        EXACT,
+        _XY,
+        np.empty((1, 2 * K1, 2 * K1)),
+        0,
+    )
 
 
 def compile_helpers() -> None:
@@ -970,8 +1114,9 @@ def compile_helpers() -> None:
     spd_solve_rows(np.eye(2 * K1)[None].copy(), grad, np.empty((b, 2 * K1)), np.empty(b, bool))
     n_nodes = len(_XL)
     Hp, Qp = _readonly(np.zeros((3, 6, n_nodes))), _readonly(np.zeros((3, K1, n_nodes)))
-    mean_abs_torque_rows(Hp, Qp, np.zeros((b, 6, 2)), np.ones(b), U, np.zeros(6), _readonly(np.ones(1)),
-                         np.empty((b, 2)))
+    mean_abs_torque_rows(
+        Hp, Qp, np.zeros((b, 6, 2)), np.ones(b), U, np.zeros(6), _readonly(np.ones(1)), np.empty((b, 2))
+    )
     abs_integrals(np.ones((1, 1, 12)), np.ones((1, 1)))
 
 
@@ -992,7 +1137,10 @@ def compile_driver() -> None:
     off = np.zeros((3, 6), np.int64)
     off[1] = [len(f) for f in flats]
     off[2] = 2 * off[1]
-    lv = (_readonly(np.array([K1 - 1, K1 - 1], np.int64)), _readonly(off),
-          *(_readonly(np.concatenate([f, f])) for f in flats))
+    lv = (
+        _readonly(np.array([K1 - 1, K1 - 1], np.int64)),
+        _readonly(off),
+        *(_readonly(np.concatenate([f, f])) for f in flats),
+    )
     plan = np.array([1e-12, 1, 1, 1, 1, 1, 0, 1e-9, 1e-10, 1e-12, 1, 2], float)
     certify_rows(P, np.zeros((b, 6, 2)), np.ones(b), Tn, U, np.zeros((b, 2)), lv, plan, np.zeros(6), K1 - 1)

@@ -60,10 +60,26 @@ from armtraj._solvers.kernels._dense_loops import (
     node_sums,
 )
 
-__all__ = ["segment_cost_loop", "derivative_loop", "spd_solve_band", "spd_solve_stored_band", "add_ridge",
-           "duration_gradient_loop", "derivatives",
-           "newton", "total", "LOOPS", "compile_all", "EXACT", "GAUSS_NEWTON", "GRADIENT",
-           "CONVERGED", "SINGULAR", "LINE_SEARCH", "MAX_ITER"]
+__all__ = [
+    "segment_cost_loop",
+    "derivative_loop",
+    "spd_solve_band",
+    "spd_solve_stored_band",
+    "add_ridge",
+    "duration_gradient_loop",
+    "derivatives",
+    "newton",
+    "total",
+    "LOOPS",
+    "compile_all",
+    "EXACT",
+    "GAUSS_NEWTON",
+    "GRADIENT",
+    "CONVERGED",
+    "SINGULAR",
+    "LINE_SEARCH",
+    "MAX_ITER",
+]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -71,7 +87,7 @@ def _states(c, F, nf, G, u, j, q):
     """Fill q (4, 2, 1, M) with the joint-angle derivatives on segment j at its nodes."""
     M = F.shape[2]
     n_loc = nf[j]
-    ul = np.empty((2, n_loc))                # the segment's unknowns, gathered once
+    ul = np.empty((2, n_loc))  # the segment's unknowns, gathered once
     for i in range(2):
         for a in range(n_loc):
             ul[i, a] = u[G[j, i, a]]
@@ -126,10 +142,10 @@ def derivative_loop(P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, ipos):
     q = np.empty((4, 2, 1, M))
     td = np.empty((2, 1, M))
     gr = np.empty((16, 1, M))
-    out = np.empty((54, 1, M))       # galerkin_point's layout: tau' (2), its gradient (2 x 8), the point matrix
+    out = np.empty((54, 1, M))  # galerkin_point's layout: tau' (2), its gradient (2 x 8), the point matrix
     y = np.empty((8, M))
-    gl = np.empty((2, Fm))           # a segment's gradient by its local unknowns
-    tw1 = np.empty((1, M))           # this segment's weights and unit time scales, as _hessian_row's row 0
+    gl = np.empty((2, Fm))  # a segment's gradient by its local unknowns
+    tw1 = np.empty((1, M))  # this segment's weights and unit time scales, as _hessian_row's row 0
     ones = np.ones((1, 4))
     Hl = np.empty((1, 2 * Fm, 2 * Fm))
     for j in range(S):
@@ -167,7 +183,7 @@ def derivative_loop(P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, ipos):
         if mode == EXACT:
             galerkin_point_loop(P, q, out)
         else:
-            for e in range(16):        # a loop, not a slice (see _dense_loops._derivative_row)
+            for e in range(16):  # a loop, not a slice (see _dense_loops._derivative_row)
                 for m in range(M):
                     out[2 + e, 0, m] = gr[e, 0, m]
         for m in range(M):
@@ -257,7 +273,7 @@ def _band_factor_solve(R, d, g, perm, bw, step):
         dk = math.sqrt(s)
         R[k, 0] = dk
         n = min(bw, N - 1 - k)
-        Rk = R[k, 1:n + 1]
+        Rk = R[k, 1 : n + 1]
         for t in range(Rk.shape[0]):
             Rk[t] = Rk[t] / dk
         for i in range(1, n + 1):
@@ -266,7 +282,7 @@ def _band_factor_solve(R, d, g, perm, bw, step):
                 continue
             # row k + i, columns k + i .. k + n: views, so the loop runs from 0 (an index that
             # might be negative, which Numba wraps around, keeps the loop from vectorizing)
-            Ri, Rki = R[k + i, 0:n + 1 - i], R[k, i:n + 1]
+            Ri, Rki = R[k + i, 0 : n + 1 - i], R[k, i : n + 1]
             for c in range(Ri.shape[0]):
                 Ri[c] -= f * Rki[c]
     x = np.empty(N)
@@ -276,7 +292,7 @@ def _band_factor_solve(R, d, g, perm, bw, step):
         xk = x[k] / R[k, 0]
         x[k] = xk
         n = min(bw, N - 1 - k)
-        Rk, xr = R[k, 1:n + 1], x[k + 1:k + 1 + n]
+        Rk, xr = R[k, 1 : n + 1], x[k + 1 : k + 1 + n]
         for t in range(Rk.shape[0]):
             xr[t] -= Rk[t] * xk
     for a in range(N - 1, -1, -1):
@@ -373,7 +389,7 @@ def total(seg):
     recursion runs on an explicit stack (Numba's cache does not load a self-recursive function).
     """
     los, ns = np.empty(64, np.int64), np.empty(64, np.int64)
-    state, left = np.zeros(64, np.int64), np.empty(64)   # 0: split, 1: left half summed, 2: both
+    state, left = np.zeros(64, np.int64), np.empty(64)  # 0: split, 1: left half summed, 2: both
     sp = 0
     los[0], ns[0] = 0, seg.shape[0]
     ret = 0.0
@@ -449,8 +465,9 @@ def add_ridge(H, ipos):
 
 
 @numba.njit(cache=True, nogil=True)
-def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, ipos, bw, tol, max_iter, final_step, hist,
-            res):
+def _driver(
+    newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, ipos, bw, tol, max_iter, final_step, hist, res
+):
     r"""The piecewise kernel's one driver of the derivative assembly: with ``newton`` False,
     :func:`derivative_loop` once in ``mode`` (COST, GRADIENT, EXACT or GAUSS_NEWTON) into seg[0]
     (S,), grad[0] (N,) and H (the arguments from ``perm`` on unused: :func:`segment_cost_loop`,
@@ -492,7 +509,7 @@ def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, ipos, b
         derivative_loop(P, c, F, nf, G, tw, x, phase, XY, seg[o], grad[o], H, ipos)
         if not newton:
             return
-        cost = total(seg[o]) if phase != GAUSS_NEWTON else 0.0     # the cost at x (the reference's sum)
+        cost = total(seg[o]) if phase != GAUSS_NEWTON else 0.0  # the cost at x (the reference's sum)
         if phase != COST:
             if phase == EXACT:
                 base = cost
@@ -501,13 +518,13 @@ def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, ipos, b
             ok = spd_solve_stored_band(H, grad[0], perm, bw, steps[o])
             gs = _dot(grad[0], steps[o])
             if phase == EXACT and not (ok and gs < 0.0):
-                phase, o = GAUSS_NEWTON, 1   # the Gauss-Newton matrix, with the exact call's gradient
+                phase, o = GAUSS_NEWTON, 1  # the Gauss-Newton matrix, with the exact call's gradient
                 continue
             if not ok:
                 res[0], res[1], res[2] = it, SINGULAR, nh
                 return
             dec = -gs
-            last = dec <= tol * (1e-300 if base < 1e-300 else base)      # np.maximum: a NaN cost stays NaN
+            last = dec <= tol * (1e-300 if base < 1e-300 else base)  # np.maximum: a NaN cost stays NaN
             if last and not final_step:
                 hist[nh] = base
                 res[0], res[1], res[2] = it - 1, CONVERGED, nh + 1
@@ -526,7 +543,7 @@ def _driver(newton, P, c, F, nf, G, tw, u, mode, XY, seg, grad, H, perm, ipos, b
                 continue
             # a final step is taken unless it raises the cost beyond rounding
             if not c_new <= base * (1 + 1e-13):
-                lam = 0.0                   # give up: the final step is not taken
+                lam = 0.0  # give up: the final step is not taken
         if lam < 1e-10 and not last:
             res[0], res[1], res[2] = it, LINE_SEARCH, nh
             return
@@ -555,8 +572,29 @@ def newton(P, c, F, nf, G, tw, u, perm, ipos, bw, tol, max_iter, final_step, his
     ``res`` (3,) int64 receive the history and (iterations, stop code, costs in hist)."""
     S, N = F.shape[0], u.shape[0]
     bw = min(int(bw), N - 1)
-    _driver(True, P, c, F, nf, G, tw, u, GRADIENT, _XY, np.empty((2, S)), np.empty((2, N)), np.empty((N, bw + 1)),
-            perm, ipos, bw, float(tol), int(max_iter), bool(final_step), hist, res)
+    _driver(
+        True,
+        P,
+        c,
+        F,
+        nf,
+        G,
+        tw,
+        u,
+        GRADIENT,
+        _XY,
+        np.empty((2, S)),
+        np.empty((2, N)),
+        np.empty((N, bw + 1)),
+        perm,
+        ipos,
+        bw,
+        float(tol),
+        int(max_iter),
+        bool(final_step),
+        hist,
+        res,
+    )
 
 
 #: The arguments of :func:`_driver` from ``perm`` on, for the derivatives alone (unused, the same types).
@@ -588,8 +626,23 @@ def compile_all() -> None:
     derivatives(P, c, F, nf, G, tw, u, EXACT, seg, grad, Hb, np.arange(N, dtype=np.int64))
     add_ridge(Hb, np.arange(N, dtype=np.int64))
     spd_solve_stored_band(Hb, grad, np.arange(N, dtype=np.int64), N - 1, step)
-    newton(P, c, F, nf, G, tw, u, np.arange(N, dtype=np.int64), np.arange(N, dtype=np.int64), N - 1, 1e-12, 1, True,
-           np.empty(1), np.empty(3, np.int64))
+    newton(
+        P,
+        c,
+        F,
+        nf,
+        G,
+        tw,
+        u,
+        np.arange(N, dtype=np.int64),
+        np.arange(N, dtype=np.int64),
+        N - 1,
+        1e-12,
+        1,
+        True,
+        np.empty(1),
+        np.empty(3, np.int64),
+    )
     # read-only tables, as the kernel passes them (shared by every layout of a size)
     Q, Hb, w = (_readonly(a) for a in (np.zeros((4, M, K1)), np.zeros((4, M, 6)), np.ones(M)))
     duration_gradient_loop(P, Q, Hb, w, np.ones(S), np.zeros((S, K1, 2)), np.zeros((S + 1, 3, 2)), seg)

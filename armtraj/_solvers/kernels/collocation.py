@@ -98,15 +98,15 @@ def _uniform(M: int):
 def wada2001(layout: Layout, u, tol, max_iter, M, rcond=None):
     prob = layout.prob
     s = _uniform(M)
-    c7, X7 = layout.cached_affine(0, ("uniform", M), s, 6)          # (m, 14), (m, 14, N)
-    Xh, ch = X7[:, 8:14], c7[:, 8:14]                                # derivative orders 4..6
+    c7, X7 = layout.cached_affine(0, ("uniform", M), s, 6)  # (m, 14), (m, 14, N)
+    Xh, ch = X7[:, 8:14], c7[:, 8:14]  # derivative orders 4..6
     hist = []
     for it in range(1, max_iter + 1):
         q = segment_states(layout, 0, s, u, 3)[0]
-        aff = gen.ep_affine(prob.params, q)                          # (14, m)
-        A = np.moveaxis(aff[:12].reshape(3, 2, 2, -1), -1, 0)        # [m, n-4, i, j]
-        A = A.transpose(0, 2, 1, 3).reshape(M + 1, 2, 6)             # [m, i, 2(n-4) + j]
-        R = aff[12:].T                                               # (m, 2)
+        aff = gen.ep_affine(prob.params, q)  # (14, m)
+        A = np.moveaxis(aff[:12].reshape(3, 2, 2, -1), -1, 0)  # [m, n-4, i, j]
+        A = A.transpose(0, 2, 1, 3).reshape(M + 1, 2, 6)  # [m, i, 2(n-4) + j]
+        R = aff[12:].T  # (m, 2)
         # E = A (c_high + X_high u) + R, so H = A X_high and J = R + A c_high
         H = np.swapaxes(A @ Xh, 0, 1).reshape(2 * (M + 1), -1)
         J = (R + np.einsum("mix,mx->mi", A, ch)).T.ravel()
@@ -150,11 +150,11 @@ def newton_collocation(layout: Layout, u, tol, max_iter, M):
 
     def resid(u):
         q = all_states(layout, s, u, 6, key)
-        E = _ep(prob.params, q)[0]                                   # (2, n_seg * (M+1))
+        E = _ep(prob.params, q)[0]  # (2, n_seg * (M+1))
         # rows ordered segment by segment, joint-major within a segment
         rE = E.reshape(2, layout.n_seg, M + 1).transpose(1, 0, 2).ravel()
         jumps = []
-        for i in range(n_if):   # third and fourth derivatives continuous at interior knots
+        for i in range(n_if):  # third and fourth derivatives continuous at interior knots
             xl = segment_states(layout, i, _ENDS, u, 4, key="ends")[0][3:5, :, 1]
             xr = segment_states(layout, i + 1, _ENDS, u, 4, key="ends")[0][3:5, :, 0]
             jumps.append((xl - xr).ravel())
@@ -162,8 +162,8 @@ def newton_collocation(layout: Layout, u, tol, max_iter, M):
 
     def blocks(q):
         """Per-segment Jacobian blocks of E (rows, n_local) and the knot-condition rows (4, N)."""
-        dE = gen.ep_jac(prob.params, q)                              # (7, i, j, n_seg*(M+1))
-        dEx = np.moveaxis(dE, (0, 1, 2, 3), (2, 1, 3, 0)).reshape(-1, 2, 14)   # [point, i, 2n + j]
+        dE = gen.ep_jac(prob.params, q)  # (7, i, j, n_seg*(M+1))
+        dEx = np.moveaxis(dE, (0, 1, 2, 3), (2, 1, 3, 0)).reshape(-1, 2, 14)  # [point, i, 2n + j]
         JE = []
         for j in range(layout.n_seg):
             X = layout.cached_affine(j, key, s, 6)[1]
@@ -171,10 +171,10 @@ def newton_collocation(layout: Layout, u, tol, max_iter, M):
             JE.append(np.swapaxes(dEx[sl] @ X, 0, 1).reshape(rows, -1))
         JJ = np.zeros((4 * n_if, layout.N))
         for i in range(n_if):
-            Xl = layout.cached_affine(i, "ends", _ENDS, 4)[1][1, 6:10]       # orders 3, 4 at s = 1
-            Xr = layout.cached_affine(i + 1, "ends", _ENDS, 4)[1][0, 6:10]   # and at s = 0
-            JJ[4 * i:4 * i + 4, layout.index(i)] += Xl
-            JJ[4 * i:4 * i + 4, layout.index(i + 1)] -= Xr
+            Xl = layout.cached_affine(i, "ends", _ENDS, 4)[1][1, 6:10]  # orders 3, 4 at s = 1
+            Xr = layout.cached_affine(i + 1, "ends", _ENDS, 4)[1][0, 6:10]  # and at s = 0
+            JJ[4 * i : 4 * i + 4, layout.index(i)] += Xl
+            JJ[4 * i : 4 * i + 4, layout.index(i + 1)] -= Xr
         return JE, JJ
 
     def normal_rhs(JE, JJ, rE, rJ, wJ, step=None):
@@ -183,7 +183,7 @@ def newton_collocation(layout: Layout, u, tol, max_iter, M):
         g = wJ**2 * (JJ.T @ (rJ if step is None else rJ + JJ @ step))
         for j, Jb in enumerate(JE):
             idx = layout.index(j)
-            r = rE[j * rows:(j + 1) * rows]
+            r = rE[j * rows : (j + 1) * rows]
             g[idx] += Jb.T @ (r if step is None else r + Jb @ step[idx])
         return g
 

@@ -31,8 +31,17 @@ from armtraj._solvers.kernels._dense_loops import mean_abs_torque_rows
 from armtraj._solvers.kernels.stacked import _NEWTON_MESSAGES, _panel_tables, gauss_tables
 from armtraj._solvers.problem import Layout, Problem, SpectralSolution
 
-__all__ = ["PiecewiseStage", "PiecewiseKernel", "segment_costs", "duration_gradient", "spline_start",
-           "segment_states", "all_states", "spd_solve_banded", "cost_grad_hess"]
+__all__ = [
+    "PiecewiseStage",
+    "PiecewiseKernel",
+    "segment_costs",
+    "duration_gradient",
+    "spline_start",
+    "segment_states",
+    "all_states",
+    "spd_solve_banded",
+    "cost_grad_hess",
+]
 
 
 def segment_states(layout: Layout, j: int, s, u, order, key=None):
@@ -52,7 +61,7 @@ def all_states(layout: Layout, s, u, order, key):
     for j in range(layout.n_seg):
         c, X = layout.cached_affine(j, key, s, order)
         xs.append(c + X @ u[layout.index(j)])
-    x = np.concatenate(xs, axis=0)                                    # (n_seg * m, 2(order+1))
+    x = np.concatenate(xs, axis=0)  # (n_seg * m, 2(order+1))
     return x.T.reshape(order + 1, 2, -1)
 
 
@@ -76,10 +85,10 @@ def _gauss_tables(layout: Layout):
     prob = layout.prob
     M, K1, S, nc = len(w), layout.K + 1, layout.n_seg, layout.nc
     h = layout.h
-    hp = h[:, None] ** -np.arange(4)                                 # (S, 4): h^-n
+    hp = h[:, None] ** -np.arange(4)  # (S, 4): h^-n
     hph = hp * h[:, None]
     hphh = hph * h[:, None]
-    left = np.arange(S) > 0                                          # the segment's left knot is free
+    left = np.arange(S) > 0  # the segment's left knot is free
     right = np.arange(S) < S - 1
     nf = (K1 + 2 * left + 2 * right).astype(np.int64)
     F = np.zeros((S, 4, M, int(nf.max())))
@@ -89,7 +98,7 @@ def _gauss_tables(layout: Layout):
     for i in range(2):
         G[:, i, :K1] = np.arange(S)[:, None] * nc + i * K1 + np.arange(K1)
     # the free knots' velocity and acceleration columns, the left knot's first
-    v = {e: Hb[None, :, :, iv] * hph[:, :, None] for e, iv in ((0, 1), (1, 4))}      # (S, 4, M)
+    v = {e: Hb[None, :, :, iv] * hph[:, :, None] for e, iv in ((0, 1), (1, 4))}  # (S, 4, M)
     a = {e: Hb[None, :, :, ia] * hphh[:, :, None] for e, ia in ((0, 2), (1, 5))}
     first = np.full(S, K1)
     for e, free, knot in ((0, left, np.arange(S) - 1), (1, right, np.arange(S))):
@@ -109,8 +118,9 @@ def _gauss_tables(layout: Layout):
         fixed = np.asarray(fixed, float)
         c[j] += v[e][j][:, :, None, :] * fixed[0][:, None] + a[e][j][:, :, None, :] * fixed[1][:, None]
     pos = prob.positions
-    c += ((Hb[None, :, :, 0] * hp[:, :, None])[:, :, None, :] * pos[:-1, None, :, None]
-          + (Hb[None, :, :, 3] * hp[:, :, None])[:, :, None, :] * pos[1:, None, :, None])
+    c += (Hb[None, :, :, 0] * hp[:, :, None])[:, :, None, :] * pos[:-1, None, :, None] + (
+        Hb[None, :, :, 3] * hp[:, :, None]
+    )[:, :, None, :] * pos[1:, None, :, None]
     return c, F, nf, G, np.ascontiguousarray(h[:, None] * w[None, :])
 
 
@@ -176,8 +186,9 @@ def duration_gradient(layout: Layout, u) -> np.ndarray:
     _, w, Q, Hb = gauss_tables(layout.K, layout.n_quad)
     coeffs, states = layout.unpack(np.asarray(u, dtype=float))
     g = np.empty(layout.n_seg)
-    loops.duration_gradient_loop(_params(layout), Q, Hb, w, np.ascontiguousarray(layout.h, dtype=float),
-                                 np.ascontiguousarray(coeffs), states, g)
+    loops.duration_gradient_loop(
+        _params(layout), Q, Hb, w, np.ascontiguousarray(layout.h, dtype=float), np.ascontiguousarray(coeffs), states, g
+    )
     return g
 
 
@@ -236,10 +247,10 @@ def mean_abs_torque(layout: Layout, u) -> np.ndarray:
     """
     coeffs, states = layout.unpack(np.asarray(u, dtype=float))
     h = np.ascontiguousarray(layout.h, dtype=float)
-    hw = hermite_weights(states[:-1], states[1:], h)                              # (S, 6, 2)
-    K1 = max(coeffs.shape[1], 1)                 # the angle-jerk start has no Jacobi terms: zeros
+    hw = hermite_weights(states[:-1], states[1:], h)  # (S, 6, 2)
+    K1 = max(coeffs.shape[1], 1)  # the angle-jerk start has no Jacobi terms: zeros
     U = np.zeros((layout.n_seg, 2, K1))
-    U[:, :, :coeffs.shape[1]] = coeffs.transpose(0, 2, 1)
+    U[:, :, : coeffs.shape[1]] = coeffs.transpose(0, 2, 1)
     Hp, Qp, half = _panel_tables(K1 - 1)
     prob = layout.prob
     out = np.empty((layout.n_seg, 2))
@@ -269,7 +280,7 @@ class PiecewiseStage:
         self._seg = np.empty(layout.n_seg)
 
     def sub(self, keep) -> "PiecewiseStage":
-        return self      # one row: a subset is the row itself or nothing, and nothing is never evaluated
+        return self  # one row: a subset is the row itself or nothing, and nothing is never evaluated
 
     def cost(self, U) -> np.ndarray:
         out = np.empty(len(U))
@@ -283,8 +294,9 @@ class PiecewiseStage:
         grad = np.empty(N)
         H = np.empty((N, N)) if hessian else np.empty((0, 0))
         mode = loops.GRADIENT if not hessian else loops.GAUSS_NEWTON if gauss_newton else loops.EXACT
-        loops.derivatives(self._P, *self._tabs, np.ascontiguousarray(U, dtype=float).reshape(-1), mode, self._seg,
-                          grad, H)
+        loops.derivatives(
+            self._P, *self._tabs, np.ascontiguousarray(U, dtype=float).reshape(-1), mode, self._seg, grad, H
+        )
         return np.array([self._seg.sum()]), grad[None], (H[None] if hessian else None)
 
     def newton(self, U, tol: float, max_iter: int, final_step: bool = True):
@@ -298,8 +310,13 @@ class PiecewiseStage:
         perm, bw, ipos = _band_order(self.layout, len(u))
         loops.newton(self._P, *self._tabs, u, perm, ipos, bw, tol, max_iter, final_step, hist, res)
         its, code, nh = (int(v) for v in res)
-        return (U, np.array([its]), np.array([code == loops.CONVERGED]),
-                [_NEWTON_MESSAGES[code].format(max_iter=max_iter)], [hist[:nh].tolist()])
+        return (
+            U,
+            np.array([its]),
+            np.array([code == loops.CONVERGED]),
+            [_NEWTON_MESSAGES[code].format(max_iter=max_iter)],
+            [hist[:nh].tolist()],
+        )
 
     def spd_solve(self, H, g):
         step = spd_solve_banded(H[0], g[0], self.layout)
@@ -368,7 +385,7 @@ class PiecewiseKernel:
     def layout(self, K: int, B=None) -> Layout:
         prob = self.prob if B is None else self.prob.replace(B=np.asarray(B, float))
         lay = Layout(prob, K, self.lean)
-        lay._cache = self._caches.setdefault(int(K), {})   # the affine maps do not depend on B
+        lay._cache = self._caches.setdefault(int(K), {})  # the affine maps do not depend on B
         return lay
 
     def initial(self, K: int, need_torque: bool = True):

@@ -41,8 +41,14 @@ from functools import lru_cache
 
 import numpy as np
 
-from armtraj._basis.jacobi import (basis, gauss_legendre, hermite_basis, hermite_weights, series_derivatives,
-                                   series_tables)
+from armtraj._basis.jacobi import (
+    basis,
+    gauss_legendre,
+    hermite_basis,
+    hermite_weights,
+    series_derivatives,
+    series_tables,
+)
 from armtraj._model.dynamics import torque_constants
 from armtraj._model.viscosity import panel_count, panel_times
 from armtraj._solvers.kernels import _dense_loops as loops
@@ -106,8 +112,12 @@ def _knots(probs: StackedProblems, idx) -> np.ndarray:
     theta_start = probs.theta_start[idx]
     out = np.empty((len(theta_start), 6, 2))
     # filled in place: the same numbers as concatenating the pieces, without the three concatenations
-    out[:, 0], out[:, 1:3], out[:, 3], out[:, 4:6] = theta_start, probs.start_state[idx], probs.theta_end[idx], \
-        probs.end_state[idx]
+    out[:, 0], out[:, 1:3], out[:, 3], out[:, 4:6] = (
+        theta_start,
+        probs.start_state[idx],
+        probs.theta_end[idx],
+        probs.end_state[idx],
+    )
     return out
 
 
@@ -142,10 +152,12 @@ def _panel_tables(K: int):
 
 
 #: The messages of :func:`armtraj._solvers.core.newton`, by the stop codes of the compiled loop.
-_NEWTON_MESSAGES = {loops.CONVERGED: "Newton decrement below tolerance",
-                    loops.SINGULAR: "singular Gauss-Newton matrix",
-                    loops.LINE_SEARCH: "line search failed: no descent along the Newton direction",
-                    loops.MAX_ITER: "no convergence in {max_iter} Newton iterations"}
+_NEWTON_MESSAGES = {
+    loops.CONVERGED: "Newton decrement below tolerance",
+    loops.SINGULAR: "singular Gauss-Newton matrix",
+    loops.LINE_SEARCH: "line search failed: no descent along the Newton direction",
+    loops.MAX_ITER: "no convergence in {max_iter} Newton iterations",
+}
 
 
 class StackedStage:
@@ -169,8 +181,14 @@ class StackedStage:
             return self
         new = object.__new__(StackedStage)
         new.__dict__.update(self.__dict__)
-        new.idx, new.T, new.Tn, new.c, new.tw, new.P = (self.idx[keep], self.T[keep], self.Tn[keep],
-                                                         self.c[keep], self.tw[keep], self.P[keep])
+        new.idx, new.T, new.Tn, new.c, new.tw, new.P = (
+            self.idx[keep],
+            self.T[keep],
+            self.Tn[keep],
+            self.c[keep],
+            self.tw[keep],
+            self.P[keep],
+        )
         return new
 
     def spd_solve(self, H, g):
@@ -196,11 +214,25 @@ class StackedStage:
         plan = _plan(tol=tol, max_iter=max_iter, final_step=final_step, certify=True, converge_only=True, sizes=1)
         P = self.P.copy()
         ints, _, Uout, _, hist, off = loops.certify_rows(
-            P, _knots(self._probs, self.idx), self.T, self.Tn, U, np.zeros((b, 2)), level_tables((self.K,), False),
-            plan, np.zeros(6), self.K)
+            P,
+            _knots(self._probs, self.idx),
+            self.T,
+            self.Tn,
+            U,
+            np.zeros((b, 2)),
+            level_tables((self.K,), False),
+            plan,
+            np.zeros(6),
+            self.K,
+        )
         msg = [_NEWTON_MESSAGES[k].format(max_iter=max_iter) for k in ints[:, 5]]
-        return (Uout, ints[:, 3].copy(), ints[:, 0] == loops.END_CONVERGED, msg,
-                [hist[off[j]:off[j + 1]].tolist() for j in range(b)])
+        return (
+            Uout,
+            ints[:, 3].copy(),
+            ints[:, 0] == loops.END_CONVERGED,
+            msg,
+            [hist[off[j] : off[j + 1]].tolist() for j in range(b)],
+        )
 
     def derivatives(self, U, hessian=True, gauss_newton=False):
         """cost (b,), gradient (b, N) and Hessian (b, N, N) (exact, or Gauss–Newton), N = 2(K+1)."""
@@ -271,8 +303,14 @@ _FIRST_SIZES = 5
 
 
 #: How a row of the compiled certificate ended, by its END_* code.
-_ENDED = {loops.END_NEWTON: "newton", loops.END_VISCOSITY: "viscosity", loops.END_NOT_CERTIFIED: "not-certified",
-          loops.END_CERTIFIED: "certified", loops.END_AT_LARGEST: "at-largest", loops.END_CONVERGED: "converged"}
+_ENDED = {
+    loops.END_NEWTON: "newton",
+    loops.END_VISCOSITY: "viscosity",
+    loops.END_NOT_CERTIFIED: "not-certified",
+    loops.END_CERTIFIED: "certified",
+    loops.END_AT_LARGEST: "at-largest",
+    loops.END_CONVERGED: "converged",
+}
 
 
 def stacked_mean_abs_torque(probs: StackedProblems, idx, U) -> np.ndarray:
@@ -286,8 +324,9 @@ def stacked_mean_abs_torque(probs: StackedProblems, idx, U) -> np.ndarray:
     U = np.ascontiguousarray(U, dtype=float)
     Hp, Qp, half = _panel_tables(U.shape[-1] - 1)
     out = np.empty((len(idx), 2))
-    loops.mean_abs_torque_rows(Hp, Qp, _hermite_weights(probs, idx), probs.T[idx], U,
-                               torque_constants(probs.arm, probs.plane), half, out)
+    loops.mean_abs_torque_rows(
+        Hp, Qp, _hermite_weights(probs, idx), probs.T[idx], U, torque_constants(probs.arm, probs.plane), half, out
+    )
     return out
 
 
@@ -305,8 +344,8 @@ class StackedKernel:
         self.n = len(probs)
         self.B = np.asarray(probs.B, float)
         self.start = start
-        self._fixed: dict = {}     # K -> the B-independent part of every movement's stage
-        self._states: np.ndarray | None = None     # (n, 2, 3, 2) the end states, for solution()
+        self._fixed: dict = {}  # K -> the B-independent part of every movement's stage
+        self._states: np.ndarray | None = None  # (n, 2, 3, 2) the end states, for solution()
         self._durations: list = []
 
     def initial(self, K: int, need_torque: bool = True):
@@ -320,8 +359,23 @@ class StackedKernel:
         G = stacked_mean_abs_torque(self.probs, np.arange(self.n), U_start) if need_torque else None
         return U, G
 
-    def certify(self, sizes, U0, tau, B, *, tol, max_iter, gomi, certify, enrich, cost_tol, tol_gomi,
-                viscosity_tol, viscosity_max_iter) -> dict:
+    def certify(
+        self,
+        sizes,
+        U0,
+        tau,
+        B,
+        *,
+        tol,
+        max_iter,
+        gomi,
+        certify,
+        enrich,
+        cost_tol,
+        tol_gomi,
+        viscosity_tol,
+        viscosity_max_iter,
+    ) -> dict:
         """The cost certificate of every movement in one compiled call (:func:`armtraj._solvers.core.certify_cost`
         with this kernel; its Python loop is the reference).
 
@@ -337,41 +391,78 @@ class StackedKernel:
         n = self.n
         sizes = tuple(map(int, sizes))
         P0 = _param_rows(self.probs, np.arange(n), B)
-        plan = _plan(tol=tol, max_iter=max_iter, final_step=True, gomi=gomi, certify=certify, enrich=enrich,
-                     cost_tol=cost_tol, tol_gomi=tol_gomi, viscosity_tol=viscosity_tol,
-                     viscosity_max_iter=viscosity_max_iter, sizes=len(sizes))
+        plan = _plan(
+            tol=tol,
+            max_iter=max_iter,
+            final_step=True,
+            gomi=gomi,
+            certify=certify,
+            enrich=enrich,
+            cost_tol=cost_tol,
+            tol_gomi=tol_gomi,
+            viscosity_tol=viscosity_tol,
+            viscosity_max_iter=viscosity_max_iter,
+            sizes=len(sizes),
+        )
         tau0 = np.array(tau, dtype=float, order="C")
         p = self.probs
-        knots, T, Tn, arm_c = _knots(p, slice(None)), np.array(p.T, float), _inverse_powers(p.T), \
-            _arm_constants(p.arm, p.plane)[1]
+        knots, T, Tn, arm_c = (
+            _knots(p, slice(None)),
+            np.array(p.T, float),
+            _inverse_powers(p.T),
+            _arm_constants(p.arm, p.plane)[1],
+        )
         # the tables of the first sizes first: the larger ones take longer to build than most solves
         # need, so only the rows that reach them are run again, from the start, with all of them
         P, tau = P0.copy(), tau0.copy()
         ints, floats, U, solved, hist, off = loops.certify_rows(
-            P, knots, T, Tn, U0, tau, level_tables(sizes[:_FIRST_SIZES], bool(gomi)), plan, arm_c, max(sizes))
+            P, knots, T, Tn, U0, tau, level_tables(sizes[:_FIRST_SIZES], bool(gomi)), plan, arm_c, max(sizes)
+        )
         # the end states for solution(): read, not written, by the compiled certificate
         self._states = knots.reshape(n, 2, 3, 2)
-        histories = [hist[off[j]:off[j + 1]].tolist() for j in range(n)]
+        histories = [hist[off[j] : off[j + 1]].tolist() for j in range(n)]
         ended = ints[:, 0].tolist()
         if loops.END_MORE_SIZES in ended:
             more = np.array([j for j, e in enumerate(ended) if e == loops.END_MORE_SIZES])
             P2, tau2 = P0[more], tau0[more]
             i2, f2, U2, s2, h2, o2 = loops.certify_rows(
-                P2, knots[more], T[more], Tn[more], np.asarray(U0)[more], tau2, level_tables(sizes, bool(gomi)),
-                plan, arm_c, max(sizes))
+                P2,
+                knots[more],
+                T[more],
+                Tn[more],
+                np.asarray(U0)[more],
+                tau2,
+                level_tables(sizes, bool(gomi)),
+                plan,
+                arm_c,
+                max(sizes),
+            )
             ints[more], floats[more], U[more], solved[more], P[more], tau[more] = i2, f2, U2, s2, P2, tau2
             for j, r in enumerate(more.tolist()):
-                histories[r] = h2[o2[j]:o2[j + 1]].tolist()
+                histories[r] = h2[o2[j] : o2[j + 1]].tolist()
                 ended[r] = int(i2[j, 0])
-        return dict(ended=[_ENDED[k] for k in ended], level=ints[:, 1],
-                    K=np.array(sizes)[ints[:, 2]], U=U, cost=floats[:, 0], change=floats[:, 1],
-                    iterations=ints[:, 3], updates=ints[:, 4],
-                    v_change=floats[:, 2], B=P[:, 8:12].reshape(n, 2, 2), solved_B=solved.reshape(n, 2, 2),
-                    # Newton's message, of the rows it ended only (the others have their own)
-                    messages=[_NEWTON_MESSAGES[k].format(max_iter=max_iter) if e == loops.END_NEWTON else ""
-                              for e, k in zip(ended, ints[:, 5].tolist())],
-                    histories=histories, check_cost=floats[:, 3],
-                    positive_definite=floats[:, 4] == 1.0, bound=floats[:, 5])
+        return dict(
+            ended=[_ENDED[k] for k in ended],
+            level=ints[:, 1],
+            K=np.array(sizes)[ints[:, 2]],
+            U=U,
+            cost=floats[:, 0],
+            change=floats[:, 1],
+            iterations=ints[:, 3],
+            updates=ints[:, 4],
+            v_change=floats[:, 2],
+            B=P[:, 8:12].reshape(n, 2, 2),
+            solved_B=solved.reshape(n, 2, 2),
+            # Newton's message, of the rows it ended only (the others have their own)
+            messages=[
+                _NEWTON_MESSAGES[k].format(max_iter=max_iter) if e == loops.END_NEWTON else ""
+                for e, k in zip(ended, ints[:, 5].tolist())
+            ],
+            histories=histories,
+            check_cost=floats[:, 3],
+            positive_definite=floats[:, 4] == 1.0,
+            bound=floats[:, 5],
+        )
 
     def stage(self, idx, K: int, B) -> StackedStage:
         if K not in self._fixed:
@@ -407,6 +498,7 @@ class StackedKernel:
             self._durations = self.probs.T.tolist()
         coeffs = np.array(U, float).T.copy()
         p = self.probs
-        traj = SpectralTrajectory.of_solver(p.arm, p.plane, self._durations[row], self._states[row].copy(), coeffs,
-                                            np.asarray(B, float))
+        traj = SpectralTrajectory.of_solver(
+            p.arm, p.plane, self._durations[row], self._states[row].copy(), coeffs, np.asarray(B, float)
+        )
         return None, coeffs, traj
