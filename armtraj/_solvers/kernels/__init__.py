@@ -48,10 +48,9 @@ def compile_all(parallel: bool = True) -> None:
     process compiles the piecewise kernel, the stacked kernel's helpers and the collocation
     expressions while this one compiles the stacked kernel's driver, and this process then loads
     what the other compiled from the cache: the first compile's wall time is then about that of
-    the driver alone. Whatever the
-    other process did not finish (it failed, or could not be started) is compiled here
-    afterwards, so the result is the same either way; the other process is stopped if this one
-    is interrupted.
+    the driver alone. Whatever the other process did not finish (it failed, or could not be
+    started) is compiled here afterwards, so the result is the same either way; the other process
+    is stopped if this one is interrupted.
     """
     _dense_loops.compile_shared()
     helper = _start_elsewhere() if parallel and _cores() > 1 and kernels_cached() is False else None
