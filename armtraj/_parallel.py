@@ -52,7 +52,7 @@ import numbers
 import os
 import signal
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
-from typing import Any, Callable, Iterable, Iterator, Sequence
+from typing import Any, Callable, Iterable, Sequence
 
 from threadpoolctl import ThreadpoolController
 from tqdm import tqdm
@@ -69,11 +69,14 @@ BACKENDS = ("serial", "thread", "process", "dask")
 
 _controller = None
 _blas_libraries: list = []
+#: Per BLAS library, (get, set): its number of threads and the function that sets it.
+_thread_api: list = []
 
 
 def _blas_controller() -> ThreadpoolController:
     """The process's ``threadpoolctl.ThreadpoolController``, created at the first use
-    (it scans the loaded libraries), and its BLAS libraries in ``_blas_libraries``.
+    (it scans the loaded libraries), its BLAS libraries in ``_blas_libraries`` and their thread
+    functions in ``_thread_api`` (:func:`_thread_functions`).
 
     SciPy's BLAS, the one the compiled kernels call (through ``scipy.linalg.cython_blas``; NumPy's
     is another library), is loaded before the scan. The kernels would load it at their first call
@@ -86,37 +89,68 @@ def _blas_controller() -> ThreadpoolController:
 
         _controller = ThreadpoolController()
         _blas_libraries[:] = _controller.select(user_api="blas").lib_controllers
+        _thread_api[:] = [_thread_functions(lib) for lib in _blas_libraries]
     return _controller
 
 
-@contextlib.contextmanager
-def single_thread_blas() -> Iterator[None]:
+def _thread_functions(lib) -> tuple:
+    """(get, set) of one BLAS library's threads: for an OpenBLAS with its own threads (pthreads,
+    the wheels' build) its C functions ``openblas_get_num_threads``/``openblas_set_num_threads``
+    under the library's symbol names, as threadpoolctl finds them; for any other library (or a
+    threadpoolctl that does not say) the controller's methods.
+
+    The C functions take well under a microsecond; the controller's methods look the symbol up
+    and, for OpenBLAS, decide which Python thread may set it, 2-4 µs a call and six calls a solve.
+    They set the same process-wide number (threadpoolctl's rule lets one thread set it at a time;
+    armtraj's thread pool sets it once for all its threads, whose solves then find one thread).
+    """
+    find = getattr(lib, "_get_symbol", None)
+    if lib.internal_api == "openblas" and getattr(lib, "threading_layer", None) == "pthreads" and find:
+        get, put = find("openblas_get_num_threads"), find("openblas_set_num_threads")
+        if get is not None and put is not None:
+            return get, put
+    return lib.get_num_threads, lib.set_num_threads
+
+
+class _OneThread:
+    """The context manager :func:`single_thread_blas` returns (a class: a generator-based one cost
+    2 µs more a solve)."""
+
+    __slots__ = ("saved",)
+
+    def __enter__(self) -> None:
+        _blas_controller()
+        saved = []
+        for get, put in _thread_api:
+            n = get()
+            if n != 1:
+                put(1)
+                saved.append((put, n))
+        self.saved = saved
+
+    def __exit__(self, *exc) -> None:
+        for put, n in self.saved:
+            put(n)
+
+
+def single_thread_blas() -> _OneThread:
     """Context manager: BLAS/LAPACK limited to one thread inside the block.
 
     The solvers' matrices are small (~100 x 400); multi-threaded BLAS spends
     more time synchronising than computing on them (10-100x slower when the
     other cores are busy, e.g. with other workers). The previous limits are
     restored on exit. Only the libraries that run more than one thread are
-    set, each through its own setter (asking a library costs about a
-    microsecond; threadpoolctl's ``limit()`` took 20-50 µs, which every
-    :func:`armtraj.solve` would pay).
+    set, each through its own thread functions (:func:`_thread_functions`:
+    asking an OpenBLAS costs well under a microsecond; threadpoolctl's
+    ``limit()`` took 20-50 µs and its per-library methods 2-4 µs a call, which
+    every :func:`armtraj.solve` would pay).
 
     Examples
     --------
     >>> with single_thread_blas():
     ...     x = np.linalg.solve(A, b)                         # doctest: +SKIP
     """
-    _blas_controller()
-    # each library's own setter, not threadpoolctl's limit(): the same effect for about 2 µs
-    # instead of 40, which every solve pays when BLAS runs threads (the default)
-    saved = [(lib, n) for lib in _blas_libraries if (n := lib.get_num_threads()) != 1]
-    for lib, _ in saved:
-        lib.set_num_threads(1)
-    try:
-        yield
-    finally:
-        for lib, n in saved:
-            lib.set_num_threads(n)
+    return _OneThread()
 
 
 # -- validation -------------------------------------------------------------------------------

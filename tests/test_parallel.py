@@ -235,15 +235,43 @@ def test_single_thread_blas_leaves_a_single_threaded_blas_alone(monkeypatch):
         pytest.skip("BLAS runs one thread already: the outer block would not limit either")
     calls = []
     _parallel._blas_controller()
-    for lib in _parallel._blas_libraries:
-        setter = lib.set_num_threads
-        monkeypatch.setattr(lib, "set_num_threads", lambda n, setter=setter: calls.append(n) or setter(n))
+    counted = [(get, lambda n, put=put: calls.append(n) or put(n)) for get, put in _parallel._thread_api]
+    monkeypatch.setattr(_parallel, "_thread_api", counted)
     with single_thread_blas():
         set_once = len(calls)
         with single_thread_blas():  # already one thread: not limited again
             assert blas() == {1}
         assert blas() == {1} and len(calls) == set_once > 0 and set(calls) == {1}
     assert blas() - {1} and len(calls) == 2 * set_once  # and restored
+
+
+def test_single_thread_blas_uses_openblas_own_functions_or_the_controllers():
+    """OpenBLAS with its own threads is set through its C functions, found by threadpoolctl under
+    the library's symbol names; any other library through the controller's methods."""
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    from armtraj import _parallel
+
+    _parallel._blas_controller()
+    for lib, (get, put) in zip(_parallel._blas_libraries, _parallel._thread_api, strict=True):
+        assert get() == lib.get_num_threads()
+        if lib.internal_api == "openblas" and lib.threading_layer == "pthreads":
+            assert not hasattr(get, "__self__")  # the C function, not a bound method
+        else:
+            assert get == lib.get_num_threads and put == lib.set_num_threads
+
+    class Other:
+        internal_api, threading_layer = "mkl", "intel"
+
+        def get_num_threads(self):
+            return 3
+
+        def set_num_threads(self, n):
+            pass
+
+    other = Other()
+    get, put = _parallel._thread_functions(other)
+    assert get() == 3 and put == other.set_num_threads
+    assert threadpoolctl.threadpool_info()  # the scan still works beside it
 
 
 def test_dask_missing_names_the_extra(monkeypatch):
