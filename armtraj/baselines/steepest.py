@@ -26,9 +26,10 @@ Gradient
     gives :math:`\partial\dot\tau_i/\partial(\theta,\theta',\theta'',\theta''')`
     at every quadrature point; the derivatives of those with respect to u are a
     fixed linear map, applied as the exact integrals' running sums run
-    backwards (its transpose; compiled, see :func:`_jerk_states_adjoint`). The descent direction is the gradient in the
-    :math:`L^2` metric of the jerk (the nodal gradient divided by the lumped
-    nodal weights), which does not change with the grid *(choice)*.
+    backwards (its transpose; compiled, see :func:`_jerk_states_adjoint`). The
+    descent direction is the gradient in the :math:`L^2` metric of the jerk
+    (the nodal gradient divided by the lumped nodal weights), which does not
+    change with the grid *(choice)*.
 Step and stopping rule
     Steepest descent :math:`u \leftarrow u - \alpha\,g` with an Armijo
     backtracking line search (trial step twice the last accepted one, halved
