@@ -35,7 +35,7 @@ def ensure_compiled(err) -> None:
         return
     if cached is False:
         print(
-            "armtraj: compiling the solver kernels for this installation (once; under a minute) ...",
+            "armtraj: compiling the solver kernels for this installation (once; about a minute) ...",
             file=err,
             flush=True,
         )
