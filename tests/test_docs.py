@@ -44,6 +44,7 @@ SKIP = [
     ("*", r"^\s*(\$ )?(\.venv/bin/)?python -m pytest", "runs the test suite from inside the test suite"),
     ("*", r"benchmarks/", "a benchmark: minutes of solves, results in docs/benchmarks.md"),
     ("*", r"python -m armtraj\._basis\.symbolic", "regenerates the generated code (SymPy, minutes)"),
+    ("*", r"scheduler=\"tcp://HEAD:", "needs the Dask cluster the block before starts (a head node named HEAD)"),
 ]
 # Blocks that run but take minutes: marked slow (file name, regular expression, reason).
 SLOW = [
