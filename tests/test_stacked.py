@@ -424,10 +424,14 @@ def test_warm_started_solves_do_not_climb_in_basis_size():
     assert again.converged and again.basis_size <= 20
 
 
-def test_stacked_mean_abs_torque_is_that_of_the_trajectory():
-    probs = _problems(5, "sagittal", seed=8, moving=True)
+@pytest.mark.parametrize("plane", ["sagittal", "horizontal"])
+@pytest.mark.parametrize("K1", [1, 6, 13, 16])
+def test_stacked_mean_abs_torque_is_that_of_the_trajectory(plane, K1):
+    """The compiled mean |τ| (its Jacobi sums four terms a pass, every remainder of K + 1; the
+    horizontal plane without the gravity sines) is the NumPy evaluation's."""
+    probs = _problems(5, plane, seed=8, moving=True)
     rng = np.random.default_rng(8)
-    U = rng.normal(0, 0.05, (5, 2, 13))
+    U = rng.normal(0, 0.05, (5, 2, K1))
     got = st.stacked_mean_abs_torque(probs, np.arange(5), U)
     from armtraj._trajectory import SpectralTrajectory
     from armtraj._model.viscosity import mean_abs_torque
@@ -435,7 +439,7 @@ def test_stacked_mean_abs_torque_is_that_of_the_trajectory():
     for b in range(5):
         traj = SpectralTrajectory(
             ARM,
-            "sagittal",
+            plane,
             probs.T[b],
             probs.theta_start[b],
             probs.theta_end[b],

@@ -490,23 +490,34 @@ def _mean_abs_torque_row(Hp, Qp, hw, T, U, r, arm_c, half, xl, wl, vinv, integ, 
     inv = 1.0 / T[r]
     # the Hermite and Jacobi sums of every node at once, the node the innermost index: each node's
     # sums are added in the same order as one node at a time (the same bits), but the loop over the
-    # nodes vectorizes where a sum over one node's terms is a chain of dependent additions
-    # (both joints in one pass over a table row: each row is read once, and every sum still adds
-    # its terms in the same order)
-    zh, zj = np.zeros((3, 2, NP)), np.zeros((3, 2, NP))
+    # nodes vectorizes where a sum over one node's terms is a chain of dependent additions. Both
+    # joints in one pass over a table row, and several terms a pass (all six Hermite terms, the
+    # Jacobi terms four at a time): the passes are bound by the stores of the sums, and each term
+    # is still added in its place, left to right
+    zh, zj = np.empty((3, 2, NP)), np.zeros((3, 2, NP))
     for n in range(3):
-        for j in range(6):
-            w0, w1 = hw[r, j, 0], hw[r, j, 1]
+        a0, a1, a2, a3, a4, a5 = hw[r, 0, 0], hw[r, 1, 0], hw[r, 2, 0], hw[r, 3, 0], hw[r, 4, 0], hw[r, 5, 0]
+        b0, b1, b2, b3, b4, b5 = hw[r, 0, 1], hw[r, 1, 1], hw[r, 2, 1], hw[r, 3, 1], hw[r, 4, 1], hw[r, 5, 1]
+        for m in range(NP):
+            h0, h1, h2, h3, h4, h5 = Hp[n, 0, m], Hp[n, 1, m], Hp[n, 2, m], Hp[n, 3, m], Hp[n, 4, m], Hp[n, 5, m]
+            zh[n, 0, m] = (((((0.0 + h0 * a0) + h1 * a1) + h2 * a2) + h3 * a3) + h4 * a4) + h5 * a5
+            zh[n, 1, m] = (((((0.0 + h0 * b0) + h1 * b1) + h2 * b2) + h3 * b3) + h4 * b4) + h5 * b5
+        k = 0
+        while k + 4 <= K1:
+            u0, u1, u2, u3 = U[r, 0, k], U[r, 0, k + 1], U[r, 0, k + 2], U[r, 0, k + 3]
+            v0, v1, v2, v3 = U[r, 1, k], U[r, 1, k + 1], U[r, 1, k + 2], U[r, 1, k + 3]
             for m in range(NP):
-                h = Hp[n, j, m]
-                zh[n, 0, m] += h * w0
-                zh[n, 1, m] += h * w1
-        for k in range(K1):
-            u0, u1 = U[r, 0, k], U[r, 1, k]
+                q0, q1, q2, q3 = Qp[n, k, m], Qp[n, k + 1, m], Qp[n, k + 2, m], Qp[n, k + 3, m]
+                zj[n, 0, m] = (((zj[n, 0, m] + u0 * q0) + u1 * q1) + u2 * q2) + u3 * q3
+                zj[n, 1, m] = (((zj[n, 1, m] + v0 * q0) + v1 * q1) + v2 * q2) + v3 * q3
+            k += 4
+        while k < K1:
+            u0, v0 = U[r, 0, k], U[r, 1, k]
             for m in range(NP):
-                q = Qp[n, k, m]
-                zj[n, 0, m] += u0 * q
-                zj[n, 1, m] += u1 * q
+                q0 = Qp[n, k, m]
+                zj[n, 0, m] += u0 * q0
+                zj[n, 1, m] += v0 * q0
+            k += 1
     for m in range(NP):
         scale = 1.0
         for n in range(3):
@@ -514,7 +525,13 @@ def _mean_abs_torque_row(Hp, Qp, hw, T, U, r, arm_c, half, xl, wl, vinv, integ, 
                 x[n, i] = (zj[n, i, m] + zh[n, i, m]) * scale
             scale *= inv
         c2, s2 = math.cos(x[0, 1]), math.sin(x[0, 1])
-        s1, s12 = math.sin(x[0, 0]), math.sin(x[0, 0] + x[0, 1])
+        if g != 0.0:
+            s1, s12 = math.sin(x[0, 0]), math.sin(x[0, 0] + x[0, 1])
+        else:
+            # the horizontal plane: the gravity terms are g = 0 times these sines, so skipping
+            # them (half the libm calls) leaves every torque as it was, up to the sign of a
+            # zero, which neither |τ| nor the sign tests of the integration see
+            s1 = s12 = 0.0
         w1, w2, dd1, dd2 = x[1, 0], x[1, 1], x[2, 0], x[2, 1]
         m12 = d + b * c2
         p, j = m // N_, m % N_
