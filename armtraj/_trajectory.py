@@ -22,7 +22,7 @@ from functools import lru_cache
 import numpy as np
 
 from armtraj._errors import InputError
-from armtraj._basis.jacobi import gauss_legendre, series_derivatives, series_tables
+from armtraj._basis.jacobi import gauss_legendre, series_derivatives, series_derivatives_at, series_tables
 from armtraj._model.kinematics import hand_derivatives, joint_derivatives, check_plane
 from armtraj._model.criteria import CRITERIA, canonical_criterion
 from armtraj._model.dynamics import inverse_dynamics, torque_rate
@@ -331,12 +331,12 @@ class PiecewiseTrajectory(Trajectory):
         if len(self.knots) == 2:
             # one segment (every point-to-point movement): no search for the segments of the times
             return self._segment_derivs(0, (t - self.knots[0]) / (self.knots[1] - self.knots[0]), order)
-        out = np.empty((order + 1, t.size, 2))
+        # every time on its own segment in one evaluation (not one per segment: a recording's
+        # clock puts a few samples on each of many segments, and the calls cost more than the sums)
         seg = _segments(self.knots, t)
-        for j in np.unique(seg):
-            idx = np.nonzero(seg == j)[0]
-            out[:, idx] = self._segment_derivs(j, (t[idx] - self.knots[j]) / (self.knots[j + 1] - self.knots[j]), order)
-        return out
+        k0 = self.knots[seg]
+        s = (t - k0) / (self.knots[seg + 1] - k0)
+        return series_derivatives_at(s, seg, order, self.states, self.segment_coeffs, np.diff(self.knots))
 
     def knot_jumps(self, order: int = 6) -> np.ndarray:
         """Jumps (right limit minus left limit) of derivatives 0..order at the interior knots.

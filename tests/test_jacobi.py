@@ -49,3 +49,33 @@ def test_angle_jerk_profile():
     np.testing.assert_allclose(p[3], 60 - 360 * s + 360 * s**2)
     assert np.all(p[6] == 0)
     np.testing.assert_allclose(p[:3, [0, -1]], [[0, 1], [0, 0], [0, 0]], atol=1e-15)
+
+
+def test_series_derivatives_at_is_each_segments_own_evaluation():
+    """Each time evaluated on its own segment (a recording's clock on a piecewise trajectory) gives
+    what evaluating that segment alone at that time gives (series_derivatives), for every
+    derivative order and with or without Jacobi terms."""
+    from armtraj._basis.jacobi import series_derivatives, series_derivatives_at
+
+    rng = np.random.default_rng(3)
+    S = 5
+    h = rng.uniform(0.05, 0.4, S)
+    states = rng.normal(0, 1, (S + 1, 3, 2))
+    for K1 in (0, 1, 13):
+        coeffs = rng.normal(0, 0.05, (S, K1, 2))
+        seg = rng.integers(0, S, 200)
+        s = rng.uniform(0, 1, 200)
+        s[:5] = [0.0, 1.0, 0.0, 1.0, 0.5]
+        got = series_derivatives_at(s, seg, 6, states, coeffs, h)
+        assert got.shape == (7, 200, 2)
+        want = np.stack(
+            [
+                series_derivatives(
+                    s[p : p + 1], 6, states[j : j + 1], states[j + 1 : j + 2], coeffs[j : j + 1], h[j : j + 1]
+                )[:, 0, 0]
+                for p, j in enumerate(seg)
+            ],
+            axis=1,
+        )
+        for n in range(7):  # each order against its own scale (h^-n spans ten decades)
+            np.testing.assert_allclose(got[n], want[n], rtol=1e-12, atol=1e-13 * np.abs(want[n]).max())

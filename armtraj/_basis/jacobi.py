@@ -46,6 +46,7 @@ __all__ = [
     "hermite_basis",
     "hermite_weights",
     "series_derivatives",
+    "series_derivatives_at",
     "series_tables",
 ]
 
@@ -272,3 +273,43 @@ def series_derivatives(s, order: int, start, end, coeffs, h, tables=None) -> np.
         x = c.transpose(0, 2, 1).reshape(2 * n_seg, -1) @ Q.T + x
     x = x.reshape(n_seg, 2, n_ord, m).transpose(2, 0, 3, 1)  # (n, b, m, 2)
     return x * (h[None, :] ** -np.arange(float(n_ord))[:, None])[:, :, None, None]
+
+
+def series_derivatives_at(s, segment, order: int, states, coeffs, h) -> np.ndarray:
+    r"""The derivatives of :func:`series_derivatives` with each time on its own segment.
+
+    The same representation and formula, for a piecewise trajectory sampled at times that
+    fall on different segments (a recording's clock): point p is evaluated on segment
+    ``segment[p]`` only, with one table of the basis functions for all points and the
+    segments' weights gathered per point, instead of every segment at every time.
+
+    Parameters
+    ----------
+    s : array_like (m,)
+        Normalized times in [0, 1], each on its own segment.
+    segment : array_like of int (m,)
+        The segment of each time, 0 <= segment < S.
+    order : int
+        Highest derivative returned.
+    states : array_like (S + 1, 3, 2)
+        Angle (rad), velocity (rad/s) and acceleration (rad/s²) at the knots.
+    coeffs : array_like (S, K + 1, 2)
+        Jacobi coefficients of each segment (rad); K + 1 = 0 for none.
+    h : array_like (S,)
+        Segment durations, s.
+
+    Returns
+    -------
+    ndarray (order + 1, m, 2)
+        Derivatives 0..order in physical time (rad/s^n).
+    """
+    s = np.asarray(s, float)
+    seg = np.asarray(segment, dtype=np.intp)
+    states, c, h = np.asarray(states, float), np.asarray(coeffs, float), np.asarray(h, float)
+    n_ord, m = int(order) + 1, len(s)
+    w = hermite_weights(states[:-1], states[1:], h)  # (S, 6, 2)
+    Hb, Q = series_tables(s, order, c.shape[1] - 1)
+    x = np.einsum("nmr,mri->nmi", Hb.reshape(n_ord, m, 6), w[seg])
+    if c.shape[1]:
+        x += np.einsum("nmk,mki->nmi", Q.reshape(n_ord, m, -1), c[seg])
+    return x * (h[seg][None, :] ** -np.arange(float(n_ord))[:, None])[:, :, None]
