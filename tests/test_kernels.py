@@ -44,16 +44,35 @@ def _child(monkeypatch, code: str) -> list:
     return started
 
 
-def test_the_second_process_starts_after_the_shared_part_and_is_waited_for(steps, monkeypatch, tmp_path):
-    """What both kernels call is compiled before the other process starts (the two never compile
-    one function at once); this process waits for it, then loads the piecewise kernel."""
-    mark = tmp_path / "child"
-    code = f"import time, pathlib\ntime.sleep(0.3)\npathlib.Path({str(mark)!r}).write_text('x')\n"
+def test_the_second_process_goes_on_to_the_piecewise_kernel_after_the_shared_part_and_is_waited_for(
+    steps, monkeypatch, tmp_path
+):
+    """The second process starts at once, but its line to go on (to the piecewise kernel, which calls
+    what ``compile_shared`` compiles, with other types) comes only when the shared part is done: the
+    two never compile one function with different signatures at once. This process waits for it."""
+    shared_done, mark = tmp_path / "shared", tmp_path / "child"
+    real_shared = kernels._dense_loops.compile_shared
+
+    def shared():
+        time.sleep(0.5)  # the child is running by now, waiting for its line
+        shared_done.write_text("x")
+        real_shared()
+
+    monkeypatch.setattr(kernels._dense_loops, "compile_shared", shared)
+    code = (
+        "import sys, time, pathlib\n"
+        "line = sys.stdin.readline()\n"
+        f"done = pathlib.Path({str(shared_done)!r}).exists()\n"
+        "time.sleep(0.3)\n"
+        f"pathlib.Path({str(mark)!r}).write_text(repr((line, done)))\n"
+    )
     started = _child(monkeypatch, code)
     kernels.compile_all()
     assert steps == ["shared", "driver", "helpers", "piecewise"]
     assert len(started) == 1 and started[0].returncode == 0
-    assert mark.read_text() == "x"  # waited for: the child had finished before compile_all returned
+    # waited for (the child had finished before compile_all returned), and told to go on only after
+    # the shared part
+    assert mark.read_text() == repr(("\n", True))
 
 
 def test_the_second_process_imports_this_very_package(steps, monkeypatch, tmp_path):
@@ -112,6 +131,6 @@ def test_the_real_child_script_names_what_exists():
     code = kernels._ELSEWHERE.replace("_piecewise_loops.compile_all()", "print(_piecewise_loops.compile_all)").replace(
         "_dense_loops.compile_helpers()", "print(_dense_loops.compile_helpers)"
     )
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    res = subprocess.run([sys.executable, "-c", code], input="\n", capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr[-2000:]
     assert "compile_all" in res.stdout and "compile_helpers" in res.stdout

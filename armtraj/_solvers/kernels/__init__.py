@@ -25,19 +25,25 @@ def compiled_functions() -> tuple:
 
 
 #: What a second process compiles while this one compiles the stacked kernel's driver: the
-#: piecewise kernel, the stacked kernel's helpers and the collocation methods' expressions (about
-#: half of the first compile; the driver alone took 37 s here, these 35 s).
-#: Before it starts, this process has compiled what both kernels call with other types
-#: (``_dense_loops.compile_shared``); after that, the two processes compile no function with
+#: stacked kernel's helpers (the batched SPD solve and the mean |τ|, which the driver calls too
+#: and then loads from the cache), the collocation methods' expressions and the piecewise kernel
+#: (about half of the first compile; here the driver took 41 s with its helpers, the rest 35 s).
+#: The helpers and the collocation expressions share no function with what this process compiles
+#: first (``_dense_loops.compile_shared``: the generated expressions and the Hessian row, which
+#: the piecewise kernel calls with other types), so they start at once; the piecewise kernel waits
+#: for a line on stdin, which this process writes when ``compile_shared`` is done (or for the end
+#: of stdin, if this process has gone). So the two processes never compile one function with
 #: different signatures at the same moment, which Numba's cache index (read, add the new
 #: signature, write back) does not guard. (A function both compile with the same signature is
 #: written twice with the same content.)
 _ELSEWHERE = (
+    "import sys\n"
     "from armtraj._basis._generated import euler_poisson as gen\n"
     "from armtraj._solvers.kernels import _dense_loops, _piecewise_loops\n"
-    "_piecewise_loops.compile_all()\n"
     "_dense_loops.compile_helpers()\n"
     "gen.compile_all(gen.COLLOCATION_LOOPS)\n"
+    "sys.stdin.readline()\n"
+    "_piecewise_loops.compile_all()\n"
 )
 
 
@@ -45,16 +51,19 @@ def compile_all(parallel: bool = True) -> None:
     """Compile every kernel now, or load it from Numba's cache (see :func:`_dense_loops.compile_all`).
 
     With ``parallel`` (the default), nothing cached yet and more than one core, a second Python
-    process compiles the piecewise kernel, the stacked kernel's helpers and the collocation
-    expressions while this one compiles the stacked kernel's driver, and this process then loads
-    what the other compiled from the cache: the first compile's wall time is then about that of
-    the driver alone. Whatever the other process did not finish (it failed, or could not be
-    started) is compiled here afterwards, so the result is the same either way; the other process
-    is stopped if this one is interrupted.
+    process compiles the stacked kernel's helpers, the collocation expressions and the piecewise
+    kernel while this one compiles the stacked kernel's driver (``_ELSEWHERE`` says in which
+    order, and why it is safe), and this process then loads what the other compiled from the
+    cache: the first compile's wall time is then about that of the driver alone. Whatever the
+    other process did not finish (it failed, or could not be started) is compiled here
+    afterwards, so the result is the same either way; the other process is stopped if this one
+    is interrupted.
     """
-    _dense_loops.compile_shared()
     helper = _start_elsewhere() if parallel and _cores() > 1 and kernels_cached() is False else None
     try:
+        _dense_loops.compile_shared()
+        if helper is not None:
+            _go(helper)
         _dense_loops.compile_driver()
         if helper is not None:
             helper.wait()
@@ -65,6 +74,15 @@ def compile_all(parallel: bool = True) -> None:
     _dense_loops.compile_helpers()
     _piecewise_loops.compile_all()
     gen.compile_all(gen.COLLOCATION_LOOPS)
+
+
+def _go(helper: subprocess.Popen) -> None:
+    """Let the other process go on to the piecewise kernel (the end of its stdin)."""
+    try:
+        helper.stdin.write(b"\n")  # type: ignore[union-attr]
+        helper.stdin.close()  # type: ignore[union-attr]
+    except OSError:  # it has ended already: whatever it left is compiled here afterwards
+        pass
 
 
 def _cores() -> int:
@@ -83,7 +101,7 @@ def _start_elsewhere() -> subprocess.Popen | None:
         return subprocess.Popen(
             [sys.executable, "-c", _ELSEWHERE],
             env=env,
-            stdin=subprocess.DEVNULL,
+            stdin=subprocess.PIPE,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
