@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 from numpy.polynomial.legendre import leggauss
 from scipy.special import eval_jacobi
 
@@ -51,7 +52,8 @@ def test_angle_jerk_profile():
     np.testing.assert_allclose(p[:3, [0, -1]], [[0, 1], [0, 0], [0, 0]], atol=1e-15)
 
 
-def test_series_derivatives_at_is_each_segments_own_evaluation():
+@pytest.mark.parametrize("in_order", [True, False])
+def test_series_derivatives_at_is_each_segments_own_evaluation(in_order):
     """Each time evaluated on its own segment (a recording's clock on a piecewise trajectory) gives
     what evaluating that segment alone at that time gives (series_derivatives), for every
     derivative order and with or without Jacobi terms."""
@@ -63,8 +65,10 @@ def test_series_derivatives_at_is_each_segments_own_evaluation():
     states = rng.normal(0, 1, (S + 1, 3, 2))
     for K1 in (0, 1, 13):
         coeffs = rng.normal(0, 0.05, (S, K1, 2))
-        seg = rng.integers(0, S, 200)
+        seg = rng.choice([0, 1, 3, 4], 200)  # segment 2 has no time
         s = rng.uniform(0, 1, 200)
+        if in_order:
+            seg = np.sort(seg)
         s[:5] = [0.0, 1.0, 0.0, 1.0, 0.5]
         got = series_derivatives_at(s, seg, 6, states, coeffs, h)
         assert got.shape == (7, 200, 2)

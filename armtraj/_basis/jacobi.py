@@ -306,10 +306,28 @@ def series_derivatives_at(s, segment, order: int, states, coeffs, h) -> np.ndarr
     s = np.asarray(s, float)
     seg = np.asarray(segment, dtype=np.intp)
     states, c, h = np.asarray(states, float), np.asarray(coeffs, float), np.asarray(h, float)
-    n_ord, m = int(order) + 1, len(s)
+    n_ord, m, S = int(order) + 1, len(s), len(h)
     w = hermite_weights(states[:-1], states[1:], h)  # (S, 6, 2)
+    # the points in segment order (a clock's times are already), so that each segment's points
+    # are one slice: per segment two matrix products (BLAS) on views of the one table
+    perm = None if m < 2 or bool(np.all(seg[1:] >= seg[:-1])) else np.argsort(seg, kind="stable")
+    if perm is not None:
+        s, seg = s[perm], seg[perm]
     Hb, Q = series_tables(s, order, c.shape[1] - 1)
-    x = np.einsum("nmr,mri->nmi", Hb.reshape(n_ord, m, 6), w[seg])
-    if c.shape[1]:
-        x += np.einsum("nmk,mki->nmi", Q.reshape(n_ord, m, -1), c[seg])
-    return x * (h[seg][None, :] ** -np.arange(float(n_ord))[:, None])[:, :, None]
+    Hb, Q = Hb.reshape(n_ord, m, 6), Q.reshape(n_ord, m, -1)
+    scale = h[:, None] ** -np.arange(float(n_ord))  # (S, n): h^-n
+    bounds = np.searchsorted(seg, np.arange(S + 1))
+    x = np.empty((n_ord, m, 2))
+    for j in range(S):
+        a, b = bounds[j], bounds[j + 1]
+        if a == b:
+            continue
+        xj = Hb[:, a:b] @ w[j]
+        if c.shape[1]:
+            xj += Q[:, a:b] @ c[j]
+        x[:, a:b] = xj * scale[j][:, None, None]
+    if perm is None:
+        return x
+    out = np.empty_like(x)
+    out[:, perm] = x
+    return out
