@@ -244,6 +244,8 @@ def test_random_initial_times_are_seeded_and_ordered():
         (dict(via=VIA, via_times=[0.0]), "strictly increasing"),
         (dict(via=[(0.0, 0.45), (0.1, 0.4)], via_times=[0.3]), "one per via point"),
         (dict(via=[(0.9, 0.4)], via_times=[0.3]), "via point 1"),
+        (dict(via=[(0.0, 0.45), (0.9, 0.4)], via_times=[0.3, 0.5]), r"via point 2: \[0.9, 0.4\] m .* reachable"),
+        (dict(via=[(0.0, 0.45), (np.nan, 0.4)], via_times=[0.3, 0.5]), "via point 2: expected finite"),
         (dict(via=[(0.0, 0.45), (0.0, 0.45)], via_times=[0.3, 0.5]), "same place"),
         (dict(via=[START], via_times=[0.3]), "same place"),
         (dict(via=VIA, times="given"), "needs via_times"),

@@ -234,7 +234,12 @@ def _via_points(arm, plane, via, via_angles):
         return np.zeros((0, 2)), np.zeros((0, 2))
     if p.ndim != 2 or p.shape[1] != 2:
         raise InputError(f"via: expected an (n, 2) array of hand positions (m), got shape {p.shape}")
-    th = np.stack([inverse_kinematics(arm, row, plane, f"via point {k + 1}") for k, row in enumerate(p)])
+    try:
+        # all at once (the same ufuncs elementwise: the same angles as one point at a time)
+        th = inverse_kinematics(arm, p, plane, "via")
+    except InputError:
+        # one at a time, for the message that names the first point that cannot be reached
+        th = np.stack([inverse_kinematics(arm, row, plane, f"via point {k + 1}") for k, row in enumerate(p)])
     return th, p
 
 
