@@ -377,9 +377,9 @@ class PiecewiseKernel:
         self.n_seg = prob.n_seg
         self.lean = lean
         self.B = np.asarray(prob.B, float)[None]
-        if start is None and prob.n_seg > 1:
-            start = spline_start(prob)
-        self.start = start
+        # the spline is also the minimum check's feasible point (:meth:`feasible`): made once
+        self._spline = spline_start(prob) if start is None and prob.n_seg > 1 else None
+        self.start = self._spline if start is None else start
         self._caches: dict = {}
 
     def layout(self, K: int, B=None) -> Layout:
@@ -419,7 +419,7 @@ class PiecewiseKernel:
         lay = self.layout(K)
         if self.prob.n_seg == 1:
             return np.zeros((1, lay.N))
-        base = spline_start(self.prob)
+        base = self._spline if self._spline is not None else spline_start(self.prob)
         return lay.repack(base.layout, base.u)[None]
 
     def solution(self, row: int, u, K: int, B, solved_B):
