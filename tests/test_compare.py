@@ -485,3 +485,43 @@ def test_process_pool_equals_serial_in_order_with_a_progress_callback():
     assert [(m.subject, m.trial) for m in pooled.movements] == [(m.subject, m.trial) for m in serial.movements]
     assert C.movements_csv_text(pooled.movements) == C.movements_csv_text(serial.movements)
     assert [s.trial for s in pooled.skipped] == [s.trial for s in serial.skipped] == ["still"]
+
+
+def test_default_workers_start_processes_only_for_enough_movements(monkeypatch):
+    """Starting a process costs about as much as a hundred movements: below that the default runs in
+    this process; beyond it one process per MIN_MOVEMENTS_PER_PROCESS movements, at most one per core."""
+    monkeypatch.setattr(C.os, "cpu_count", lambda: 8)
+    per = C.MIN_MOVEMENTS_PER_PROCESS
+    assert [C.default_workers(n) for n in (0, 1, 12, per - 1, per, 2 * per, 3 * per - 1, 100 * per)] == [
+        1,
+        1,
+        1,
+        1,
+        1,
+        2,
+        2,
+        8,
+    ]
+    monkeypatch.setattr(C.os, "cpu_count", lambda: None)
+    assert C.default_workers(10 * per) == 1
+
+
+def test_analyse_by_default_runs_few_movements_here_and_says_so(monkeypatch):
+    """The default for a dozen movements is this process (no pool is started), and the Analysis
+    records how many processes it ran on; asked for two, it uses two."""
+    recs, arms = C.synthetic_movements("AJ", 12, seed=6)
+    opts = C.CompareOptions(criteria=("HJ",))
+    seen = []
+    real = C.map_chunks
+
+    def spy(fn, items, **kw):
+        seen.append((kw["backend"], kw["workers"]))
+        return real(fn, items, **kw)
+
+    monkeypatch.setattr(C, "map_chunks", spy)
+    monkeypatch.setattr(C.os, "cpu_count", lambda: 2)
+    an = C.analyse(recs, arms, opts)
+    assert seen[-1] == (None, 1) and an.workers == 1 and len(an.movements) == 12
+    an2 = C.analyse(recs, arms, opts, workers=2)
+    assert seen[-1] == (None, 2) and an2.workers == 2
+    assert C.movements_csv_text(an2.movements) == C.movements_csv_text(an.movements)

@@ -588,6 +588,8 @@ class Analysis:
         Subjects for which the default arm was used.
     arms : dict
         Subject -> :class:`SubjectArm` used.
+    workers : int
+        The processes (or Dask workers) the movements were analysed on; 1: this process.
     """
 
     options: CompareOptions
@@ -596,6 +598,7 @@ class Analysis:
     n_movements: int
     default_arm_subjects: list
     arms: dict
+    workers: int = 1
 
     def to_dataframe(self):
         """One row per analysed movement and criterion: ``movements.csv`` as a
@@ -616,6 +619,19 @@ class Analysis:
 
 #: Most movements per task of :func:`analyse` (whose TC and CTC predictions are solved together).
 CHUNK_MOVEMENTS = 64
+
+#: Movements a worker process must have before :func:`analyse`'s default starts processes. Each
+#: process starts a Python with armtraj, Numba's kernels and SciPy's filters (about 3 s on the
+#: machine of docs/benchmarks.md), while a chunk's movements are solved as batches (about 20 ms
+#: a movement with all four criteria): there, 96 movements took 5.2 s in one process and 5.7 s
+#: on two, 384 movements 11.6 s and 8.9 s.
+MIN_MOVEMENTS_PER_PROCESS = 96
+
+
+def default_workers(n_movements: int) -> int:
+    """The processes :func:`analyse` runs on by default for ``n_movements`` movements: one per
+    :data:`MIN_MOVEMENTS_PER_PROCESS` movements, at least one (this process), at most one per core."""
+    return max(1, min(os.cpu_count() or 1, int(n_movements) // MIN_MOVEMENTS_PER_PROCESS))
 
 
 def analyse(
@@ -644,8 +660,12 @@ def analyse(
         Movements already found unusable (e.g. while reading); carried into
         :attr:`Analysis.skipped` and counted in ``n_movements``.
     workers : int, optional
-        Processes (default ``os.cpu_count()``); 1 (or less) runs in this
-        process. With ``backend="dask"``: the local cluster's workers.
+        Processes; 1 (or less) runs in this process. Default
+        :func:`default_workers` of the movements: this process below
+        :data:`MIN_MOVEMENTS_PER_PROCESS` movements a process (starting
+        processes then costs more than it saves), at most one per core; with an
+        explicit ``backend``, ``os.cpu_count()``. With ``backend="dask"``: the
+        local cluster's workers.
     progress : bool or callable
         True: a tqdm progress bar (stderr) over the movements; a callable:
         ``progress(done, total)`` as movements finish.
@@ -693,7 +713,10 @@ def analyse(
             )
             continue
         tasks.append((rec, frame, options))
-    workers = max(1, (os.cpu_count() or 1) if workers is None else int(workers))
+    if workers is None:
+        # the default is the quick one: processes only for enough movements to repay their start
+        workers = default_workers(len(tasks)) if backend is None else (os.cpu_count() or 1)
+    workers = max(1, int(workers))
     # a chunk's TC and CTC predictions are solved together, so chunks are large: two per worker,
     # at most CHUNK_MOVEMENTS movements (the progress still moves, and a batch beyond that gains little)
     chunk = max(1, min(CHUNK_MOVEMENTS, math.ceil(len(tasks) / (2 * workers))))
@@ -718,7 +741,9 @@ def analyse(
         )
         if why:
             warnings.warn(why, PostureWarning, stacklevel=2)
-    return Analysis(options, movements, skipped, len(recordings) + n_read_problems, default_subjects, frames_used)
+    n_chunks = math.ceil(len(tasks) / chunk) if tasks else 0
+    used = 1 if backend == "serial" or workers == 1 or n_chunks < 2 else min(workers, n_chunks)
+    return Analysis(options, movements, skipped, len(recordings) + n_read_problems, default_subjects, frames_used, used)
 
 
 # -- statistics -------------------------------------------------------------------------------

@@ -10,7 +10,6 @@ the summary instead; every output is written at the end, atomically
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 import warnings
@@ -139,7 +138,8 @@ def add(sub) -> argparse.ArgumentParser:
         "--workers",
         default=None,
         metavar="N",
-        help="worker processes (default: the number of cores); 1 runs in one process",
+        help="worker processes (default: one per 96 movements, at most one per core; fewer run quicker in "
+        "this process); 1 runs in one process",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="do not write paths.png and whole_deviation.png")
@@ -211,7 +211,7 @@ def run(args: argparse.Namespace) -> int:
         extra={
             "input": {"movements": str(args.movements), "arms": args.arms},
             "elapsed_s": elapsed,
-            "workers": workers or (os.cpu_count() or 1),
+            "workers": analysis.workers,
         },
     )
     files: dict[str, str | bytes] = {
