@@ -59,7 +59,7 @@ from tqdm import tqdm
 
 from armtraj._errors import InputError, MissingDependencyError, require
 
-__all__ = ["BACKENDS", "MissingDependencyError", "map_chunks", "resolve_workers", "single_thread_blas"]
+__all__ = ["BACKENDS", "MissingDependencyError", "map_chunks", "pool_size", "resolve_workers", "single_thread_blas"]
 
 #: The backends of :func:`map_chunks`.
 BACKENDS = ("serial", "thread", "process", "dask")
@@ -322,22 +322,41 @@ def map_chunks(
     n = len(items)
     if n == 0:
         return []
-    if size is None:
-        size = max(1, math.ceil(n / (4 * n_workers)))
+    backend, size, pool = _plan(n, n_workers, size, backend)
     chunks = [items[i : i + size] for i in range(0, n, size)]
-    if backend is None:
-        backend = "process" if min(n_workers, len(chunks)) > 1 else "serial"
     tracker = _Progress(progress, n, desc, unit)
     try:
         if backend == "serial":
             return _serial(fn, chunks, batched, tracker)
         if backend == "thread":
-            return _thread(fn, chunks, batched, min(n_workers, len(chunks)), tracker)
+            return _thread(fn, chunks, batched, pool, tracker)
         if backend == "process":
-            return _process(fn, chunks, batched, min(n_workers, len(chunks)), tracker)
-        return _dask(fn, chunks, batched, scheduler, min(n_workers, len(chunks)), tracker)
+            return _process(fn, chunks, batched, pool, tracker)
+        return _dask(fn, chunks, batched, scheduler, pool, tracker)
     finally:
         tracker.close()
+
+
+def _plan(n: int, n_workers: int, size: int | None, backend: str | None) -> tuple[str, int, int]:
+    """(backend, chunk size, workers) :func:`map_chunks` runs n > 0 items on: the default chunk size
+    (about four chunks a worker), the default backend (processes when more than one worker gets a
+    chunk) and never more workers than chunks; workers 1 for ``serial``."""
+    if size is None:
+        size = max(1, math.ceil(n / (4 * n_workers)))
+    pool = min(n_workers, math.ceil(n / size))
+    if backend is None:
+        backend = "process" if pool > 1 else "serial"
+    return backend, size, 1 if backend == "serial" else pool
+
+
+def pool_size(
+    n_items: int, *, workers: int | None = None, chunk_size: int | None = None, backend: str | None = None
+) -> int:
+    """The workers (threads, processes or Dask workers) :func:`map_chunks` runs ``n_items`` items on,
+    with the same arguments; 1 when it runs them in this process (or has none to run)."""
+    if int(n_items) <= 0:
+        return 1
+    return _plan(int(n_items), resolve_workers(workers), _positive_int("chunk_size", chunk_size), backend)[2]
 
 
 def _serial(fn, chunks, batched, tracker) -> list:

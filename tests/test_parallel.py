@@ -127,6 +127,22 @@ def test_default_backend_follows_workers_and_chunks():
     assert map_chunks(_pid, [], workers=2) == []
 
 
+def test_pool_size_is_what_map_chunks_runs_on():
+    """pool_size says how many workers map_chunks uses with the same arguments: this process (1) for
+    one worker, one chunk or serial; never more workers than chunks."""
+    from armtraj._parallel import pool_size
+
+    me = os.getpid()
+    for kw in (dict(workers=1), dict(workers=4, chunk_size=4), dict(workers=2, backend="serial")):
+        assert pool_size(4, **kw) == 1 and set(map_chunks(_pid, range(4), **kw)) == {me}
+    assert pool_size(4, workers=2, chunk_size=1) == 2
+    assert pool_size(3, workers=8, chunk_size=1, backend="thread") == 3
+    assert pool_size(100, workers=3) == 3  # the default chunk size: about four chunks a worker
+    assert pool_size(0, workers=2) == 1
+    with pytest.raises(InputError, match="workers"):
+        pool_size(4, workers=0)
+
+
 @pytest.mark.parametrize(
     "backend,chunk,expected_steps",
     [("serial", None, [1] * 7), ("serial", 3, [1] * 7), ("thread", 3, [3, 3, 1]), ("process", 3, [3, 3, 1])],

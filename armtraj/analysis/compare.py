@@ -45,7 +45,7 @@ from armtraj._errors import ArmtrajError, InputError
 from armtraj._model.arm import Arm
 from armtraj._model.dynamics import inverse_dynamics
 from armtraj._model.kinematics import check_plane, joint_derivatives
-from armtraj._parallel import map_chunks
+from armtraj._parallel import map_chunks, pool_size
 from armtraj._solvers import frames
 from armtraj._solvers.batch import solve_many
 from armtraj._solvers.point_to_point import solve
@@ -741,8 +741,7 @@ def analyse(
         )
         if why:
             warnings.warn(why, PostureWarning, stacklevel=2)
-    n_chunks = math.ceil(len(tasks) / chunk) if tasks else 0
-    used = 1 if backend == "serial" or workers == 1 or n_chunks < 2 else min(workers, n_chunks)
+    used = pool_size(len(tasks), workers=workers, chunk_size=chunk, backend=backend)
     return Analysis(options, movements, skipped, len(recordings) + n_read_problems, default_subjects, frames_used, used)
 
 
