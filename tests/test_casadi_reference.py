@@ -5,6 +5,8 @@ import pytest
 
 pytest.importorskip("casadi")
 
+pytestmark = pytest.mark.xdist_group("casadi-reference")  # one worker: each reference NLP is built once
+
 from casadi_reference import (  # noqa: E402
     DEFAULT_ARM,
     DEFAULT_N_INTERVALS,
