@@ -97,26 +97,31 @@ def _gauss_tables(layout: Layout):
     F[:, :, :, :K1] = (Q.reshape(1, 4, -1) * hp[:, :, None]).reshape(S, 4, M, K1)
     for i in range(2):
         G[:, i, :K1] = np.arange(S)[:, None] * nc + i * K1 + np.arange(K1)
-    # the free knots' velocity and acceleration columns, the left knot's first
+    # the free knots' velocity and acceleration columns, the left knot's first: segment j > 0 has
+    # its left knot's at K1, K1 + 1, segment j < S - 1 its right knot's after them (at K1 + 2 when
+    # j > 0, at K1 for the first segment); as slices, not index arrays (a few columns of a few
+    # segments each: NumPy's fancy indexing costs more than the copies)
     v = {e: Hb[None, :, :, iv] * hph[:, :, None] for e, iv in ((0, 1), (1, 4))}  # (S, 4, M)
     a = {e: Hb[None, :, :, ia] * hphh[:, :, None] for e, ia in ((0, 2), (1, 5))}
-    first = np.full(S, K1)
-    for e, free, knot in ((0, left, np.arange(S) - 1), (1, right, np.arange(S))):
-        j = np.nonzero(free)[0]
-        col = first[j]
-        F[j, :, :, col] = v[e][j]
-        F[j, :, :, col + 1] = a[e][j]
+    base = layout.n_coef
+    knot = 4 * np.arange(S - 1)  # the offset of each interior knot's four unknowns after the coefficients
+    free = []  # (segments, left (0) or right (1) knot, first column, their knots' offsets)
+    if S > 1:
+        free += [(slice(1, S), 0, K1, knot), (slice(0, 1), 1, K1, knot[:1])]  # left knots; the first segment's right
+    if S > 2:
+        free.append((slice(1, S - 1), 1, K1 + 2, knot[1:]))  # the middle segments' right knots
+    for segs, e, col, knots in free:
+        F[segs, :, :, col] = v[e][segs]
+        F[segs, :, :, col + 1] = a[e][segs]
         for i in range(2):
-            G[j, i, col] = layout.n_coef + 4 * knot[j] + i
-            G[j, i, col + 1] = layout.n_coef + 4 * knot[j] + 2 + i
-        first[j] += 2
+            G[segs, i, col] = base + knots + i
+            G[segs, i, col + 1] = base + knots + 2 + i
     # the fixed part (S, 4, 2, M): given end states first (the start, then the end), then the
     # positions (the node the last axis: NumPy's loops are slow over an axis of two)
     c = np.zeros((S, 4, 2, M))
-    for e, free, fixed in ((0, left, prob.start_state), (1, right, prob.end_state)):
-        j = np.nonzero(~free)[0]
+    for e, j, fixed in ((0, 0, prob.start_state), (1, S - 1, prob.end_state)):
         fixed = np.asarray(fixed, float)
-        c[j] += v[e][j][:, :, None, :] * fixed[0][:, None] + a[e][j][:, :, None, :] * fixed[1][:, None]
+        c[j] += v[e][j][:, None, :] * fixed[0][:, None] + a[e][j][:, None, :] * fixed[1][:, None]
     pos = prob.positions
     c += (Hb[None, :, :, 0] * hp[:, :, None])[:, :, None, :] * pos[:-1, None, :, None] + (
         Hb[None, :, :, 3] * hp[:, :, None]
