@@ -280,8 +280,10 @@ def series_derivatives_at(s, segment, order: int, states, coeffs, h) -> np.ndarr
 
     The same representation and formula, for a piecewise trajectory sampled at times that
     fall on different segments (a recording's clock): point p is evaluated on segment
-    ``segment[p]`` only, with one table of the basis functions for all points and the
-    segments' weights gathered per point, instead of every segment at every time.
+    ``segment[p]`` only. One table of the basis functions serves all points; the points are
+    taken in segment order (sorted and put back if they are not), so that each segment's
+    points are one slice of it, and two matrix products per segment give their derivatives.
+    :func:`series_derivatives` instead evaluates every segment at every time.
 
     Parameters
     ----------
