@@ -48,6 +48,32 @@ def test_stacked_and_piecewise_kernels_agree_on_one_segment(plane):
     np.testing.assert_allclose(o_s.coeffs, o_p.solution.coeffs, rtol=0, atol=1e-10 * np.abs(o_s.coeffs).max())
 
 
+@pytest.mark.parametrize("kernel", ["stacked", "piecewise"])
+def test_the_gomi_osu_fixed_point_starts_from_a_given_tau(kernel):
+    """Started at its own fixed point's mean torques, the fixed point needs no update (one solve,
+    no viscosity iteration) and gives the cold start's B; started elsewhere, it still gets there."""
+    from armtraj._model.viscosity import tau_of
+
+    knots = np.array([0.0, 0.8]) if kernel == "stacked" else np.array([0.0, 0.35, 0.8])
+    postures = np.radians(
+        [[20.0, 95.0], [70.0, 40.0]] if kernel == "stacked" else [[20.0, 95.0], [45, 80], [70.0, 40.0]]
+    )
+    prob = Problem(ARM, "horizontal", knots, postures, np.zeros((2, 2)))
+
+    def make():
+        return st.StackedKernel(StackedProblems.of([prob])) if kernel == "stacked" else pw.PiecewiseKernel(prob)
+
+    opts = armtraj.SolverOptions(basis_size=12)
+    cold = core.certify_cost(make(), opts, True)[0]
+    assert cold.viscosity_iterations >= 2
+    at = core.certify_cost(make(), opts, True, tau=tau_of(cold.B)[None])[0]
+    assert at.viscosity_iterations == 0 and at.iterations < cold.iterations
+    np.testing.assert_allclose(at.B, cold.B, rtol=0, atol=1e-12)
+    far = core.certify_cost(make(), opts, True, tau=np.array([[3.0, 0.5]]))[0]
+    np.testing.assert_allclose(far.B, cold.B, rtol=0, atol=1e-11)
+    assert far.cost == pytest.approx(cold.cost, rel=1e-12)
+
+
 def _three(options, **kw):
     """The same movement through solve, solve_many and solve_via (a via point on its own optimal path)."""
     one = armtraj.solve("ctc", START, END, T, options=options, throw=False, **kw)

@@ -174,3 +174,37 @@ def test_progress_reports_every_search_regeneration(aj_reach):
     assert len(calls) == ex.solves - 1 == len(ex.history)  # the final, certified solve is not part of the search
     assert calls[0][0] == "start" and calls[0][1] == 0
     assert [c[2] for c in calls] == [h["max_error"] for h in ex.history]
+
+
+def test_the_search_warm_starts_its_trials_and_finds_what_a_cold_search_finds(recording, monkeypatch):
+    """Every trial after the first starts from the movement it changes, and the search's Gomi–Osu
+    fixed point stops at SEARCH_VISCOSITY_TOL; the final regeneration is cold and certified. A
+    search without either (cold trials, B to 1e-12) picks the same via points, so the result is
+    the same to the bit, and its trials' errors agree to far below the tolerance."""
+    from armtraj.analysis import extract as ex_module
+
+    t, xy = recording
+    calls = []
+    real = ex_module.regenerate
+
+    def spy(*a, cold=False, **kw):
+        calls.append((kw.get("warm_start"), kw["options"]))
+        if cold:
+            kw["warm_start"] = None
+        return real(*a, **kw)
+
+    monkeypatch.setattr(ex_module, "regenerate", spy)
+    warm = extract_via_points(t, xy, 1e-3, viscosity=None, segment="none")
+    assert calls[0][0] is None and all(w is not None for w, _ in calls[1:-1]) and calls[-1][0] is None
+    assert {o.viscosity_tol for _, o in calls[:-1]} == {ex_module.SEARCH_VISCOSITY_TOL}
+    assert calls[-1][1].viscosity_tol == 1e-12 and calls[-1][1].certify
+    assert warm.result.converged and warm.result.viscosity_iterations > 0  # the Gomi-Osu rule ran
+
+    monkeypatch.setattr(ex_module, "regenerate", lambda *a, **kw: spy(*a, cold=True, **kw))
+    monkeypatch.setattr(ex_module, "SEARCH_VISCOSITY_TOL", 1e-12)
+    cold = extract_via_points(t, xy, 1e-3, viscosity=None, segment="none")
+    np.testing.assert_array_equal(warm.via_index, cold.via_index)
+    assert warm.solves == cold.solves and warm.max_error == cold.max_error
+    np.testing.assert_array_equal(warm.hand, cold.hand)
+    errors = [[h["max_error"] for h in e.history] for e in (warm, cold)]
+    np.testing.assert_allclose(errors[0], errors[1], rtol=0, atol=5e-8)  # m, against a tolerance of 1e-3

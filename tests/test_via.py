@@ -282,3 +282,83 @@ def test_knot_jumps_and_joint_limits_are_made_when_first_read(monkeypatch):
     assert again.elbow_range == r.elbow_range and again.within_joint_limits == r.within_joint_limits
     np.testing.assert_array_equal(again.knot_jumps, r.knot_jumps)
     assert r.to_dict()["knot_jumps"] == np.asarray(r.knot_jumps).tolist()
+
+
+def test_the_duration_gradient_is_made_when_first_read(monkeypatch):
+    """Given via times need no gradient to move them: it is made on first reading, with the
+    numbers the planner gives, and an unread result pickles and reads the same afterwards."""
+    import pickle
+
+    from armtraj._solvers import via as via_module
+
+    calls = []
+    real = via_module.plan_duration_gradient
+    monkeypatch.setattr(via_module, "plan_duration_gradient", lambda p: calls.append(1) or real(p))
+    r = armtraj.solve_via("ctc", start=(-0.1, 0.35), end=(0.2, 0.45), via=[(0.05, 0.5)], via_times=[0.5], duration=1.0)
+    assert calls == []
+    again = pickle.loads(pickle.dumps(r))
+    g = r.duration_gradient
+    assert len(calls) == 1 and g.shape == (2,) and np.all(np.isfinite(g))
+    np.testing.assert_array_equal(again.duration_gradient, g)
+    assert r.to_dict()["duration_gradient"] == g.tolist()
+
+
+WARM_VIAS = [(0.1, 0.3), (0.18, 0.4)]
+
+
+@pytest.mark.parametrize("times", ["given", "optimal"])
+def test_a_warm_start_changes_the_iterations_not_the_answer(times, monkeypatch):
+    """A result through the via points moved a little starts Newton's method and the Gomi–Osu
+    fixed point (of the first solve, where the times are optimized): fewer iterations, the cold
+    start's answer to its tolerances."""
+    from armtraj._solvers.plan import Planner
+
+    starts = []
+    real = Planner.solve
+    monkeypatch.setattr(
+        Planner, "solve", lambda self, k, warm=None, start=None: starts.append(start) or real(self, k, warm, start)
+    )
+    moved = dict(via=[(0.1, 0.31), (0.18, 0.4)], via_times=[0.42, 0.8], times=times)
+    near = armtraj.solve_via("ctc", (0.2, 0.42), (0.0, 0.45), 1.2, WARM_VIAS, via_times=[0.4, 0.8])
+    cold = armtraj.solve_via("ctc", (0.2, 0.42), (0.0, 0.45), 1.2, **moved)
+    starts.clear()
+    warm = armtraj.solve_via("ctc", (0.2, 0.42), (0.0, 0.45), 1.2, warm_start=near, **moved)
+    assert starts[0].trajectory is near.trajectory and all(s is None for s in starts[1:])
+    assert warm.converged and cold.converged
+    if times == "given":  # one solve, whose iterations the result reports
+        assert warm.iterations < cold.iterations
+    assert warm.cost == pytest.approx(cold.cost, rel=1e-9)
+    np.testing.assert_allclose(warm.via_times, cold.via_times, atol=1e-6)
+    t = np.linspace(0.0, 1.2, 97)
+    np.testing.assert_allclose(warm.trajectory.derivatives(t, 0), cold.trajectory.derivatives(t, 0), atol=1e-6)
+
+
+def test_a_warm_start_through_other_via_points_starts_the_viscosity_only():
+    from armtraj._model.viscosity import gomi_osu
+    from armtraj._solvers.plan import Start
+    from armtraj._solvers.problem import Problem
+    from armtraj._solvers.via import _start_of
+
+    two = armtraj.solve_via("ctc", (0.2, 0.42), (0.0, 0.45), 1.2, WARM_VIAS, via_times=[0.4, 0.8])
+    one = dict(via=[(0.1, 0.31)], via_times=[0.42])
+    cold = armtraj.solve_via("ctc", (0.2, 0.42), (0.0, 0.45), 1.2, **one)
+    warm = armtraj.solve_via("ctc", (0.2, 0.42), (0.0, 0.45), 1.2, warm_start=two, **one)
+    assert warm.cost == pytest.approx(cold.cost, rel=1e-9)
+    start = _start_of(two)
+    np.testing.assert_allclose(gomi_osu(start.tau), two.viscosity, rtol=1e-14)
+    prob = Problem(two.arm, "horizontal", np.array([0.0, 0.42, 1.2]), two.via_angles[[0, 0, 1]], np.zeros((2, 2)))
+    assert start.solution(prob) is None  # two segments, not three
+    three = Problem(two.arm, "horizontal", np.r_[0.0, two.via_times, 1.2], np.zeros((4, 2)), np.zeros((2, 2)))
+    sol = start.solution(three)
+    np.testing.assert_array_equal(sol.coeffs, two.trajectory.segment_coeffs)
+    # a point-to-point result has no knot states to give, nor a spline's trajectory Jacobi terms
+    assert Start(armtraj.solve("ctc", (0.2, 0.42), (0.0, 0.45), 1.2).trajectory).solution(three) is None
+    # a constant B that is no mean torques' Gomi-Osu viscosity starts nothing of the fixed point
+    assert _start_of(armtraj.solve("ctc", (0.2, 0.42), (0.0, 0.45), 1.2, viscosity=[[0, 0], [0, 0]])).tau is None
+
+
+def test_a_warm_start_must_be_a_result():
+    with pytest.raises(
+        InputError, match="warm_start: expected a result of armtraj.solve or armtraj.solve_via, got dict"
+    ):
+        armtraj.solve_via("ctc", (0.2, 0.42), (0.0, 0.45), 1.2, WARM_VIAS, via_times=[0.4, 0.8], warm_start={})

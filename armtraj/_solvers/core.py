@@ -292,7 +292,7 @@ class _Book:
         self.final: list = [None] * n
 
 
-def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int | None = None) -> list:
+def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int | None = None, tau=None) -> list:
     """Galerkin optimum of every problem of ``kernel``, certified by basis enrichment.
 
     ``opts.levels`` gives the basis sizes: Newton's method converges at the
@@ -316,6 +316,10 @@ def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int |
     solution); the levels then begin one size below it, so that a sequence of
     warm-started solves (re-planning, via-time optimization) does not climb in K.
 
+    ``tau`` (n, 2): the mean absolute torques (N·m) that start the Gomi–Osu
+    fixed point, a nearby movement's (an extraction's trials start from the
+    movement they change); default those of the kernel's initial solution.
+
     Returns one :class:`Outcome` per problem, in order.
     """
     n = kernel.n
@@ -326,11 +330,12 @@ def certify_cost(kernel, opts: SolverOptions, gomi_osu_rule: bool, warm_K: int |
         sizes = sizes[max(0, min(first - 1, len(sizes) - 2)) :]
     enrich = not fixed
     ntol = newton_tolerance(opts)
-    U0, G0 = kernel.initial(sizes[0], need_torque=gomi_osu_rule)
+    U0, G0 = kernel.initial(sizes[0], need_torque=gomi_osu_rule and tau is None)
     B = np.array(kernel.B, dtype=float)
+    tau0 = tau
     tau = np.zeros((n, 2))  # Gomi-Osu: the mean |tau_i| B is made of
     if gomi_osu_rule:
-        tau[:] = G0
+        tau[:] = G0 if tau0 is None else tau0
         B[:] = gomi_osu(tau)
     tol_gomi = 0.1 * opts.cost_tol if gomi_osu_rule else opts.cost_tol
     if hasattr(kernel, "certify"):

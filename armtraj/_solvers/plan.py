@@ -22,13 +22,13 @@ from armtraj._solvers.core import certify_cost, certify_residual
 from armtraj._solvers.kernels.piecewise import PiecewiseKernel, duration_gradient, segment_costs
 from armtraj._solvers.kernels.stacked import StackedKernel
 from armtraj._solvers.options import SolverOptions
-from armtraj._solvers.problem import Problem, StackedProblems
+from armtraj._solvers.problem import Layout, Problem, SpectralSolution, StackedProblems
 from armtraj._basis.splines import quintic_spline_states, spline_duration_gradient, spline_segment_costs
 from armtraj._solvers.status import Outcome
 from armtraj._trajectory import HandSplineTrajectory, PiecewiseTrajectory, SpectralTrajectory, Trajectory
 from armtraj._model.viscosity import gomi_osu, mean_abs_torque
 
-__all__ = ["Planner", "Plan"]
+__all__ = ["Planner", "Plan", "Start"]
 
 
 @dataclass
@@ -40,6 +40,40 @@ class Plan:
     B: np.ndarray
     outcome: Outcome | None = None  # spectral Outcome (tc, ctc) or None (closed forms)
     states: np.ndarray | None = None  # knot states of the spline (hj: hand, aj: joints)
+
+
+@dataclass(frozen=True)
+class Start:
+    """Where a torque-change solve starts, taken from another solved movement nearby.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        Its trajectory. When it is piecewise with as many segments as the new
+        movement, its Jacobi coefficients and the velocities and accelerations
+        at its inner knots start Newton's method (the new movement's own knot
+        positions replace its); else the minimum angle-jerk spline does.
+    tau : ndarray (2,) or None
+        Its mean absolute torques (N·m), the start of the Gomi–Osu fixed
+        point (else the start trajectory's); ignored with a constant B.
+
+    Only where the iterations begin: the solve's tolerances, its certificate
+    and its answer are those of a cold start (to the tolerances).
+    """
+
+    trajectory: Trajectory
+    tau: np.ndarray | None = None
+
+    def solution(self, prob: Problem) -> SpectralSolution | None:
+        """The unknowns of ``prob`` at the trajectory's basis size, or None where it does not carry over."""
+        traj = self.trajectory
+        if not isinstance(traj, PiecewiseTrajectory) or len(traj.knots) != prob.n_seg + 1:
+            return None
+        coeffs = traj.segment_coeffs
+        if coeffs.shape[1] == 0:  # a spline: no Jacobi terms, the cold start is the same kind
+            return None
+        layout = Layout(prob, coeffs.shape[1] - 1, lean=True)
+        return SpectralSolution(layout.pack(coeffs, traj.states), layout, 0, True, "warm start")
 
 
 class Planner:
@@ -87,7 +121,13 @@ class Planner:
         d = hand_derivatives(self.arm, th, joint_state[0], joint_state[1], plane=self.plane)
         return np.stack([d[1], d[2]])
 
-    def solve(self, knots, warm: Plan | None = None) -> Plan:
+    def solve(self, knots, warm: Plan | None = None, start: Start | None = None) -> Plan:
+        """Plan the movement for the knot times ``knots`` (s, from 0 to T).
+
+        ``warm``: a plan of this planner (other knot times) to start from, as
+        the via-time optimization does; ``start``: a :class:`Start` from
+        another movement (used only without ``warm``).
+        """
         knots = np.asarray(knots, float)
         crit = self.criterion
         if crit == "hand-jerk":
@@ -127,6 +167,7 @@ class Planner:
             self.kind == "gomi-osu",
             self.options,
             warm.outcome if (warm is not None and warm.outcome is not None) else None,
+            None if warm is not None else start,
         )
         if o.solution is not None:
             seg = segment_costs(o.layout, o.solution.u)
@@ -148,13 +189,18 @@ class Planner:
         theorem). With the Gomi–Osu rule B is held at its fixed point, which
         neglects how B would move with the times.
         """
-        if plan.outcome is None:
-            return spline_duration_gradient(plan.knots, plan.states)
-        # only via-point plans ask (the via-time optimization), and those come from the piecewise kernel
-        return duration_gradient(plan.outcome.layout, plan.outcome.solution.u)
+        return plan_duration_gradient(plan)
 
 
-def solve_torque_change(prob: Problem, gomi_osu_rule: bool, opts: SolverOptions, warm=None):
+def plan_duration_gradient(plan: Plan) -> np.ndarray:
+    """:meth:`Planner.duration_gradient` of ``plan`` (it needs nothing of the planner)."""
+    if plan.outcome is None:
+        return spline_duration_gradient(plan.knots, plan.states)
+    # only via-point plans ask (the via-time optimization), and those come from the piecewise kernel
+    return duration_gradient(plan.outcome.layout, plan.outcome.solution.u)
+
+
+def solve_torque_change(prob: Problem, gomi_osu_rule: bool, opts: SolverOptions, warm=None, start: Start | None = None):
     """The :class:`~armtraj._solvers.status.Outcome` of one torque-change problem through the core.
 
     The kernel follows from the problem and the certificate: the cost
@@ -162,18 +208,24 @@ def solve_torque_change(prob: Problem, gomi_osu_rule: bool, opts: SolverOptions,
     :func:`armtraj.solve_many` runs on many) and the piecewise kernel through
     via points; the residual certificate, whose Galerkin quadrature (2K + 32
     nodes) and collocation polish it needs, the piecewise kernel. ``warm``, an
-    Outcome of the same knots, warm-starts.
+    Outcome of as many knots (the same or moved), warm-starts; without it, a
+    :class:`Start` from another movement may (through via points).
     """
+    solution, tau = (None, None) if warm is None else (warm.solution, None)
+    if warm is None and start is not None and prob.n_seg > 1:
+        solution = start.solution(prob)
+        tau = None if start.tau is None else np.asarray(start.tau, float)[None]
     if opts.certificate == "residual":
-        return certify_residual(prob, gomi_osu_rule, opts, None if warm is None else warm.solution)
+        return certify_residual(prob, gomi_osu_rule, opts, solution)
     warm_K = None if warm is None else warm.K
     if prob.n_seg == 1:
         probs = StackedProblems.of([prob])
-        start = None if warm is None else _coefficients(warm)[None]
-        kernel = StackedKernel(probs, start)
+        coeffs = None if warm is None else _coefficients(warm)[None]
+        kernel = StackedKernel(probs, coeffs)
     else:
-        kernel = PiecewiseKernel(prob, lean=True, start=None if warm is None else warm.solution)
-    return certify_cost(kernel, opts, gomi_osu_rule, warm_K)[0]
+        kernel = PiecewiseKernel(prob, lean=True, start=solution)
+        warm_K = solution.K if warm is None and solution is not None else warm_K
+    return certify_cost(kernel, opts, gomi_osu_rule, warm_K, tau)[0]
 
 
 def certify_point(

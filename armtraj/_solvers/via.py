@@ -39,9 +39,10 @@ from armtraj._parallel import single_thread_blas
 from armtraj._errors import ConvergenceError, InputError
 from armtraj._model.kinematics import check_elbow, forward_kinematics, inverse_kinematics
 from armtraj._model.criteria import criterion_viscosity
+from armtraj._model.viscosity import tau_of
 from armtraj._solvers import frames
 from armtraj._solvers.options import SolverOptions, TimeOptions, resolve_options
-from armtraj._solvers.plan import Planner
+from armtraj._solvers.plan import Planner, Start, plan_duration_gradient
 from armtraj._solvers.point_to_point import (
     Deferred,
     LazySamples,
@@ -208,7 +209,7 @@ class ViaResult(SolveResult):
         return frames.solve_html(self)
 
 
-defer_fields(ViaResult, ("knot_jumps",))
+defer_fields(ViaResult, ("knot_jumps", "duration_gradient"))
 
 
 def _via_points(arm, plane, via, via_angles):
@@ -304,6 +305,7 @@ def solve_via(
     time_options: TimeOptions | None = None,
     throw: bool = True,
     progress=None,
+    warm_start: SolveResult | None = None,
 ) -> ViaResult:
     r"""Optimal trajectory through via points, with given or optimized via times.
 
@@ -338,6 +340,16 @@ def solve_via(
         can exceed ``time_options.max_iter`` when the Gomi–Osu viscosity's
         outer loop of ``times="optimal"`` runs several rounds); not called
         for given times. For progress bars; it must not raise.
+    warm_start : SolveResult, optional
+        A solved movement nearby to start from (the same through one via
+        point moved, say, as an extraction tries): its viscosity starts the
+        Gomi–Osu fixed point and, through as many via points, its trajectory
+        starts Newton's method (at its basis size). Where the via times are
+        optimized, it starts the first solve (each later one starts from the
+        one before). It changes where the iterations begin, not the
+        tolerances: the answer is the cold start's to those. Used by the
+        torque-change criteria; the closed forms (hand and angle jerk) need no
+        start.
 
     Returns
     -------
@@ -382,6 +394,7 @@ def solve_via(
         topts0 = time_options or TimeOptions()
         t0 = _initial_times(initial, via_times, n_via, T, seed, topts0.min_fraction)
     s0, s1 = check_state("start_state", start_state), check_state("end_state", end_state)
+    start_from = _start_of(warm_start)
     opts = resolve_options(options, method, basis_size)
     if opts.method != "galerkin" and crit in ("torque-change", "commanded-torque-change"):
         raise InputError(f"method: {opts.method!r} solves point-to-point movements only; use galerkin with via points")
@@ -394,16 +407,15 @@ def solve_via(
         planner = Planner(crit, arm, plane, joints, hands, s0, s1, kind, B, opts)
         knots0 = np.concatenate([[0.0], t0, [T]])
         if times == "given":
-            plan = planner.solve(knots0)
+            plan = planner.solve(knots0, start=start_from)
             hist, std_hist, n_it, t_ok, note = [plan.cost], [float(np.std(_dt_prime(plan)))], 0, True, ""
         elif times == "wada2004":
-            plan, hist, std_hist, n_it, t_ok, note = _wada2004(planner, knots0, topts, progress)
+            plan, hist, std_hist, n_it, t_ok, note = _wada2004(planner, knots0, topts, progress, start_from)
         else:
-            plan, hist, std_hist, n_it, t_ok, note = _optimal(planner, knots0, topts, progress)
+            plan, hist, std_hist, n_it, t_ok, note = _optimal(planner, knots0, topts, progress, start_from)
         timings["solve"] = time.perf_counter() - t_start
         fields = outcome_fields(plan.outcome, opts)
         fields["cost"] = plan.cost
-        grad = planner.duration_gradient(plan)
         traj = plan.trajectory
         # made when first read: a search (extraction) solves many trials and reads neither
         # (partials of module functions, not lambdas: results cross process boundaries unread)
@@ -411,6 +423,8 @@ def solve_via(
             Deferred(functools.partial(trajectory_limit_fields, traj), ("elbow_range", "within_joint_limits")).fields()
         )
         jumps = Deferred(functools.partial(_knot_jump_fields, traj, plan.knots), ("knot_jumps",))
+        # given times need no gradient to move them: made when read
+        grad = Deferred(functools.partial(_gradient_fields, plan), ("duration_gradient",))
     fields["solve_status"] = fields["status"]
     if not t_ok:
         # the solve's own failure, if any, is the more basic one and keeps the status
@@ -458,7 +472,7 @@ def solve_via(
         time_converged=t_ok,
         cost_history=hist,
         dt_std_history=std_hist,
-        duration_gradient=grad,
+        **grad.fields(),
         request=request,
         **jumps.fields(),
         **fields,
@@ -466,6 +480,24 @@ def solve_via(
     if throw and not res.converged:
         raise ConvergenceError(f"{crit} via-point solve did not converge ({res.status}): {res.message}", res)
     return res
+
+
+def _start_of(warm_start) -> Start | None:
+    """The :class:`~armtraj._solvers.plan.Start` of ``solve_via``'s ``warm_start`` (validated)."""
+    if warm_start is None:
+        return None
+    if not isinstance(warm_start, SolveResult):
+        raise InputError(
+            f"warm_start: expected a result of armtraj.solve or armtraj.solve_via, got {type(warm_start).__name__}"
+        )
+    tau = tau_of(np.asarray(warm_start.viscosity, float))
+    # a constant B need not be any mean torques' Gomi-Osu viscosity: then only the trajectory starts
+    usable = bool(np.all(np.isfinite(tau)) and np.all(tau >= 0.0))
+    return Start(warm_start.trajectory, tau if usable else None)
+
+
+def _gradient_fields(plan) -> dict:
+    return {"duration_gradient": plan_duration_gradient(plan)}
 
 
 def _knot_jump_fields(traj, knots) -> dict:
@@ -494,11 +526,11 @@ def _dt_prime(plan) -> np.ndarray:
     return 2.0 * plan.segment_costs / np.diff(plan.knots)
 
 
-def _wada2004(planner, knots0, topts: TimeOptions, progress=None):
+def _wada2004(planner, knots0, topts: TimeOptions, progress=None, start=None):
     """The paper's iteration; returns (plan, cost history, std history, iterations, converged, note)."""
     T = knots0[-1]
     knots = knots0.copy()
-    plan = planner.solve(knots)
+    plan = planner.solve(knots, start=start)
     hist, std_hist = [plan.cost], [float(np.std(_dt_prime(plan)))]
     moves: list[float] = []
     for it in range(1, topts.max_iter + 1):
@@ -543,7 +575,7 @@ def _wada2004(planner, knots0, topts: TimeOptions, progress=None):
     return plan, hist, std_hist, topts.max_iter, False, ""
 
 
-def _optimal_fixed(planner, knots0, topts: TimeOptions, progress=None):
+def _optimal_fixed(planner, knots0, topts: TimeOptions, progress=None, start=None):
     from scipy.optimize import minimize
 
     T = knots0[-1]
@@ -572,7 +604,7 @@ def _optimal_fixed(planner, knots0, topts: TimeOptions, progress=None):
             cache[key] = (plan, g, p)
         return cache[key]
 
-    plan0 = planner.solve(knots0)
+    plan0 = planner.solve(knots0, start=start)
     state["plan"] = plan0
     c0 = plan0.cost
     hist, std_hist = [plan0.cost], [float(np.std(_dt_prime(plan0)))]
@@ -620,15 +652,15 @@ def _optimal_fixed(planner, knots0, topts: TimeOptions, progress=None):
     return plan, hist, std_hist, int(res.nit), ok, ""
 
 
-def _optimal(planner, knots0, topts: TimeOptions, progress=None):
+def _optimal(planner, knots0, topts: TimeOptions, progress=None, start=None):
     """Optimal via times. With the Gomi–Osu rule B depends on the trajectory and is not a
     minimizer, so the envelope gradient holds only at fixed B: optimize the times at fixed B,
     update B to its fixed point at those times, and repeat until B stops changing."""
     if planner.kind != "gomi-osu":
-        return _optimal_fixed(planner, knots0, topts, progress)
+        return _optimal_fixed(planner, knots0, topts, progress, start)
     import copy
 
-    plan = planner.solve(knots0)
+    plan = planner.solve(knots0, start=start)
     hist, std_hist, total = [plan.cost], [float(np.std(_dt_prime(plan)))], 0
     knots = knots0
     for _ in range(20):

@@ -477,6 +477,7 @@ def regenerate(
     throw=True,
     start_state=None,
     end_state=None,
+    warm_start=None,
 ):
     """The movement through the samples ``via_index`` of ``(t, xy)`` (start and end: first and last sample).
 
@@ -485,7 +486,9 @@ def regenerate(
     samples' own times; ``times`` other than ``"given"`` optimizes them
     (starting from ``via_times`` unless ``initial_times`` says otherwise).
     ``start_state``, ``end_state``: joint velocities and accelerations at the
-    ends (as for :func:`armtraj.solve`; default rest). Returns (result,
+    ends (as for :func:`armtraj.solve`; default rest). ``warm_start``: a
+    result to start from, through via points (:func:`armtraj.solve_via`).
+    Returns (result,
     regenerated hand at the times ``t`` (n, 2)).
     """
     t = np.asarray(t, float)
@@ -517,6 +520,7 @@ def regenerate(
             initial_times=initial_times or ("given" if times != "given" else None),
             seed=seed,
             time_options=time_options,
+            warm_start=warm_start,
             **common,
         )
     return r, r.trajectory.hand(np.clip(tt, 0.0, T))
@@ -527,6 +531,13 @@ def _count(name: str, value, minimum: int) -> int:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or int(value) < minimum:
         raise InputError(f"{name}: expected an integer >= {minimum}, got {value!r}")
     return int(value)
+
+
+#: The Gomi–Osu fixed point's tolerance (N·m·s/rad) in an extraction's search (the final
+#: regeneration keeps ``options.viscosity_tol``). Stopping at 1e-6 instead of 1e-12 moved the
+#: regenerated hand by 1.1e-8 m at most (LASA shapes, the tests' movements; 3e-7 m at 1e-4),
+#: far below any tolerance a recording allows; it saves one of a trial's three solves.
+SEARCH_VISCOSITY_TOL = 1e-6
 
 
 def measured_state(arm, plane, p, v, a) -> np.ndarray:
@@ -648,15 +659,36 @@ def extract_via_points(
 
     base = options or SolverOptions()
     # The search needs trajectories, not certificates: a fixed basis without the polish is
-    # accurate to far below any sensible tolerance, and several times faster.
-    search = dataclasses.replace(base, basis_size=search_basis_size, certify=False) if search_basis_size else base
+    # accurate to far below any sensible tolerance, and several times faster; so is the
+    # Gomi-Osu fixed point to SEARCH_VISCOSITY_TOL instead of the certified 1e-12.
+    search = (
+        dataclasses.replace(
+            base,
+            basis_size=search_basis_size,
+            certify=False,
+            viscosity_tol=max(base.viscosity_tol, SEARCH_VISCOSITY_TOL),
+        )
+        if search_basis_size
+        else base
+    )
 
-    def evaluate(idx, step):
+    def evaluate(idx, step, parent=None):
+        """Regenerate through idx; a trial starts from the movement it changes (``parent``)."""
         nonlocal solves
         solves += 1
         try:
             r, hand = regenerate(
-                criterion, st, sp, idx, plane=plane, arm=arm, viscosity=viscosity, options=search, throw=False, **states
+                criterion,
+                st,
+                sp,
+                idx,
+                plane=plane,
+                arm=arm,
+                viscosity=viscosity,
+                options=search,
+                throw=False,
+                warm_start=parent,
+                **states,
             )
         except ArmtrajError as exc:
             return None, None, np.inf, np.inf, str(exc)
@@ -693,7 +725,7 @@ def extract_via_points(
                         if not allowed(k, others):
                             continue
                         trial = sorted(others + [k])
-                        r2, d2, e2, rm2, why = evaluate(trial, "slide")
+                        r2, d2, e2, rm2, why = evaluate(trial, "slide", r)
                         if r2 is not None and score(e2, rm2) < score(emax, erms) * (1 - 1e-9):
                             idx, r, d, emax, erms = trial, r2, d2, e2, rm2
                             k_cur, improved = k, True
@@ -715,7 +747,7 @@ def extract_via_points(
                 if k not in idx:
                     continue
                 trial = [j for j in idx if j != k]
-                r2, d2, e2, rm2, why = evaluate(trial, "prune")
+                r2, d2, e2, rm2, why = evaluate(trial, "prune", r)
                 if r2 is None:
                     continue
                 cand = (trial, r2, d2, e2, rm2)
@@ -743,7 +775,7 @@ def extract_via_points(
         if cand is None:
             break
         trial = sorted(idx + [cand])
-        r2, d2, e2, rm2, why = evaluate(trial, "insert")
+        r2, d2, e2, rm2, why = evaluate(trial, "insert", r)
         if r2 is None:  # that point cannot be planned through: never try it again
             rejected.add(cand)
             continue
