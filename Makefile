@@ -23,13 +23,17 @@ demo: $(VENV)/.installed-plot
 
 # pytest on every core (pytest-xdist), the tests spread one by one (which balances the two cores
 # better than --dist loadfile: 178 s against 214 s), except those of an xdist_group, which run on
-# one worker (test_reproduce's module fixture, the reproduce run, is then computed once)
+# one worker (test_reproduce's module fixture, the reproduce run, is then computed once).
+# Bytecode is written (into the ignored __pycache__ folders) even where the environment sets
+# PYTHONDONTWRITEBYTECODE: the suite starts hundreds of Python processes, each of which would
+# otherwise compile armtraj again (0.3 s), and each worker would rewrite every test module's
+# asserts again (pytest caches them as bytecode); 19 s of CPU on this machine.
 test: $(VENV)/.installed-dev
 	$(BIN)/ruff check armtraj tests benchmarks docs
 	$(BIN)/ruff format --check armtraj tests benchmarks docs
 	$(BIN)/mypy
 	$(BIN)/armtraj warmup
-	$(BIN)/python -m pytest -q -n auto --dist loadgroup
+	env -u PYTHONDONTWRITEBYTECODE $(BIN)/python -m pytest -q -n auto --dist loadgroup
 
 docs: $(VENV)/.installed-docs
 	$(BIN)/python -m sphinx -b html -W --keep-going -q docs/api docs/api/_build/html

@@ -70,3 +70,42 @@ def setup(app):
     # attributes that have a class-level default from the object itself
     app.connect("autodoc-process-docstring", _process_docstring, priority=100)
     app.connect("autodoc-process-docstring", _process_docstring, priority=900)
+    # numpydoc's own setup (run before this one) resets its get_doc_object: replace it here
+    _nd.get_doc_object = _get_doc_object
+
+
+# -- numpydoc's template, made once -------------------------------------------------------------
+# numpydoc 1.11's get_doc_object builds a jinja environment and compiles its docstring template
+# on every call (twice per documented object: the docstring and the signature), about a fifth
+# of this build. The template does not change during a build: this makes it once per builder,
+# as numpydoc does, and hands it in through the config that get_doc_object_orig reads it from.
+import numpydoc.docscrape_sphinx as _ds  # noqa: E402
+import numpydoc.numpydoc as _nd  # noqa: E402
+
+_templates: dict = {}
+
+
+def _template(builder):
+    if id(builder) not in _templates:
+        dirs = [os.path.join(os.path.dirname(_ds.__file__), "templates")]
+        if builder is not None:
+            loader = _ds.BuiltinTemplateLoader()
+            loader.init(builder, dirs=dirs)
+        else:
+            loader = _ds.FileSystemLoader(dirs)
+        _templates[id(builder)] = _ds.SandboxedEnvironment(loader=loader).get_template("numpydoc_docstring.rst")
+    return _templates[id(builder)]
+
+
+def _get_doc_object(obj, what=None, doc=None, config=None, builder=None):
+    config = {} if config is None else config
+    config["template"] = _template(builder)
+    return _ds.get_doc_object_orig(
+        obj,
+        what=what,
+        doc=doc,
+        config=config,
+        class_doc=_ds.SphinxClassDoc,
+        func_doc=_ds.SphinxFunctionDoc,
+        obj_doc=_ds.SphinxObjDoc,
+    )
