@@ -534,10 +534,11 @@ def _count(name: str, value, minimum: int) -> int:
 
 
 #: The Gomi–Osu fixed point's tolerance (N·m·s/rad) in an extraction's search (the final
-#: regeneration keeps ``options.viscosity_tol``). Stopping at 1e-6 instead of 1e-12 moved the
-#: regenerated hand by 1.1e-8 m at most (LASA shapes, the tests' movements; 3e-7 m at 1e-4),
-#: far below any tolerance a recording allows; it saves one of a trial's three solves.
-SEARCH_VISCOSITY_TOL = 1e-6
+#: regeneration keeps ``options.viscosity_tol``). With warm starts, stopping at 1e-5 instead of
+#: 1e-12 moved the search's errors by 5.5e-8 m at most (1.1e-8 m at 1e-6; LASA GShape, Angle,
+#: Sshape and CShape, each with the same via points and solves), far below any tolerance a
+#: recording allows; most trials then need one solve instead of three.
+SEARCH_VISCOSITY_TOL = 1e-5
 
 
 def measured_state(arm, plane, p, v, a) -> np.ndarray:
@@ -593,8 +594,11 @@ def extract_via_points(
         No two via points (or a via point and an end) closer than this many samples (>= 1).
     search_basis_size : int or None
         K of the solves during the search (fixed, not certified: the search
-        only needs trajectories); None searches with ``options`` as given.
-        The final regeneration always uses ``options`` and is certified.
+        only needs trajectories), with the Gomi–Osu viscosity iterated to
+        :data:`SEARCH_VISCOSITY_TOL` and every trial started from the movement
+        it changes; None searches with ``options`` as given (still warm-started).
+        The final regeneration always uses ``options``, from a cold start, and
+        is certified.
     segment : {"onset", "none"}
         ``"onset"`` (default, as ``armtraj extract``): low-pass filter at
         ``cutoff`` Hz and cut at the 5 % onset and offset; ``"none"``: the
