@@ -59,7 +59,15 @@ from tqdm import tqdm
 
 from armtraj._errors import InputError, MissingDependencyError, require
 
-__all__ = ["BACKENDS", "MissingDependencyError", "map_chunks", "pool_size", "resolve_workers", "single_thread_blas"]
+__all__ = [
+    "BACKENDS",
+    "MissingDependencyError",
+    "check_workers",
+    "map_chunks",
+    "pool_size",
+    "resolve_workers",
+    "single_thread_blas",
+]
 
 #: The backends of :func:`map_chunks`.
 BACKENDS = ("serial", "thread", "process", "dask")
@@ -170,9 +178,14 @@ def _positive_int(name: str, value) -> int | None:
     return int(value)
 
 
+def check_workers(workers: int | None) -> int | None:
+    """``workers`` checked: a positive integer (returned as an int), or None (the caller's default)."""
+    return _positive_int("workers", workers)
+
+
 def resolve_workers(workers: int | None) -> int:
     """``workers`` checked (a positive integer), or the machine's cores if None."""
-    n = _positive_int("workers", workers)
+    n = check_workers(workers)
     return n if n is not None else (os.cpu_count() or 1)
 
 
@@ -314,8 +327,7 @@ def map_chunks(
     >>> map_chunks(math.sqrt, range(1000), workers=2, progress=True, desc="roots")   # doctest: +SKIP
     """
     items = list(items)
-    if backend is not None and backend not in BACKENDS:
-        raise InputError(f"backend: unknown value {backend!r}; expected one of {', '.join(BACKENDS)}")
+    backend = _check_backend(backend)
     n_workers = resolve_workers(workers)
     size = _positive_int("chunk_size", chunk_size)
     progress = _check_progress(progress)
@@ -337,6 +349,12 @@ def map_chunks(
         tracker.close()
 
 
+def _check_backend(backend: str | None) -> str | None:
+    if backend is not None and backend not in BACKENDS:
+        raise InputError(f"backend: unknown value {backend!r}; expected one of {', '.join(BACKENDS)}")
+    return backend
+
+
 def _plan(n: int, n_workers: int, size: int | None, backend: str | None) -> tuple[str, int, int]:
     """(backend, chunk size, workers) :func:`map_chunks` runs n > 0 items on: the default chunk size
     (about four chunks a worker), the default backend (processes when more than one worker gets a
@@ -354,9 +372,11 @@ def pool_size(
 ) -> int:
     """The workers (threads, processes or Dask workers) :func:`map_chunks` runs ``n_items`` items on,
     with the same arguments; 1 when it runs them in this process (or has none to run)."""
+    backend = _check_backend(backend)
+    n_workers, size = resolve_workers(workers), _positive_int("chunk_size", chunk_size)
     if int(n_items) <= 0:
         return 1
-    return _plan(int(n_items), resolve_workers(workers), _positive_int("chunk_size", chunk_size), backend)[2]
+    return _plan(int(n_items), n_workers, size, backend)[2]
 
 
 def _serial(fn, chunks, batched, tracker) -> list:

@@ -7,6 +7,7 @@ import pytest
 from scipy import stats
 
 import armtraj
+from armtraj import InputError
 from armtraj.analysis import compare as C
 from armtraj.analysis import recordings as R
 from armtraj.cli import main as compare_main
@@ -490,7 +491,7 @@ def test_process_pool_equals_serial_in_order_with_a_progress_callback():
 def test_default_workers_start_processes_only_for_enough_movements(monkeypatch):
     """Starting a process costs about as much as a hundred movements: below that the default runs in
     this process; beyond it one process per MIN_MOVEMENTS_PER_PROCESS movements, at most one per core."""
-    monkeypatch.setattr(C.os, "cpu_count", lambda: 8)
+    monkeypatch.setattr("os.cpu_count", lambda: 8)
     per = C.MIN_MOVEMENTS_PER_PROCESS
     assert [C.default_workers(n) for n in (0, 1, 12, per - 1, per, 2 * per, 3 * per - 1, 100 * per)] == [
         1,
@@ -502,7 +503,7 @@ def test_default_workers_start_processes_only_for_enough_movements(monkeypatch):
         2,
         8,
     ]
-    monkeypatch.setattr(C.os, "cpu_count", lambda: None)
+    monkeypatch.setattr("os.cpu_count", lambda: None)
     assert C.default_workers(10 * per) == 1
 
 
@@ -519,9 +520,17 @@ def test_analyse_by_default_runs_few_movements_here_and_says_so(monkeypatch):
         return real(fn, items, **kw)
 
     monkeypatch.setattr(C, "map_chunks", spy)
-    monkeypatch.setattr(C.os, "cpu_count", lambda: 2)
+    monkeypatch.setattr("os.cpu_count", lambda: 2)
     an = C.analyse(recs, arms, opts)
     assert seen[-1] == (None, 1) and an.workers == 1 and len(an.movements) == 12
     an2 = C.analyse(recs, arms, opts, workers=2)
     assert seen[-1] == (None, 2) and an2.workers == 2
     assert C.movements_csv_text(an2.movements) == C.movements_csv_text(an.movements)
+
+
+@pytest.mark.parametrize("workers", [0, -2, 2.5, True, "2"])
+def test_a_bad_worker_count_is_refused_before_any_work(workers, monkeypatch):
+    recs, arms = C.synthetic_movements("AJ", 2, seed=6)
+    monkeypatch.setattr(C, "map_chunks", lambda *a, **k: pytest.fail("work started"))
+    with pytest.raises(InputError, match="workers: expected a positive integer, got"):
+        C.analyse(recs, arms, workers=workers)

@@ -389,3 +389,18 @@ def test_the_first_solve_of_a_process_is_the_same_bits_as_the_next():
     )
     assert res.returncode == 0, res.stderr[-2000:]
     assert res.stdout.split() == ["True"]
+
+
+def test_pool_size_checks_its_arguments_as_map_chunks_does():
+    from armtraj._parallel import pool_size
+
+    for kw, match in (
+        ({"backend": "cluster"}, "backend: unknown value 'cluster'"),
+        ({"workers": 0}, "workers: expected a positive integer"),
+        ({"chunk_size": 1.5}, "chunk_size: expected a positive integer"),
+    ):
+        for n in (0, 4):
+            with pytest.raises(InputError, match=match):
+                pool_size(n, **kw)
+            with pytest.raises(InputError, match=match):
+                map_chunks(abs, range(n), **kw)

@@ -34,7 +34,6 @@ import csv
 import io as _stdio
 import itertools
 import math
-import os
 import warnings
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Sequence
@@ -45,7 +44,8 @@ from armtraj._errors import ArmtrajError, InputError
 from armtraj._model.arm import Arm
 from armtraj._model.dynamics import inverse_dynamics
 from armtraj._model.kinematics import check_plane, joint_derivatives
-from armtraj._parallel import map_chunks, pool_size
+from armtraj import _parallel
+from armtraj._parallel import map_chunks, pool_size, resolve_workers
 from armtraj._solvers import frames
 from armtraj._solvers.batch import solve_many
 from armtraj._solvers.point_to_point import solve
@@ -631,7 +631,7 @@ MIN_MOVEMENTS_PER_PROCESS = 96
 def default_workers(n_movements: int) -> int:
     """The processes :func:`analyse` runs on by default for ``n_movements`` movements: one per
     :data:`MIN_MOVEMENTS_PER_PROCESS` movements, at least one (this process), at most one per core."""
-    return max(1, min(os.cpu_count() or 1, int(n_movements) // MIN_MOVEMENTS_PER_PROCESS))
+    return max(1, min(resolve_workers(None), int(n_movements) // MIN_MOVEMENTS_PER_PROCESS))
 
 
 def analyse(
@@ -692,6 +692,7 @@ def analyse(
         Movements and skipped movements in input order, whatever the backend.
     """
     options = options or CompareOptions()
+    workers = _parallel.check_workers(workers)  # before any work: a bad count is refused, not rounded
     skipped = list(problems)
     n_read_problems = len(skipped)
     tasks, frames_used = [], {}
@@ -715,8 +716,7 @@ def analyse(
         tasks.append((rec, frame, options))
     if workers is None:
         # the default is the quick one: processes only for enough movements to repay their start
-        workers = default_workers(len(tasks)) if backend is None else (os.cpu_count() or 1)
-    workers = max(1, int(workers))
+        workers = default_workers(len(tasks)) if backend is None else resolve_workers(None)
     # a chunk's TC and CTC predictions are solved together, so chunks are large: two per worker,
     # at most CHUNK_MOVEMENTS movements (the progress still moves, and a batch beyond that gains little)
     chunk = max(1, min(CHUNK_MOVEMENTS, math.ceil(len(tasks) / (2 * workers))))
