@@ -306,8 +306,8 @@ def test_the_duration_gradient_is_made_when_first_read(monkeypatch):
 WARM_VIAS = [(0.1, 0.3), (0.18, 0.4)]
 
 
-@pytest.mark.parametrize("times", ["given", "optimal"])
-def test_a_warm_start_changes_the_iterations_not_the_answer(times, monkeypatch):
+@pytest.mark.parametrize("times, certificate", [("given", "cost"), ("optimal", "cost"), ("given", "residual")])
+def test_a_warm_start_changes_the_iterations_not_the_answer(times, certificate, monkeypatch):
     """A result through the via points moved a little starts Newton's method and the Gomi–Osu
     fixed point (of the first solve, where the times are optimized): fewer iterations, the cold
     start's answer to its tolerances."""
@@ -318,7 +318,8 @@ def test_a_warm_start_changes_the_iterations_not_the_answer(times, monkeypatch):
     monkeypatch.setattr(
         Planner, "solve", lambda self, k, warm=None, start=None: starts.append(start) or real(self, k, warm, start)
     )
-    moved = dict(via=[(0.1, 0.31), (0.18, 0.4)], via_times=[0.42, 0.8], times=times)
+    options = armtraj.SolverOptions(certificate=certificate)
+    moved = dict(via=[(0.1, 0.31), (0.18, 0.4)], via_times=[0.42, 0.8], times=times, options=options)
     near = armtraj.solve_via("ctc", (0.2, 0.42), (0.0, 0.45), 1.2, WARM_VIAS, via_times=[0.4, 0.8])
     cold = armtraj.solve_via("ctc", (0.2, 0.42), (0.0, 0.45), 1.2, **moved)
     starts.clear()

@@ -211,20 +211,19 @@ def solve_torque_change(prob: Problem, gomi_osu_rule: bool, opts: SolverOptions,
     Outcome of as many knots (the same or moved), warm-starts; without it, a
     :class:`Start` from another movement may (through via points).
     """
-    solution, tau = (None, None) if warm is None else (warm.solution, None)
+    solution, tau = None if warm is None else warm.solution, None
     if warm is None and start is not None and prob.n_seg > 1:
         solution = start.solution(prob)
         tau = None if start.tau is None else np.asarray(start.tau, float)[None]
     if opts.certificate == "residual":
         return certify_residual(prob, gomi_osu_rule, opts, solution)
-    warm_K = None if warm is None else warm.K
+    warm_K = warm.K if warm is not None else None if solution is None else solution.K
     if prob.n_seg == 1:
         probs = StackedProblems.of([prob])
         coeffs = None if warm is None else _coefficients(warm)[None]
         kernel = StackedKernel(probs, coeffs)
     else:
         kernel = PiecewiseKernel(prob, lean=True, start=solution)
-        warm_K = solution.K if warm is None and solution is not None else warm_K
     return certify_cost(kernel, opts, gomi_osu_rule, warm_K, tau)[0]
 
 

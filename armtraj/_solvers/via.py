@@ -343,8 +343,9 @@ def solve_via(
     warm_start : SolveResult, optional
         A solved movement nearby to start from (the same through one via
         point moved, say, as an extraction tries): its viscosity starts the
-        Gomi–Osu fixed point and, through as many via points, its trajectory
-        starts Newton's method (at its basis size). Where the via times are
+        Gomi–Osu fixed point of the cost certificate and, through as many via
+        points, its trajectory starts Newton's method (at its basis size;
+        the residual certificate takes the trajectory only). Where the via times are
         optimized, it starts the first solve (each later one starts from the
         one before). It changes where the iterations begin, not the
         tolerances: the answer is the cold start's to those. Used by the
