@@ -337,6 +337,7 @@ def test_a_warm_start_changes_the_iterations_not_the_answer(times, certificate, 
 def test_a_warm_start_through_other_via_points_starts_the_viscosity_only():
     from armtraj._model.viscosity import gomi_osu
     from armtraj._solvers.plan import Start
+    from armtraj._trajectory import PiecewiseTrajectory
     from armtraj._solvers.problem import Problem
     from armtraj._solvers.via import _start_of
 
@@ -352,6 +353,11 @@ def test_a_warm_start_through_other_via_points_starts_the_viscosity_only():
     three = Problem(two.arm, "horizontal", np.r_[0.0, two.via_times, 1.2], np.zeros((4, 2)), np.zeros((2, 2)))
     sol = start.solution(three)
     np.testing.assert_array_equal(sol.coeffs, two.trajectory.segment_coeffs)
+    # a diverged movement starts nothing
+    bad = two.trajectory.segment_coeffs.copy()
+    bad[1, 3, 0] = np.nan
+    diverged = PiecewiseTrajectory(two.arm, "horizontal", two.trajectory.knots, two.trajectory.states, bad)
+    assert Start(diverged).solution(three) is None
     # a point-to-point result has no knot states to give, nor a spline's trajectory Jacobi terms
     assert Start(armtraj.solve("ctc", (0.2, 0.42), (0.0, 0.45), 1.2).trajectory).solution(three) is None
     # a constant B that is no mean torques' Gomi-Osu viscosity starts nothing of the fixed point

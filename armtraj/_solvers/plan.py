@@ -56,6 +56,8 @@ class Start:
     tau : ndarray (2,) or None
         Its mean absolute torques (N·m), the start of the Gomi–Osu fixed
         point (else the start trajectory's); ignored with a constant B.
+        A trajectory or tau that is not finite everywhere (a diverged
+        movement) is not used.
 
     Only where the iterations begin: the solve's tolerances, its certificate
     and its answer are those of a cold start (to the tolerances).
@@ -72,6 +74,8 @@ class Start:
         coeffs = traj.segment_coeffs
         if coeffs.shape[1] == 0:  # a spline: no Jacobi terms, the cold start is the same kind
             return None
+        if not (np.all(np.isfinite(coeffs)) and np.all(np.isfinite(traj.states))):
+            return None  # a diverged movement starts nothing: the spline does
         layout = Layout(prob, coeffs.shape[1] - 1, lean=True)
         return SpectralSolution(layout.pack(coeffs, traj.states), layout, 0, True, "warm start")
 
