@@ -46,6 +46,8 @@ bench: $(VENV)/.installed-dev
 	$(BIN)/python benchmarks/bench_via.py
 	$(BIN)/python benchmarks/bench_batch.py --n 240
 	$(BIN)/python benchmarks/bench_solvers.py --json out/bench_solvers.json
+	$(BIN)/python benchmarks/bench_extract.py --json out/bench_extract.json
+	$(BIN)/python benchmarks/handwriting_lasa.py --shapes GShape --json out/handwriting_lasa.json
 
 # the source distribution (needs `pip install build`); tests/test_package.py checks its content
 sdist: $(VENV)/.installed-dev
