@@ -327,9 +327,7 @@ def map_chunks(
     >>> map_chunks(math.sqrt, range(1000), workers=2, progress=True, desc="roots")   # doctest: +SKIP
     """
     items = list(items)
-    backend = _check_backend(backend)
-    n_workers = resolve_workers(workers)
-    size = _positive_int("chunk_size", chunk_size)
+    backend, n_workers, size = _arguments(workers, chunk_size, backend)
     progress = _check_progress(progress)
     n = len(items)
     if n == 0:
@@ -349,10 +347,12 @@ def map_chunks(
         tracker.close()
 
 
-def _check_backend(backend: str | None) -> str | None:
+def _arguments(workers, chunk_size, backend) -> tuple[str | None, int, int | None]:
+    """(backend, workers, chunk size) of :func:`map_chunks` and :func:`pool_size`, checked:
+    the backend one of :data:`BACKENDS` or None, the workers resolved (:func:`resolve_workers`)."""
     if backend is not None and backend not in BACKENDS:
         raise InputError(f"backend: unknown value {backend!r}; expected one of {', '.join(BACKENDS)}")
-    return backend
+    return backend, resolve_workers(workers), _positive_int("chunk_size", chunk_size)
 
 
 def _plan(n: int, n_workers: int, size: int | None, backend: str | None) -> tuple[str, int, int]:
@@ -372,8 +372,7 @@ def pool_size(
 ) -> int:
     """The workers (threads, processes or Dask workers) :func:`map_chunks` runs ``n_items`` items on,
     with the same arguments; 1 when it runs them in this process (or has none to run)."""
-    backend = _check_backend(backend)
-    n_workers, size = resolve_workers(workers), _positive_int("chunk_size", chunk_size)
+    backend, n_workers, size = _arguments(workers, chunk_size, backend)
     if int(n_items) <= 0:
         return 1
     return _plan(int(n_items), n_workers, size, backend)[2]

@@ -44,8 +44,7 @@ from armtraj._errors import ArmtrajError, InputError
 from armtraj._model.arm import Arm
 from armtraj._model.dynamics import inverse_dynamics
 from armtraj._model.kinematics import check_plane, joint_derivatives
-from armtraj import _parallel
-from armtraj._parallel import map_chunks, pool_size, resolve_workers
+from armtraj._parallel import check_workers, map_chunks, pool_size, resolve_workers
 from armtraj._solvers import frames
 from armtraj._solvers.batch import solve_many
 from armtraj._solvers.point_to_point import solve
@@ -660,7 +659,7 @@ def analyse(
         Movements already found unusable (e.g. while reading); carried into
         :attr:`Analysis.skipped` and counted in ``n_movements``.
     workers : int, optional
-        Processes; 1 (or less) runs in this process. Default
+        Processes, a positive integer; 1 runs in this process. Default
         :func:`default_workers` of the movements: this process below
         :data:`MIN_MOVEMENTS_PER_PROCESS` movements a process (starting
         processes then costs more than it saves), at most one per core; with an
@@ -692,7 +691,7 @@ def analyse(
         Movements and skipped movements in input order, whatever the backend.
     """
     options = options or CompareOptions()
-    workers = _parallel.check_workers(workers)  # before any work: a bad count is refused, not rounded
+    workers = check_workers(workers)  # before any work: a bad count is refused, not rounded
     skipped = list(problems)
     n_read_problems = len(skipped)
     tasks, frames_used = [], {}

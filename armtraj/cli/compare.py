@@ -16,6 +16,7 @@ import warnings
 
 from armtraj._errors import InputError
 from armtraj.analysis.compare import (
+    MIN_MOVEMENTS_PER_PROCESS,
     CompareOptions,
     analyse,
     movements_csv_text,
@@ -138,8 +139,8 @@ def add(sub) -> argparse.ArgumentParser:
         "--workers",
         default=None,
         metavar="N",
-        help="worker processes (default: one per 96 movements, at most one per core; fewer run quicker in "
-        "this process); 1 runs in one process",
+        help=f"worker processes (default: one per {MIN_MOVEMENTS_PER_PROCESS} movements, at most one per core; "
+        "fewer run quicker in this process); 1 runs in one process",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="do not write paths.png and whole_deviation.png")
